@@ -1,0 +1,1 @@
+//! The simulator core: world, kinematics, lidar, episodes.

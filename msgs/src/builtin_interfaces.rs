@@ -8,7 +8,9 @@ use serde::{Deserialize, Serialize};
 use crate::ros_message;
 
 /// `builtin_interfaces/msg/Time`.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
+#[derive(
+    Clone, Copy, Debug, Default, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize,
+)]
 pub struct Time {
     pub sec: i32,
     pub nanosec: u32,
@@ -16,7 +18,9 @@ pub struct Time {
 ros_message!(Time, "builtin_interfaces/msg/Time");
 
 /// `builtin_interfaces/msg/Duration`.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
+#[derive(
+    Clone, Copy, Debug, Default, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize,
+)]
 pub struct Duration {
     pub sec: i32,
     pub nanosec: u32,
@@ -64,11 +68,25 @@ mod tests {
 
     #[test]
     fn nanos_round_trip_including_negative_times() {
-        for nanos in [0, 1, 999_999_999, 1_000_000_000, -1, -1_500_000_000, 1_765_000_000_123_456_789] {
+        for nanos in [
+            0,
+            1,
+            999_999_999,
+            1_000_000_000,
+            -1,
+            -1_500_000_000,
+            1_765_000_000_123_456_789,
+        ] {
             let t = Time::from_nanos(nanos);
             assert!(t.nanosec < 1_000_000_000);
             assert_eq!(t.to_nanos(), nanos);
         }
-        assert_eq!(Time::from_secs_f64(1.25), Time { sec: 1, nanosec: 250_000_000 });
+        assert_eq!(
+            Time::from_secs_f64(1.25),
+            Time {
+                sec: 1,
+                nanosec: 250_000_000
+            }
+        );
     }
 }

@@ -20,9 +20,15 @@ pub enum Error {
     #[error("unsupported encapsulation {0:02x?} (expected CDR_LE 00 01 or CDR_BE 00 00)")]
     Encapsulation([u8; 2]),
     #[error("cannot decode {ros_type}: {reason}")]
-    Decode { ros_type: &'static str, reason: String },
+    Decode {
+        ros_type: &'static str,
+        reason: String,
+    },
     #[error("cannot encode {ros_type}: {reason}")]
-    Encode { ros_type: &'static str, reason: String },
+    Encode {
+        ros_type: &'static str,
+        reason: String,
+    },
 }
 
 /// Serializes `message` as CDR little endian with its encapsulation header, the bytes a
@@ -31,8 +37,10 @@ pub enum Error {
 /// # Errors
 /// Only if serde refuses the value (no message type of this crate does).
 pub fn encode<M: RosMessage>(message: &M) -> Result<Vec<u8>, Error> {
-    let payload = CDRSerializerAdapter::<M>::to_bytes(message)
-        .map_err(|e| Error::Encode { ros_type: M::ROS_TYPE, reason: e.to_string() })?;
+    let payload = CDRSerializerAdapter::<M>::to_bytes(message).map_err(|e| Error::Encode {
+        ros_type: M::ROS_TYPE,
+        reason: e.to_string(),
+    })?;
     let mut bytes = Vec::with_capacity(4 + payload.len());
     bytes.extend_from_slice(&RepresentationIdentifier::CDR_LE.to_bytes());
     bytes.extend_from_slice(&[0, 0]); // options
@@ -52,11 +60,15 @@ pub fn decode<M: RosMessage>(bytes: &[u8]) -> Result<M, Error> {
     }
     let id = [bytes[0], bytes[1]];
     let encoding = match RepresentationIdentifier::from_bytes(&id) {
-        Ok(e) if e == RepresentationIdentifier::CDR_LE || e == RepresentationIdentifier::CDR_BE => e,
+        Ok(e) if e == RepresentationIdentifier::CDR_LE || e == RepresentationIdentifier::CDR_BE => {
+            e
+        }
         _ => return Err(Error::Encapsulation(id)),
     };
-    CDRDeserializerAdapter::<M>::from_bytes(&bytes[4..], encoding)
-        .map_err(|e| Error::Decode { ros_type: M::ROS_TYPE, reason: e.to_string() })
+    CDRDeserializerAdapter::<M>::from_bytes(&bytes[4..], encoding).map_err(|e| Error::Decode {
+        ros_type: M::ROS_TYPE,
+        reason: e.to_string(),
+    })
 }
 
 #[cfg(test)]
@@ -80,16 +92,25 @@ mod tests {
         // ranges' length prefix sits right after the header (8) + frame_id (4 + 1, padded) + 7 f32.
         let at = 4 + 8 + 8 + 7 * 4;
         bytes[at..at + 4].copy_from_slice(&u32::MAX.to_le_bytes());
-        assert!(matches!(decode::<LaserScan>(&bytes), Err(Error::Decode { .. })));
+        assert!(matches!(
+            decode::<LaserScan>(&bytes),
+            Err(Error::Decode { .. })
+        ));
     }
 
     #[test]
     fn wrong_header_and_truncation_are_errors() {
         let bytes = encode(&Twist::planar(1.0, 2.0)).unwrap();
-        assert!(matches!(decode::<Twist>(&bytes[..2]), Err(Error::TooShort { len: 2 })));
+        assert!(matches!(
+            decode::<Twist>(&bytes[..2]),
+            Err(Error::TooShort { len: 2 })
+        ));
         let mut pl = bytes.clone();
         pl[1] = 0x03; // PL_CDR_LE: not a plain message payload
         assert!(matches!(decode::<Twist>(&pl), Err(Error::Encapsulation(_))));
-        assert!(matches!(decode::<Twist>(&bytes[..20]), Err(Error::Decode { .. })));
+        assert!(matches!(
+            decode::<Twist>(&bytes[..20]),
+            Err(Error::Decode { .. })
+        ));
     }
 }

@@ -35,7 +35,12 @@ ros_message!(Quaternion, "geometry_msgs/msg/Quaternion");
 
 impl Default for Quaternion {
     fn default() -> Self {
-        Self { x: 0.0, y: 0.0, z: 0.0, w: 1.0 }
+        Self {
+            x: 0.0,
+            y: 0.0,
+            z: 0.0,
+            w: 1.0,
+        }
     }
 }
 
@@ -43,7 +48,12 @@ impl Quaternion {
     /// Rotation by `yaw` radians about +z, the only rotation a ground robot has.
     pub fn from_yaw(yaw: f64) -> Self {
         let (s, c) = (0.5 * yaw).sin_cos();
-        Self { x: 0.0, y: 0.0, z: s, w: c }
+        Self {
+            x: 0.0,
+            y: 0.0,
+            z: s,
+            w: c,
+        }
     }
 
     /// Yaw (rotation about +z) of this quaternion, in (-π, π].
@@ -65,7 +75,10 @@ ros_message!(Pose, "geometry_msgs/msg/Pose");
 impl Pose {
     /// A planar pose: position (x, y, 0) and heading `yaw`.
     pub fn planar(x: f64, y: f64, yaw: f64) -> Self {
-        Self { position: Point { x, y, z: 0.0 }, orientation: Quaternion::from_yaw(yaw) }
+        Self {
+            position: Point { x, y, z: 0.0 },
+            orientation: Quaternion::from_yaw(yaw),
+        }
     }
 }
 
@@ -89,7 +102,10 @@ ros_message!(PoseWithCovariance, "geometry_msgs/msg/PoseWithCovariance");
 
 impl Default for PoseWithCovariance {
     fn default() -> Self {
-        Self { pose: Pose::default(), covariance: [0.0; 36] }
+        Self {
+            pose: Pose::default(),
+            covariance: [0.0; 36],
+        }
     }
 }
 
@@ -105,8 +121,14 @@ impl Twist {
     /// A ground-robot command: forward speed (m/s) and yaw rate (rad/s).
     pub fn planar(linear_x: f64, angular_z: f64) -> Self {
         Self {
-            linear: Vector3 { x: linear_x, ..Vector3::default() },
-            angular: Vector3 { z: angular_z, ..Vector3::default() },
+            linear: Vector3 {
+                x: linear_x,
+                ..Vector3::default()
+            },
+            angular: Vector3 {
+                z: angular_z,
+                ..Vector3::default()
+            },
         }
     }
 }
@@ -122,7 +144,10 @@ ros_message!(TwistWithCovariance, "geometry_msgs/msg/TwistWithCovariance");
 
 impl Default for TwistWithCovariance {
     fn default() -> Self {
-        Self { twist: Twist::default(), covariance: [0.0; 36] }
+        Self {
+            twist: Twist::default(),
+            covariance: [0.0; 36],
+        }
     }
 }
 

@@ -113,7 +113,10 @@ mod tests {
             "std_srvs::srv::dds_::Empty_Request_"
         );
         assert_eq!(
-            format!("{:?}", <pernav_msgs::ResetEpisode as RosService>::type_name()),
+            format!(
+                "{:?}",
+                <pernav_msgs::ResetEpisode as RosService>::type_name()
+            ),
             format!("{:?}", ServiceTypeName::new("pernav_msgs", "ResetEpisode"))
         );
     }

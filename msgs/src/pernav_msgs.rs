@@ -32,7 +32,10 @@ pub struct ResetEpisodeResponse {
     pub start: Pose,
     pub goal: Point,
 }
-ros_message!(ResetEpisodeResponse, "pernav_msgs/srv/ResetEpisode_Response");
+ros_message!(
+    ResetEpisodeResponse,
+    "pernav_msgs/srv/ResetEpisode_Response"
+);
 
 /// `pernav_msgs/srv/ResetEpisode`.
 pub struct ResetEpisode;

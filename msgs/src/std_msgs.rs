@@ -14,6 +14,9 @@ ros_message!(Header, "std_msgs/msg/Header");
 
 impl Header {
     pub fn new(stamp: Time, frame_id: impl Into<String>) -> Self {
-        Self { stamp, frame_id: frame_id.into() }
+        Self {
+            stamp,
+            frame_id: frame_id.into(),
+        }
     }
 }

@@ -17,7 +17,10 @@ fn parse_fields(section: &str) -> Vec<(String, String)> {
         .map(|l| {
             let mut it = l.split_whitespace();
             let (ty, name) = (it.next().unwrap(), it.next().expect("field without a name"));
-            assert!(it.next().is_none(), "constants and defaults are not used here: {l}");
+            assert!(
+                it.next().is_none(),
+                "constants and defaults are not used here: {l}"
+            );
             (ty.to_string(), name.to_string())
         })
         .collect()
@@ -57,14 +60,26 @@ fn rust_fields<T: serde::de::DeserializeOwned>() -> Vec<(String, String)> {
     let samples = serde_reflection::Samples::new();
     let (format, _) = tracer.trace_type::<T>(&samples).unwrap();
     let registry = tracer.registry().unwrap();
-    let Format::TypeName(name) = format else { panic!("not a struct") };
-    let Some(ContainerFormat::Struct(fields)) = registry.get(&name) else { panic!("{name} is not a struct") };
-    fields.iter().map(|Named { name, value }| (ros_type(value), name.clone())).collect()
+    let Format::TypeName(name) = format else {
+        panic!("not a struct")
+    };
+    let Some(ContainerFormat::Struct(fields)) = registry.get(&name) else {
+        panic!("{name} is not a struct")
+    };
+    fields
+        .iter()
+        .map(|Named { name, value }| (ros_type(value), name.clone()))
+        .collect()
 }
 
 #[test]
 fn reset_episode_rust_types_match_the_srv_file() {
-    let (request, response) = RESET_EPISODE_SRV.split_once("\n---\n").expect("srv has a --- separator");
+    let (request, response) = RESET_EPISODE_SRV
+        .split_once("\n---\n")
+        .expect("srv has a --- separator");
     assert_eq!(rust_fields::<ResetEpisodeRequest>(), parse_fields(request));
-    assert_eq!(rust_fields::<ResetEpisodeResponse>(), parse_fields(response));
+    assert_eq!(
+        rust_fields::<ResetEpisodeResponse>(),
+        parse_fields(response)
+    );
 }

@@ -11,11 +11,11 @@ use std::io::{Read, Write};
 
 use anyhow::{Context, Result, bail};
 use pernav_msgs::{RosMessage, cdr};
-use serde::Deserialize;
 
 fn encode<M: RosMessage>(input: &str, out: &mut impl Write) -> Result<()> {
     for (i, doc) in serde_yaml_ng::Deserializer::from_str(input).enumerate() {
-        let value = M::deserialize(doc).with_context(|| format!("document {i} is not a {}", M::ROS_TYPE))?;
+        let value = M::deserialize(doc)
+            .with_context(|| format!("document {i} is not a {}", M::ROS_TYPE))?;
         writeln!(out, "{}", hex(&cdr::encode(&value)?))?;
     }
     Ok(())
@@ -30,7 +30,10 @@ fn decode<M: RosMessage>(input: &str, out: &mut impl Write) -> Result<()> {
         let bytes = unhex(line).with_context(|| format!("line {}: not hex", i + 1))?;
         let doc = match cdr::decode::<M>(&bytes) {
             Ok(value) => serde_yaml_ng::to_string(&value)?,
-            Err(e) => serde_yaml_ng::to_string(&std::collections::BTreeMap::from([("error", e.to_string())]))?,
+            Err(e) => serde_yaml_ng::to_string(&std::collections::BTreeMap::from([(
+                "error",
+                e.to_string(),
+            )]))?,
         };
         write!(out, "---\n{doc}")?;
     }
@@ -42,7 +45,7 @@ fn hex(bytes: &[u8]) -> String {
 }
 
 fn unhex(s: &str) -> Result<Vec<u8>> {
-    if s.len() % 2 != 0 {
+    if !s.len().is_multiple_of(2) {
         bail!("odd number of hex digits");
     }
     (0..s.len())
@@ -68,14 +71,21 @@ fn main() -> Result<()> {
         _ => bail!("{usage}"),
     };
     let mut input = String::new();
-    std::io::stdin().lock().read_to_string(&mut input).context("reading stdin")?;
+    std::io::stdin()
+        .lock()
+        .read_to_string(&mut input)
+        .context("reading stdin")?;
     let mut out = std::io::BufWriter::new(std::io::stdout().lock());
     let mut found = false;
     macro_rules! dispatch {
         ($t:ty) => {
             if !found && ros_type == <$t as RosMessage>::ROS_TYPE {
                 found = true;
-                if mode == "encode" { encode::<$t>(&input, &mut out)? } else { decode::<$t>(&input, &mut out)? }
+                if mode == "encode" {
+                    encode::<$t>(&input, &mut out)?
+                } else {
+                    decode::<$t>(&input, &mut out)?
+                }
             }
         };
     }

@@ -5,10 +5,12 @@
 pub mod names;
 pub mod params;
 pub mod ros_args;
+pub mod setup;
 
 pub use names::NameResolver;
 pub use params::{ParamError, Parameters};
 pub use ros_args::{RosArgs, RosArgsError};
+pub use setup::{CommonArgs, NodeSetup, SetupError, split_args};
 
 /// Highest domain id whose RTPS ports (7400 + 250·d + offsets) fit below 65536.
 pub const MAX_DOMAIN_ID: u16 = 232;
@@ -66,6 +68,9 @@ mod tests {
     #[test]
     fn cli_domain_is_range_checked() {
         assert_eq!(domain_id(Some(37)).unwrap(), 37);
-        assert!(matches!(domain_id(Some(233)), Err(DomainError::OutOfRange(233))));
+        assert!(matches!(
+            domain_id(Some(233)),
+            Err(DomainError::OutOfRange(233))
+        ));
     }
 }

@@ -20,7 +20,11 @@ pub struct NameResolver {
 impl NameResolver {
     /// # Errors
     /// A namespace or node name ROS 2 would refuse.
-    pub fn new(namespace: &str, node_name: &str, remaps: &[(String, String)]) -> Result<Self, NameError> {
+    pub fn new(
+        namespace: &str,
+        node_name: &str,
+        remaps: &[(String, String)],
+    ) -> Result<Self, NameError> {
         let namespace = if namespace.is_empty() || namespace == "/" {
             String::new()
         } else if namespace.starts_with('/') {
@@ -30,15 +34,30 @@ impl NameResolver {
         };
         check(&namespace, true)?;
         if node_name.is_empty() || node_name.contains('/') || !valid_tokens(node_name) {
-            return Err(NameError { name: node_name.into(), reason: "node names are one token of [A-Za-z0-9_]" });
+            return Err(NameError {
+                name: node_name.into(),
+                reason: "node names are one token of [A-Za-z0-9_]",
+            });
         }
-        let remaps = remaps.iter().filter(|(from, _)| !from.starts_with("__")).cloned().collect();
-        Ok(Self { namespace, node_name: node_name.into(), remaps })
+        let remaps = remaps
+            .iter()
+            .filter(|(from, _)| !from.starts_with("__"))
+            .cloned()
+            .collect();
+        Ok(Self {
+            namespace,
+            node_name: node_name.into(),
+            remaps,
+        })
     }
 
     /// The namespace, `/` for the root one.
     pub fn namespace(&self) -> &str {
-        if self.namespace.is_empty() { "/" } else { &self.namespace }
+        if self.namespace.is_empty() {
+            "/"
+        } else {
+            &self.namespace
+        }
     }
 
     pub fn node_name(&self) -> &str {
@@ -67,7 +86,10 @@ impl NameResolver {
 
     fn expand(&self, name: &str) -> Result<String, NameError> {
         if name.is_empty() || name == "~" {
-            return Err(NameError { name: name.into(), reason: "empty name" });
+            return Err(NameError {
+                name: name.into(),
+                reason: "empty name",
+            });
         }
         let full = if let Some(rest) = name.strip_prefix('~') {
             format!("{}{}", self.node_fqn(), rest)
@@ -82,13 +104,23 @@ impl NameResolver {
 }
 
 fn valid_tokens(s: &str) -> bool {
-    s.chars().all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '/')
+    s.chars()
+        .all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '/')
 }
 
 fn check(full: &str, allow_empty: bool) -> Result<(), NameError> {
-    let err = |reason| Err(NameError { name: full.into(), reason });
+    let err = |reason| {
+        Err(NameError {
+            name: full.into(),
+            reason,
+        })
+    };
     if full.is_empty() {
-        return if allow_empty { Ok(()) } else { err("empty name") };
+        return if allow_empty {
+            Ok(())
+        } else {
+            err("empty name")
+        };
     }
     if !valid_tokens(full) {
         return err("only [A-Za-z0-9_] tokens separated by '/' are allowed");
@@ -96,7 +128,10 @@ fn check(full: &str, allow_empty: bool) -> Result<(), NameError> {
     if full.len() > 1 && (full.ends_with('/') || full.contains("//")) {
         return err("empty token");
     }
-    if full.split('/').any(|t| t.starts_with(|c: char| c.is_ascii_digit())) {
+    if full
+        .split('/')
+        .any(|t| t.starts_with(|c: char| c.is_ascii_digit()))
+    {
         return err("a token may not start with a digit");
     }
     Ok(())
@@ -109,8 +144,10 @@ fn check(full: &str, allow_empty: bool) -> Result<(), NameError> {
 pub fn to_ros2_name(absolute: &str) -> Result<ros2_client::Name, NameError> {
     let (ns, base) = absolute.rsplit_once('/').unwrap_or(("", absolute));
     let ns = if ns.is_empty() { "/" } else { ns };
-    ros2_client::Name::new(ns, base)
-        .map_err(|_| NameError { name: absolute.into(), reason: "refused by ros2-client" })
+    ros2_client::Name::new(ns, base).map_err(|_| NameError {
+        name: absolute.into(),
+        reason: "refused by ros2-client",
+    })
 }
 
 #[cfg(test)]
@@ -122,7 +159,10 @@ mod tests {
         let r = NameResolver::new("/robot1", "sim_stub", &[]).unwrap();
         assert_eq!(r.resolve("scan").unwrap(), "/robot1/scan");
         assert_eq!(r.resolve("/clock").unwrap(), "/clock");
-        assert_eq!(r.resolve("~/reset_episode").unwrap(), "/robot1/sim_stub/reset_episode");
+        assert_eq!(
+            r.resolve("~/reset_episode").unwrap(),
+            "/robot1/sim_stub/reset_episode"
+        );
         let root = NameResolver::new("", "sim_stub", &[]).unwrap();
         assert_eq!(root.resolve("scan").unwrap(), "/scan");
         assert_eq!(root.node_fqn(), "/sim_stub");
@@ -130,7 +170,10 @@ mod tests {
 
     #[test]
     fn remaps_match_after_expansion() {
-        let remaps = vec![("scan".to_string(), "/front/scan".to_string()), ("__ns".into(), "/x".into())];
+        let remaps = vec![
+            ("scan".to_string(), "/front/scan".to_string()),
+            ("__ns".into(), "/x".into()),
+        ];
         let r = NameResolver::new("/", "learner", &remaps).unwrap();
         assert_eq!(r.resolve("/scan").unwrap(), "/front/scan");
         assert_eq!(r.resolve("odom").unwrap(), "/odom");
@@ -149,6 +192,13 @@ mod tests {
     #[test]
     fn ros2_names_split_namespace_and_base() {
         let n = to_ros2_name("/robot1/sim_stub/reset_episode").unwrap();
-        assert_eq!(n.to_dds_name("rq", &ros2_client::NodeName::new("/", "x").unwrap(), "Request"), "rq/robot1/sim_stub/reset_episodeRequest");
+        assert_eq!(
+            n.to_dds_name(
+                "rq",
+                &ros2_client::NodeName::new("/", "x").unwrap(),
+                "Request"
+            ),
+            "rq/robot1/sim_stub/reset_episodeRequest"
+        );
     }
 }

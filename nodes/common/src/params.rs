@@ -10,13 +10,23 @@ use serde_yaml_ng::{Mapping, Value};
 #[derive(Debug, thiserror::Error)]
 pub enum ParamError {
     #[error("cannot read parameter file {path}: {source}")]
-    Read { path: PathBuf, source: std::io::Error },
+    Read {
+        path: PathBuf,
+        source: std::io::Error,
+    },
     #[error("{path}: not YAML: {source}")]
-    Yaml { path: PathBuf, source: serde_yaml_ng::Error },
+    Yaml {
+        path: PathBuf,
+        source: serde_yaml_ng::Error,
+    },
     #[error("{path}: {reason}")]
     Layout { path: PathBuf, reason: String },
     #[error("-p {name}:={value}: {reason}")]
-    Override { name: String, value: String, reason: String },
+    Override {
+        name: String,
+        value: String,
+        reason: String,
+    },
     #[error("parameter `{field}`: {reason}")]
     Invalid { field: String, reason: String },
 }
@@ -38,11 +48,22 @@ impl Parameters {
     /// # Errors
     /// Unreadable or non-YAML files, and sections without a `ros__parameters` mapping.
     pub fn merge_file(&mut self, path: &Path, node_fqn: &str) -> Result<(), ParamError> {
-        let text = std::fs::read_to_string(path).map_err(|source| ParamError::Read { path: path.into(), source })?;
-        let doc: Value = serde_yaml_ng::from_str(&text).map_err(|source| ParamError::Yaml { path: path.into(), source })?;
-        let layout = |reason: String| ParamError::Layout { path: path.into(), reason };
+        let text = std::fs::read_to_string(path).map_err(|source| ParamError::Read {
+            path: path.into(),
+            source,
+        })?;
+        let doc: Value = serde_yaml_ng::from_str(&text).map_err(|source| ParamError::Yaml {
+            path: path.into(),
+            source,
+        })?;
+        let layout = |reason: String| ParamError::Layout {
+            path: path.into(),
+            reason,
+        };
         let Value::Mapping(nodes) = doc else {
-            return Err(layout("top level must map node names to {ros__parameters: ...}".into()));
+            return Err(layout(
+                "top level must map node names to {ros__parameters: ...}".into(),
+            ));
         };
         let base = node_fqn.rsplit('/').next().unwrap_or(node_fqn);
         for (key, section) in nodes {
@@ -52,19 +73,25 @@ impl Parameters {
             let applies = key == "/**"
                 || key == base
                 || key == node_fqn
-                || key.strip_prefix("/**").is_some_and(|rest| rest == format!("/{base}"));
+                || key
+                    .strip_prefix("/**")
+                    .is_some_and(|rest| rest == format!("/{base}"));
             if !applies {
                 continue;
             }
             let params = section
                 .as_mapping()
                 .and_then(|m| m.get("ros__parameters"))
-                .ok_or_else(|| layout(format!("section `{key}` has no `ros__parameters` mapping")))?;
+                .ok_or_else(|| {
+                    layout(format!("section `{key}` has no `ros__parameters` mapping"))
+                })?;
             let Value::Mapping(params) = params else {
                 return Err(layout(format!("`{key}.ros__parameters` is not a mapping")));
             };
             for (name, value) in params {
-                let name = name.as_str().ok_or_else(|| layout(format!("parameter name {name:?} is not a string")))?;
+                let name = name
+                    .as_str()
+                    .ok_or_else(|| layout(format!("parameter name {name:?} is not a string")))?;
                 set_path(&mut self.values, name, value.clone());
             }
         }
@@ -127,7 +154,9 @@ fn set_path(map: &mut Mapping, dotted: &str, value: Value) {
             }
         },
         Some((head, rest)) => {
-            let entry = map.entry(Value::String(head.into())).or_insert_with(|| Value::Mapping(Mapping::new()));
+            let entry = map
+                .entry(Value::String(head.into()))
+                .or_insert_with(|| Value::Mapping(Mapping::new()));
             if !entry.is_mapping() {
                 *entry = Value::Mapping(Mapping::new());
             }
@@ -200,7 +229,14 @@ mod tests {
         p.merge_file(&f.0, "/sim_stub").unwrap();
         p.set_override("mode", "lockstep").unwrap();
         let c: Config = p.deserialize().unwrap();
-        assert_eq!(c, Config { rate: 10.0, mode: "lockstep".into(), lidar: Lidar { beams: 360 } });
+        assert_eq!(
+            c,
+            Config {
+                rate: 10.0,
+                mode: "lockstep".into(),
+                lidar: Lidar { beams: 360 }
+            }
+        );
     }
 
     #[test]

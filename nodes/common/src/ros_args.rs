@@ -12,7 +12,9 @@ pub enum RosArgsError {
     MissingValue { flag: String },
     #[error("{flag} {value:?}: expected `name:=value`")]
     NotAssignment { flag: String, value: String },
-    #[error("unknown ROS argument {0:?} (supported: -r/--remap, -p/--param, --params-file, --log-level)")]
+    #[error(
+        "unknown ROS argument {0:?} (supported: -r/--remap, -p/--param, --params-file, --log-level)"
+    )]
     Unknown(String),
     #[error("argument is not valid UTF-8: {0:?}")]
     NotUtf8(OsString),
@@ -37,7 +39,9 @@ impl RosArgs {
     ///
     /// # Errors
     /// An unknown flag, a flag without its value, or a malformed `name:=value`.
-    pub fn split(args: impl IntoIterator<Item = OsString>) -> Result<(Vec<OsString>, RosArgs), RosArgsError> {
+    pub fn split(
+        args: impl IntoIterator<Item = OsString>,
+    ) -> Result<(Vec<OsString>, RosArgs), RosArgsError> {
         let mut app = Vec::new();
         let mut ros = RosArgs::default();
         let mut args = args.into_iter();
@@ -78,14 +82,20 @@ impl RosArgs {
     }
 
     fn special(&self, key: &str) -> Option<&str> {
-        self.remaps.iter().find(|(from, _)| from == key).map(|(_, to)| to.as_str())
+        self.remaps
+            .iter()
+            .find(|(from, _)| from == key)
+            .map(|(_, to)| to.as_str())
     }
 }
 
 fn assignment(flag: &str, text: String) -> Result<(String, String), RosArgsError> {
     match text.split_once(":=") {
         Some((name, value)) if !name.is_empty() => Ok((name.to_string(), value.to_string())),
-        _ => Err(RosArgsError::NotAssignment { flag: flag.into(), value: text }),
+        _ => Err(RosArgsError::NotAssignment {
+            flag: flag.into(),
+            value: text,
+        }),
     }
 }
 
@@ -100,8 +110,21 @@ mod tests {
     #[test]
     fn splits_app_and_ros_sections() {
         let (app, ros) = RosArgs::split(os(&[
-            "sim_stub", "--mode", "lockstep", "--ros-args", "-r", "scan:=/robot/scan", "-r",
-            "__ns:=/robot1", "-p", "rate:=20.0", "--params-file", "p.yaml", "--", "--seed", "3",
+            "sim_stub",
+            "--mode",
+            "lockstep",
+            "--ros-args",
+            "-r",
+            "scan:=/robot/scan",
+            "-r",
+            "__ns:=/robot1",
+            "-p",
+            "rate:=20.0",
+            "--params-file",
+            "p.yaml",
+            "--",
+            "--seed",
+            "3",
         ]))
         .unwrap();
         assert_eq!(app, os(&["sim_stub", "--mode", "lockstep", "--seed", "3"]));
@@ -121,6 +144,9 @@ mod tests {
             RosArgs::split(os(&["x", "--ros-args", "-r", "noassign"])),
             Err(RosArgsError::NotAssignment { .. })
         ));
-        assert!(matches!(RosArgs::split(os(&["x", "--ros-args", "--bogus"])), Err(RosArgsError::Unknown(_))));
+        assert!(matches!(
+            RosArgs::split(os(&["x", "--ros-args", "--bogus"])),
+            Err(RosArgsError::Unknown(_))
+        ));
     }
 }

@@ -18,12 +18,26 @@ impl QNetwork {
     /// Builds the layers under `path` (whose var store holds θ).
     pub fn new(path: &nn::Path, obs_dim: i64, n_actions: i64) -> Self {
         let net = nn::seq()
-            .add(nn::linear(path / "fc1", obs_dim, HIDDEN, Default::default()))
+            .add(nn::linear(
+                path / "fc1",
+                obs_dim,
+                HIDDEN,
+                Default::default(),
+            ))
             .add_fn(|x| x.relu())
             .add(nn::linear(path / "fc2", HIDDEN, HIDDEN, Default::default()))
             .add_fn(|x| x.relu())
-            .add(nn::linear(path / "head", HIDDEN, n_actions, Default::default()));
-        Self { net, obs_dim, n_actions }
+            .add(nn::linear(
+                path / "head",
+                HIDDEN,
+                n_actions,
+                Default::default(),
+            ));
+        Self {
+            net,
+            obs_dim,
+            n_actions,
+        }
     }
 
     pub fn obs_dim(&self) -> i64 {
@@ -57,7 +71,11 @@ mod tests {
         let vs = nn::VarStore::new(Device::Cpu);
         let q = QNetwork::new(&vs.root(), 17, 25);
         assert_eq!(vs.variables().len(), 6);
-        let n_params: i64 = vs.trainable_variables().iter().map(|t| t.numel() as i64).sum();
+        let n_params: i64 = vs
+            .trainable_variables()
+            .iter()
+            .map(|t| t.numel() as i64)
+            .sum();
         assert_eq!(n_params, 17 * 512 + 512 + 512 * 512 + 512 + 512 * 25 + 25);
 
         let x = Tensor::randn([64, 17], (Kind::Float, Device::Cpu));
@@ -71,7 +89,10 @@ mod tests {
         }
         let loss_after = q.forward(&x).mse_loss(&target, tch::Reduction::Mean);
         let (b, a) = (loss_before.double_value(&[]), loss_after.double_value(&[]));
-        assert!(a < 0.5 * b, "20 Adam steps should halve the loss: {b} -> {a}");
+        assert!(
+            a < 0.5 * b,
+            "20 Adam steps should halve the loss: {b} -> {a}"
+        );
         // Every parameter received a gradient.
         for v in vs.trainable_variables() {
             assert!(v.grad().defined());

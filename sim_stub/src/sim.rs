@@ -1,0 +1,277 @@
+//! The simulator: a [`World`], the robot on it, sim time and the current episode.
+//! `step(command, duration)` advances physics in fixed substeps, sweeping the robot disc
+//! along each substep so it stops at first contact and never passes through anything.
+
+use parry2d::{
+    math::{Pose, Vector},
+    query::{ShapeCastOptions, cast_shapes},
+    shape::Ball,
+};
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+
+use crate::{
+    episode::{self, Episode, EpisodeError},
+    kinematics::{Pose2, Velocity, integrate},
+    lidar::Lidar,
+    world::{Point2, World},
+};
+
+/// Distance kept between the robot disc and an obstacle when a sweep stops it.
+const CONTACT_GAP: f32 = 1e-3;
+/// Largest heading change per sub-substep, so each chord stays within micrometres of its arc.
+const MAX_TURN_PER_SWEEP: f64 = 0.05;
+
+/// A command the simulator refused.
+#[derive(Debug, PartialEq, thiserror::Error)]
+#[error("non-finite velocity command (linear {linear}, angular {angular}): robot stopped")]
+pub struct NonFiniteCommand {
+    pub linear: f64,
+    pub angular: f64,
+}
+
+/// What happened during one `step`.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct StepReport {
+    /// The robot touched an obstacle during the step and was stopped there.
+    pub contact: bool,
+    /// Physics substeps taken.
+    pub substeps: u32,
+}
+
+pub struct Simulator {
+    world: World,
+    lidar: Lidar,
+    robot: Ball,
+    pose: Pose2,
+    velocity: Velocity,
+    command: Velocity,
+    time: f64,
+    physics_dt: f64,
+    episode: Episode,
+    episode_rng: ChaCha8Rng,
+    noise_rng: ChaCha8Rng,
+    /// Distance driven this episode, metres.
+    path_length: f64,
+}
+
+impl Simulator {
+    /// A simulator at the first episode drawn from `seed`, physics at `physics_rate` Hz.
+    ///
+    /// # Errors
+    /// A world with no valid episode.
+    pub fn new(world: World, seed: u64, physics_rate: f64) -> Result<Self, EpisodeError> {
+        let mut episode_rng = ChaCha8Rng::seed_from_u64(seed);
+        let (start, goal) = episode::sample(&world, &mut episode_rng)?;
+        let lidar = Lidar::new(world.spec.lidar.clone());
+        let robot = Ball::new(world.spec.robot.radius as f32);
+        Ok(Self {
+            world,
+            lidar,
+            robot,
+            pose: start,
+            velocity: Velocity::default(),
+            command: Velocity::default(),
+            time: 0.0,
+            physics_dt: 1.0 / physics_rate.max(1e-3),
+            episode: Episode {
+                index: 1,
+                start,
+                goal,
+            },
+            episode_rng,
+            noise_rng: ChaCha8Rng::seed_from_u64(seed ^ 0x6e6f_6973_65),
+            path_length: 0.0,
+        })
+    }
+
+    pub fn world(&self) -> &World {
+        &self.world
+    }
+    pub fn lidar(&self) -> &Lidar {
+        &self.lidar
+    }
+    pub fn pose(&self) -> Pose2 {
+        self.pose
+    }
+    pub fn velocity(&self) -> Velocity {
+        self.velocity
+    }
+    /// Sim time, seconds since start (or since the last `reset_simulation`).
+    pub fn time(&self) -> f64 {
+        self.time
+    }
+    pub fn episode(&self) -> Episode {
+        self.episode
+    }
+    pub fn physics_dt(&self) -> f64 {
+        self.physics_dt
+    }
+    pub fn path_length(&self) -> f64 {
+        self.path_length
+    }
+
+    /// Sets the velocity the robot drives toward.
+    ///
+    /// # Errors
+    /// A non-finite command: the robot is stopped instead.
+    pub fn set_command(&mut self, command: Velocity) -> Result<(), NonFiniteCommand> {
+        if command.is_finite() {
+            self.command = command;
+            Ok(())
+        } else {
+            self.command = Velocity::default();
+            self.velocity = Velocity::default();
+            Err(NonFiniteCommand {
+                linear: command.linear,
+                angular: command.angular,
+            })
+        }
+    }
+
+    /// Advances sim time by `duration` in physics substeps (the last one shortened).
+    pub fn step(&mut self, duration: f64) -> StepReport {
+        let mut report = StepReport::default();
+        let mut left = duration;
+        while left > 1e-12 {
+            let dt = left.min(self.physics_dt);
+            report.contact |= self.substep(dt);
+            report.substeps += 1;
+            left -= dt;
+        }
+        report
+    }
+
+    /// One physics substep; true on contact.
+    fn substep(&mut self, dt: f64) -> bool {
+        let limits = &self.world.spec.robot.limits;
+        self.velocity = limits.accelerate(self.velocity, self.command, dt);
+        self.time += dt;
+        let pieces = ((self.velocity.angular * dt).abs() / MAX_TURN_PER_SWEEP)
+            .ceil()
+            .max(1.0) as u32;
+        let piece_dt = dt / f64::from(pieces);
+        for _ in 0..pieces {
+            let target = integrate(self.pose, self.velocity, piece_dt);
+            let travel = [target.x - self.pose.x, target.y - self.pose.y];
+            match self.sweep(travel) {
+                None => {
+                    self.path_length += travel[0].hypot(travel[1]);
+                    self.pose = target;
+                }
+                Some(fraction) => {
+                    // Stop at first contact: the position where the disc touches (less a gap),
+                    // and the heading reached by then.
+                    self.path_length += fraction * travel[0].hypot(travel[1]);
+                    let reached = integrate(self.pose, self.velocity, piece_dt * fraction);
+                    self.pose = Pose2 {
+                        x: self.pose.x + fraction * travel[0],
+                        y: self.pose.y + fraction * travel[1],
+                        yaw: reached.yaw,
+                    };
+                    self.velocity = Velocity::default();
+                    return true;
+                }
+            }
+        }
+        false
+    }
+
+    /// Sweeps the robot disc along `travel`; the fraction of it that is free when it hits.
+    fn sweep(&self, travel: [f64; 2]) -> Option<f64> {
+        let length = travel[0].hypot(travel[1]);
+        if length == 0.0 {
+            return None;
+        }
+        let from = Pose::translation(self.pose.x as f32, self.pose.y as f32);
+        let velocity = Vector::new(travel[0] as f32, travel[1] as f32);
+        let options = ShapeCastOptions {
+            max_time_of_impact: 1.0,
+            target_distance: CONTACT_GAP,
+            ..Default::default()
+        };
+        let hit = cast_shapes(
+            &from,
+            velocity,
+            &self.robot,
+            &Pose::IDENTITY,
+            Vector::ZERO,
+            self.world.compound(),
+            options,
+        )
+        .ok()??;
+        Some(f64::from(hit.time_of_impact).clamp(0.0, 1.0))
+    }
+
+    /// The current scan into `ranges` (REP 117 values).
+    pub fn scan_into(&mut self, ranges: &mut Vec<f32>) {
+        self.lidar
+            .scan_into(&self.world, self.pose, &mut self.noise_rng, ranges);
+    }
+
+    pub fn scan(&mut self) -> Vec<f32> {
+        let mut ranges = Vec::with_capacity(self.lidar.spec.beams as usize);
+        self.scan_into(&mut ranges);
+        ranges
+    }
+
+    /// Whether the robot disc is within `CONTACT_GAP` (plus a hair) of an obstacle.
+    pub fn in_contact(&self) -> bool {
+        self.world.distance_to_obstacles([self.pose.x, self.pose.y])
+            <= self.world.spec.robot.radius + 2.0 * f64::from(CONTACT_GAP)
+    }
+
+    fn place(&mut self, episode: Episode) {
+        self.episode = episode;
+        self.pose = episode.start;
+        self.velocity = Velocity::default();
+        self.command = Velocity::default();
+        self.path_length = 0.0;
+    }
+
+    /// A new random episode from the simulator's stream, or from `seed` alone.
+    ///
+    /// # Errors
+    /// A world with no valid episode (the current one is kept).
+    pub fn reset_episode_random(&mut self, seed: Option<u64>) -> Result<Episode, EpisodeError> {
+        let (start, goal) = match seed {
+            Some(seed) => episode::sample_seeded(&self.world, seed)?,
+            None => episode::sample(&self.world, &mut self.episode_rng)?,
+        };
+        self.place(Episode {
+            index: self.episode.index + 1,
+            start,
+            goal,
+        });
+        Ok(self.episode)
+    }
+
+    /// A new episode with the given start and goal.
+    ///
+    /// # Errors
+    /// An invalid start or goal; the world is left unchanged.
+    pub fn reset_episode_given(
+        &mut self,
+        start: Pose2,
+        goal: Point2,
+    ) -> Result<Episode, EpisodeError> {
+        episode::validate(&self.world, start, goal)?;
+        self.place(Episode {
+            index: self.episode.index + 1,
+            start,
+            goal,
+        });
+        Ok(self.episode)
+    }
+
+    /// `reset_world`: the robot back at this episode's start, at rest.
+    pub fn reset_world(&mut self) {
+        self.place(self.episode);
+    }
+
+    /// `reset_simulation`: as `reset_world`, and sim time back to 0.
+    pub fn reset_simulation(&mut self) {
+        self.reset_world();
+        self.time = 0.0;
+    }
+}

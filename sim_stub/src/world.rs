@@ -1,0 +1,491 @@
+//! World files: bounds, walls, obstacles, robot and lidar settings, start and goal
+//! regions, read from YAML, validated, and built into one parry2d compound (whose BVH
+//! serves every ray cast, distance and sweep query).
+
+use std::path::Path;
+
+use parry2d::{
+    math::{Pose, Vector},
+    query::{PointQuery, Ray, RayCast},
+    shape::{Compound, SharedShape},
+};
+use serde::{Deserialize, Serialize};
+
+use crate::{kinematics::DriveLimits, lidar::LidarSpec, occupancy::Occupancy};
+
+/// A point `[x, y]` in the world frame (`odom`), metres.
+pub type Point2 = [f64; 2];
+
+/// An axis-aligned rectangle, metres.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Region {
+    pub min: Point2,
+    pub max: Point2,
+}
+
+impl Region {
+    pub fn contains(&self, p: Point2) -> bool {
+        (0..2).all(|i| p[i] >= self.min[i] && p[i] <= self.max[i])
+    }
+}
+
+/// A wall: a segment or an open polyline, zero thickness.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case", deny_unknown_fields)]
+pub enum Wall {
+    Segment([Point2; 2]),
+    Polyline(Vec<Point2>),
+}
+
+/// A solid obstacle.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case", deny_unknown_fields)]
+pub enum Obstacle {
+    /// A rectangle of `size` [width, height] centred at `center`, rotated by `yaw` rad.
+    Box {
+        center: Point2,
+        size: [f64; 2],
+        #[serde(default)]
+        yaw: f64,
+    },
+    Circle {
+        center: Point2,
+        radius: f64,
+    },
+    /// A convex polygon, vertices in either order.
+    Polygon {
+        points: Vec<Point2>,
+    },
+}
+
+/// The robot disc and its drive.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RobotSpec {
+    /// Radius of the collision disc (TurtleBot3 burger: 0.105 m).
+    pub radius: f64,
+    #[serde(flatten)]
+    pub limits: DriveLimits,
+}
+
+impl Default for RobotSpec {
+    fn default() -> Self {
+        Self {
+            radius: 0.105,
+            limits: DriveLimits::default(),
+        }
+    }
+}
+
+/// How episodes are drawn in this world.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct EpisodeSpec {
+    /// Minimum start–goal distance, metres.
+    pub min_separation: f64,
+    /// Free space required around the robot disc at the start and around the goal, metres.
+    pub clearance: f64,
+}
+
+impl Default for EpisodeSpec {
+    fn default() -> Self {
+        Self {
+            min_separation: 1.0,
+            clearance: 0.1,
+        }
+    }
+}
+
+/// A world file as written (see `params/worlds/*.yaml`).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct WorldSpec {
+    pub name: String,
+    pub bounds: Region,
+    #[serde(default, with = "serde_yaml_ng::with::singleton_map_recursive")]
+    pub walls: Vec<Wall>,
+    #[serde(default, with = "serde_yaml_ng::with::singleton_map_recursive")]
+    pub obstacles: Vec<Obstacle>,
+    #[serde(default)]
+    pub robot: RobotSpec,
+    #[serde(default)]
+    pub lidar: LidarSpec,
+    /// Where starts are drawn; the bounds when absent.
+    pub start_region: Option<Region>,
+    /// Where goals are drawn; the bounds when absent.
+    pub goal_region: Option<Region>,
+    #[serde(default)]
+    pub episode: EpisodeSpec,
+}
+
+/// A world file that cannot be used: the field and the reason.
+#[derive(Debug, thiserror::Error)]
+pub enum WorldError {
+    #[error("cannot read world file {path}: {source}")]
+    Read {
+        path: String,
+        source: std::io::Error,
+    },
+    #[error("world file {path}: `{field}`: {reason}")]
+    Parse {
+        path: String,
+        field: String,
+        reason: String,
+    },
+    #[error("world `{world}`: `{field}`: {reason}")]
+    Invalid {
+        world: String,
+        field: String,
+        reason: String,
+    },
+}
+
+/// A validated world: its spec, the compound of every wall and obstacle, and a
+/// connectivity grid of where the robot centre can go.
+#[derive(Clone)]
+pub struct World {
+    pub spec: WorldSpec,
+    compound: Compound,
+    occupancy: Occupancy,
+}
+
+impl std::fmt::Debug for World {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("World")
+            .field("name", &self.spec.name)
+            .finish_non_exhaustive()
+    }
+}
+
+pub(crate) fn v(p: Point2) -> Vector {
+    Vector::new(p[0] as f32, p[1] as f32)
+}
+
+impl WorldSpec {
+    /// Reads and parses a world file (no validation: see [`World::new`]).
+    ///
+    /// # Errors
+    /// Unreadable file, bad YAML, unknown keys or wrong types, naming the field.
+    pub fn from_file(path: &Path) -> Result<Self, WorldError> {
+        let text = std::fs::read_to_string(path).map_err(|source| WorldError::Read {
+            path: path.display().to_string(),
+            source,
+        })?;
+        Self::from_yaml(&text, &path.display().to_string())
+    }
+
+    /// # Errors
+    /// As [`WorldSpec::from_file`]; `origin` names the source in messages.
+    pub fn from_yaml(text: &str, origin: &str) -> Result<Self, WorldError> {
+        let de = serde_yaml_ng::Deserializer::from_str(text);
+        serde_path_to_error::deserialize(de).map_err(|e| WorldError::Parse {
+            path: origin.into(),
+            field: e.path().to_string(),
+            reason: e.into_inner().to_string(),
+        })
+    }
+}
+
+impl World {
+    /// Validates `spec` and builds its geometry.
+    ///
+    /// # Errors
+    /// Non-finite numbers, non-positive sizes, shapes or regions outside the bounds, a
+    /// degenerate or non-convex polygon, start or goal regions with no free point, or no
+    /// goal reachable from any start.
+    pub fn new(spec: WorldSpec) -> Result<Self, WorldError> {
+        let invalid = |field: String, reason: String| WorldError::Invalid {
+            world: spec.name.clone(),
+            field,
+            reason,
+        };
+        let b = spec.bounds;
+        let finite = |p: Point2| p.iter().all(|x| x.is_finite());
+        if !finite(b.min) || !finite(b.max) || b.max[0] <= b.min[0] || b.max[1] <= b.min[1] {
+            return Err(invalid(
+                "bounds".into(),
+                "min must be finite and below max in x and y".into(),
+            ));
+        }
+        let inside = |p: Point2| finite(p) && b.contains(p);
+        let r = spec.robot.radius;
+        if !(r.is_finite() && r > 0.0) {
+            return Err(invalid(
+                "robot.radius".into(),
+                format!("must be positive, got {r}"),
+            ));
+        }
+        spec.robot
+            .limits
+            .validate()
+            .map_err(|(f, why)| invalid(format!("robot.{f}"), why))?;
+        spec.lidar
+            .validate()
+            .map_err(|(f, why)| invalid(format!("lidar.{f}"), why))?;
+        for (name, value) in [
+            ("episode.min_separation", spec.episode.min_separation),
+            ("episode.clearance", spec.episode.clearance),
+        ] {
+            if !(value.is_finite() && value >= 0.0) {
+                return Err(invalid(
+                    name.into(),
+                    format!("must be zero or positive, got {value}"),
+                ));
+            }
+        }
+
+        let mut shapes: Vec<(Pose, SharedShape)> = Vec::new();
+        for (i, wall) in spec.walls.iter().enumerate() {
+            let field = format!("walls[{i}]");
+            let points: &[Point2] = match wall {
+                Wall::Segment(p) => p,
+                Wall::Polyline(p) => p,
+            };
+            if points.len() < 2 {
+                return Err(invalid(field, "needs at least two points".into()));
+            }
+            if let Some(p) = points.iter().find(|p| !inside(**p)) {
+                return Err(invalid(field, format!("point {p:?} is outside the bounds")));
+            }
+            for pair in points.windows(2) {
+                if pair[0] == pair[1] {
+                    return Err(invalid(field, "two consecutive points coincide".into()));
+                }
+                shapes.push((Pose::IDENTITY, SharedShape::segment(v(pair[0]), v(pair[1]))));
+            }
+        }
+        for (i, obstacle) in spec.obstacles.iter().enumerate() {
+            let field = format!("obstacles[{i}]");
+            let shape = match obstacle {
+                Obstacle::Box { center, size, yaw } => {
+                    if !(size[0] > 0.0
+                        && size[1] > 0.0
+                        && size.iter().all(|s| s.is_finite())
+                        && yaw.is_finite())
+                    {
+                        return Err(invalid(
+                            format!("{field}.size"),
+                            format!("must be positive and finite, got {size:?}"),
+                        ));
+                    }
+                    if !inside(*center) {
+                        return Err(invalid(
+                            format!("{field}.center"),
+                            format!("{center:?} is outside the bounds"),
+                        ));
+                    }
+                    let pose = Pose::new(v(*center), *yaw as f32);
+                    (
+                        pose,
+                        SharedShape::cuboid(0.5 * size[0] as f32, 0.5 * size[1] as f32),
+                    )
+                }
+                Obstacle::Circle { center, radius } => {
+                    if !(radius.is_finite() && *radius > 0.0) {
+                        return Err(invalid(
+                            format!("{field}.radius"),
+                            format!("must be positive, got {radius}"),
+                        ));
+                    }
+                    if !inside(*center) {
+                        return Err(invalid(
+                            format!("{field}.center"),
+                            format!("{center:?} is outside the bounds"),
+                        ));
+                    }
+                    (
+                        Pose::new(v(*center), 0.0),
+                        SharedShape::ball(*radius as f32),
+                    )
+                }
+                Obstacle::Polygon { points } => {
+                    if let Some(p) = points.iter().find(|p| !inside(**p)) {
+                        return Err(invalid(
+                            format!("{field}.points"),
+                            format!("{p:?} is outside the bounds"),
+                        ));
+                    }
+                    let pts: Vec<Vector> = points.iter().map(|p| v(*p)).collect();
+                    let hull = SharedShape::convex_hull(&pts).ok_or_else(|| {
+                        invalid(format!("{field}.points"), "degenerate polygon".into())
+                    })?;
+                    let n_hull = hull.as_convex_polygon().map_or(0, |c| c.points().len());
+                    if points.len() < 3 || n_hull != points.len() {
+                        return Err(invalid(
+                            format!("{field}.points"),
+                            format!(
+                                "must be a convex polygon of 3+ distinct vertices ({} given, hull has {n_hull})",
+                                points.len()
+                            ),
+                        ));
+                    }
+                    (Pose::IDENTITY, hull)
+                }
+            };
+            shapes.push(shape);
+        }
+        if shapes.is_empty() {
+            return Err(invalid(
+                "walls".into(),
+                "a world needs at least one wall or obstacle".into(),
+            ));
+        }
+        for (name, region) in [
+            ("start_region", spec.start_region),
+            ("goal_region", spec.goal_region),
+        ] {
+            if let Some(region) = region
+                && !(inside(region.min)
+                    && inside(region.max)
+                    && region.min[0] <= region.max[0]
+                    && region.min[1] <= region.max[1])
+            {
+                return Err(invalid(
+                    name.into(),
+                    "must lie within the bounds with min <= max".into(),
+                ));
+            }
+        }
+
+        let compound = Compound::new(shapes);
+        let occupancy = Occupancy::new(&compound, &spec);
+        let start_region = spec.start_region.unwrap_or(b);
+        let goal_region = spec.goal_region.unwrap_or(b);
+        let starts = occupancy.free_cells_in(&start_region);
+        if starts.is_empty() {
+            return Err(invalid(
+                "start_region".into(),
+                "no point in it is clear of obstacles for the robot".into(),
+            ));
+        }
+        if occupancy.free_cells_in(&goal_region).is_empty() {
+            return Err(invalid(
+                "goal_region".into(),
+                "no point in it is clear of obstacles for the robot".into(),
+            ));
+        }
+        if !occupancy.any_reachable(&start_region, &goal_region) {
+            return Err(invalid(
+                "goal_region".into(),
+                "nothing in it is reachable from the start region".into(),
+            ));
+        }
+        Ok(Self {
+            spec,
+            compound,
+            occupancy,
+        })
+    }
+
+    /// Reads, parses and validates a world file.
+    ///
+    /// # Errors
+    /// See [`WorldSpec::from_file`] and [`World::new`].
+    pub fn from_file(path: &Path) -> Result<Self, WorldError> {
+        Self::new(WorldSpec::from_file(path)?)
+    }
+
+    /// All static geometry as one shape (BVH inside).
+    pub fn compound(&self) -> &Compound {
+        &self.compound
+    }
+
+    pub fn occupancy(&self) -> &Occupancy {
+        &self.occupancy
+    }
+
+    /// Distance from `p` to the nearest wall or obstacle surface (0 inside a solid).
+    pub fn distance_to_obstacles(&self, p: Point2) -> f64 {
+        f64::from(self.compound.distance_to_point(&Pose::IDENTITY, v(p), true))
+    }
+
+    /// Distance along the unit direction `dir` from `origin` to the first surface, if any
+    /// within `max` (BVH-accelerated).
+    pub fn cast_ray(&self, origin: Point2, dir: [f32; 2], max: f32) -> Option<f32> {
+        let ray = Ray::new(v(origin), Vector::new(dir[0], dir[1]));
+        self.compound.cast_ray(&Pose::IDENTITY, &ray, max, true)
+    }
+
+    /// The same query by testing every shape in turn: the reference for tests and benches.
+    pub fn cast_ray_brute_force(&self, origin: Point2, dir: [f32; 2], max: f32) -> Option<f32> {
+        let ray = Ray::new(v(origin), Vector::new(dir[0], dir[1]));
+        self.compound
+            .shapes()
+            .iter()
+            .filter_map(|(pose, shape)| shape.cast_ray(pose, &ray, max, true))
+            .min_by(f32::total_cmp)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn spec(extra: &str) -> Result<World, WorldError> {
+        let text = format!(
+            "name: t\nbounds: {{min: [0, 0], max: [4, 3]}}\nwalls:\n  - polyline: [[0, 0], [4, 0], [4, 3], [0, 3], [0, 0]]\n{extra}"
+        );
+        World::new(WorldSpec::from_yaml(&text, "t.yaml")?)
+    }
+
+    #[test]
+    fn a_plain_room_is_valid() {
+        let w = spec("obstacles:\n  - circle: {center: [2, 1.5], radius: 0.3}\n").unwrap();
+        assert!((w.distance_to_obstacles([1.0, 1.5]) - 0.7).abs() < 1e-5);
+        assert!((w.cast_ray([1.0, 1.5], [1.0, 0.0], 10.0).unwrap() - 0.7).abs() < 1e-5);
+    }
+
+    fn error(extra: &str) -> String {
+        spec(extra).unwrap_err().to_string()
+    }
+
+    #[test]
+    fn unknown_keys_are_named() {
+        let e = error("obstacles:\n  - circle: {center: [2, 1], radius: 0.3, colour: red}\n");
+        assert!(e.contains("obstacles[0]") && e.contains("colour"), "{e}");
+        let e = error("lidar: {beems: 10}\n");
+        assert!(e.contains("beems"), "{e}");
+    }
+
+    #[test]
+    fn negative_sizes_are_named() {
+        let e = error("obstacles:\n  - box: {center: [2, 1], size: [1, -1]}\n");
+        assert!(
+            e.contains("obstacles[0].size") && e.contains("positive"),
+            "{e}"
+        );
+        let e = error("obstacles:\n  - circle: {center: [2, 1], radius: -0.2}\n");
+        assert!(e.contains("obstacles[0].radius"), "{e}");
+        let e = error("robot: {radius: 0}\n");
+        assert!(e.contains("robot.radius"), "{e}");
+    }
+
+    #[test]
+    fn start_region_inside_an_obstacle_is_refused() {
+        let e = error(
+            "obstacles:\n  - box: {center: [1, 1.5], size: [1.5, 2.5]}\nstart_region: {min: [0.6, 1], max: [1.4, 2]}\n",
+        );
+        assert!(e.contains("start_region") && e.contains("clear"), "{e}");
+    }
+
+    #[test]
+    fn unreachable_goal_region_is_refused() {
+        let text = "name: t\nbounds: {min: [0, 0], max: [4, 3]}\nwalls:\n  - polyline: [[0, 0], [4, 0], [4, 3], [0, 3], [0, 0]]\n  - segment: [[2, 0], [2, 3]]\nstart_region: {min: [0.2, 0.2], max: [1.8, 2.8]}\ngoal_region: {min: [2.2, 0.2], max: [3.8, 2.8]}\n";
+        let e = World::new(WorldSpec::from_yaml(text, "t.yaml").unwrap())
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("goal_region") && e.contains("reachable"), "{e}");
+    }
+
+    #[test]
+    fn non_convex_polygon_is_refused() {
+        let e = error(
+            "obstacles:\n  - polygon: {points: [[1, 1], [2, 1], [1.5, 1.2], [2, 2], [1, 2]]}\n",
+        );
+        assert!(
+            e.contains("obstacles[0].points") && e.contains("convex"),
+            "{e}"
+        );
+    }
+}

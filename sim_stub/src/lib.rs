@@ -5,6 +5,7 @@
 pub mod episode;
 pub mod kinematics;
 pub mod lidar;
+pub mod messages;
 pub mod occupancy;
 pub mod sim;
 pub mod world;

@@ -1,21 +1,74 @@
-//! `sim_stub`: the headless parry2d world as a ROS 2 node.
+//! `sim_stub`: the headless parry2d world as a ROS 2 node (a thin shell over
+//! [`sim_stub::Simulator`]: context → node → spinner → topics and services → one loop
+//! raced against SIGINT/SIGTERM).
 
-use anyhow::Result;
+mod config;
+mod node;
+
+use anyhow::{Context as _, Result};
 use clap::Parser;
 use pernav_node::{CommonArgs, NodeSetup, split_args};
 
+use crate::config::{Mode, SimConfig};
+
 /// Headless 2-D world with a differential-drive robot and a lidar, served over ROS 2.
+///
+/// Publishes /scan, /odom, /clock and /goal_pose, obeys /cmd_vel, and serves
+/// /reset_world, /reset_simulation and ~/reset_episode.
 #[derive(Debug, Parser)]
-#[command(version)]
+#[command(
+    version,
+    after_help = "ROS arguments: --ros-args [-r from:=to] [-r __ns:=/ns] [-r __node:=name] [-p name:=value] [--params-file FILE]\n\
+                  Parameters (under `sim_stub: ros__parameters:`): world, mode, seed, physics_rate, scan_rate,\n\
+                  odom_rate, control_period, service_mapping, odom_frame, base_frame, scan_frame, lidar_noise_stddev."
+)]
 struct Cli {
     #[command(flatten)]
     common: CommonArgs,
+    /// World: a shipped name (empty, corridor, paper, deadzones) or a YAML path.
+    #[arg(long)]
+    world: Option<String>,
+    /// Stepping mode.
+    #[arg(long, value_enum)]
+    mode: Option<Mode>,
+    /// Seed of the episode stream and lidar noise.
+    #[arg(long)]
+    seed: Option<u64>,
+    /// Print the resolved configuration and exit.
+    #[arg(long)]
+    print_config: bool,
 }
 
 fn main() -> Result<()> {
     let (args, ros_args) = split_args()?;
     let cli = Cli::parse_from(args);
     pernav_node::init_logging(ros_args.log_level.as_deref());
-    let _setup = NodeSetup::new("sim_stub", &cli.common, ros_args)?;
-    anyhow::bail!("the simulator is not available yet in this build")
+    let mut setup = NodeSetup::new("sim_stub", &cli.common, ros_args)?;
+    // Explicit flags win over parameter files and -p.
+    if let Some(world) = &cli.world {
+        setup
+            .params
+            .set_override("world", &serde_yaml_ng::to_string(world)?)?;
+    }
+    if let Some(mode) = cli.mode {
+        setup.params.set_override("mode", mode.as_str())?;
+    }
+    if let Some(seed) = cli.seed {
+        setup.params.set_override("seed", &seed.to_string())?;
+    }
+    let config: SimConfig = setup.params.deserialize()?;
+    config.validate()?;
+    if cli.print_config {
+        print!("{}", serde_yaml_ng::to_string(&config)?);
+        return Ok(());
+    }
+    let world_path = sim_stub::world_path(&config.world);
+    let world = sim_stub::World::from_file(&world_path)
+        .with_context(|| format!("parameter `world` = {:?}", config.world))?;
+    tracing::info!(world = %world.spec.name, mode = config.mode.as_str(), domain = setup.domain_id, node = %setup.names.node_fqn(), "starting");
+    let runtime = tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(2)
+        .enable_all()
+        .build()?;
+    runtime.block_on(node::run(setup, config, world))
 }

@@ -80,7 +80,7 @@ impl Simulator {
                 goal,
             },
             episode_rng,
-            noise_rng: ChaCha8Rng::seed_from_u64(seed ^ 0x6e6f_6973_65),
+            noise_rng: ChaCha8Rng::seed_from_u64(seed ^ 0x006e_6f69_7365),
             path_length: 0.0,
         })
     }

@@ -4,6 +4,7 @@
 
 pub mod names;
 pub mod params;
+pub mod ros;
 pub mod ros_args;
 pub mod setup;
 
@@ -53,7 +54,9 @@ pub fn init_logging(ros_log_level: Option<&str>) {
     use tracing_subscriber::EnvFilter;
     let filter = match ros_log_level {
         Some(level) => EnvFilter::new(level.to_ascii_lowercase()),
-        None => EnvFilter::try_from_default_env().unwrap_or_else(|_| EnvFilter::new("info")),
+        // rustdds logs discovery details at info: keep them out unless asked for.
+        None => EnvFilter::try_from_default_env()
+            .unwrap_or_else(|_| EnvFilter::new("info,rustdds=warn,ros2_client=warn")),
     };
     let _ = tracing_subscriber::fmt()
         .with_env_filter(filter)

@@ -1,0 +1,289 @@
+//! The ROS 2 shell: topics, services and the stepping loop.
+
+use std::time::Duration;
+
+use anyhow::{Context as _, Result};
+use futures::{FutureExt, StreamExt, pin_mut};
+use pernav_msgs::{
+    RosMessage, RosService,
+    geometry_msgs::PoseStamped,
+    geometry_msgs::{Pose, Twist},
+    nav_msgs::Odometry,
+    pernav_msgs::{ResetEpisode, ResetEpisodeRequest, ResetEpisodeResponse},
+    rosgraph_msgs::Clock,
+    sensor_msgs::LaserScan,
+    std_srvs::{Empty, EmptyResponse},
+};
+use pernav_node::{
+    NodeSetup,
+    names::to_ros2_name,
+    ros::{self, CLOCK, COMMAND, LATCHED, SENSOR_PUBLISHER, SERVICE},
+};
+use ros2_client::{Node, Publisher};
+use sim_stub::{
+    Pose2, Simulator, Velocity, World,
+    messages::{self, Frames},
+};
+use tracing::{info, warn};
+
+use crate::config::{Mode, SimConfig};
+
+struct Outputs {
+    scan: Publisher<LaserScan>,
+    odom: Publisher<Odometry>,
+    clock: Publisher<Clock>,
+    goal: Publisher<PoseStamped>,
+    frames: Frames,
+    scan_time: f32,
+}
+
+impl Outputs {
+    fn clock(&self, sim: &Simulator) {
+        if let Err(e) = self.clock.publish(Clock {
+            clock: messages::stamp(sim),
+        }) {
+            warn!("publishing /clock: {e:?}");
+        }
+    }
+    fn odom(&self, sim: &Simulator) {
+        if let Err(e) = self.odom.publish(messages::odometry(sim, &self.frames)) {
+            warn!("publishing odometry: {e:?}");
+        }
+    }
+    fn scan(&self, sim: &mut Simulator) {
+        if let Err(e) = self
+            .scan
+            .publish(messages::scan(sim, &self.frames, self.scan_time))
+        {
+            warn!("publishing scan: {e:?}");
+        }
+    }
+    fn goal(&self, sim: &Simulator) {
+        if let Err(e) = self.goal.publish(messages::goal(sim, &self.frames)) {
+            warn!("publishing goal: {e:?}");
+        }
+    }
+    /// Everything, stamped with the current sim time (after a step or a reset).
+    fn all(&self, sim: &mut Simulator) {
+        self.clock(sim);
+        self.odom(sim);
+        self.scan(sim);
+    }
+}
+
+fn topic<M: RosMessage>(
+    node: &mut Node,
+    setup: &NodeSetup,
+    name: &str,
+    qos: &ros2_client::QosProfile,
+) -> Result<rustdds::Topic> {
+    let resolved = setup.names.resolve(name)?;
+    node.create_topic(&to_ros2_name(&resolved)?, M::type_name(), qos)
+        .map_err(|e| anyhow::anyhow!("creating topic {resolved}: {e:?}"))
+}
+
+fn server<S: RosService>(
+    node: &mut Node,
+    setup: &NodeSetup,
+    mapping: ros2_client::ServiceMapping,
+    name: &str,
+) -> Result<ros2_client::Server<S::Request, S::Response>> {
+    let resolved = setup.names.resolve(name)?;
+    node.create_server::<S::Request, S::Response>(
+        mapping,
+        &to_ros2_name(&resolved)?,
+        &S::type_name(),
+        SERVICE,
+        SERVICE,
+    )
+    .map_err(|e| anyhow::anyhow!("creating service {resolved}: {e:?}"))
+}
+
+fn pose2(pose: &Pose) -> Pose2 {
+    Pose2 {
+        x: pose.position.x,
+        y: pose.position.y,
+        yaw: pose.orientation.yaw(),
+    }
+}
+
+/// Handles `~/reset_episode`; on refusal the world is untouched.
+fn reset_episode(sim: &mut Simulator, request: &ResetEpisodeRequest) -> ResetEpisodeResponse {
+    let result = if request.random {
+        sim.reset_episode_random(request.use_seed.then_some(request.seed))
+    } else {
+        let q = request.start.orientation;
+        let norm = (q.x * q.x + q.y * q.y + q.z * q.z + q.w * q.w).sqrt();
+        if !(norm.is_finite() && (norm - 1.0).abs() < 1e-3) {
+            return ResetEpisodeResponse {
+                success: false,
+                message: format!("start.orientation is not a unit quaternion (norm {norm})"),
+                episode: sim.episode().index,
+                ..Default::default()
+            };
+        }
+        sim.reset_episode_given(pose2(&request.start), [request.goal.x, request.goal.y])
+    };
+    let episode = sim.episode();
+    let current = |success, message| ResetEpisodeResponse {
+        success,
+        message,
+        episode: episode.index,
+        start: messages::pose(episode.start),
+        goal: pernav_msgs::geometry_msgs::Point {
+            x: episode.goal[0],
+            y: episode.goal[1],
+            z: 0.0,
+        },
+    };
+    match result {
+        Ok(_) => current(true, String::new()),
+        Err(e) => current(false, e.to_string()),
+    }
+}
+
+pub async fn run(setup: NodeSetup, config: SimConfig, mut world: World) -> Result<()> {
+    if let Some(s) = config.lidar_noise_stddev {
+        world.spec.lidar.noise_stddev = s;
+    }
+    let mut sim = Simulator::new(world, config.seed, config.physics_rate)
+        .context("world has no valid episode")?;
+    let mapping = ros::service_mapping(&config.service_mapping)?;
+
+    let context = ros::context(setup.domain_id)?;
+    let mut node = ros::node(&context, &setup.names)?;
+    tokio::spawn(node.spinner().map_err(|e| anyhow::anyhow!("{e:?}"))?.spin());
+
+    let scan_topic = topic::<LaserScan>(&mut node, &setup, "scan", &SENSOR_PUBLISHER)?;
+    let odom_topic = topic::<Odometry>(&mut node, &setup, "odom", &SENSOR_PUBLISHER)?;
+    let clock_topic = topic::<Clock>(&mut node, &setup, "/clock", &CLOCK)?;
+    let goal_topic = topic::<PoseStamped>(&mut node, &setup, "goal_pose", &LATCHED)?;
+    let cmd_topic = topic::<Twist>(&mut node, &setup, "cmd_vel", &COMMAND)?;
+    let create = |e| anyhow::anyhow!("{e:?}");
+    let out = Outputs {
+        scan: node
+            .create_publisher(&scan_topic, Some(SENSOR_PUBLISHER))
+            .map_err(create)?,
+        odom: node
+            .create_publisher(&odom_topic, Some(SENSOR_PUBLISHER))
+            .map_err(create)?,
+        clock: node
+            .create_publisher(&clock_topic, Some(CLOCK))
+            .map_err(create)?,
+        goal: node
+            .create_publisher(&goal_topic, Some(LATCHED))
+            .map_err(create)?,
+        frames: Frames {
+            odom: config.odom_frame.clone(),
+            base: config.base_frame.clone(),
+            scan: config.scan_frame.clone(),
+        },
+        scan_time: match config.mode {
+            Mode::Realtime => (1.0 / config.scan_rate) as f32,
+            Mode::Lockstep => config.control_period as f32,
+        },
+    };
+    let cmd_sub = node
+        .create_subscription::<Twist>(&cmd_topic, Some(COMMAND))
+        .map_err(create)?;
+    let reset_world_srv = server::<Empty>(&mut node, &setup, mapping, "reset_world")?;
+    let reset_sim_srv = server::<Empty>(&mut node, &setup, mapping, "reset_simulation")?;
+    let reset_episode_srv = server::<ResetEpisode>(&mut node, &setup, mapping, "~/reset_episode")?;
+
+    out.goal(&sim);
+    out.all(&mut sim);
+    info!(episode = sim.episode().index, "ready");
+
+    // The streams borrow the subscription and servers: keep them in this block so all
+    // can be dropped in order afterwards.
+    {
+        let commands = cmd_sub.async_stream();
+        let world_requests = reset_world_srv.receive_request_stream();
+        let sim_requests = reset_sim_srv.receive_request_stream();
+        let episode_requests = reset_episode_srv.receive_request_stream();
+        pin_mut!(commands, world_requests, sim_requests, episode_requests);
+        let shutdown = ros::shutdown_signal().fuse();
+        pin_mut!(shutdown);
+
+        let physics_period = Duration::from_secs_f64(1.0 / config.physics_rate);
+        let mut physics = tokio::time::interval(physics_period);
+        physics.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
+        let realtime = config.mode == Mode::Realtime;
+        let (mut next_scan, mut next_odom) = (0.0f64, 0.0f64);
+
+        loop {
+            tokio::select! {
+                _ = &mut shutdown => break,
+                command = commands.next() => match command {
+                    Some(Ok((twist, _))) => {
+                        let velocity = Velocity { linear: twist.linear.x, angular: twist.angular.z };
+                        if let Err(e) = sim.set_command(velocity) {
+                            warn!("{e}");
+                        }
+                        if !realtime {
+                            sim.step(config.control_period);
+                            out.all(&mut sim);
+                        }
+                    }
+                    Some(Err(e)) => warn!("bad /cmd_vel sample: {e:?}"),
+                    None => break,
+                },
+                _ = physics.tick(), if realtime => {
+                    sim.step(physics_period.as_secs_f64());
+                    out.clock(&sim);
+                    if sim.time() + 1e-9 >= next_odom {
+                        out.odom(&sim);
+                        next_odom = sim.time() + 1.0 / config.odom_rate;
+                    }
+                    if sim.time() + 1e-9 >= next_scan {
+                        out.scan(&mut sim);
+                        next_scan = sim.time() + 1.0 / config.scan_rate;
+                    }
+                }
+                request = world_requests.next() => if let Some(Ok((id, _))) = request {
+                    sim.reset_world();
+                    out.all(&mut sim);
+                    if let Err(e) = reset_world_srv.async_send_response(id, EmptyResponse::default()).await {
+                        warn!("reset_world reply: {e:?}");
+                    }
+                },
+                request = sim_requests.next() => if let Some(Ok((id, _))) = request {
+                    sim.reset_simulation();
+                    (next_scan, next_odom) = (0.0, 0.0);
+                    out.all(&mut sim);
+                    if let Err(e) = reset_sim_srv.async_send_response(id, EmptyResponse::default()).await {
+                        warn!("reset_simulation reply: {e:?}");
+                    }
+                },
+                request = episode_requests.next() => if let Some(Ok((id, request))) = request {
+                    let response = reset_episode(&mut sim, &request);
+                    if response.success {
+                        out.goal(&sim);
+                        out.all(&mut sim);
+                        info!(episode = response.episode, "new episode");
+                    } else {
+                        warn!("reset_episode refused: {}", response.message);
+                    }
+                    if let Err(e) = reset_episode_srv.async_send_response(id, response).await {
+                        warn!("reset_episode reply: {e:?}");
+                    }
+                },
+            }
+        }
+    }
+    info!("shutting down");
+    // Stop the robot in the world we leave, then dispose every DDS entity so peers see the
+    // participant go rather than waiting for its lease to expire.
+    let _ = sim.set_command(Velocity::default());
+    drop((
+        out,
+        cmd_sub,
+        reset_world_srv,
+        reset_sim_srv,
+        reset_episode_srv,
+    ));
+    drop(node);
+    drop(context);
+    tokio::time::sleep(Duration::from_millis(50)).await;
+    Ok(())
+}

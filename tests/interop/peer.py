@@ -1,0 +1,123 @@
+"""An independent ROS 2 peer on PyPI cyclonedds, acting as rclpy code would: typed readers
+and writers on rmw topic names, and service calls in rmw_cyclonedds' wire mapping."""
+
+import math
+import os
+import random
+import signal
+import subprocess
+import time
+
+from cyclonedds.core import Policy, Qos
+from cyclonedds.domain import DomainParticipant
+from cyclonedds.pub import DataWriter
+from cyclonedds.sub import DataReader
+from cyclonedds.topic import Topic
+from cyclonedds.util import duration
+
+RELIABLE = Qos(Policy.Reliability.Reliable(duration(seconds=1)), Policy.History.KeepLast(5))
+BEST_EFFORT = Qos(Policy.Reliability.BestEffort, Policy.History.KeepLast(5))
+LATCHED = Qos(Policy.Reliability.Reliable(duration(seconds=1)), Policy.Durability.TransientLocal,
+              Policy.History.KeepLast(1))
+SERVICE = Qos(Policy.Reliability.Reliable(duration(seconds=1)), Policy.History.KeepLast(10))
+
+
+def random_domain() -> int:
+    """A domain no parallel test uses (0 is left to real ROS graphs)."""
+    return random.SystemRandom().randint(1, 200)
+
+
+class Node:
+    """A managed child process (sim_stub, learner): stopped on exit, SIGTERM then SIGKILL."""
+
+    def __init__(self, argv, domain: int, log_path):
+        env = dict(os.environ, ROS_DOMAIN_ID=str(domain), RUST_LOG=os.environ.get("RUST_LOG", "info,rustdds=warn,ros2_client=warn"))
+        self.log_path = log_path
+        self.log = open(log_path, "w")
+        self.proc = subprocess.Popen([str(a) for a in argv], env=env, stdout=self.log, stderr=subprocess.STDOUT)
+
+    def stop(self, sig=signal.SIGTERM, timeout=5.0) -> int:
+        if self.proc.poll() is None:
+            self.proc.send_signal(sig)
+            try:
+                self.proc.wait(timeout)
+            except subprocess.TimeoutExpired:
+                self.proc.kill()
+                self.proc.wait()
+        self.log.close()
+        return self.proc.returncode
+
+    def output(self) -> str:
+        if not self.log.closed:
+            self.log.flush()
+        return open(self.log_path).read()
+
+
+class Peer:
+    def __init__(self, domain: int):
+        self.dp = DomainParticipant(domain)
+        self.topics = {}
+
+    def topic(self, name, cls):
+        key = (name, cls)
+        if key not in self.topics:
+            self.topics[key] = Topic(self.dp, name, cls)
+        return self.topics[key]
+
+    def reader(self, name, cls, qos=RELIABLE):
+        return DataReader(self.dp, self.topic(name, cls), qos=qos)
+
+    def writer(self, name, cls, qos=RELIABLE):
+        return DataWriter(self.dp, self.topic(name, cls), qos=qos)
+
+
+def wait_for(reader, timeout=10.0, predicate=lambda m: True):
+    """The first sample satisfying `predicate` within `timeout` seconds, else None."""
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        for sample in reader.take(N=50):
+            if predicate(sample):
+                return sample
+        time.sleep(0.005)
+    return None
+
+
+def wait_for_match(writer, timeout=10.0):
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        if writer.get_matched_subscriptions():
+            return True
+        time.sleep(0.05)
+    return False
+
+
+class ServiceClient:
+    """A cyclone-mapping client: requests on rq/<name>Request, replies on rr/<name>Reply."""
+
+    def __init__(self, peer: Peer, service: str, request_cls, response_cls):
+        self.request_cls = request_cls
+        self.writer = peer.writer(f"rq/{service}Request", request_cls, SERVICE)
+        self.reader = peer.reader(f"rr/{service}Reply", response_cls, SERVICE)
+        self.guid = random.SystemRandom().getrandbits(63)
+        self.seq = 0
+
+    def ready(self, timeout=10.0) -> bool:
+        end = time.monotonic() + timeout
+        while time.monotonic() < end:
+            if self.writer.get_matched_subscriptions() and self.reader.get_matched_publications():
+                return True
+            time.sleep(0.05)
+        return False
+
+    def call(self, timeout=10.0, **fields):
+        self.seq += 1
+        self.writer.write(self.request_cls(client_guid=self.guid, sequence_number=self.seq, **fields))
+        return wait_for(self.reader, timeout, lambda r: r.client_guid == self.guid and r.sequence_number == self.seq)
+
+
+def yaw(q) -> float:
+    return math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
+
+
+def stamp(t) -> float:
+    return t.sec + t.nanosec * 1e-9

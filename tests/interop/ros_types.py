@@ -1,0 +1,157 @@
+"""ROS 2 message types as cyclonedds IDL structs, written here from the ROS 2 IDL (not from
+pernav's Rust code), with rmw's DDS type names.
+
+Services use rmw_cyclonedds' wire mapping: a 16-byte request header (client guid, sequence
+number) in front of the request and reply payloads.
+"""
+
+from dataclasses import dataclass, field
+
+import cyclonedds.idl.annotations as annotate
+from cyclonedds.idl import IdlStruct
+from cyclonedds.idl.types import array, float32, float64, int32, int64, sequence, uint8, uint32, uint64
+
+
+@dataclass
+@annotate.final
+class Time(IdlStruct, typename="builtin_interfaces.msg.dds_.Time_"):
+    sec: int32 = 0
+    nanosec: uint32 = 0
+
+
+@dataclass
+@annotate.final
+class Header(IdlStruct, typename="std_msgs.msg.dds_.Header_"):
+    stamp: Time = field(default_factory=Time)
+    frame_id: str = ""
+
+
+@dataclass
+@annotate.final
+class Vector3(IdlStruct, typename="geometry_msgs.msg.dds_.Vector3_"):
+    x: float64 = 0.0
+    y: float64 = 0.0
+    z: float64 = 0.0
+
+
+@dataclass
+@annotate.final
+class Point(IdlStruct, typename="geometry_msgs.msg.dds_.Point_"):
+    x: float64 = 0.0
+    y: float64 = 0.0
+    z: float64 = 0.0
+
+
+@dataclass
+@annotate.final
+class Quaternion(IdlStruct, typename="geometry_msgs.msg.dds_.Quaternion_"):
+    x: float64 = 0.0
+    y: float64 = 0.0
+    z: float64 = 0.0
+    w: float64 = 1.0
+
+
+@dataclass
+@annotate.final
+class Pose(IdlStruct, typename="geometry_msgs.msg.dds_.Pose_"):
+    position: Point = field(default_factory=Point)
+    orientation: Quaternion = field(default_factory=Quaternion)
+
+
+@dataclass
+@annotate.final
+class PoseStamped(IdlStruct, typename="geometry_msgs.msg.dds_.PoseStamped_"):
+    header: Header = field(default_factory=Header)
+    pose: Pose = field(default_factory=Pose)
+
+
+@dataclass
+@annotate.final
+class PoseWithCovariance(IdlStruct, typename="geometry_msgs.msg.dds_.PoseWithCovariance_"):
+    pose: Pose = field(default_factory=Pose)
+    covariance: array[float64, 36] = field(default_factory=lambda: [0.0] * 36)
+
+
+@dataclass
+@annotate.final
+class Twist(IdlStruct, typename="geometry_msgs.msg.dds_.Twist_"):
+    linear: Vector3 = field(default_factory=Vector3)
+    angular: Vector3 = field(default_factory=Vector3)
+
+
+@dataclass
+@annotate.final
+class TwistWithCovariance(IdlStruct, typename="geometry_msgs.msg.dds_.TwistWithCovariance_"):
+    twist: Twist = field(default_factory=Twist)
+    covariance: array[float64, 36] = field(default_factory=lambda: [0.0] * 36)
+
+
+@dataclass
+@annotate.final
+class Odometry(IdlStruct, typename="nav_msgs.msg.dds_.Odometry_"):
+    header: Header = field(default_factory=Header)
+    child_frame_id: str = ""
+    pose: PoseWithCovariance = field(default_factory=PoseWithCovariance)
+    twist: TwistWithCovariance = field(default_factory=TwistWithCovariance)
+
+
+@dataclass
+@annotate.final
+class LaserScan(IdlStruct, typename="sensor_msgs.msg.dds_.LaserScan_"):
+    header: Header = field(default_factory=Header)
+    angle_min: float32 = 0.0
+    angle_max: float32 = 0.0
+    angle_increment: float32 = 0.0
+    time_increment: float32 = 0.0
+    scan_time: float32 = 0.0
+    range_min: float32 = 0.0
+    range_max: float32 = 0.0
+    ranges: sequence[float32] = field(default_factory=list)
+    intensities: sequence[float32] = field(default_factory=list)
+
+
+@dataclass
+@annotate.final
+class Clock(IdlStruct, typename="rosgraph_msgs.msg.dds_.Clock_"):
+    clock: Time = field(default_factory=Time)
+
+
+# rmw_cyclonedds service payloads: header (guid, seq) + the message fields.
+@dataclass
+@annotate.final
+class EmptyRequest(IdlStruct, typename="std_srvs.srv.dds_.Empty_Request_"):
+    client_guid: uint64 = 0
+    sequence_number: int64 = 0
+    structure_needs_at_least_one_member: uint8 = 0
+
+
+@dataclass
+@annotate.final
+class EmptyResponse(IdlStruct, typename="std_srvs.srv.dds_.Empty_Response_"):
+    client_guid: uint64 = 0
+    sequence_number: int64 = 0
+    structure_needs_at_least_one_member: uint8 = 0
+
+
+@dataclass
+@annotate.final
+class ResetEpisodeRequest(IdlStruct, typename="pernav_msgs.srv.dds_.ResetEpisode_Request_"):
+    client_guid: uint64 = 0
+    sequence_number: int64 = 0
+    random: bool = False
+    use_seed: bool = False
+    seed: uint64 = 0
+    start: Pose = field(default_factory=Pose)
+    goal: Point = field(default_factory=Point)
+
+
+@dataclass
+@annotate.final
+class ResetEpisodeResponse(IdlStruct, typename="pernav_msgs.srv.dds_.ResetEpisode_Response_"):
+    client_guid: uint64 = 0
+    sequence_number: int64 = 0
+    success: bool = False
+    message: str = ""
+    episode: uint32 = 0
+    start: Pose = field(default_factory=Pose)
+    goal: Point = field(default_factory=Point)

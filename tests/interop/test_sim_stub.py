@@ -1,0 +1,180 @@
+"""sim_stub against an independent peer (PyPI cyclonedds), on a random ROS_DOMAIN_ID."""
+
+import math
+import signal
+import subprocess
+import time
+
+import pytest
+
+from conftest import ROOT, binary
+from peer import BEST_EFFORT, LATCHED, Node, Peer, ServiceClient, random_domain, stamp, wait_for, wait_for_match, yaw
+from ros_types import Clock, EmptyRequest, EmptyResponse, LaserScan, Odometry, PoseStamped, ResetEpisodeRequest, \
+    ResetEpisodeResponse, Twist, Vector3, Pose, Point, Quaternion
+
+
+@pytest.fixture
+def sim(tmp_path):
+    """Starts sim_stub with extra args on a fresh domain; yields (domain, peer, node)."""
+    started = []
+
+    def start(*args, world="paper"):
+        domain = random_domain()
+        node = Node([binary("sim_stub"), "--world", world, "--domain-id", domain, *args], domain,
+                    tmp_path / f"sim_stub_{len(started)}.log")
+        started.append(node)
+        return domain, Peer(domain), node
+
+    yield start
+    for node in started:
+        node.stop()
+
+
+def test_scan_odom_and_clock_follow_the_contract(sim):
+    _, peer, node = sim("--mode", "realtime")
+    scans = peer.reader("rt/scan", LaserScan, BEST_EFFORT)  # a SensorDataQoS subscriber
+    odoms = peer.reader("rt/odom", Odometry)
+    clocks = peer.reader("rt/clock", Clock, BEST_EFFORT)
+    got_scans, got_odoms, latest_clock = [], [], -1.0
+    end = time.monotonic() + 20
+    while time.monotonic() < end and (len(got_scans) < 8 or len(got_odoms) < 8):
+        for c in clocks.take(N=100):
+            latest_clock = max(latest_clock, stamp(c.clock))
+        for s in scans.take(N=10):
+            got_scans.append(s)
+            # A scan is never stamped ahead of the clock it was published with.
+            assert stamp(s.header.stamp) <= latest_clock + 0.05
+        got_odoms += odoms.take(N=10)
+        time.sleep(0.01)
+    assert len(got_scans) >= 8 and len(got_odoms) >= 8, node.output()
+    s = got_scans[-1]
+    assert len(s.ranges) == 360
+    assert abs(s.angle_increment * len(s.ranges) - 2 * math.pi) < 1e-4
+    assert abs(s.angle_max - (s.angle_min + s.angle_increment * 359)) < 1e-4
+    assert s.header.frame_id == "base_scan"
+    assert (s.range_min, round(s.range_max, 3)) == (pytest.approx(0.12), 3.5)
+    assert all(math.isinf(r) or s.range_min <= r <= s.range_max for r in s.ranges)
+    assert any(not math.isinf(r) for r in s.ranges)
+    o = got_odoms[-1]
+    assert (o.header.frame_id, o.child_frame_id) == ("odom", "base_footprint")
+    assert len(o.pose.covariance) == 36
+    # Sim-time stamps: increasing, scans 0.1 s of sim time apart (10 Hz).
+    stamps = [stamp(x.header.stamp) for x in got_scans]
+    assert all(b > a for a, b in zip(stamps, stamps[1:]))
+    gaps = [b - a for a, b in zip(stamps, stamps[1:])]
+    assert min(gaps) >= 0.099 and sorted(gaps)[len(gaps) // 2] == pytest.approx(0.1, abs=0.021)
+
+
+def step(cmd_writer, odoms, last_stamp, v, w):
+    """Lockstep: one command, then the odometry stamped after it."""
+    cmd_writer.write(Twist(linear=Vector3(x=v), angular=Vector3(z=w)))
+    o = wait_for(odoms, 5.0, lambda m: stamp(m.header.stamp) > last_stamp + 1e-6)
+    assert o is not None, "no odometry after a command in lockstep mode"
+    return o
+
+
+def test_cmd_vel_moves_odometry_as_the_kinematics_predict(sim):
+    _, peer, node = sim("--mode", "lockstep", world="empty")
+    odoms = peer.reader("rt/odom", Odometry)
+    cmd = peer.writer("rt/cmd_vel", Twist)
+    assert wait_for_match(cmd), node.output()
+    # Lockstep publishes only after a command or a reset: a zero command gives the start state.
+    first = step(cmd, odoms, -1.0, 0.0, 0.0)
+    # Spin up (acceleration limits), then 20 steps of 0.1 s at constant (v, w).
+    v, w = 0.15, 0.4
+    o = first
+    for _ in range(5):
+        o = step(cmd, odoms, stamp(o.header.stamp), v, w)
+    t0, x0, y0, th0 = stamp(o.header.stamp), o.pose.pose.position.x, o.pose.pose.position.y, yaw(o.pose.pose.orientation)
+    for _ in range(20):
+        o = step(cmd, odoms, stamp(o.header.stamp), v, w)
+    dt = stamp(o.header.stamp) - t0
+    assert dt == pytest.approx(2.0, abs=1e-6)
+    r = v / w
+    # Closed-form unicycle arc.
+    x = x0 + r * (math.sin(th0 + w * dt) - math.sin(th0))
+    y = y0 - r * (math.cos(th0 + w * dt) - math.cos(th0))
+    assert o.pose.pose.position.x == pytest.approx(x, abs=1e-6)
+    assert o.pose.pose.position.y == pytest.approx(y, abs=1e-6)
+    assert math.remainder(yaw(o.pose.pose.orientation) - (th0 + w * dt), 2 * math.pi) == pytest.approx(0, abs=1e-6)
+    assert (o.twist.twist.linear.x, o.twist.twist.angular.z) == (pytest.approx(v), pytest.approx(w))
+
+
+def test_reset_services_in_cyclone_mapping(sim):
+    _, peer, node = sim("--mode", "lockstep", "--ros-args", "-p", "service_mapping:=cyclone")
+    odoms = peer.reader("rt/odom", Odometry)
+    goals = peer.reader("rt/goal_pose", PoseStamped, LATCHED)
+    cmd = peer.writer("rt/cmd_vel", Twist)
+    reset_world = ServiceClient(peer, "reset_world", EmptyRequest, EmptyResponse)
+    reset_episode = ServiceClient(peer, "sim_stub/reset_episode", ResetEpisodeRequest, ResetEpisodeResponse)
+    assert wait_for_match(cmd) and reset_world.ready() and reset_episode.ready(), node.output()
+    start = step(cmd, odoms, -1.0, 0.0, 0.0)
+    first_goal = wait_for(goals, 10.0)
+    assert first_goal is not None, "goal_pose is transient local: a late reader gets it"
+    o = start
+    for _ in range(10):
+        o = step(cmd, odoms, stamp(o.header.stamp), 0.2, 0.3)
+    moved = math.hypot(o.pose.pose.position.x - start.pose.pose.position.x, o.pose.pose.position.y - start.pose.pose.position.y)
+    assert moved > 0.1
+
+    assert reset_world.call() is not None, node.output()
+    back = wait_for(odoms, 5.0)
+    assert back is not None
+    assert back.pose.pose.position.x == pytest.approx(start.pose.pose.position.x, abs=1e-9)
+    assert back.pose.pose.position.y == pytest.approx(start.pose.pose.position.y, abs=1e-9)
+    assert yaw(back.pose.pose.orientation) == pytest.approx(yaw(start.pose.pose.orientation), abs=1e-9)
+    assert back.twist.twist.linear.x == 0.0
+
+    # A seeded random episode: success, a new goal on /goal_pose, the same episode for the same seed.
+    r1 = reset_episode.call(random=True, use_seed=True, seed=42)
+    assert r1 is not None and r1.success, r1
+    g = wait_for(goals, 5.0)
+    assert g is not None and (g.pose.position.x, g.pose.position.y) == (pytest.approx(r1.goal.x), pytest.approx(r1.goal.y))
+    r2 = reset_episode.call(random=True, use_seed=True, seed=42)
+    assert r2.success and r2.episode == r1.episode + 1
+    assert (r2.start.position.x, r2.goal.y) == (r1.start.position.x, r1.goal.y)
+    at = wait_for(odoms, 5.0, lambda m: abs(m.pose.pose.position.x - r2.start.position.x) < 1e-9)
+    assert at is not None, "odometry shows the new start"
+
+    # A start inside an obstacle (the circle at (0.6, -0.6)) is refused and changes nothing.
+    bad = reset_episode.call(random=False, start=Pose(position=Point(x=0.6, y=-0.6)), goal=Point(x=2.5, y=2.5))
+    assert bad is not None and not bad.success and "obstacle" in bad.message, bad
+    assert bad.episode == r2.episode
+    o = step(cmd, odoms, -1.0, 0.0, 0.0)
+    assert o.pose.pose.position.x == pytest.approx(r2.start.position.x, abs=1e-9)
+    # A given, valid episode is taken as is.
+    ok = reset_episode.call(random=False, start=Pose(position=Point(x=-2.5, y=2.5), orientation=Quaternion(z=0.0, w=1.0)),
+                            goal=Point(x=2.5, y=-2.5))
+    assert ok.success and ok.episode == r2.episode + 1 and ok.goal.x == 2.5
+
+
+def test_sigterm_exits_cleanly(sim):
+    _, peer, node = sim("--mode", "realtime", world="empty")
+    scans = peer.reader("rt/scan", LaserScan, BEST_EFFORT)
+    assert wait_for(scans, 10.0) is not None, node.output()
+    t = time.monotonic()
+    assert node.stop(signal.SIGTERM) == 0, node.output()
+    assert time.monotonic() - t < 3.0
+    assert "shutting down" in node.output()
+
+
+@pytest.mark.parametrize("args, needle", [
+    (["--ros-args", "-p", "physics_rate:=-5"], "physics_rate"),
+    (["--ros-args", "-p", "mode:=turbo"], "mode"),
+    (["--ros-args", "-p", "bogus_param:=1"], "bogus_param"),
+    (["--ros-args", "-p", "service_mapping:=zenoh"], "service_mapping"),
+    (["--world", "/nonexistent/world.yaml"], "world"),
+    (["--domain-id", "999"], "domain"),
+])
+def test_bad_parameters_are_refused_with_the_field_named(args, needle):
+    done = subprocess.run([binary("sim_stub"), *map(str, args)], capture_output=True, text=True, timeout=30)
+    assert done.returncode != 0
+    assert needle in done.stderr, done.stderr
+    assert "panicked" not in done.stderr
+
+
+def test_bad_world_file_is_refused_with_the_field_named(tmp_path):
+    world = tmp_path / "w.yaml"
+    world.write_text((ROOT / "params/worlds/empty.yaml").read_text() + "obstacles:\n  - circle: {center: [0, 0], radius: -1}\n")
+    done = subprocess.run([binary("sim_stub"), "--world", world], capture_output=True, text=True, timeout=30)
+    assert done.returncode != 0 and "obstacles[0].radius" in done.stderr, done.stderr

@@ -152,7 +152,7 @@ pub async fn run(setup: NodeSetup, config: SimConfig, mut world: World) -> Resul
 
     let context = ros::context(setup.domain_id)?;
     let mut node = ros::node(&context, &setup.names)?;
-    tokio::spawn(node.spinner().map_err(|e| anyhow::anyhow!("{e:?}"))?.spin());
+    let spinner = tokio::spawn(node.spinner().map_err(|e| anyhow::anyhow!("{e:?}"))?.spin());
 
     let scan_topic = topic::<LaserScan>(&mut node, &setup, "scan", &SENSOR_PUBLISHER)?;
     let odom_topic = topic::<Odometry>(&mut node, &setup, "odom", &SENSOR_PUBLISHER)?;
@@ -282,7 +282,9 @@ pub async fn run(setup: NodeSetup, config: SimConfig, mut world: World) -> Resul
         reset_sim_srv,
         reset_episode_srv,
     ));
+    // Dropping the node tells the spinner to stop; its readers must go before the context.
     drop(node);
+    let _ = tokio::time::timeout(Duration::from_secs(1), spinner).await;
     drop(context);
     tokio::time::sleep(Duration::from_millis(50)).await;
     Ok(())

@@ -64,10 +64,12 @@ impl Outputs {
         }
     }
     /// Everything, stamped with the current sim time (after a step or a reset).
+    /// Odometry before the scan: a lockstep client waits for the scan and then finds the
+    /// odometry of the same stamp already there.
     fn all(&self, sim: &mut Simulator) {
-        self.clock(sim);
         self.odom(sim);
         self.scan(sim);
+        self.clock(sim);
     }
 }
 

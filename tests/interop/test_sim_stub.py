@@ -178,3 +178,10 @@ def test_bad_world_file_is_refused_with_the_field_named(tmp_path):
     world.write_text((ROOT / "params/worlds/empty.yaml").read_text() + "obstacles:\n  - circle: {center: [0, 0], radius: -1}\n")
     done = subprocess.run([binary("sim_stub"), "--world", world], capture_output=True, text=True, timeout=30)
     assert done.returncode != 0 and "obstacles[0].radius" in done.stderr, done.stderr
+
+
+def test_shipped_params_file_and_overrides_resolve():
+    done = subprocess.run([binary("sim_stub"), "--params", ROOT / "params/sim_stub.yaml", "--print-config", "--mode", "lockstep",
+                           "--ros-args", "-p", "seed:=7", "-p", "world:=corridor"], capture_output=True, text=True, timeout=30)
+    assert done.returncode == 0, done.stderr
+    assert "mode: lockstep" in done.stdout and "seed: 7" in done.stdout and "world: corridor" in done.stdout

@@ -1,0 +1,342 @@
+//! The agent: DQN (Mnih et al. 2015) or Double DQN (van Hasselt et al. 2016, paper eq. 3)
+//! with an online and a target [`QNetwork`], trained on replay batches with the paper's
+//! squared TD loss (eq. 4) or Huber, weighted by PER's importance-sampling weights.
+
+use rand::{Rng, RngCore};
+use serde::{Deserialize, Serialize};
+use tch::{Device, Kind, Reduction, Tensor, nn, nn::Module, nn::OptimizerConfig};
+
+use crate::{QNetwork, replay::Batch};
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "lowercase")]
+pub enum Algorithm {
+    /// Target max_a' Q(s', a'; θ⁻).
+    Dqn,
+    /// Target Q(s', argmax_a' Q(s', a'; θ); θ⁻), eq. 3.
+    Ddqn,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Loss {
+    /// Squared TD error, the paper's eq. 4.
+    Mse,
+    /// Huber (smooth L1), as in the DQN papers' error clipping.
+    Huber,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Optimizer {
+    Adam,
+    Rmsprop,
+}
+
+/// How θ⁻ follows θ.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase", deny_unknown_fields)]
+pub enum TargetUpdate {
+    /// Hard copy every `every` gradient steps.
+    Hard { every: u64 },
+    /// θ⁻ ← τθ + (1 − τ)θ⁻ after every gradient step.
+    Polyak { tau: f64 },
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct AgentConfig {
+    pub algorithm: Algorithm,
+    /// Discount γ.
+    pub gamma: f64,
+    pub learning_rate: f64,
+    pub optimizer: Optimizer,
+    pub loss: Loss,
+    /// Max global gradient norm (0 = no clipping).
+    pub grad_clip_norm: f64,
+    pub target_update: TargetUpdate,
+}
+
+impl Default for AgentConfig {
+    fn default() -> Self {
+        Self {
+            algorithm: Algorithm::Ddqn,
+            gamma: 0.99,
+            learning_rate: 5e-4,
+            optimizer: Optimizer::Adam,
+            loss: Loss::Huber,
+            grad_clip_norm: 10.0,
+            target_update: TargetUpdate::Hard { every: 500 },
+        }
+    }
+}
+
+/// What one gradient step reports.
+#[derive(Clone, Debug, PartialEq)]
+pub struct TrainStats {
+    pub loss: f64,
+    pub mean_q: f64,
+    /// δ_i per batch row (eq. 5 with the algorithm's target), for priorities.
+    pub td_errors: Vec<f32>,
+}
+
+/// y = r + γ (1 − terminal) · Q_target(s', a*), with a* chosen by the target net (DQN) or the
+/// online net (DDQN, eq. 3). All inputs `[B]` or `[B, A]`; returns `[B]`.
+pub fn td_target(
+    algorithm: Algorithm,
+    gamma: f64,
+    rewards: &Tensor,
+    terminals: &Tensor,
+    next_q_online: &Tensor,
+    next_q_target: &Tensor,
+) -> Tensor {
+    let next_value = match algorithm {
+        Algorithm::Dqn => next_q_target.max_dim(1, false).0, // [B]
+        // The one line where DDQN differs: the online net selects a', the target net evaluates it.
+        Algorithm::Ddqn => next_q_target
+            .gather(1, &next_q_online.argmax(1, true), false)
+            .squeeze_dim(1), // [B]
+    };
+    // CRUCIAL: no bootstrap past a real end (goal, collision); a timeout still bootstraps.
+    rewards + gamma * (1.0 - terminals) * next_value
+}
+
+pub struct Agent {
+    pub config: AgentConfig,
+    pub device: Device,
+    pub online_vars: nn::VarStore,
+    pub target_vars: nn::VarStore,
+    online: QNetwork,
+    target: QNetwork,
+    optimizer: nn::Optimizer,
+    obs_dim: i64,
+    n_actions: i64,
+    /// Gradient steps taken.
+    pub updates: u64,
+}
+
+impl Agent {
+    /// # Errors
+    /// libtorch cannot build the optimizer.
+    pub fn new(
+        config: AgentConfig,
+        obs_dim: usize,
+        n_actions: usize,
+        device: Device,
+    ) -> Result<Self, tch::TchError> {
+        let (obs_dim, n_actions) = (obs_dim as i64, n_actions as i64);
+        let online_vars = nn::VarStore::new(device);
+        let online = QNetwork::new(&online_vars.root(), obs_dim, n_actions);
+        let mut target_vars = nn::VarStore::new(device);
+        let target = QNetwork::new(&target_vars.root(), obs_dim, n_actions);
+        target_vars.copy(&online_vars)?;
+        target_vars.freeze();
+        let optimizer = match config.optimizer {
+            Optimizer::Adam => nn::Adam::default().build(&online_vars, config.learning_rate)?,
+            Optimizer::Rmsprop => {
+                nn::RmsProp::default().build(&online_vars, config.learning_rate)?
+            }
+        };
+        Ok(Self {
+            config,
+            device,
+            online_vars,
+            target_vars,
+            online,
+            target,
+            optimizer,
+            obs_dim,
+            n_actions,
+            updates: 0,
+        })
+    }
+
+    /// Q(s, ·; θ) for one observation.
+    pub fn q_values(&self, observation: &[f32]) -> Vec<f32> {
+        tch::no_grad(|| {
+            let x = Tensor::from_slice(observation)
+                .to_device(self.device)
+                .view([1, self.obs_dim]);
+            let q = self
+                .online
+                .forward(&x)
+                .view([self.n_actions])
+                .to_device(Device::Cpu);
+            Vec::<f32>::try_from(&q).unwrap_or_default()
+        })
+    }
+
+    /// The greedy action.
+    pub fn greedy(&self, observation: &[f32]) -> i64 {
+        let q = self.q_values(observation);
+        q.iter()
+            .enumerate()
+            .max_by(|a, b| a.1.total_cmp(b.1))
+            .map_or(0, |(i, _)| i as i64)
+    }
+
+    /// ε-greedy: a uniformly random action with probability ε, else the greedy one.
+    pub fn act(&self, observation: &[f32], epsilon: f64, rng: &mut dyn RngCore) -> i64 {
+        if rng.random::<f64>() < epsilon {
+            rng.random_range(0..self.n_actions)
+        } else {
+            self.greedy(observation)
+        }
+    }
+
+    /// One gradient step on `batch` (the narrow `train()`: everything else is the loop's).
+    pub fn train(&mut self, batch: &Batch) -> TrainStats {
+        let b = batch.len() as i64;
+        let to =
+            |v: &[f32], shape: &[i64]| Tensor::from_slice(v).to_device(self.device).view(shape);
+        let observations = to(&batch.observations, &[b, self.obs_dim]); // [B, D]
+        let next_observations = to(&batch.next_observations, &[b, self.obs_dim]); // [B, D]
+        let actions = Tensor::from_slice(&batch.actions)
+            .to_device(self.device)
+            .view([b, 1]); // [B, 1]
+        let rewards = to(&batch.rewards, &[b]); // [B]
+        let terminals = to(&batch.terminals, &[b]); // [B]
+        let weights = to(&batch.weights, &[b]); // [B]
+
+        let target = tch::no_grad(|| {
+            let next_q_target = self.target.forward(&next_observations); // [B, A]
+            let next_q_online = match self.config.algorithm {
+                Algorithm::Ddqn => self.online.forward(&next_observations), // [B, A]
+                Algorithm::Dqn => next_q_target.shallow_clone(),
+            };
+            td_target(
+                self.config.algorithm,
+                self.config.gamma,
+                &rewards,
+                &terminals,
+                &next_q_online,
+                &next_q_target,
+            )
+        }); // [B]
+        let q = self
+            .online
+            .forward(&observations)
+            .gather(1, &actions, false)
+            .squeeze_dim(1); // [B]
+        let td = &target - &q; // [B]
+        let elementwise = match self.config.loss {
+            Loss::Mse => q.mse_loss(&target, Reduction::None),
+            Loss::Huber => q.huber_loss(&target, Reduction::None, 1.0),
+        };
+        // IS weights (all 1 for uniform replay) correct PER's sampling bias, eq. 7.
+        let loss = (elementwise * &weights).mean(Kind::Float);
+        self.optimizer.zero_grad();
+        loss.backward();
+        if self.config.grad_clip_norm > 0.0 {
+            self.optimizer.clip_grad_norm(self.config.grad_clip_norm);
+        }
+        self.optimizer.step();
+        self.updates += 1;
+        self.follow_target();
+
+        let td_errors =
+            Vec::<f32>::try_from(&td.detach().to_device(Device::Cpu)).unwrap_or_default();
+        TrainStats {
+            loss: loss.double_value(&[]),
+            mean_q: q.mean(Kind::Float).double_value(&[]),
+            td_errors,
+        }
+    }
+
+    fn follow_target(&mut self) {
+        match self.config.target_update {
+            TargetUpdate::Hard { every } => {
+                if every > 0 && self.updates % every == 0 {
+                    let _ = self.target_vars.copy(&self.online_vars);
+                }
+            }
+            TargetUpdate::Polyak { tau } => tch::no_grad(|| {
+                let online = self.online_vars.variables();
+                for (name, mut t) in self.target_vars.variables() {
+                    if let Some(o) = online.get(&name) {
+                        t.copy_(&(o * tau + &t * (1.0 - tau)));
+                    }
+                }
+            }),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn dqn_and_ddqn_targets_match_hand_computation() {
+        // Two transitions, three actions.
+        let rewards = Tensor::from_slice(&[1.0f32, -1.0]);
+        let terminals = Tensor::from_slice(&[0.0f32, 1.0]);
+        let next_q_online = Tensor::from_slice(&[1.0f32, 3.0, 2.0, 0.0, 0.0, 9.0]).view([2, 3]);
+        let next_q_target = Tensor::from_slice(&[5.0f32, 4.0, 6.0, 7.0, 7.0, 7.0]).view([2, 3]);
+        let gamma = 0.9;
+        // DQN: 1 + 0.9 · max(5, 4, 6) = 6.4; terminal row: −1.
+        let dqn = td_target(
+            Algorithm::Dqn,
+            gamma,
+            &rewards,
+            &terminals,
+            &next_q_online,
+            &next_q_target,
+        );
+        // DDQN: online argmax is action 1, target value 4 → 1 + 0.9 · 4 = 4.6; terminal row: −1.
+        let ddqn = td_target(
+            Algorithm::Ddqn,
+            gamma,
+            &rewards,
+            &terminals,
+            &next_q_online,
+            &next_q_target,
+        );
+        let dqn = Vec::<f32>::try_from(&dqn).unwrap();
+        let ddqn = Vec::<f32>::try_from(&ddqn).unwrap();
+        assert!(
+            (dqn[0] - 6.4).abs() < 1e-6 && (dqn[1] + 1.0).abs() < 1e-6,
+            "{dqn:?}"
+        );
+        assert!(
+            (ddqn[0] - 4.6).abs() < 1e-6 && (ddqn[1] + 1.0).abs() < 1e-6,
+            "{ddqn:?}"
+        );
+    }
+
+    #[test]
+    fn a_train_step_reduces_the_td_error_on_its_batch() {
+        tch::manual_seed(0);
+        let mut agent = Agent::new(
+            AgentConfig {
+                loss: Loss::Mse,
+                ..Default::default()
+            },
+            4,
+            3,
+            Device::Cpu,
+        )
+        .unwrap();
+        let batch = Batch {
+            indices: vec![0, 1],
+            observations: vec![0.1, 0.2, 0.3, 0.4, -0.1, 0.0, 0.5, 0.2],
+            actions: vec![2, 0],
+            rewards: vec![1.0, -1.0],
+            next_observations: vec![0.0; 8],
+            terminals: vec![1.0, 1.0],
+            weights: vec![1.0, 1.0],
+        };
+        let first = agent.train(&batch);
+        for _ in 0..50 {
+            agent.train(&batch);
+        }
+        let last = agent.train(&batch);
+        assert!(
+            last.loss < 0.1 * first.loss,
+            "{} -> {}",
+            first.loss,
+            last.loss
+        );
+        assert_eq!(last.td_errors.len(), 2);
+    }
+}

@@ -1,0 +1,11 @@
+//! The environment side, written once for every transport: observation from `/scan` and
+//! `/odom` plus the goal, the discrete action table, reward and termination. The learner
+//! computes all of it from messages, so it runs unchanged on Gazebo or a real robot.
+
+pub mod action;
+pub mod observation;
+pub mod reward;
+
+pub use action::ActionTable;
+pub use observation::{Observation, ObservationConfig};
+pub use reward::{Outcome, RewardConfig, StepJudge};

@@ -1,0 +1,121 @@
+//! Reward and termination from observations alone: goal reached (distance below a
+//! threshold), collision (minimum range below a threshold), timeout (step limit).
+
+use serde::{Deserialize, Serialize};
+
+use super::Observation;
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RewardConfig {
+    /// Reward on reaching the goal.
+    pub goal: f64,
+    /// Reward (negative) on collision.
+    pub collision: f64,
+    /// Reward per metre of progress toward the goal.
+    pub progress: f64,
+    /// Reward added every step (negative: a time penalty).
+    pub step: f64,
+    /// Goal reached when closer than this, metres.
+    pub goal_distance: f64,
+    /// Collision when any range is below this, metres (from the lidar at the robot centre).
+    pub collision_distance: f64,
+    /// Episode step limit (timeout).
+    pub max_steps: u32,
+}
+
+impl Default for RewardConfig {
+    fn default() -> Self {
+        Self {
+            goal: 10.0,
+            collision: -10.0,
+            progress: 20.0,
+            step: -0.02,
+            goal_distance: 0.2,
+            collision_distance: 0.15,
+            max_steps: 400,
+        }
+    }
+}
+
+/// How a step ended the episode, if it did.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Outcome {
+    Running,
+    Goal,
+    Collision,
+    Timeout,
+}
+
+impl Outcome {
+    /// Terminal for bootstrapping: goal and collision end the MDP; a timeout does not.
+    pub fn is_terminal(self) -> bool {
+        matches!(self, Outcome::Goal | Outcome::Collision)
+    }
+    pub fn is_done(self) -> bool {
+        self != Outcome::Running
+    }
+}
+
+/// Judges each step of an episode.
+#[derive(Clone, Debug)]
+pub struct StepJudge {
+    pub config: RewardConfig,
+}
+
+impl StepJudge {
+    /// Reward and outcome of the step `before → after`, the `steps`-th of the episode.
+    pub fn judge(&self, before: &Observation, after: &Observation, steps: u32) -> (f64, Outcome) {
+        let c = &self.config;
+        if after.goal_distance < c.goal_distance {
+            return (c.goal, Outcome::Goal);
+        }
+        if after.min_range < c.collision_distance {
+            return (c.collision, Outcome::Collision);
+        }
+        let reward = c.progress * (before.goal_distance - after.goal_distance) + c.step;
+        let outcome = if steps >= c.max_steps {
+            Outcome::Timeout
+        } else {
+            Outcome::Running
+        };
+        (reward, outcome)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn obs(goal_distance: f64, min_range: f64) -> Observation {
+        Observation {
+            features: vec![],
+            min_range,
+            goal_distance,
+            goal_heading: 0.0,
+        }
+    }
+
+    #[test]
+    fn goal_collision_timeout_and_progress() {
+        let j = StepJudge {
+            config: RewardConfig::default(),
+        };
+        assert_eq!(
+            j.judge(&obs(1.0, 1.0), &obs(0.1, 1.0), 3),
+            (10.0, Outcome::Goal)
+        );
+        assert_eq!(
+            j.judge(&obs(1.0, 1.0), &obs(0.9, 0.1), 3),
+            (-10.0, Outcome::Collision)
+        );
+        let (r, o) = j.judge(&obs(1.0, 1.0), &obs(0.9, 1.0), 3);
+        assert!((r - (20.0 * 0.1 - 0.02)).abs() < 1e-12 && o == Outcome::Running);
+        assert_eq!(
+            j.judge(&obs(1.0, 1.0), &obs(1.0, 1.0), 400).1,
+            Outcome::Timeout
+        );
+        assert!(!Outcome::Timeout.is_terminal() && Outcome::Collision.is_terminal());
+    }
+}

@@ -1,0 +1,67 @@
+//! Experience replay (Lin 1992; prioritized: Schaul et al. 2016, "Prioritized Experience
+//! Replay"): a ring buffer of [`Transition`]s sampled uniformly or in proportion to
+//! priority, behind one [`ReplayBuffer`] interface.
+
+mod prioritized;
+mod storage;
+mod sum_tree;
+mod uniform;
+
+pub use prioritized::{Prioritized, PrioritizedConfig};
+pub use storage::Storage;
+pub use sum_tree::SumTree;
+pub use uniform::Uniform;
+
+use rand::RngCore;
+
+/// One step of experience (s, a, r, s', terminal).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Transition {
+    pub observation: Vec<f32>,
+    pub action: i64,
+    pub reward: f32,
+    pub next_observation: Vec<f32>,
+    /// True only when the episode really ended (goal or collision): no bootstrap from s'.
+    /// A timeout is not terminal — the state had a future, we just stopped watching.
+    pub terminal: bool,
+}
+
+/// A sampled minibatch: flat row-major arrays ready to become tensors.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Batch {
+    /// Buffer slots, for priority updates.
+    pub indices: Vec<usize>,
+    pub observations: Vec<f32>,      // [B * obs_dim]
+    pub actions: Vec<i64>,           // [B]
+    pub rewards: Vec<f32>,           // [B]
+    pub next_observations: Vec<f32>, // [B * obs_dim]
+    pub terminals: Vec<f32>,         // [B], 1.0 = no bootstrap
+    /// Importance-sampling weights (all 1 for uniform replay), eq. 7.
+    pub weights: Vec<f32>, // [B]
+}
+
+impl Batch {
+    pub fn len(&self) -> usize {
+        self.indices.len()
+    }
+    pub fn is_empty(&self) -> bool {
+        self.indices.is_empty()
+    }
+}
+
+/// What the agent needs from a replay memory.
+pub trait ReplayBuffer: Send {
+    fn push(&mut self, transition: Transition);
+    fn len(&self) -> usize;
+    fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+    fn capacity(&self) -> usize;
+    /// Samples `batch_size` transitions; `progress` in [0, 1] is the fraction of training
+    /// done (PER anneals β with it).
+    fn sample(&mut self, batch_size: usize, progress: f64, rng: &mut dyn RngCore) -> Batch;
+    /// Feeds back |δ| for the sampled slots (PER); uniform replay ignores it.
+    fn update_priorities(&mut self, indices: &[usize], td_errors: &[f32]);
+    /// The underlying storage, for checkpoints.
+    fn storage(&self) -> &Storage;
+}

@@ -1,0 +1,102 @@
+//! The ring buffer itself: flat arrays of observations, actions, rewards and flags.
+
+use serde::{Deserialize, Serialize};
+
+use super::{Batch, Transition};
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Storage {
+    capacity: usize,
+    obs_dim: usize,
+    /// Next slot to write.
+    cursor: usize,
+    len: usize,
+    observations: Vec<f32>,
+    next_observations: Vec<f32>,
+    actions: Vec<i64>,
+    rewards: Vec<f32>,
+    terminals: Vec<f32>,
+}
+
+impl Storage {
+    pub fn new(capacity: usize, obs_dim: usize) -> Self {
+        assert!(capacity > 0, "replay capacity must be positive");
+        Self {
+            capacity,
+            obs_dim,
+            cursor: 0,
+            len: 0,
+            observations: vec![0.0; capacity * obs_dim],
+            next_observations: vec![0.0; capacity * obs_dim],
+            actions: vec![0; capacity],
+            rewards: vec![0.0; capacity],
+            terminals: vec![0.0; capacity],
+        }
+    }
+
+    pub fn capacity(&self) -> usize {
+        self.capacity
+    }
+    pub fn len(&self) -> usize {
+        self.len
+    }
+    pub fn is_empty(&self) -> bool {
+        self.len == 0
+    }
+    pub fn obs_dim(&self) -> usize {
+        self.obs_dim
+    }
+
+    /// Writes `t` over the oldest slot once full; returns the slot written.
+    pub fn push(&mut self, t: &Transition) -> usize {
+        assert_eq!(t.observation.len(), self.obs_dim, "observation size");
+        assert_eq!(
+            t.next_observation.len(),
+            self.obs_dim,
+            "next observation size"
+        );
+        let slot = self.cursor;
+        let row = slot * self.obs_dim..(slot + 1) * self.obs_dim;
+        self.observations[row.clone()].copy_from_slice(&t.observation);
+        self.next_observations[row].copy_from_slice(&t.next_observation);
+        self.actions[slot] = t.action;
+        self.rewards[slot] = t.reward;
+        self.terminals[slot] = if t.terminal { 1.0 } else { 0.0 };
+        self.cursor = (self.cursor + 1) % self.capacity;
+        self.len = (self.len + 1).min(self.capacity);
+        slot
+    }
+
+    pub fn get(&self, slot: usize) -> Transition {
+        let row = slot * self.obs_dim..(slot + 1) * self.obs_dim;
+        Transition {
+            observation: self.observations[row.clone()].to_vec(),
+            action: self.actions[slot],
+            reward: self.rewards[slot],
+            next_observation: self.next_observations[row].to_vec(),
+            terminal: self.terminals[slot] > 0.5,
+        }
+    }
+
+    /// Gathers `indices` into a batch with the given IS weights.
+    pub fn gather(&self, indices: Vec<usize>, weights: Vec<f32>) -> Batch {
+        let d = self.obs_dim;
+        let mut b = Batch {
+            observations: Vec::with_capacity(indices.len() * d),
+            next_observations: Vec::with_capacity(indices.len() * d),
+            ..Batch::default()
+        };
+        for &i in &indices {
+            b.observations
+                .extend_from_slice(&self.observations[i * d..(i + 1) * d]);
+            b.next_observations
+                .extend_from_slice(&self.next_observations[i * d..(i + 1) * d]);
+            b.actions.push(self.actions[i]);
+            b.rewards.push(self.rewards[i]);
+            b.terminals.push(self.terminals[i]);
+        }
+        b.indices = indices;
+        b.weights = weights;
+        b
+    }
+}

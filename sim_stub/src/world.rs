@@ -86,6 +86,8 @@ pub struct EpisodeSpec {
     pub min_separation: f64,
     /// Free space required around the robot disc at the start and around the goal, metres.
     pub clearance: f64,
+    /// Range of start headings `[min, max]`, rad (default: any heading).
+    pub start_yaw: [f64; 2],
 }
 
 impl Default for EpisodeSpec {
@@ -93,6 +95,7 @@ impl Default for EpisodeSpec {
         Self {
             min_separation: 1.0,
             clearance: 0.1,
+            start_yaw: [-std::f64::consts::PI, std::f64::consts::PI],
         }
     }
 }
@@ -235,6 +238,10 @@ impl World {
             }
         }
 
+        let [yaw_min, yaw_max] = spec.episode.start_yaw;
+        if !(yaw_min.is_finite() && yaw_max.is_finite() && yaw_min <= yaw_max) {
+            return Err(invalid("episode.start_yaw".into(), format!("must be finite [min, max] with min <= max, got {:?}", spec.episode.start_yaw)));
+        }
         let mut shapes: Vec<(Pose, SharedShape)> = Vec::new();
         for (i, wall) in spec.walls.iter().enumerate() {
             let field = format!("walls[{i}]");

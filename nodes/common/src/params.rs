@@ -113,6 +113,20 @@ impl Parameters {
         Ok(())
     }
 
+    /// These parameters laid over `base` (e.g. a profile's defaults), nested keys merged.
+    pub fn over(&self, base: Value) -> Parameters {
+        let mut values = match base {
+            Value::Mapping(m) => m,
+            _ => Mapping::new(),
+        };
+        for (k, v) in &self.values {
+            if let Some(k) = k.as_str() {
+                set_path(&mut values, k, v.clone());
+            }
+        }
+        Parameters { values }
+    }
+
     /// Sets a value unless one is already there (CLI flags below files and `-p`).
     pub fn set_default(&mut self, name: &str, value: Value) {
         if get_path(&self.values, name).is_none() {

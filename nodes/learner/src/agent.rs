@@ -31,16 +31,18 @@ pub enum Loss {
 pub enum Optimizer {
     Adam,
     Rmsprop,
+    /// Plain SGD: stateless, so a resumed run matches an uninterrupted one exactly.
+    Sgd,
 }
 
 /// How θ⁻ follows θ.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase", deny_unknown_fields)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
 pub enum TargetUpdate {
-    /// Hard copy every `every` gradient steps.
-    Hard { every: u64 },
+    /// Hard copy every `target_update_every` gradient steps.
+    Hard,
     /// θ⁻ ← τθ + (1 − τ)θ⁻ after every gradient step.
-    Polyak { tau: f64 },
+    Polyak,
 }
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -55,6 +57,10 @@ pub struct AgentConfig {
     /// Max global gradient norm (0 = no clipping).
     pub grad_clip_norm: f64,
     pub target_update: TargetUpdate,
+    /// Gradient steps between hard copies.
+    pub target_update_every: u64,
+    /// τ of Polyak averaging.
+    pub tau: f64,
 }
 
 impl Default for AgentConfig {
@@ -66,7 +72,9 @@ impl Default for AgentConfig {
             optimizer: Optimizer::Adam,
             loss: Loss::Huber,
             grad_clip_norm: 10.0,
-            target_update: TargetUpdate::Hard { every: 500 },
+            target_update: TargetUpdate::Hard,
+            target_update_every: 500,
+            tau: 0.005,
         }
     }
 }
@@ -133,9 +141,8 @@ impl Agent {
         target_vars.freeze();
         let optimizer = match config.optimizer {
             Optimizer::Adam => nn::Adam::default().build(&online_vars, config.learning_rate)?,
-            Optimizer::Rmsprop => {
-                nn::RmsProp::default().build(&online_vars, config.learning_rate)?
-            }
+            Optimizer::Rmsprop => nn::RmsProp::default().build(&online_vars, config.learning_rate)?,
+            Optimizer::Sgd => nn::Sgd::default().build(&online_vars, config.learning_rate)?,
         };
         Ok(Self {
             config,
@@ -244,13 +251,14 @@ impl Agent {
     }
 
     fn follow_target(&mut self) {
+        let (every, tau) = (self.config.target_update_every, self.config.tau);
         match self.config.target_update {
-            TargetUpdate::Hard { every } => {
+            TargetUpdate::Hard => {
                 if every > 0 && self.updates % every == 0 {
                     let _ = self.target_vars.copy(&self.online_vars);
                 }
             }
-            TargetUpdate::Polyak { tau } => tch::no_grad(|| {
+            TargetUpdate::Polyak => tch::no_grad(|| {
                 let online = self.online_vars.variables();
                 for (name, mut t) in self.target_vars.variables() {
                     if let Some(o) = online.get(&name) {

@@ -3,9 +3,15 @@
 //! Markov decision process. The `learner` node calls this library.
 
 pub mod agent;
+pub mod checkpoint;
+pub mod config;
 pub mod env;
+pub mod eval;
 pub mod q_network;
 pub mod replay;
+pub mod rollout;
+pub mod train;
+pub mod transport;
 
 pub use agent::{Agent, AgentConfig, Algorithm};
 pub use q_network::QNetwork;

@@ -1,15 +1,22 @@
-//! `learner`: trains, evaluates and deploys a DQN-family agent as a ROS 2 node.
+//! `learner`: trains, evaluates and deploys a DQN-family agent.
 
-use anyhow::{Result, bail};
-use clap::{Parser, Subcommand};
+use std::{io::IsTerminal, path::PathBuf};
+
+use anyhow::{Context, Result, bail};
+use clap::{Args, Parser, Subcommand};
+use learner::{
+    agent::{Agent, Algorithm},
+    checkpoint,
+    config::{Profile, ReplayKind, TrainConfig, TransportKind},
+    eval,
+    train::Trainer,
+    transport::InProc,
+};
 use pernav_node::{CommonArgs, NodeSetup, split_args};
 
 /// DQN / DDQN with uniform or prioritized replay, over ROS 2 or in-process.
 #[derive(Debug, Parser)]
-#[command(
-    version,
-    after_help = "ROS arguments: --ros-args [-r from:=to] [-r __ns:=/ns] [-p name:=value] [--params-file FILE]"
-)]
+#[command(version, after_help = "ROS arguments: --ros-args [-r from:=to] [-r __ns:=/ns] [-p name:=value] [--params-file FILE]")]
 struct Cli {
     #[command(flatten)]
     common: CommonArgs,
@@ -19,23 +26,185 @@ struct Cli {
 
 #[derive(Debug, Subcommand)]
 enum Command {
-    /// Train an agent (transport `inproc` or `ros2`).
-    Train,
+    /// Train an agent; writes metrics.csv, config.yaml and checkpoint/ under --output.
+    Train(TrainArgs),
     /// Evaluate a checkpoint on N seeded random start/goal trials.
-    Eval,
+    Eval(EvalArgs),
     /// Deploy a checkpoint: drive to goals from `/goal_pose`.
     Drive,
     /// Reproduce the paper's Table II and Fig. 3.
     Experiment,
 }
 
+#[derive(Debug, Args)]
+struct TrainArgs {
+    /// Base settings: `paper` (Table I as printed) or `tuned`.
+    #[arg(long, value_enum, default_value = "tuned")]
+    profile: Profile,
+    #[arg(long, value_enum)]
+    transport: Option<TransportKind>,
+    #[arg(long)]
+    world: Option<String>,
+    #[arg(long, value_enum)]
+    algorithm: Option<Algorithm>,
+    #[arg(long, value_enum)]
+    replay: Option<ReplayKind>,
+    #[arg(long)]
+    episodes: Option<u32>,
+    #[arg(long)]
+    seed: Option<u64>,
+    /// Run directory.
+    #[arg(long, default_value = "runs/train")]
+    output: PathBuf,
+    /// Continue from `<output>/checkpoint` (its stored config wins).
+    #[arg(long)]
+    resume: bool,
+    /// Print the resolved configuration and exit.
+    #[arg(long)]
+    print_config: bool,
+}
+
+#[derive(Debug, Args)]
+struct EvalArgs {
+    /// Checkpoint directory (e.g. runs/train/checkpoint).
+    #[arg(long)]
+    checkpoint: PathBuf,
+    #[arg(long, default_value_t = 100)]
+    trials: u32,
+    /// Seed of the trial start/goal pairs.
+    #[arg(long, default_value_t = 12345)]
+    seed: u64,
+    /// World (default: the one trained on).
+    #[arg(long)]
+    world: Option<String>,
+    /// Where to write the JSON results (default: next to the checkpoint).
+    #[arg(long)]
+    output: Option<PathBuf>,
+}
+
+fn progress_bar(len: u64, what: &str) -> indicatif::ProgressBar {
+    if std::io::stdout().is_terminal() {
+        let bar = indicatif::ProgressBar::new(len);
+        bar.set_style(
+            indicatif::ProgressStyle::with_template("{prefix} [{elapsed_precise}] {wide_bar} {pos}/{len} {msg}")
+                .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+        );
+        bar.set_prefix(what.to_string());
+        bar
+    } else {
+        indicatif::ProgressBar::hidden()
+    }
+}
+
+fn inproc(config: &TrainConfig, world: &str) -> Result<InProc> {
+    let world = sim_stub::World::from_file(&sim_stub::world_path(world)).with_context(|| format!("world {world:?}"))?;
+    InProc::new(world, config.physics_rate, config.control_period).context("world has no valid episode")
+}
+
+fn train(setup: &NodeSetup, args: TrainArgs) -> Result<()> {
+    let mut trainer = if args.resume {
+        let dir = args.output.join("checkpoint");
+        let t = checkpoint::resume(&dir).with_context(|| format!("resuming from {}", dir.display()))?;
+        tracing::info!(episode = t.episode, env_steps = t.env_steps, "resumed");
+        t
+    } else {
+        let mut params = setup.params.clone();
+        let mut set = |name: &str, value: Option<String>| -> Result<()> {
+            if let Some(v) = value {
+                params.set_override(name, &v)?;
+            }
+            Ok(())
+        };
+        let yaml = |v: &dyn erased::Yaml| v.yaml();
+        set("transport", args.transport.map(|v| yaml(&v)))?;
+        set("world", args.world.map(|v| serde_yaml_ng::to_string(&v).unwrap_or_default()))?;
+        set("agent.algorithm", args.algorithm.map(|v| yaml(&v)))?;
+        set("replay", args.replay.map(|v| yaml(&v)))?;
+        set("episodes", args.episodes.map(|v| v.to_string()))?;
+        set("seed", args.seed.map(|v| v.to_string()))?;
+        let base = serde_yaml_ng::to_value(TrainConfig::profile(args.profile))?;
+        let config: TrainConfig = params.over(base).deserialize()?;
+        config.validate().map_err(anyhow::Error::msg)?;
+        if args.print_config {
+            print!("{}", serde_yaml_ng::to_string(&config)?);
+            return Ok(());
+        }
+        Trainer::new(config)?
+    };
+    let config = trainer.config.clone();
+    std::fs::create_dir_all(&args.output).with_context(|| format!("creating {}", args.output.display()))?;
+    checkpoint::write_atomic(&args.output.join("config.yaml"), serde_yaml_ng::to_string(&config)?.as_bytes())?;
+    tracing::info!("configuration:\n{}", serde_yaml_ng::to_string(&config)?);
+    if config.transport != TransportKind::Inproc {
+        bail!("transport {:?} is not available in this build yet; use --transport inproc", config.transport);
+    }
+    let mut transport = inproc(&config, &config.world)?;
+    let bar = progress_bar(u64::from(config.episodes), "train");
+    bar.set_position(u64::from(trainer.episode));
+    let started = std::time::Instant::now();
+    let mut recent = std::collections::VecDeque::new();
+    trainer.train(&mut transport, &args.output, |m| {
+        recent.push_back(m.outcome == learner::env::Outcome::Goal);
+        if recent.len() > 50 {
+            recent.pop_front();
+        }
+        let rate = 100.0 * recent.iter().filter(|x| **x).count() as f64 / recent.len() as f64;
+        bar.inc(1);
+        bar.set_message(format!("success(50) {rate:.0}%  ε {:.2}", m.epsilon));
+        if !bar.is_hidden() {
+            return;
+        }
+        if m.episode % 25 == 0 || m.episode + 1 == config.episodes {
+            tracing::info!(episode = m.episode, outcome = ?m.outcome, ret = format!("{:.1}", m.episode_return), success_last_50 = format!("{rate:.0}%"), epsilon = format!("{:.2}", m.epsilon), steps = m.env_steps, "train");
+        }
+    })?;
+    bar.finish_and_clear();
+    tracing::info!(seconds = started.elapsed().as_secs_f64(), env_steps = trainer.env_steps, updates = trainer.agent.updates, "training done");
+    println!("checkpoint: {}", args.output.join("checkpoint").display());
+    Ok(())
+}
+
+fn evaluate(args: EvalArgs) -> Result<()> {
+    let state = checkpoint::load_state(&args.checkpoint).with_context(|| format!("reading {}", args.checkpoint.display()))?;
+    let mut config = state.config;
+    if let Some(w) = args.world {
+        config.world = w;
+    }
+    tch::set_num_threads(config.threads);
+    let mut agent = Agent::new(config.agent.clone(), config.observation.dim(), config.actions.len(), learner::q_network::default_device())?;
+    checkpoint::load_weights(&args.checkpoint, &mut agent)?;
+    let mut transport = inproc(&config, &config.world)?;
+    let bar = progress_bar(u64::from(args.trials), "eval");
+    let (summary, trials) = eval::evaluate(&agent, &config, &mut transport, args.trials, args.seed, |_| bar.inc(1))?;
+    bar.finish_and_clear();
+    let out = args.output.unwrap_or_else(|| args.checkpoint.with_file_name("eval.json"));
+    let json = serde_json::json!({ "summary": summary, "trials": trials });
+    checkpoint::write_atomic(&out, serde_json::to_string_pretty(&json)?.as_bytes())?;
+    print!("{}", summary.table());
+    println!("results: {}", out.display());
+    Ok(())
+}
+
+/// Serializes a clap value enum the way serde names it.
+mod erased {
+    pub trait Yaml {
+        fn yaml(&self) -> String;
+    }
+    impl<T: serde::Serialize> Yaml for T {
+        fn yaml(&self) -> String {
+            serde_yaml_ng::to_string(self).unwrap_or_default().trim().to_string()
+        }
+    }
+}
+
 fn main() -> Result<()> {
     let (args, ros_args) = split_args()?;
     let cli = Cli::parse_from(args);
     pernav_node::init_logging(ros_args.log_level.as_deref());
-    let _setup = NodeSetup::new("learner", &cli.common, ros_args)?;
-    bail!(
-        "`learner {:?}` is not available yet in this build",
-        cli.command
-    )
+    let setup = NodeSetup::new("learner", &cli.common, ros_args)?;
+    match cli.command {
+        Command::Train(args) => train(&setup, args),
+        Command::Eval(args) => evaluate(args),
+        Command::Drive | Command::Experiment => bail!("`learner {:?}` is not available in this build yet", cli.command),
+    }
 }

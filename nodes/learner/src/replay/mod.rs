@@ -64,4 +64,8 @@ pub trait ReplayBuffer: Send {
     fn update_priorities(&mut self, indices: &[usize], td_errors: &[f32]);
     /// The underlying storage, for checkpoints.
     fn storage(&self) -> &Storage;
+    /// PER's per-slot p^α and running max (None for uniform replay), for checkpoints.
+    fn priorities(&self) -> Option<(Vec<f64>, f64)> {
+        None
+    }
 }

@@ -144,4 +144,8 @@ impl ReplayBuffer for Prioritized {
     fn storage(&self) -> &Storage {
         &self.storage
     }
+
+    fn priorities(&self) -> Option<(Vec<f64>, f64)> {
+        Some(((0..self.storage.len()).map(|i| self.tree.get(i)).collect(), self.max_priority))
+    }
 }

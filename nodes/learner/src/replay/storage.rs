@@ -47,6 +47,23 @@ impl Storage {
         self.obs_dim
     }
 
+    /// Checks a deserialized storage against the expected shape.
+    ///
+    /// # Errors
+    /// Array lengths that disagree with capacity and observation size.
+    pub fn validate(&self, capacity: usize, obs_dim: usize) -> Result<(), String> {
+        let ok = self.capacity == capacity
+            && self.obs_dim == obs_dim
+            && self.len <= capacity
+            && self.cursor < capacity
+            && self.observations.len() == capacity * obs_dim
+            && self.next_observations.len() == capacity * obs_dim
+            && self.actions.len() == capacity
+            && self.rewards.len() == capacity
+            && self.terminals.len() == capacity;
+        if ok { Ok(()) } else { Err(format!("stored arrays do not fit capacity {capacity} × observation size {obs_dim}")) }
+    }
+
     /// Writes `t` over the oldest slot once full; returns the slot written.
     pub fn push(&mut self, t: &Transition) -> usize {
         assert_eq!(t.observation.len(), self.obs_dim, "observation size");

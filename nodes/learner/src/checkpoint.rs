@@ -1,0 +1,187 @@
+//! Checkpoints: `online.safetensors` and `target.safetensors` (loadable by Python torch via
+//! `safetensors.torch.load_file`), and `state.json` with everything else a resume needs
+//! (config, counters, RNG, optionally the replay buffer). A checkpoint directory is
+//! replaced as a whole: written beside, then renamed into place, so a crash mid-save never
+//! loses the previous one.
+
+use std::path::{Path, PathBuf};
+
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+
+use crate::{
+    agent::Agent,
+    config::{ReplayKind, TrainConfig},
+    replay::{Prioritized, Storage, Uniform},
+    train::Trainer,
+};
+
+/// Format version of `state.json`.
+const VERSION: u32 = 1;
+
+#[derive(Debug, thiserror::Error)]
+pub enum CheckpointError {
+    #[error("checkpoint {path}: {reason}")]
+    Io { path: PathBuf, reason: String },
+    #[error("checkpoint {path}: `{field}`: {reason}")]
+    Invalid { path: PathBuf, field: String, reason: String },
+    #[error("checkpoint {path}: libtorch: {source}")]
+    Torch { path: PathBuf, source: tch::TchError },
+}
+
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct ReplayState {
+    pub storage: Storage,
+    /// PER only: p^α per stored slot and the running max priority.
+    pub priorities: Option<(Vec<f64>, f64)>,
+}
+
+#[derive(Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Checkpoint {
+    pub version: u32,
+    pub config: TrainConfig,
+    pub episode: u32,
+    pub env_steps: u64,
+    pub updates: u64,
+    pub rng: ChaCha8Rng,
+    pub replay: Option<ReplayState>,
+    #[serde(skip)]
+    online: Option<Vec<(String, tch::Tensor)>>,
+    #[serde(skip)]
+    target: Option<Vec<(String, tch::Tensor)>>,
+}
+
+fn named(vs: &tch::nn::VarStore) -> Vec<(String, tch::Tensor)> {
+    let mut v: Vec<_> = vs.variables().into_iter().map(|(k, t)| (k, t.detach().to_device(tch::Device::Cpu))).collect();
+    v.sort_by(|a, b| a.0.cmp(&b.0));
+    v
+}
+
+impl Checkpoint {
+    /// Snapshots a trainer.
+    ///
+    /// # Errors
+    /// Never in practice (kept fallible for future state).
+    pub fn capture(t: &Trainer) -> Result<Self, CheckpointError> {
+        let replay = t.config.checkpoint_replay.then(|| ReplayState {
+            storage: t.replay.storage().clone(),
+            priorities: t.replay_priorities(),
+        });
+        Ok(Self {
+            version: VERSION,
+            config: t.config.clone(),
+            episode: t.episode,
+            env_steps: t.env_steps,
+            updates: t.agent.updates,
+            rng: t.rng.clone(),
+            replay,
+            online: Some(named(&t.agent.online_vars)),
+            target: Some(named(&t.agent.target_vars)),
+        })
+    }
+}
+
+fn io(path: &Path, e: impl std::fmt::Display) -> CheckpointError {
+    CheckpointError::Io { path: path.into(), reason: e.to_string() }
+}
+
+/// Writes `bytes` to `path` through a temp file and a rename.
+///
+/// # Errors
+/// The directory is not writable.
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
+    let tmp = path.with_extension(format!("tmp{}", std::process::id()));
+    std::fs::write(&tmp, bytes)?;
+    std::fs::rename(&tmp, path)
+}
+
+/// Saves `ckpt` as the directory `dir`, replacing any previous one only once complete.
+///
+/// # Errors
+/// I/O or libtorch failures; the previous checkpoint is then still in place.
+pub fn save(dir: &Path, ckpt: &Checkpoint) -> Result<(), CheckpointError> {
+    let tmp = dir.with_extension("partial");
+    let old = dir.with_extension("old");
+    let _ = std::fs::remove_dir_all(&tmp);
+    std::fs::create_dir_all(&tmp).map_err(|e| io(&tmp, e))?;
+    for (file, tensors) in [("online.safetensors", &ckpt.online), ("target.safetensors", &ckpt.target)] {
+        let tensors = tensors.as_ref().ok_or_else(|| io(dir, "no weights captured"))?;
+        let path = tmp.join(file);
+        tch::Tensor::write_safetensors(tensors, &path).map_err(|source| CheckpointError::Torch { path, source })?;
+    }
+    let state = serde_json::to_vec(ckpt).map_err(|e| io(dir, e))?;
+    std::fs::write(tmp.join("state.json"), state).map_err(|e| io(&tmp, e))?;
+    let _ = std::fs::remove_dir_all(&old);
+    if dir.exists() {
+        std::fs::rename(dir, &old).map_err(|e| io(dir, e))?;
+    }
+    std::fs::rename(&tmp, dir).map_err(|e| io(dir, e))?;
+    let _ = std::fs::remove_dir_all(&old);
+    Ok(())
+}
+
+/// The directory to read: `dir`, or the previous one if a save was cut off mid-rename.
+fn existing(dir: &Path) -> PathBuf {
+    if dir.join("state.json").exists() { dir.into() } else { dir.with_extension("old") }
+}
+
+/// Reads `state.json` of a checkpoint directory.
+///
+/// # Errors
+/// Missing or malformed files, naming the field.
+pub fn load_state(dir: &Path) -> Result<Checkpoint, CheckpointError> {
+    let dir = existing(dir);
+    let path = dir.join("state.json");
+    let text = std::fs::read(&path).map_err(|e| io(&path, e))?;
+    let mut de = serde_json::Deserializer::from_slice(&text);
+    let ckpt: Checkpoint = serde_path_to_error::deserialize(&mut de).map_err(|e| CheckpointError::Invalid {
+        path: path.clone(),
+        field: e.path().to_string(),
+        reason: e.into_inner().to_string(),
+    })?;
+    if ckpt.version != VERSION {
+        return Err(CheckpointError::Invalid { path, field: "version".into(), reason: format!("{} is not {VERSION}", ckpt.version) });
+    }
+    ckpt.config.validate().map_err(|reason| CheckpointError::Invalid { path: path.clone(), field: "config".into(), reason })?;
+    Ok(ckpt)
+}
+
+/// Loads weights into an agent whose network shape matches the checkpoint's config.
+///
+/// # Errors
+/// Missing files or tensors of the wrong shape.
+pub fn load_weights(dir: &Path, agent: &mut Agent) -> Result<(), CheckpointError> {
+    let dir = existing(dir);
+    for (file, vs) in [("online.safetensors", &mut agent.online_vars), ("target.safetensors", &mut agent.target_vars)] {
+        let path = dir.join(file);
+        vs.load(&path).map_err(|source| CheckpointError::Torch { path, source })?;
+    }
+    Ok(())
+}
+
+/// A trainer that continues exactly where the checkpoint left off.
+///
+/// # Errors
+/// As [`load_state`] and [`load_weights`], and a replay state that does not fit the config.
+pub fn resume(dir: &Path) -> Result<Trainer, CheckpointError> {
+    let ckpt = load_state(dir)?;
+    let mut trainer = Trainer::new(ckpt.config.clone()).map_err(|e| io(dir, e))?;
+    load_weights(dir, &mut trainer.agent)?;
+    trainer.agent.updates = ckpt.updates;
+    trainer.episode = ckpt.episode;
+    trainer.env_steps = ckpt.env_steps;
+    trainer.rng = ckpt.rng;
+    if let Some(state) = ckpt.replay {
+        let invalid = |reason: String| CheckpointError::Invalid { path: dir.join("state.json"), field: "replay".into(), reason };
+        state.storage.validate(ckpt.config.buffer_size, ckpt.config.observation.dim()).map_err(invalid)?;
+        trainer.replay = match (ckpt.config.replay, state.priorities) {
+            (ReplayKind::Uniform, _) => Box::new(Uniform::from_storage(state.storage)),
+            (ReplayKind::Per, Some((p, max))) if p.len() == state.storage.len() => {
+                Box::new(Prioritized::restore(state.storage, ckpt.config.per.clone(), &p, max))
+            }
+            (ReplayKind::Per, _) => return Err(invalid("PER checkpoint without one priority per stored transition".into())),
+        };
+    }
+    Ok(trainer)
+}

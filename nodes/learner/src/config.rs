@@ -1,0 +1,189 @@
+//! The training configuration: one typed struct with a doc line per field, built from a
+//! profile (`paper` = Table I as printed, `tuned` = what learns well here) and then
+//! overridden by parameter files and `-p`. Printed at start and stored with every run.
+
+use serde::{Deserialize, Serialize};
+
+use crate::{
+    agent::{AgentConfig, Algorithm, Loss, Optimizer, TargetUpdate},
+    env::{ActionTable, ObservationConfig, RewardConfig},
+    replay::PrioritizedConfig,
+};
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "lowercase")]
+pub enum ReplayKind {
+    Uniform,
+    Per,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "lowercase")]
+pub enum TransportKind {
+    /// The simulator library linked in: no DDS.
+    Inproc,
+    /// Over DDS to sim_stub or any ROS 2 simulator or robot.
+    Ros2,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "lowercase")]
+pub enum Profile {
+    /// Table I as printed: ε 0.05, γ 0.99, learning rate 0.03, β 0.1, 2500 episodes, buffer 3000.
+    Paper,
+    /// Settings that learn reliably here (see README).
+    Tuned,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TrainConfig {
+    /// World: shipped name or YAML path (in-process transport).
+    pub world: String,
+    pub transport: TransportKind,
+    /// Seed of weights, exploration, replay sampling and episodes.
+    pub seed: u64,
+    /// Training episodes.
+    pub episodes: u32,
+    pub replay: ReplayKind,
+    /// Replay capacity, transitions.
+    pub buffer_size: usize,
+    pub per: PrioritizedConfig,
+    pub batch_size: usize,
+    /// Environment steps before the first gradient step.
+    pub learning_starts: u64,
+    /// Environment steps per gradient step.
+    pub train_frequency: u64,
+    /// ε at the start …
+    pub epsilon_start: f64,
+    /// … decaying linearly to this …
+    pub epsilon_end: f64,
+    /// … over this many environment steps (0: constant `epsilon_end`).
+    pub epsilon_decay_steps: u64,
+    pub agent: AgentConfig,
+    pub reward: RewardConfig,
+    pub observation: ObservationConfig,
+    pub actions: ActionTable,
+    /// Sim time per action, seconds.
+    pub control_period: f64,
+    /// Physics rate of the in-process simulator, Hz.
+    pub physics_rate: f64,
+    /// Write a checkpoint every this many episodes (0: only at the end).
+    pub checkpoint_every: u32,
+    /// Include the replay buffer in checkpoints (exact resume needs it).
+    pub checkpoint_replay: bool,
+    /// libtorch intra-op threads.
+    pub threads: i32,
+}
+
+impl TrainConfig {
+    pub fn profile(profile: Profile) -> Self {
+        let tuned = Self {
+            world: "paper".into(),
+            transport: TransportKind::Inproc,
+            seed: 0,
+            episodes: 600,
+            replay: ReplayKind::Per,
+            buffer_size: 100_000,
+            per: PrioritizedConfig { alpha: 0.6, beta_start: 0.4, epsilon: 1e-3 },
+            batch_size: 64,
+            learning_starts: 1_000,
+            train_frequency: 2,
+            epsilon_start: 1.0,
+            epsilon_end: 0.05,
+            epsilon_decay_steps: 20_000,
+            agent: AgentConfig {
+                algorithm: Algorithm::Ddqn,
+                gamma: 0.99,
+                learning_rate: 5e-4,
+                optimizer: Optimizer::Adam,
+                loss: Loss::Huber,
+                grad_clip_norm: 10.0,
+                target_update: TargetUpdate::Hard,
+                target_update_every: 500,
+                tau: 0.005,
+            },
+            reward: RewardConfig::default(),
+            observation: ObservationConfig::default(),
+            actions: ActionTable::default(),
+            control_period: 0.1,
+            physics_rate: 50.0,
+            checkpoint_every: 100,
+            checkpoint_replay: false,
+            threads: 2,
+        };
+        match profile {
+            Profile::Tuned => tuned,
+            Profile::Paper => Self {
+                episodes: 2500,
+                buffer_size: 3000,
+                per: PrioritizedConfig { beta_start: 0.1, ..tuned.per },
+                epsilon_start: 0.05,
+                epsilon_end: 0.05,
+                epsilon_decay_steps: 0,
+                agent: AgentConfig { learning_rate: 0.03, loss: Loss::Mse, ..tuned.agent.clone() },
+                learning_starts: 64,
+                train_frequency: 1,
+                ..tuned
+            },
+        }
+    }
+
+    /// ε after `steps` environment steps.
+    pub fn epsilon(&self, steps: u64) -> f64 {
+        if self.epsilon_decay_steps == 0 {
+            return self.epsilon_end;
+        }
+        let f = (steps as f64 / self.epsilon_decay_steps as f64).min(1.0);
+        self.epsilon_start + f * (self.epsilon_end - self.epsilon_start)
+    }
+
+    /// # Errors
+    /// The first unusable field, named.
+    pub fn validate(&self) -> Result<(), String> {
+        let check = |ok: bool, field: &str, why: &str| if ok { Ok(()) } else { Err(format!("parameter `{field}`: {why}")) };
+        check(self.episodes > 0, "episodes", "must be positive")?;
+        check(self.buffer_size >= self.batch_size && self.buffer_size <= 50_000_000, "buffer_size", "must be at least batch_size and at most 5e7")?;
+        check(self.batch_size > 0 && self.batch_size <= 65_536, "batch_size", "must be in 1..=65536")?;
+        check(self.train_frequency > 0, "train_frequency", "must be positive")?;
+        for (name, v) in [("epsilon_start", self.epsilon_start), ("epsilon_end", self.epsilon_end)] {
+            check((0.0..=1.0).contains(&v), name, "must be in [0, 1]")?;
+        }
+        check((0.0..=1.0).contains(&self.agent.gamma), "agent.gamma", "must be in [0, 1]")?;
+        check(self.agent.learning_rate.is_finite() && self.agent.learning_rate > 0.0, "agent.learning_rate", "must be positive")?;
+        check(self.agent.grad_clip_norm.is_finite() && self.agent.grad_clip_norm >= 0.0, "agent.grad_clip_norm", "must be zero or positive")?;
+        if self.agent.target_update == TargetUpdate::Polyak {
+            check(self.agent.tau > 0.0 && self.agent.tau <= 1.0, "agent.tau", "must be in (0, 1]")?;
+        } else {
+            check(self.agent.target_update_every > 0, "agent.target_update_every", "must be positive")?;
+        }
+        check(self.per.alpha >= 0.0 && self.per.alpha.is_finite(), "per.alpha", "must be zero or positive")?;
+        check((0.0..=1.0).contains(&self.per.beta_start), "per.beta_start", "must be in [0, 1]")?;
+        check(self.per.epsilon > 0.0 && self.per.epsilon.is_finite(), "per.epsilon", "must be positive")?;
+        check(self.control_period.is_finite() && self.control_period > 0.0 && self.control_period <= 10.0, "control_period", "must be in (0, 10] s")?;
+        check(self.physics_rate.is_finite() && self.physics_rate > 0.0 && self.physics_rate <= 10_000.0, "physics_rate", "must be in (0, 10000] Hz")?;
+        check(self.reward.max_steps > 0, "reward.max_steps", "must be positive")?;
+        check(self.observation.sectors > 0 && self.observation.sectors <= 4096, "observation.sectors", "must be in 1..=4096")?;
+        check(self.observation.goal_distance_scale > 0.0, "observation.goal_distance_scale", "must be positive")?;
+        check(self.threads > 0 && self.threads <= 256, "threads", "must be in 1..=256")?;
+        self.actions.validate()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn paper_profile_is_table_one_as_printed() {
+        let p = TrainConfig::profile(Profile::Paper);
+        assert_eq!((p.epsilon(0), p.epsilon(10_000)), (0.05, 0.05));
+        assert_eq!(p.agent.gamma, 0.99);
+        assert_eq!(p.agent.learning_rate, 0.03);
+        assert_eq!(p.per.beta_start, 0.1);
+        assert_eq!(p.episodes, 2500);
+        assert_eq!(p.buffer_size, 3000);
+        p.validate().unwrap();
+        TrainConfig::profile(Profile::Tuned).validate().unwrap();
+    }
+}

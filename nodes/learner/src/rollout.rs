@@ -1,0 +1,80 @@
+//! One episode: observe, act, step, judge, until goal, collision or timeout.
+
+use pernav_msgs::geometry_msgs::Point;
+
+use crate::{
+    env::{ActionTable, Observation, ObservationConfig, Outcome, StepJudge},
+    replay::Transition,
+    transport::{Sensed, Transport, TransportError},
+};
+
+/// Everything an episode needs besides the policy.
+pub struct EpisodeSpec<'a> {
+    pub observation: &'a ObservationConfig,
+    pub actions: &'a ActionTable,
+    pub judge: &'a StepJudge,
+    pub control_period: f64,
+}
+
+/// How an episode went.
+#[derive(Clone, Debug, Default, PartialEq, serde::Serialize)]
+pub struct EpisodeResult {
+    pub outcome: Option<Outcome>,
+    pub steps: u32,
+    #[serde(rename = "return")]
+    pub episode_return: f64,
+    /// Sim seconds from start to end.
+    pub time: f64,
+    /// Metres driven (from odometry).
+    pub path_length: f64,
+}
+
+fn observe(sensed: &Sensed, goal: Point, config: &ObservationConfig) -> Result<Observation, TransportError> {
+    Observation::new(&sensed.scan, &sensed.odom, goal, config).map_err(|e| TransportError::Silent(e.to_string()))
+}
+
+/// Picks actions and sees what they did: a learning agent, or a frozen policy.
+pub trait Driver {
+    fn act(&mut self, features: &[f32]) -> i64;
+    fn observe(&mut self, transition: Transition);
+}
+
+/// Runs one episode with `driver` choosing actions and seeing each transition.
+///
+/// # Errors
+/// The transport failed mid-episode.
+pub fn run_episode(
+    transport: &mut dyn Transport,
+    spec: &EpisodeSpec,
+    episode_seed: u64,
+    driver: &mut dyn Driver,
+) -> Result<EpisodeResult, TransportError> {
+    let (sensed, goal) = transport.reset(episode_seed)?;
+    let mut observation = observe(&sensed, goal, spec.observation)?;
+    let mut position = sensed.odom.pose.pose.position;
+    let mut result = EpisodeResult::default();
+    loop {
+        let action = driver.act(&observation.features);
+        let sensed = transport.step(&spec.actions.twist(action))?;
+        let next = observe(&sensed, goal, spec.observation)?;
+        result.steps += 1;
+        let (reward, outcome) = spec.judge.judge(&observation, &next, result.steps);
+        result.episode_return += reward;
+        let p = sensed.odom.pose.pose.position;
+        result.path_length += (p.x - position.x).hypot(p.y - position.y);
+        position = p;
+        driver.observe(Transition {
+            observation: std::mem::take(&mut observation.features),
+            action,
+            reward: reward as f32,
+            next_observation: next.features.clone(),
+            terminal: outcome.is_terminal(),
+        });
+        observation = next;
+        if outcome.is_done() {
+            result.outcome = Some(outcome);
+            result.time = f64::from(result.steps) * spec.control_period;
+            return Ok(result);
+        }
+    }
+}

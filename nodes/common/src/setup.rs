@@ -9,10 +9,10 @@ use crate::{NameResolver, Parameters, RosArgs, domain_id, names::NameError};
 #[derive(Clone, Debug, Default, clap::Args)]
 pub struct CommonArgs {
     /// ROS 2 parameter YAML (`node_name: {ros__parameters: {...}}`, `/**` honoured); may repeat.
-    #[arg(long = "params", value_name = "FILE")]
+    #[arg(long = "params", value_name = "FILE", global = true)]
     pub params: Vec<PathBuf>,
     /// DDS domain; default `ROS_DOMAIN_ID`, else 0.
-    #[arg(long)]
+    #[arg(long, global = true)]
     pub domain_id: Option<u32>,
 }
 

@@ -45,6 +45,7 @@ pub struct Checkpoint {
     pub env_steps: u64,
     pub updates: u64,
     pub rng: ChaCha8Rng,
+    pub best_success: f64,
     pub replay: Option<ReplayState>,
     #[serde(skip)]
     online: Option<Vec<(String, tch::Tensor)>>,
@@ -75,6 +76,7 @@ impl Checkpoint {
             env_steps: t.env_steps,
             updates: t.agent.updates,
             rng: t.rng.clone(),
+            best_success: t.best_success,
             replay,
             online: Some(named(&t.agent.online_vars)),
             target: Some(named(&t.agent.target_vars)),
@@ -172,6 +174,7 @@ pub fn resume(dir: &Path) -> Result<Trainer, CheckpointError> {
     trainer.episode = ckpt.episode;
     trainer.env_steps = ckpt.env_steps;
     trainer.rng = ckpt.rng;
+    trainer.best_success = ckpt.best_success;
     if let Some(state) = ckpt.replay {
         let invalid = |reason: String| CheckpointError::Invalid { path: dir.join("state.json"), field: "replay".into(), reason };
         state.storage.validate(ckpt.config.buffer_size, ckpt.config.observation.dim()).map_err(invalid)?;

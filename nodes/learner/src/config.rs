@@ -72,6 +72,12 @@ pub struct TrainConfig {
     pub checkpoint_every: u32,
     /// Include the replay buffer in checkpoints (exact resume needs it).
     pub checkpoint_replay: bool,
+    /// Greedy validation every this many episodes (0: never); the best policy so far is
+    /// kept as `best/` beside `checkpoint/`.
+    pub eval_every: u32,
+    /// Validation trials (their start/goal pairs come from a stream of their own, apart
+    /// from training and from `learner eval`).
+    pub eval_trials: u32,
     /// libtorch intra-op threads.
     pub threads: i32,
 }
@@ -110,6 +116,8 @@ impl TrainConfig {
             physics_rate: 50.0,
             checkpoint_every: 100,
             checkpoint_replay: false,
+            eval_every: 25,
+            eval_trials: 20,
             threads: 2,
         };
         match profile {

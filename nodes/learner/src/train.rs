@@ -58,6 +58,8 @@ pub struct Trainer {
     /// Next episode to run.
     pub episode: u32,
     pub env_steps: u64,
+    /// Best validation success rate so far (percent; −1 before the first).
+    pub best_success: f64,
     // Per-episode accumulators.
     losses: Vec<f64>,
     qs: Vec<f64>,
@@ -78,7 +80,7 @@ impl Trainer {
             ReplayKind::Per => Box::new(Prioritized::new(config.buffer_size, obs_dim, config.per.clone())),
         };
         let rng = ChaCha8Rng::seed_from_u64(config.seed);
-        Ok(Self { config, agent, replay, rng, episode: 0, env_steps: 0, losses: vec![], qs: vec![] })
+        Ok(Self { config, agent, replay, rng, episode: 0, env_steps: 0, best_success: -1.0, losses: vec![], qs: vec![] })
     }
 
     /// PER state for checkpoints.
@@ -161,10 +163,42 @@ impl Trainer {
             if (every > 0 && self.episode % every == 0) || self.episode == self.config.episodes {
                 checkpoint::save(&dir.join("checkpoint"), &Checkpoint::capture(self)?)?;
             }
+            let every = self.config.eval_every;
+            if every > 0 && (self.episode % every == 0 || self.episode == self.config.episodes) {
+                self.validate(transport, dir)?;
+            }
         }
         Ok(())
     }
 }
+
+impl Trainer {
+    /// Greedy validation; saves `dir/best` when the success rate is at least the best so far
+    /// (later policies win ties: they have trained longer).
+    fn validate(&mut self, transport: &mut dyn Transport, dir: &Path) -> Result<(), TrainError> {
+        let seed = self.config.seed ^ VALIDATION_STREAM;
+        let (summary, _) = crate::eval::evaluate(&self.agent, &self.config, transport, self.config.eval_trials, seed, |_| {})?;
+        tracing::debug!(episode = self.episode, success = summary.success_rate, "validation");
+        let path = dir.join("validation.csv");
+        let line = format!("{},{},{}\n", self.episode, self.env_steps, summary.success_rate);
+        let header = if path.exists() { "" } else { "episode,env_steps,success_rate\n" };
+        use std::io::Write;
+        std::fs::OpenOptions::new()
+            .create(true)
+            .append(true)
+            .open(&path)
+            .and_then(|mut f| f.write_all(format!("{header}{line}").as_bytes()))
+            .map_err(|e| TrainError::Metrics { path: path.clone(), reason: e.to_string() })?;
+        if summary.success_rate >= self.best_success {
+            self.best_success = summary.success_rate;
+            checkpoint::save(&dir.join("best"), &Checkpoint::capture(self)?)?;
+        }
+        Ok(())
+    }
+}
+
+/// Validation start/goal pairs: a stream apart from training and evaluation.
+const VALIDATION_STREAM: u64 = 0x7a11_da7e_0000_0000;
 
 /// Keeps the header and the rows of episodes before `episode` (a resumed run rewrites the rest).
 fn truncate_metrics(path: &Path, episode: u32) -> std::io::Result<()> {

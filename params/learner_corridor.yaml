@@ -1,0 +1,18 @@
+# The learning test's settings (`tuned` profile plus these): the tiny corridor world,
+# short episodes and quick exploration decay, so DDQN+PER learns it in about two minutes.
+learner:
+  ros__parameters:
+    world: corridor
+    episodes: 200
+    learning_starts: 500
+    train_frequency: 1
+    epsilon_decay_steps: 3000
+    eval_every: 20
+    eval_trials: 20
+    threads: 1
+    control_period: 0.25
+    agent:
+      gamma: 0.95
+      target_update_every: 250
+    reward:
+      max_steps: 80

@@ -85,7 +85,11 @@ pub fn sample(world: &World, rng: &mut impl Rng) -> Result<(Pose2, Point2), Epis
         let start = Pose2 {
             x: uniform(rng, start_region.min[0], start_region.max[0]),
             y: uniform(rng, start_region.min[1], start_region.max[1]),
-            yaw: crate::kinematics::wrap_angle(uniform(rng, spec.episode.start_yaw[0], spec.episode.start_yaw[1])),
+            yaw: crate::kinematics::wrap_angle(uniform(
+                rng,
+                spec.episode.start_yaw[0],
+                spec.episode.start_yaw[1],
+            )),
         };
         let goal = [
             uniform(rng, goal_region.min[0], goal_region.max[0]),

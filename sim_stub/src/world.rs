@@ -240,7 +240,13 @@ impl World {
 
         let [yaw_min, yaw_max] = spec.episode.start_yaw;
         if !(yaw_min.is_finite() && yaw_max.is_finite() && yaw_min <= yaw_max) {
-            return Err(invalid("episode.start_yaw".into(), format!("must be finite [min, max] with min <= max, got {:?}", spec.episode.start_yaw)));
+            return Err(invalid(
+                "episode.start_yaw".into(),
+                format!(
+                    "must be finite [min, max] with min <= max, got {:?}",
+                    spec.episode.start_yaw
+                ),
+            ));
         }
         let mut shapes: Vec<(Pose, SharedShape)> = Vec::new();
         for (i, wall) in spec.walls.iter().enumerate() {

@@ -141,7 +141,9 @@ impl Agent {
         target_vars.freeze();
         let optimizer = match config.optimizer {
             Optimizer::Adam => nn::Adam::default().build(&online_vars, config.learning_rate)?,
-            Optimizer::Rmsprop => nn::RmsProp::default().build(&online_vars, config.learning_rate)?,
+            Optimizer::Rmsprop => {
+                nn::RmsProp::default().build(&online_vars, config.learning_rate)?
+            }
             Optimizer::Sgd => nn::Sgd::default().build(&online_vars, config.learning_rate)?,
         };
         Ok(Self {
@@ -254,7 +256,7 @@ impl Agent {
         let (every, tau) = (self.config.target_update_every, self.config.tau);
         match self.config.target_update {
             TargetUpdate::Hard => {
-                if every > 0 && self.updates % every == 0 {
+                if every > 0 && self.updates.is_multiple_of(every) {
                     let _ = self.target_vars.copy(&self.online_vars);
                 }
             }

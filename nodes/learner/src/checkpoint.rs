@@ -24,9 +24,16 @@ pub enum CheckpointError {
     #[error("checkpoint {path}: {reason}")]
     Io { path: PathBuf, reason: String },
     #[error("checkpoint {path}: `{field}`: {reason}")]
-    Invalid { path: PathBuf, field: String, reason: String },
+    Invalid {
+        path: PathBuf,
+        field: String,
+        reason: String,
+    },
     #[error("checkpoint {path}: libtorch: {source}")]
-    Torch { path: PathBuf, source: tch::TchError },
+    Torch {
+        path: PathBuf,
+        source: tch::TchError,
+    },
 }
 
 #[derive(Clone, Debug, Serialize, Deserialize)]
@@ -54,7 +61,11 @@ pub struct Checkpoint {
 }
 
 fn named(vs: &tch::nn::VarStore) -> Vec<(String, tch::Tensor)> {
-    let mut v: Vec<_> = vs.variables().into_iter().map(|(k, t)| (k, t.detach().to_device(tch::Device::Cpu))).collect();
+    let mut v: Vec<_> = vs
+        .variables()
+        .into_iter()
+        .map(|(k, t)| (k, t.detach().to_device(tch::Device::Cpu)))
+        .collect();
     v.sort_by(|a, b| a.0.cmp(&b.0));
     v
 }
@@ -85,7 +96,10 @@ impl Checkpoint {
 }
 
 fn io(path: &Path, e: impl std::fmt::Display) -> CheckpointError {
-    CheckpointError::Io { path: path.into(), reason: e.to_string() }
+    CheckpointError::Io {
+        path: path.into(),
+        reason: e.to_string(),
+    }
 }
 
 /// Writes `bytes` to `path` through a temp file and a rename.
@@ -107,10 +121,16 @@ pub fn save(dir: &Path, ckpt: &Checkpoint) -> Result<(), CheckpointError> {
     let old = dir.with_extension("old");
     let _ = std::fs::remove_dir_all(&tmp);
     std::fs::create_dir_all(&tmp).map_err(|e| io(&tmp, e))?;
-    for (file, tensors) in [("online.safetensors", &ckpt.online), ("target.safetensors", &ckpt.target)] {
-        let tensors = tensors.as_ref().ok_or_else(|| io(dir, "no weights captured"))?;
+    for (file, tensors) in [
+        ("online.safetensors", &ckpt.online),
+        ("target.safetensors", &ckpt.target),
+    ] {
+        let tensors = tensors
+            .as_ref()
+            .ok_or_else(|| io(dir, "no weights captured"))?;
         let path = tmp.join(file);
-        tch::Tensor::write_safetensors(tensors, &path).map_err(|source| CheckpointError::Torch { path, source })?;
+        tch::Tensor::write_safetensors(tensors, &path)
+            .map_err(|source| CheckpointError::Torch { path, source })?;
     }
     let state = serde_json::to_vec(ckpt).map_err(|e| io(dir, e))?;
     std::fs::write(tmp.join("state.json"), state).map_err(|e| io(&tmp, e))?;
@@ -125,7 +145,11 @@ pub fn save(dir: &Path, ckpt: &Checkpoint) -> Result<(), CheckpointError> {
 
 /// The directory to read: `dir`, or the previous one if a save was cut off mid-rename.
 fn existing(dir: &Path) -> PathBuf {
-    if dir.join("state.json").exists() { dir.into() } else { dir.with_extension("old") }
+    if dir.join("state.json").exists() {
+        dir.into()
+    } else {
+        dir.with_extension("old")
+    }
 }
 
 /// Reads `state.json` of a checkpoint directory.
@@ -137,15 +161,26 @@ pub fn load_state(dir: &Path) -> Result<Checkpoint, CheckpointError> {
     let path = dir.join("state.json");
     let text = std::fs::read(&path).map_err(|e| io(&path, e))?;
     let mut de = serde_json::Deserializer::from_slice(&text);
-    let ckpt: Checkpoint = serde_path_to_error::deserialize(&mut de).map_err(|e| CheckpointError::Invalid {
-        path: path.clone(),
-        field: e.path().to_string(),
-        reason: e.into_inner().to_string(),
-    })?;
+    let ckpt: Checkpoint =
+        serde_path_to_error::deserialize(&mut de).map_err(|e| CheckpointError::Invalid {
+            path: path.clone(),
+            field: e.path().to_string(),
+            reason: e.into_inner().to_string(),
+        })?;
     if ckpt.version != VERSION {
-        return Err(CheckpointError::Invalid { path, field: "version".into(), reason: format!("{} is not {VERSION}", ckpt.version) });
+        return Err(CheckpointError::Invalid {
+            path,
+            field: "version".into(),
+            reason: format!("{} is not {VERSION}", ckpt.version),
+        });
     }
-    ckpt.config.validate().map_err(|reason| CheckpointError::Invalid { path: path.clone(), field: "config".into(), reason })?;
+    ckpt.config
+        .validate()
+        .map_err(|reason| CheckpointError::Invalid {
+            path: path.clone(),
+            field: "config".into(),
+            reason,
+        })?;
     Ok(ckpt)
 }
 
@@ -155,9 +190,13 @@ pub fn load_state(dir: &Path) -> Result<Checkpoint, CheckpointError> {
 /// Missing files or tensors of the wrong shape.
 pub fn load_weights(dir: &Path, agent: &mut Agent) -> Result<(), CheckpointError> {
     let dir = existing(dir);
-    for (file, vs) in [("online.safetensors", &mut agent.online_vars), ("target.safetensors", &mut agent.target_vars)] {
+    for (file, vs) in [
+        ("online.safetensors", &mut agent.online_vars),
+        ("target.safetensors", &mut agent.target_vars),
+    ] {
         let path = dir.join(file);
-        vs.load(&path).map_err(|source| CheckpointError::Torch { path, source })?;
+        vs.load(&path)
+            .map_err(|source| CheckpointError::Torch { path, source })?;
     }
     Ok(())
 }
@@ -176,14 +215,25 @@ pub fn resume(dir: &Path) -> Result<Trainer, CheckpointError> {
     trainer.rng = ckpt.rng;
     trainer.best_success = ckpt.best_success;
     if let Some(state) = ckpt.replay {
-        let invalid = |reason: String| CheckpointError::Invalid { path: dir.join("state.json"), field: "replay".into(), reason };
-        state.storage.validate(ckpt.config.buffer_size, ckpt.config.observation.dim()).map_err(invalid)?;
+        let invalid = |reason: String| CheckpointError::Invalid {
+            path: dir.join("state.json"),
+            field: "replay".into(),
+            reason,
+        };
+        state
+            .storage
+            .validate(ckpt.config.buffer_size, ckpt.config.observation.dim())
+            .map_err(invalid)?;
         trainer.replay = match (ckpt.config.replay, state.priorities) {
             (ReplayKind::Uniform, _) => Box::new(Uniform::from_storage(state.storage)),
-            (ReplayKind::Per, Some((p, max))) if p.len() == state.storage.len() => {
-                Box::new(Prioritized::restore(state.storage, ckpt.config.per.clone(), &p, max))
+            (ReplayKind::Per, Some((p, max))) if p.len() == state.storage.len() => Box::new(
+                Prioritized::restore(state.storage, ckpt.config.per.clone(), &p, max),
+            ),
+            (ReplayKind::Per, _) => {
+                return Err(invalid(
+                    "PER checkpoint without one priority per stored transition".into(),
+                ));
             }
-            (ReplayKind::Per, _) => return Err(invalid("PER checkpoint without one priority per stored transition".into())),
         };
     }
     Ok(trainer)

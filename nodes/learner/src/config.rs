@@ -91,7 +91,11 @@ impl TrainConfig {
             episodes: 600,
             replay: ReplayKind::Per,
             buffer_size: 100_000,
-            per: PrioritizedConfig { alpha: 0.6, beta_start: 0.4, epsilon: 1e-3 },
+            per: PrioritizedConfig {
+                alpha: 0.6,
+                beta_start: 0.4,
+                epsilon: 1e-3,
+            },
             batch_size: 64,
             learning_starts: 1_000,
             train_frequency: 2,
@@ -125,16 +129,34 @@ impl TrainConfig {
             Profile::Paper => Self {
                 episodes: 2500,
                 buffer_size: 3000,
-                per: PrioritizedConfig { beta_start: 0.1, ..tuned.per },
+                per: PrioritizedConfig {
+                    beta_start: 0.1,
+                    ..tuned.per
+                },
                 epsilon_start: 0.05,
                 epsilon_end: 0.05,
                 epsilon_decay_steps: 0,
-                agent: AgentConfig { learning_rate: 0.03, loss: Loss::Mse, ..tuned.agent.clone() },
+                agent: AgentConfig {
+                    learning_rate: 0.03,
+                    loss: Loss::Mse,
+                    ..tuned.agent.clone()
+                },
                 learning_starts: 64,
                 train_frequency: 1,
                 ..tuned
             },
         }
+    }
+
+    /// The profile's settings overridden by `params` (files, `-p`), then validated.
+    ///
+    /// # Errors
+    /// Unknown or mistyped parameters, or values [`TrainConfig::validate`] refuses, naming the field.
+    pub fn from_params(profile: Profile, params: &pernav_node::Parameters) -> Result<Self, String> {
+        let base = serde_yaml_ng::to_value(Self::profile(profile)).map_err(|e| e.to_string())?;
+        let config: Self = params.over(base).deserialize().map_err(|e| e.to_string())?;
+        config.validate()?;
+        Ok(config)
     }
 
     /// ε after `steps` environment steps.
@@ -149,31 +171,112 @@ impl TrainConfig {
     /// # Errors
     /// The first unusable field, named.
     pub fn validate(&self) -> Result<(), String> {
-        let check = |ok: bool, field: &str, why: &str| if ok { Ok(()) } else { Err(format!("parameter `{field}`: {why}")) };
+        let check = |ok: bool, field: &str, why: &str| {
+            if ok {
+                Ok(())
+            } else {
+                Err(format!("parameter `{field}`: {why}"))
+            }
+        };
         check(self.episodes > 0, "episodes", "must be positive")?;
-        check(self.buffer_size >= self.batch_size && self.buffer_size <= 50_000_000, "buffer_size", "must be at least batch_size and at most 5e7")?;
-        check(self.batch_size > 0 && self.batch_size <= 65_536, "batch_size", "must be in 1..=65536")?;
-        check(self.train_frequency > 0, "train_frequency", "must be positive")?;
-        for (name, v) in [("epsilon_start", self.epsilon_start), ("epsilon_end", self.epsilon_end)] {
+        check(
+            self.buffer_size >= self.batch_size && self.buffer_size <= 50_000_000,
+            "buffer_size",
+            "must be at least batch_size and at most 5e7",
+        )?;
+        check(
+            self.batch_size > 0 && self.batch_size <= 65_536,
+            "batch_size",
+            "must be in 1..=65536",
+        )?;
+        check(
+            self.train_frequency > 0,
+            "train_frequency",
+            "must be positive",
+        )?;
+        for (name, v) in [
+            ("epsilon_start", self.epsilon_start),
+            ("epsilon_end", self.epsilon_end),
+        ] {
             check((0.0..=1.0).contains(&v), name, "must be in [0, 1]")?;
         }
-        check((0.0..=1.0).contains(&self.agent.gamma), "agent.gamma", "must be in [0, 1]")?;
-        check(self.agent.learning_rate.is_finite() && self.agent.learning_rate > 0.0, "agent.learning_rate", "must be positive")?;
-        check(self.agent.grad_clip_norm.is_finite() && self.agent.grad_clip_norm >= 0.0, "agent.grad_clip_norm", "must be zero or positive")?;
+        check(
+            (0.0..=1.0).contains(&self.agent.gamma),
+            "agent.gamma",
+            "must be in [0, 1]",
+        )?;
+        check(
+            self.agent.learning_rate.is_finite() && self.agent.learning_rate > 0.0,
+            "agent.learning_rate",
+            "must be positive",
+        )?;
+        check(
+            self.agent.grad_clip_norm.is_finite() && self.agent.grad_clip_norm >= 0.0,
+            "agent.grad_clip_norm",
+            "must be zero or positive",
+        )?;
         if self.agent.target_update == TargetUpdate::Polyak {
-            check(self.agent.tau > 0.0 && self.agent.tau <= 1.0, "agent.tau", "must be in (0, 1]")?;
+            check(
+                self.agent.tau > 0.0 && self.agent.tau <= 1.0,
+                "agent.tau",
+                "must be in (0, 1]",
+            )?;
         } else {
-            check(self.agent.target_update_every > 0, "agent.target_update_every", "must be positive")?;
+            check(
+                self.agent.target_update_every > 0,
+                "agent.target_update_every",
+                "must be positive",
+            )?;
         }
-        check(self.per.alpha >= 0.0 && self.per.alpha.is_finite(), "per.alpha", "must be zero or positive")?;
-        check((0.0..=1.0).contains(&self.per.beta_start), "per.beta_start", "must be in [0, 1]")?;
-        check(self.per.epsilon > 0.0 && self.per.epsilon.is_finite(), "per.epsilon", "must be positive")?;
-        check(self.control_period.is_finite() && self.control_period > 0.0 && self.control_period <= 10.0, "control_period", "must be in (0, 10] s")?;
-        check(self.physics_rate.is_finite() && self.physics_rate > 0.0 && self.physics_rate <= 10_000.0, "physics_rate", "must be in (0, 10000] Hz")?;
-        check(self.reward.max_steps > 0, "reward.max_steps", "must be positive")?;
-        check(self.observation.sectors > 0 && self.observation.sectors <= 4096, "observation.sectors", "must be in 1..=4096")?;
-        check(self.observation.goal_distance_scale > 0.0, "observation.goal_distance_scale", "must be positive")?;
-        check(self.threads > 0 && self.threads <= 256, "threads", "must be in 1..=256")?;
+        check(
+            self.per.alpha >= 0.0 && self.per.alpha.is_finite(),
+            "per.alpha",
+            "must be zero or positive",
+        )?;
+        check(
+            (0.0..=1.0).contains(&self.per.beta_start),
+            "per.beta_start",
+            "must be in [0, 1]",
+        )?;
+        check(
+            self.per.epsilon > 0.0 && self.per.epsilon.is_finite(),
+            "per.epsilon",
+            "must be positive",
+        )?;
+        check(
+            self.control_period.is_finite()
+                && self.control_period > 0.0
+                && self.control_period <= 10.0,
+            "control_period",
+            "must be in (0, 10] s",
+        )?;
+        check(
+            self.physics_rate.is_finite()
+                && self.physics_rate > 0.0
+                && self.physics_rate <= 10_000.0,
+            "physics_rate",
+            "must be in (0, 10000] Hz",
+        )?;
+        check(
+            self.reward.max_steps > 0,
+            "reward.max_steps",
+            "must be positive",
+        )?;
+        check(
+            self.observation.sectors > 0 && self.observation.sectors <= 4096,
+            "observation.sectors",
+            "must be in 1..=4096",
+        )?;
+        check(
+            self.observation.goal_distance_scale > 0.0,
+            "observation.goal_distance_scale",
+            "must be positive",
+        )?;
+        check(
+            self.threads > 0 && self.threads <= 256,
+            "threads",
+            "must be in 1..=256",
+        )?;
         self.actions.validate()
     }
 }

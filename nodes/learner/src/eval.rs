@@ -65,13 +65,24 @@ pub fn evaluate(
     seed: u64,
     mut on_trial: impl FnMut(&Trial),
 ) -> Result<(EvalSummary, Vec<Trial>), TransportError> {
-    let judge = StepJudge { config: config.reward.clone() };
-    let spec = EpisodeSpec { observation: &config.observation, actions: &config.actions, judge: &judge, control_period: config.control_period };
+    let judge = StepJudge {
+        config: config.reward.clone(),
+    };
+    let spec = EpisodeSpec {
+        observation: &config.observation,
+        actions: &config.actions,
+        judge: &judge,
+        control_period: config.control_period,
+    };
     let mut all = Vec::with_capacity(trials as usize);
     for index in 0..trials {
         let s = trial_seed(seed, index);
         let result = run_episode(transport, &spec, s, &mut Greedy(agent))?;
-        let trial = Trial { index, seed: s, result };
+        let trial = Trial {
+            index,
+            seed: s,
+            result,
+        };
         on_trial(&trial);
         all.push(trial);
     }
@@ -79,16 +90,34 @@ pub fn evaluate(
 }
 
 pub fn summarize(trials: &[Trial], seed: u64, world: &str) -> EvalSummary {
-    let count = |o| trials.iter().filter(|t| t.result.outcome == Some(o)).count() as u32;
-    let ok: Vec<_> = trials.iter().filter(|t| t.result.outcome == Some(Outcome::Goal)).collect();
-    let mean = |f: &dyn Fn(&Trial) -> f64| if ok.is_empty() { f64::NAN } else { ok.iter().map(|t| f(t)).sum::<f64>() / ok.len() as f64 };
+    let count = |o| {
+        trials
+            .iter()
+            .filter(|t| t.result.outcome == Some(o))
+            .count() as u32
+    };
+    let ok: Vec<_> = trials
+        .iter()
+        .filter(|t| t.result.outcome == Some(Outcome::Goal))
+        .collect();
+    let mean = |f: &dyn Fn(&Trial) -> f64| {
+        if ok.is_empty() {
+            f64::NAN
+        } else {
+            ok.iter().map(|t| f(t)).sum::<f64>() / ok.len() as f64
+        }
+    };
     let n = trials.len() as u32;
     EvalSummary {
         trials: n,
         successes: count(Outcome::Goal),
         collisions: count(Outcome::Collision),
         timeouts: count(Outcome::Timeout),
-        success_rate: if n == 0 { 0.0 } else { 100.0 * f64::from(count(Outcome::Goal)) / f64::from(n) },
+        success_rate: if n == 0 {
+            0.0
+        } else {
+            100.0 * f64::from(count(Outcome::Goal)) / f64::from(n)
+        },
         mean_time: mean(&|t| t.result.time),
         mean_path_length: mean(&|t| t.result.path_length),
         seed,
@@ -103,7 +132,13 @@ impl EvalSummary {
             "| world | trials | success % | mean time (s) | mean path (m) | collisions | timeouts |\n\
              |---|---|---|---|---|---|---|\n\
              | {} | {} | {:.1} | {:.2} | {:.2} | {} | {} |\n",
-            self.world, self.trials, self.success_rate, self.mean_time, self.mean_path_length, self.collisions, self.timeouts
+            self.world,
+            self.trials,
+            self.success_rate,
+            self.mean_time,
+            self.mean_path_length,
+            self.collisions,
+            self.timeouts
         )
     }
 }

@@ -16,7 +16,10 @@ use pernav_node::{CommonArgs, NodeSetup, split_args};
 
 /// DQN / DDQN with uniform or prioritized replay, over ROS 2 or in-process.
 #[derive(Debug, Parser)]
-#[command(version, after_help = "ROS arguments: --ros-args [-r from:=to] [-r __ns:=/ns] [-p name:=value] [--params-file FILE]")]
+#[command(
+    version,
+    after_help = "ROS arguments: --ros-args [-r from:=to] [-r __ns:=/ns] [-p name:=value] [--params-file FILE]"
+)]
 struct Cli {
     #[command(flatten)]
     common: CommonArgs,
@@ -86,8 +89,10 @@ fn progress_bar(len: u64, what: &str) -> indicatif::ProgressBar {
     if std::io::stdout().is_terminal() {
         let bar = indicatif::ProgressBar::new(len);
         bar.set_style(
-            indicatif::ProgressStyle::with_template("{prefix} [{elapsed_precise}] {wide_bar} {pos}/{len} {msg}")
-                .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+            indicatif::ProgressStyle::with_template(
+                "{prefix} [{elapsed_precise}] {wide_bar} {pos}/{len} {msg}",
+            )
+            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
         );
         bar.set_prefix(what.to_string());
         bar
@@ -97,14 +102,17 @@ fn progress_bar(len: u64, what: &str) -> indicatif::ProgressBar {
 }
 
 fn inproc(config: &TrainConfig, world: &str) -> Result<InProc> {
-    let world = sim_stub::World::from_file(&sim_stub::world_path(world)).with_context(|| format!("world {world:?}"))?;
-    InProc::new(world, config.physics_rate, config.control_period).context("world has no valid episode")
+    let world = sim_stub::World::from_file(&sim_stub::world_path(world))
+        .with_context(|| format!("world {world:?}"))?;
+    InProc::new(world, config.physics_rate, config.control_period)
+        .context("world has no valid episode")
 }
 
 fn train(setup: &NodeSetup, args: TrainArgs) -> Result<()> {
     let mut trainer = if args.resume {
         let dir = args.output.join("checkpoint");
-        let t = checkpoint::resume(&dir).with_context(|| format!("resuming from {}", dir.display()))?;
+        let t =
+            checkpoint::resume(&dir).with_context(|| format!("resuming from {}", dir.display()))?;
         tracing::info!(episode = t.episode, env_steps = t.env_steps, "resumed");
         t
     } else {
@@ -117,14 +125,16 @@ fn train(setup: &NodeSetup, args: TrainArgs) -> Result<()> {
         };
         let yaml = |v: &dyn erased::Yaml| v.yaml();
         set("transport", args.transport.map(|v| yaml(&v)))?;
-        set("world", args.world.map(|v| serde_yaml_ng::to_string(&v).unwrap_or_default()))?;
+        set(
+            "world",
+            args.world
+                .map(|v| serde_yaml_ng::to_string(&v).unwrap_or_default()),
+        )?;
         set("agent.algorithm", args.algorithm.map(|v| yaml(&v)))?;
         set("replay", args.replay.map(|v| yaml(&v)))?;
         set("episodes", args.episodes.map(|v| v.to_string()))?;
         set("seed", args.seed.map(|v| v.to_string()))?;
-        let base = serde_yaml_ng::to_value(TrainConfig::profile(args.profile))?;
-        let config: TrainConfig = params.over(base).deserialize()?;
-        config.validate().map_err(anyhow::Error::msg)?;
+        let config = TrainConfig::from_params(args.profile, &params).map_err(anyhow::Error::msg)?;
         if args.print_config {
             print!("{}", serde_yaml_ng::to_string(&config)?);
             return Ok(());
@@ -132,11 +142,18 @@ fn train(setup: &NodeSetup, args: TrainArgs) -> Result<()> {
         Trainer::new(config)?
     };
     let config = trainer.config.clone();
-    std::fs::create_dir_all(&args.output).with_context(|| format!("creating {}", args.output.display()))?;
-    checkpoint::write_atomic(&args.output.join("config.yaml"), serde_yaml_ng::to_string(&config)?.as_bytes())?;
+    std::fs::create_dir_all(&args.output)
+        .with_context(|| format!("creating {}", args.output.display()))?;
+    checkpoint::write_atomic(
+        &args.output.join("config.yaml"),
+        serde_yaml_ng::to_string(&config)?.as_bytes(),
+    )?;
     tracing::info!("configuration:\n{}", serde_yaml_ng::to_string(&config)?);
     if config.transport != TransportKind::Inproc {
-        bail!("transport {:?} is not available in this build yet; use --transport inproc", config.transport);
+        bail!(
+            "transport {:?} is not available in this build yet; use --transport inproc",
+            config.transport
+        );
     }
     let mut transport = inproc(&config, &config.world)?;
     let bar = progress_bar(u64::from(config.episodes), "train");
@@ -159,25 +176,45 @@ fn train(setup: &NodeSetup, args: TrainArgs) -> Result<()> {
         }
     })?;
     bar.finish_and_clear();
-    tracing::info!(seconds = started.elapsed().as_secs_f64(), env_steps = trainer.env_steps, updates = trainer.agent.updates, "training done");
+    tracing::info!(
+        seconds = started.elapsed().as_secs_f64(),
+        env_steps = trainer.env_steps,
+        updates = trainer.agent.updates,
+        "training done"
+    );
     println!("checkpoint: {}", args.output.join("checkpoint").display());
     Ok(())
 }
 
 fn evaluate(args: EvalArgs) -> Result<()> {
-    let state = checkpoint::load_state(&args.checkpoint).with_context(|| format!("reading {}", args.checkpoint.display()))?;
+    let state = checkpoint::load_state(&args.checkpoint)
+        .with_context(|| format!("reading {}", args.checkpoint.display()))?;
     let mut config = state.config;
     if let Some(w) = args.world {
         config.world = w;
     }
     tch::set_num_threads(config.threads);
-    let mut agent = Agent::new(config.agent.clone(), config.observation.dim(), config.actions.len(), learner::q_network::default_device())?;
+    let mut agent = Agent::new(
+        config.agent.clone(),
+        config.observation.dim(),
+        config.actions.len(),
+        learner::q_network::default_device(),
+    )?;
     checkpoint::load_weights(&args.checkpoint, &mut agent)?;
     let mut transport = inproc(&config, &config.world)?;
     let bar = progress_bar(u64::from(args.trials), "eval");
-    let (summary, trials) = eval::evaluate(&agent, &config, &mut transport, args.trials, args.seed, |_| bar.inc(1))?;
+    let (summary, trials) = eval::evaluate(
+        &agent,
+        &config,
+        &mut transport,
+        args.trials,
+        args.seed,
+        |_| bar.inc(1),
+    )?;
     bar.finish_and_clear();
-    let out = args.output.unwrap_or_else(|| args.checkpoint.with_file_name("eval.json"));
+    let out = args
+        .output
+        .unwrap_or_else(|| args.checkpoint.with_file_name("eval.json"));
     let json = serde_json::json!({ "summary": summary, "trials": trials });
     checkpoint::write_atomic(&out, serde_json::to_string_pretty(&json)?.as_bytes())?;
     print!("{}", summary.table());
@@ -192,7 +229,10 @@ mod erased {
     }
     impl<T: serde::Serialize> Yaml for T {
         fn yaml(&self) -> String {
-            serde_yaml_ng::to_string(self).unwrap_or_default().trim().to_string()
+            serde_yaml_ng::to_string(self)
+                .unwrap_or_default()
+                .trim()
+                .to_string()
         }
     }
 }
@@ -205,6 +245,9 @@ fn main() -> Result<()> {
     match cli.command {
         Command::Train(args) => train(&setup, args),
         Command::Eval(args) => evaluate(args),
-        Command::Drive | Command::Experiment => bail!("`learner {:?}` is not available in this build yet", cli.command),
+        Command::Drive | Command::Experiment => bail!(
+            "`learner {:?}` is not available in this build yet",
+            cli.command
+        ),
     }
 }

@@ -29,8 +29,13 @@ pub struct EpisodeResult {
     pub path_length: f64,
 }
 
-fn observe(sensed: &Sensed, goal: Point, config: &ObservationConfig) -> Result<Observation, TransportError> {
-    Observation::new(&sensed.scan, &sensed.odom, goal, config).map_err(|e| TransportError::Silent(e.to_string()))
+fn observe(
+    sensed: &Sensed,
+    goal: Point,
+    config: &ObservationConfig,
+) -> Result<Observation, TransportError> {
+    Observation::new(&sensed.scan, &sensed.odom, goal, config)
+        .map_err(|e| TransportError::Silent(e.to_string()))
 }
 
 /// Picks actions and sees what they did: a learning agent, or a frozen policy.

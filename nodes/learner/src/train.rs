@@ -74,13 +74,32 @@ impl Trainer {
         tch::set_num_threads(config.threads);
         tch::manual_seed(config.seed as i64);
         let obs_dim = config.observation.dim();
-        let agent = Agent::new(config.agent.clone(), obs_dim, config.actions.len(), crate::q_network::default_device())?;
+        let agent = Agent::new(
+            config.agent.clone(),
+            obs_dim,
+            config.actions.len(),
+            crate::q_network::default_device(),
+        )?;
         let replay: Box<dyn ReplayBuffer> = match config.replay {
             ReplayKind::Uniform => Box::new(Uniform::new(config.buffer_size, obs_dim)),
-            ReplayKind::Per => Box::new(Prioritized::new(config.buffer_size, obs_dim, config.per.clone())),
+            ReplayKind::Per => Box::new(Prioritized::new(
+                config.buffer_size,
+                obs_dim,
+                config.per.clone(),
+            )),
         };
         let rng = ChaCha8Rng::seed_from_u64(config.seed);
-        Ok(Self { config, agent, replay, rng, episode: 0, env_steps: 0, best_success: -1.0, losses: vec![], qs: vec![] })
+        Ok(Self {
+            config,
+            agent,
+            replay,
+            rng,
+            episode: 0,
+            env_steps: 0,
+            best_success: -1.0,
+            losses: vec![],
+            qs: vec![],
+        })
     }
 
     /// PER state for checkpoints.
@@ -95,7 +114,9 @@ impl Trainer {
 
     pub fn beta(&self) -> f64 {
         match self.config.replay {
-            ReplayKind::Per => self.config.per.beta_start + (1.0 - self.config.per.beta_start) * self.progress(),
+            ReplayKind::Per => {
+                self.config.per.beta_start + (1.0 - self.config.per.beta_start) * self.progress()
+            }
             ReplayKind::Uniform => 0.0,
         }
     }
@@ -105,16 +126,29 @@ impl Trainer {
     /// # Errors
     /// The transport failed.
     pub fn run_one(&mut self, transport: &mut dyn Transport) -> Result<EpisodeMetrics, TrainError> {
-        let judge = StepJudge { config: self.config.reward.clone() };
+        let judge = StepJudge {
+            config: self.config.reward.clone(),
+        };
         let observation = self.config.observation.clone();
         let actions = self.config.actions.clone();
-        let spec = EpisodeSpec { observation: &observation, actions: &actions, judge: &judge, control_period: self.config.control_period };
+        let spec = EpisodeSpec {
+            observation: &observation,
+            actions: &actions,
+            judge: &judge,
+            control_period: self.config.control_period,
+        };
         let seed = episode_seed(self.config.seed, u64::from(self.episode));
         let epsilon_at_start = self.config.epsilon(self.env_steps);
         self.losses.clear();
         self.qs.clear();
         let result = run_episode(transport, &spec, seed, self)?;
-        let mean = |v: &[f64]| if v.is_empty() { f64::NAN } else { v.iter().sum::<f64>() / v.len() as f64 };
+        let mean = |v: &[f64]| {
+            if v.is_empty() {
+                f64::NAN
+            } else {
+                v.iter().sum::<f64>() / v.len() as f64
+            }
+        };
         let metrics = EpisodeMetrics {
             episode: self.episode,
             episode_return: result.episode_return,
@@ -138,10 +172,35 @@ impl Trainer {
     ///
     /// # Errors
     /// Transport, checkpoint or metrics-file failures.
-    pub fn train(&mut self, transport: &mut dyn Transport, dir: &Path, mut on_episode: impl FnMut(&EpisodeMetrics)) -> Result<(), TrainError> {
-        std::fs::create_dir_all(dir).map_err(|e| TrainError::Metrics { path: dir.into(), reason: e.to_string() })?;
+    pub fn train(
+        &mut self,
+        transport: &mut dyn Transport,
+        dir: &Path,
+        on_episode: impl FnMut(&EpisodeMetrics),
+    ) -> Result<(), TrainError> {
+        self.train_until(transport, dir, self.config.episodes, on_episode)
+    }
+
+    /// As [`Trainer::train`], stopping after episode `stop` (as an interrupted run would).
+    ///
+    /// # Errors
+    /// As [`Trainer::train`].
+    pub fn train_until(
+        &mut self,
+        transport: &mut dyn Transport,
+        dir: &Path,
+        stop: u32,
+        mut on_episode: impl FnMut(&EpisodeMetrics),
+    ) -> Result<(), TrainError> {
+        std::fs::create_dir_all(dir).map_err(|e| TrainError::Metrics {
+            path: dir.into(),
+            reason: e.to_string(),
+        })?;
         let path = dir.join("metrics.csv");
-        let metrics_err = |e: &dyn std::fmt::Display| TrainError::Metrics { path: path.clone(), reason: e.to_string() };
+        let metrics_err = |e: &dyn std::fmt::Display| TrainError::Metrics {
+            path: path.clone(),
+            reason: e.to_string(),
+        };
         let fresh = self.episode == 0 || !path.exists();
         if self.episode > 0 && path.exists() {
             truncate_metrics(&path, self.episode).map_err(|e| metrics_err(&e))?;
@@ -153,18 +212,24 @@ impl Trainer {
             .truncate(fresh)
             .open(&path)
             .map_err(|e| metrics_err(&e))?;
-        let mut writer = csv::WriterBuilder::new().has_headers(fresh).from_writer(file);
-        while self.episode < self.config.episodes {
+        let mut writer = csv::WriterBuilder::new()
+            .has_headers(fresh)
+            .from_writer(file);
+        while self.episode < self.config.episodes.min(stop) {
             let m = self.run_one(transport)?;
             writer.serialize(&m).map_err(|e| metrics_err(&e))?;
             writer.flush().map_err(|e| metrics_err(&e))?;
             on_episode(&m);
             let every = self.config.checkpoint_every;
-            if (every > 0 && self.episode % every == 0) || self.episode == self.config.episodes {
+            if (every > 0 && self.episode.is_multiple_of(every))
+                || self.episode == self.config.episodes
+            {
                 checkpoint::save(&dir.join("checkpoint"), &Checkpoint::capture(self)?)?;
             }
             let every = self.config.eval_every;
-            if every > 0 && (self.episode % every == 0 || self.episode == self.config.episodes) {
+            if every > 0
+                && (self.episode.is_multiple_of(every) || self.episode == self.config.episodes)
+            {
                 self.validate(transport, dir)?;
             }
         }
@@ -177,18 +242,39 @@ impl Trainer {
     /// (later policies win ties: they have trained longer).
     fn validate(&mut self, transport: &mut dyn Transport, dir: &Path) -> Result<(), TrainError> {
         let seed = self.config.seed ^ VALIDATION_STREAM;
-        let (summary, _) = crate::eval::evaluate(&self.agent, &self.config, transport, self.config.eval_trials, seed, |_| {})?;
-        tracing::debug!(episode = self.episode, success = summary.success_rate, "validation");
+        let (summary, _) = crate::eval::evaluate(
+            &self.agent,
+            &self.config,
+            transport,
+            self.config.eval_trials,
+            seed,
+            |_| {},
+        )?;
+        tracing::debug!(
+            episode = self.episode,
+            success = summary.success_rate,
+            "validation"
+        );
         let path = dir.join("validation.csv");
-        let line = format!("{},{},{}\n", self.episode, self.env_steps, summary.success_rate);
-        let header = if path.exists() { "" } else { "episode,env_steps,success_rate\n" };
+        let line = format!(
+            "{},{},{}\n",
+            self.episode, self.env_steps, summary.success_rate
+        );
+        let header = if path.exists() {
+            ""
+        } else {
+            "episode,env_steps,success_rate\n"
+        };
         use std::io::Write;
         std::fs::OpenOptions::new()
             .create(true)
             .append(true)
             .open(&path)
             .and_then(|mut f| f.write_all(format!("{header}{line}").as_bytes()))
-            .map_err(|e| TrainError::Metrics { path: path.clone(), reason: e.to_string() })?;
+            .map_err(|e| TrainError::Metrics {
+                path: path.clone(),
+                reason: e.to_string(),
+            })?;
         if summary.success_rate >= self.best_success {
             self.best_success = summary.success_rate;
             checkpoint::save(&dir.join("best"), &Checkpoint::capture(self)?)?;
@@ -217,11 +303,15 @@ impl Driver for Trainer {
         self.replay.push(transition);
         self.env_steps += 1;
         let c = &self.config;
-        if self.env_steps >= c.learning_starts && self.env_steps % c.train_frequency == 0 && self.replay.len() >= c.batch_size {
+        if self.env_steps >= c.learning_starts
+            && self.env_steps.is_multiple_of(c.train_frequency)
+            && self.replay.len() >= c.batch_size
+        {
             let progress = self.progress();
             let batch = self.replay.sample(c.batch_size, progress, &mut self.rng);
             let stats = self.agent.train(&batch);
-            self.replay.update_priorities(&batch.indices, &stats.td_errors);
+            self.replay
+                .update_priorities(&batch.indices, &stats.td_errors);
             self.losses.push(stats.loss);
             self.qs.push(stats.mean_q);
         }

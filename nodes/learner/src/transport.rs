@@ -1,8 +1,15 @@
 //! Where observations come from and commands go: the simulator library in-process, or
 //! ROS 2 topics. Both deliver the same messages, so the episode logic is written once.
 
-use pernav_msgs::{geometry_msgs::{Point, Twist}, nav_msgs::Odometry, sensor_msgs::LaserScan};
-use sim_stub::{Simulator, Velocity, World, messages::{self, Frames}};
+use pernav_msgs::{
+    geometry_msgs::{Point, Twist},
+    nav_msgs::Odometry,
+    sensor_msgs::LaserScan,
+};
+use sim_stub::{
+    Simulator, Velocity, World,
+    messages::{self, Frames},
+};
 
 /// A transport failure the loop can report or retry.
 #[derive(Debug, thiserror::Error)]
@@ -44,12 +51,23 @@ pub struct InProc {
 impl InProc {
     /// # Errors
     /// A world with no valid episode.
-    pub fn new(world: World, physics_rate: f64, control_period: f64) -> Result<Self, sim_stub::EpisodeError> {
-        Ok(Self { sim: Simulator::new(world, 0, physics_rate)?, frames: Frames::default(), control_period })
+    pub fn new(
+        world: World,
+        physics_rate: f64,
+        control_period: f64,
+    ) -> Result<Self, sim_stub::EpisodeError> {
+        Ok(Self {
+            sim: Simulator::new(world, 0, physics_rate)?,
+            frames: Frames::default(),
+            control_period,
+        })
     }
 
     fn sense(&mut self) -> Sensed {
-        Sensed { scan: messages::scan(&mut self.sim, &self.frames, self.control_period as f32), odom: messages::odometry(&self.sim, &self.frames) }
+        Sensed {
+            scan: messages::scan(&mut self.sim, &self.frames, self.control_period as f32),
+            odom: messages::odometry(&self.sim, &self.frames),
+        }
     }
 
     pub fn simulator(&self) -> &Simulator {
@@ -59,13 +77,26 @@ impl InProc {
 
 impl Transport for InProc {
     fn reset(&mut self, episode_seed: u64) -> Result<(Sensed, Point), TransportError> {
-        let episode = self.sim.reset_episode_random(Some(episode_seed)).map_err(|e| TransportError::Reset(e.to_string()))?;
-        Ok((self.sense(), Point { x: episode.goal[0], y: episode.goal[1], z: 0.0 }))
+        let episode = self
+            .sim
+            .reset_episode_random(Some(episode_seed))
+            .map_err(|e| TransportError::Reset(e.to_string()))?;
+        Ok((
+            self.sense(),
+            Point {
+                x: episode.goal[0],
+                y: episode.goal[1],
+                z: 0.0,
+            },
+        ))
     }
 
     fn step(&mut self, command: &Twist) -> Result<Sensed, TransportError> {
         // Non-finite commands cannot come from the action table; the sim would stop the robot.
-        let _ = self.sim.set_command(Velocity { linear: command.linear.x, angular: command.angular.z });
+        let _ = self.sim.set_command(Velocity {
+            linear: command.linear.x,
+            angular: command.angular.z,
+        });
         self.sim.step(self.control_period);
         Ok(self.sense())
     }
@@ -73,7 +104,10 @@ impl Transport for InProc {
 
 /// Seed of episode `index` of a run seeded `seed` (SplitMix64, so nearby seeds differ).
 pub fn episode_seed(seed: u64, index: u64) -> u64 {
-    let mut z = seed ^ index.wrapping_mul(0x9e37_79b9_7f4a_7c15).wrapping_add(0x2545_f491_4f6c_dd1d);
+    let mut z = seed
+        ^ index
+            .wrapping_mul(0x9e37_79b9_7f4a_7c15)
+            .wrapping_add(0x2545_f491_4f6c_dd1d);
     z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
     z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
     z ^ (z >> 31)

@@ -146,6 +146,9 @@ impl ReplayBuffer for Prioritized {
     }
 
     fn priorities(&self) -> Option<(Vec<f64>, f64)> {
-        Some(((0..self.storage.len()).map(|i| self.tree.get(i)).collect(), self.max_priority))
+        Some((
+            (0..self.storage.len()).map(|i| self.tree.get(i)).collect(),
+            self.max_priority,
+        ))
     }
 }

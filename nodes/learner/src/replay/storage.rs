@@ -61,7 +61,13 @@ impl Storage {
             && self.actions.len() == capacity
             && self.rewards.len() == capacity
             && self.terminals.len() == capacity;
-        if ok { Ok(()) } else { Err(format!("stored arrays do not fit capacity {capacity} × observation size {obs_dim}")) }
+        if ok {
+            Ok(())
+        } else {
+            Err(format!(
+                "stored arrays do not fit capacity {capacity} × observation size {obs_dim}"
+            ))
+        }
     }
 
     /// Writes `t` over the oldest slot once full; returns the slot written.

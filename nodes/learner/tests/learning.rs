@@ -1,0 +1,155 @@
+//! Learning on a small problem with fixed seeds: DDQN+PER learns the corridor; all four
+//! algorithm × replay combinations train and evaluate; a resumed run continues exactly as
+//! an uninterrupted one.
+
+use std::path::{Path, PathBuf};
+
+use learner::{
+    agent::{Algorithm, Optimizer},
+    checkpoint,
+    config::{Profile, ReplayKind, TrainConfig},
+    eval,
+    train::Trainer,
+    transport::InProc,
+};
+use pernav_node::Parameters;
+
+fn root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
+}
+
+fn corridor_config(seed: u64) -> TrainConfig {
+    let mut params = Parameters::new();
+    params
+        .merge_file(&root().join("params/learner_corridor.yaml"), "/learner")
+        .unwrap();
+    let mut c = TrainConfig::from_params(Profile::Tuned, &params).unwrap();
+    c.seed = seed;
+    c
+}
+
+fn transport(c: &TrainConfig) -> InProc {
+    let world = sim_stub::World::from_file(&sim_stub::world_path(&c.world)).unwrap();
+    InProc::new(world, c.physics_rate, c.control_period).unwrap()
+}
+
+fn scratch(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("pernav-learning-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    dir
+}
+
+#[test]
+fn ddqn_with_per_learns_the_corridor() {
+    let config = corridor_config(2);
+    assert_eq!(
+        (config.agent.algorithm, config.replay),
+        (Algorithm::Ddqn, ReplayKind::Per)
+    );
+    let dir = scratch("ddqn-per");
+    let mut t = Trainer::new(config.clone()).unwrap();
+    let mut env = transport(&config);
+    t.train(&mut env, &dir, |_| {}).unwrap();
+    // The kept policy, on 50 held-out start/goal pairs.
+    let best = checkpoint::load_state(&dir.join("best")).unwrap();
+    let mut agent = learner::Agent::new(
+        best.config.agent.clone(),
+        best.config.observation.dim(),
+        best.config.actions.len(),
+        tch::Device::Cpu,
+    )
+    .unwrap();
+    checkpoint::load_weights(&dir.join("best"), &mut agent).unwrap();
+    let (summary, _) = eval::evaluate(&agent, &config, &mut env, 50, 12345, |_| {}).unwrap();
+    eprintln!("{}", summary.table());
+    assert!(
+        summary.success_rate >= 90.0,
+        "DDQN+PER on the corridor: {summary:?}"
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn all_four_combinations_train_and_evaluate() {
+    for algorithm in [Algorithm::Dqn, Algorithm::Ddqn] {
+        for replay in [ReplayKind::Uniform, ReplayKind::Per] {
+            let mut config = corridor_config(5);
+            config.agent.algorithm = algorithm;
+            config.replay = replay;
+            config.episodes = 15;
+            config.learning_starts = 200;
+            config.eval_every = 0;
+            let dir = scratch(&format!("{algorithm:?}-{replay:?}"));
+            let mut t = Trainer::new(config.clone()).unwrap();
+            let mut env = transport(&config);
+            t.train(&mut env, &dir, |_| {}).unwrap();
+            assert!(
+                t.agent.updates > 0,
+                "{algorithm:?}+{replay:?} took no gradient step"
+            );
+            let rows = std::fs::read_to_string(dir.join("metrics.csv"))
+                .unwrap()
+                .lines()
+                .count();
+            assert_eq!(rows, 16, "header + one row per episode");
+            let (s, trials) = eval::evaluate(&t.agent, &config, &mut env, 5, 1, |_| {}).unwrap();
+            assert_eq!(s.successes + s.collisions + s.timeouts, 5);
+            assert!(trials.iter().all(|t| t.result.steps > 0));
+            let _ = std::fs::remove_dir_all(&dir);
+        }
+    }
+}
+
+#[test]
+fn a_resumed_run_continues_exactly_as_an_uninterrupted_one() {
+    let mut config = corridor_config(9);
+    config.episodes = 24;
+    config.learning_starts = 100;
+    config.checkpoint_every = 12;
+    config.checkpoint_replay = true;
+    config.eval_every = 0;
+    // Plain SGD: tch exposes no optimizer state, so only a stateless optimizer resumes exactly.
+    config.agent.optimizer = Optimizer::Sgd;
+    config.agent.learning_rate = 1e-2;
+
+    let whole = scratch("whole");
+    let mut t = Trainer::new(config.clone()).unwrap();
+    t.train(&mut transport(&config), &whole, |_| {}).unwrap();
+
+    // The same run, stopped after the episode-12 checkpoint (process gone), then resumed.
+    let split = scratch("split");
+    let mut t1 = Trainer::new(config.clone()).unwrap();
+    t1.train_until(&mut transport(&config), &split, 12, |_| {})
+        .unwrap();
+    drop(t1);
+    let mut t2 = checkpoint::resume(&split.join("checkpoint")).unwrap();
+    assert_eq!(t2.episode, 12);
+    t2.train(&mut transport(&config), &split, |_| {}).unwrap();
+
+    let a = std::fs::read_to_string(whole.join("metrics.csv")).unwrap();
+    let b = std::fs::read_to_string(split.join("metrics.csv")).unwrap();
+    assert_eq!(a, b, "metrics of the resumed run differ");
+    assert_eq!(t.agent.updates, t2.agent.updates);
+    let probe = vec![0.3f32; config.observation.dim()];
+    assert_eq!(t.agent.q_values(&probe), t2.agent.q_values(&probe));
+    let _ = (
+        std::fs::remove_dir_all(&whole),
+        std::fs::remove_dir_all(&split),
+    );
+}
+
+#[test]
+fn corrupt_checkpoints_are_refused_with_the_field_named() {
+    let dir = scratch("corrupt");
+    std::fs::create_dir_all(&dir).unwrap();
+    std::fs::write(
+        dir.join("state.json"),
+        br#"{"version": 1, "config": {"world": 3}}"#,
+    )
+    .unwrap();
+    let e = checkpoint::load_state(&dir).unwrap_err().to_string();
+    assert!(e.contains("config.world"), "{e}");
+    std::fs::write(dir.join("state.json"), b"not json").unwrap();
+    assert!(checkpoint::load_state(&dir).is_err());
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -33,6 +33,8 @@ enum Command {
     Train(TrainArgs),
     /// Evaluate a checkpoint on N seeded random start/goal trials.
     Eval(EvalArgs),
+    /// Print Q(s, ·) of a checkpoint for one observation, as JSON.
+    Q(QArgs),
     /// Deploy a checkpoint: drive to goals from `/goal_pose`.
     Drive,
     /// Reproduce the paper's Table II and Fig. 3.
@@ -83,6 +85,27 @@ struct EvalArgs {
     /// Where to write the JSON results (default: next to the checkpoint).
     #[arg(long)]
     output: Option<PathBuf>,
+}
+
+#[derive(Debug, Args)]
+struct QArgs {
+    #[arg(long)]
+    checkpoint: PathBuf,
+    /// Comma-separated observation features (15 sector ranges / range_max, goal distance, heading).
+    #[arg(long, value_delimiter = ',', allow_hyphen_values = true)]
+    observation: Vec<f32>,
+}
+
+fn q_values(args: QArgs) -> Result<()> {
+    let state = checkpoint::load_state(&args.checkpoint)?;
+    let c = state.config;
+    if args.observation.len() != c.observation.dim() {
+        bail!("--observation has {} values; this checkpoint's network takes {}", args.observation.len(), c.observation.dim());
+    }
+    let mut agent = Agent::new(c.agent.clone(), c.observation.dim(), c.actions.len(), tch::Device::Cpu)?;
+    checkpoint::load_weights(&args.checkpoint, &mut agent)?;
+    println!("{}", serde_json::to_string(&agent.q_values(&args.observation))?);
+    Ok(())
 }
 
 fn progress_bar(len: u64, what: &str) -> indicatif::ProgressBar {
@@ -245,6 +268,7 @@ fn main() -> Result<()> {
     match cli.command {
         Command::Train(args) => train(&setup, args),
         Command::Eval(args) => evaluate(args),
+        Command::Q(args) => q_values(args),
         Command::Drive | Command::Experiment => bail!(
             "`learner {:?}` is not available in this build yet",
             cli.command

@@ -30,14 +30,21 @@ fn filled(buffer: &mut dyn ReplayBuffer, n: usize, rng: &mut ChaCha8Rng) {
 }
 
 fn bench(c: &mut Criterion) {
-    tch::set_num_threads(std::env::var("BENCH_THREADS").ok().and_then(|s| s.parse().ok()).unwrap_or(2));
+    tch::set_num_threads(
+        std::env::var("BENCH_THREADS")
+            .ok()
+            .and_then(|s| s.parse().ok())
+            .unwrap_or(2),
+    );
     tch::manual_seed(0);
     let mut rng = ChaCha8Rng::seed_from_u64(0);
     let mut small = Uniform::new(10_000, OBS);
     filled(&mut small, 10_000, &mut rng);
     let batch = small.sample(64, 0.0, &mut rng);
     let mut agent = Agent::new(AgentConfig::default(), OBS, 25, tch::Device::Cpu).unwrap();
-    c.bench_function("ddqn_update_batch64", |b| b.iter(|| std::hint::black_box(agent.train(&batch).loss)));
+    c.bench_function("ddqn_update_batch64", |b| {
+        b.iter(|| std::hint::black_box(agent.train(&batch).loss))
+    });
 
     let mut per = Prioritized::new(1_000_000, OBS, PrioritizedConfig::default());
     filled(&mut per, 1_000_000, &mut rng);
@@ -51,7 +58,9 @@ fn bench(c: &mut Criterion) {
     });
     let mut uniform = Uniform::new(1_000_000, OBS);
     filled(&mut uniform, 1_000_000, &mut rng);
-    c.bench_function("uniform_sample64_1e6", |b| b.iter(|| std::hint::black_box(uniform.sample(64, 0.5, &mut rng).rewards[0])));
+    c.bench_function("uniform_sample64_1e6", |b| {
+        b.iter(|| std::hint::black_box(uniform.sample(64, 0.5, &mut rng).rewards[0]))
+    });
 }
 
 criterion_group!(benches, bench);

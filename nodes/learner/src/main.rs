@@ -100,11 +100,23 @@ fn q_values(args: QArgs) -> Result<()> {
     let state = checkpoint::load_state(&args.checkpoint)?;
     let c = state.config;
     if args.observation.len() != c.observation.dim() {
-        bail!("--observation has {} values; this checkpoint's network takes {}", args.observation.len(), c.observation.dim());
+        bail!(
+            "--observation has {} values; this checkpoint's network takes {}",
+            args.observation.len(),
+            c.observation.dim()
+        );
     }
-    let mut agent = Agent::new(c.agent.clone(), c.observation.dim(), c.actions.len(), tch::Device::Cpu)?;
+    let mut agent = Agent::new(
+        c.agent.clone(),
+        c.observation.dim(),
+        c.actions.len(),
+        tch::Device::Cpu,
+    )?;
     checkpoint::load_weights(&args.checkpoint, &mut agent)?;
-    println!("{}", serde_json::to_string(&agent.q_values(&args.observation))?);
+    println!(
+        "{}",
+        serde_json::to_string(&agent.q_values(&args.observation))?
+    );
     Ok(())
 }
 

@@ -53,6 +53,8 @@ pub struct Simulator {
     noise_rng: ChaCha8Rng,
     /// Distance driven this episode, metres.
     path_length: f64,
+    /// A lower bound on the robot's clearance (0: unknown, query before moving).
+    free_radius: f64,
 }
 
 impl Simulator {
@@ -82,6 +84,7 @@ impl Simulator {
             episode_rng,
             noise_rng: ChaCha8Rng::seed_from_u64(seed ^ 0x006e_6f69_7365),
             path_length: 0.0,
+            free_radius: 0.0,
         })
     }
 
@@ -154,27 +157,73 @@ impl Simulator {
         for _ in 0..pieces {
             let target = integrate(self.pose, self.velocity, piece_dt);
             let travel = [target.x - self.pose.x, target.y - self.pose.y];
-            match self.sweep(travel) {
-                None => {
-                    self.path_length += travel[0].hypot(travel[1]);
-                    self.pose = target;
-                }
-                Some(fraction) => {
-                    // Stop at first contact: the position where the disc touches (less a gap),
-                    // and the heading reached by then.
-                    self.path_length += fraction * travel[0].hypot(travel[1]);
-                    let reached = integrate(self.pose, self.velocity, piece_dt * fraction);
-                    self.pose = Pose2 {
-                        x: self.pose.x + fraction * travel[0],
-                        y: self.pose.y + fraction * travel[1],
-                        yaw: reached.yaw,
-                    };
-                    self.velocity = Velocity::default();
-                    return true;
-                }
+            let length = travel[0].hypot(travel[1]);
+            // Free space known around the robot covers this piece: no query needed (the
+            // clearance shrinks by at most the distance moved).
+            if self.free_radius <= length + 2.0 * f64::from(CONTACT_GAP) {
+                self.free_radius = self.clearance_at([0.0, 0.0]);
+            }
+            if self.free_radius > length + 2.0 * f64::from(CONTACT_GAP) {
+                self.free_radius -= length;
+                self.path_length += length;
+                self.pose = target;
+                continue;
+            }
+            // Close to something: the swept test decides, and the next piece re-queries.
+            self.free_radius = 0.0;
+            let swept = self.sweep(travel).unwrap_or(1.0);
+            // The shape cast's own tolerance can overshoot on grazing motion: confirm the end
+            // point with an exact distance query and back off (bisection) if it is too close.
+            let fraction = self.confirm_clearance(travel, swept);
+            let contact = fraction < 1.0;
+            self.path_length += fraction * travel[0].hypot(travel[1]);
+            let reached = integrate(self.pose, self.velocity, piece_dt * fraction);
+            self.pose = Pose2 {
+                x: self.pose.x + fraction * travel[0],
+                y: self.pose.y + fraction * travel[1],
+                yaw: reached.yaw,
+            };
+            if contact {
+                // Stop at first contact: where the disc touches (less a gap), with the
+                // heading reached by then.
+                self.velocity = Velocity::default();
+                return true;
             }
         }
         false
+    }
+
+    /// Clearance (gap between disc and nearest surface) with the robot moved by `travel`.
+    fn clearance_at(&self, travel: [f64; 2]) -> f64 {
+        self.world
+            .distance_to_obstacles([self.pose.x + travel[0], self.pose.y + travel[1]])
+            - self.world.spec.robot.radius
+    }
+
+    /// The largest fraction ≤ `fraction` of `travel` that keeps at least half the contact gap,
+    /// or that does not reduce the clearance when the robot already starts closer than that.
+    fn confirm_clearance(&self, travel: [f64; 2], fraction: f64) -> f64 {
+        let min_gap = 0.5 * f64::from(CONTACT_GAP);
+        let at = |f: f64| self.clearance_at([f * travel[0], f * travel[1]]);
+        let end = at(fraction);
+        if end >= min_gap {
+            return fraction;
+        }
+        let start = at(0.0);
+        if start < min_gap {
+            // Already touching: only moves that do not go deeper are allowed.
+            return if end >= start { fraction } else { 0.0 };
+        }
+        let (mut lo, mut hi) = (0.0, fraction);
+        for _ in 0..20 {
+            let mid = 0.5 * (lo + hi);
+            if at(mid) >= min_gap {
+                lo = mid
+            } else {
+                hi = mid
+            }
+        }
+        lo.min(fraction * 0.999_999)
     }
 
     /// Sweeps the robot disc along `travel`; the fraction of it that is free when it hits.
@@ -227,6 +276,7 @@ impl Simulator {
         self.velocity = Velocity::default();
         self.command = Velocity::default();
         self.path_length = 0.0;
+        self.free_radius = 0.0;
     }
 
     /// A new random episode from the simulator's stream, or from `seed` alone.

@@ -151,6 +151,10 @@ pub enum WorldError {
 pub struct World {
     pub spec: WorldSpec,
     compound: Compound,
+    /// The same geometry for the lidar, with convex polygons as their boundary segments:
+    /// a ray from outside first meets a polygon on its boundary, and parry casts rays on
+    /// segments far faster than on a general convex shape (GJK).
+    ray_compound: Compound,
     occupancy: Occupancy,
 }
 
@@ -362,6 +366,19 @@ impl World {
             }
         }
 
+        let ray_shapes = shapes
+            .iter()
+            .flat_map(|(pose, shape)| match shape.as_convex_polygon() {
+                Some(polygon) => {
+                    let p = polygon.points();
+                    (0..p.len())
+                        .map(|i| (*pose, SharedShape::segment(p[i], p[(i + 1) % p.len()])))
+                        .collect::<Vec<_>>()
+                }
+                None => vec![(*pose, shape.clone())],
+            })
+            .collect();
+        let ray_compound = Compound::new(ray_shapes);
         let compound = Compound::new(shapes);
         let occupancy = Occupancy::new(&compound, &spec);
         let start_region = spec.start_region.unwrap_or(b);
@@ -388,6 +405,7 @@ impl World {
         Ok(Self {
             spec,
             compound,
+            ray_compound,
             occupancy,
         })
     }
@@ -435,10 +453,10 @@ impl World {
             }
             if t0 <= t1 { t0 } else { f32::MAX }
         };
-        let shapes = self.compound.shapes();
+        let shapes = self.ray_compound.shapes();
         let mut best = max;
         let mut hit = false;
-        self.compound.bvh().traverse(|node| {
+        self.ray_compound.bvh().traverse(|node| {
             if entry(node.mins(), node.maxs()) > best {
                 return TraversalAction::Prune;
             }
@@ -457,7 +475,7 @@ impl World {
     /// The same query by testing every shape in turn: the reference for tests and benches.
     pub fn cast_ray_brute_force(&self, origin: Point2, dir: [f32; 2], max: f32) -> Option<f32> {
         let ray = Ray::new(v(origin), Vector::new(dir[0], dir[1]));
-        self.compound
+        self.ray_compound
             .shapes()
             .iter()
             .filter_map(|(pose, shape)| shape.cast_ray(pose, &ray, max, true))

@@ -35,7 +35,10 @@ fn main() -> anyhow::Result<()> {
             "--domain-id",
             &domain.to_string(),
         ])
-        .env("RUST_LOG", "warn")
+        .env(
+            "RUST_LOG",
+            std::env::var("RUST_LOG").unwrap_or_else(|_| "warn".into()),
+        )
         .spawn()?;
     let result = tokio::runtime::Runtime::new()?.block_on(run(domain, steps));
     let _ = std::process::Command::new("kill")

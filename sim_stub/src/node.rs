@@ -28,6 +28,34 @@ use tracing::{info, warn};
 
 use crate::config::{Mode, SimConfig};
 
+/// Per-stage time of lockstep steps (sim vs DDS publishing), reported at exit.
+#[derive(Default)]
+struct StageCounters {
+    steps: u64,
+    sim: Duration,
+    publish: Duration,
+}
+
+impl StageCounters {
+    fn record(&mut self, sim: Duration, publish: Duration) {
+        self.steps += 1;
+        self.sim += sim;
+        self.publish += publish;
+    }
+
+    fn report(&self) {
+        if self.steps > 0 {
+            let per = |d: Duration| d.as_secs_f64() * 1e6 / self.steps as f64;
+            info!(
+                steps = self.steps,
+                sim_us = format!("{:.1}", per(self.sim)),
+                publish_us = format!("{:.1}", per(self.publish)),
+                "lockstep stages per step"
+            );
+        }
+    }
+}
+
 struct Outputs {
     scan: Publisher<LaserScan>,
     odom: Publisher<Odometry>,
@@ -196,6 +224,7 @@ pub async fn run(setup: NodeSetup, config: SimConfig, mut world: World) -> Resul
     out.all(&mut sim);
     info!(episode = sim.episode().index, "ready");
 
+    let mut stages = StageCounters::default();
     // The streams borrow the subscription and servers: keep them in this block so all
     // can be dropped in order afterwards.
     {
@@ -223,8 +252,11 @@ pub async fn run(setup: NodeSetup, config: SimConfig, mut world: World) -> Resul
                             warn!("{e}");
                         }
                         if !realtime {
+                            let t = std::time::Instant::now();
                             sim.step(config.control_period);
+                            let stepped = t.elapsed();
                             out.all(&mut sim);
+                            stages.record(stepped, t.elapsed() - stepped);
                         }
                     }
                     Some(Err(e)) => warn!("bad /cmd_vel sample: {e:?}"),
@@ -274,6 +306,7 @@ pub async fn run(setup: NodeSetup, config: SimConfig, mut world: World) -> Resul
         }
     }
     info!("shutting down");
+    stages.report();
     // Stop the robot in the world we leave, then dispose every DDS entity so peers see the
     // participant go rather than waiting for its lease to expire.
     let _ = sim.set_command(Velocity::default());

@@ -7,7 +7,7 @@ use std::path::Path;
 use parry2d::{
     math::{Pose, Vector},
     partitioning::TraversalAction,
-    query::{PointQuery, Ray, RayCast},
+    query::{PointQuery, Ray},
     shape::{Compound, SharedShape},
 };
 use serde::{Deserialize, Serialize};

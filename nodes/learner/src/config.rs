@@ -5,7 +5,7 @@
 use serde::{Deserialize, Serialize};
 
 use crate::{
-    agent::{AgentConfig, Algorithm, Loss, Optimizer, TargetUpdate},
+    agent::{AgentConfig, Loss, TargetUpdate},
     env::{ActionTable, ObservationConfig, RewardConfig},
     replay::PrioritizedConfig,
 };
@@ -102,17 +102,7 @@ impl TrainConfig {
             epsilon_start: 1.0,
             epsilon_end: 0.05,
             epsilon_decay_steps: 20_000,
-            agent: AgentConfig {
-                algorithm: Algorithm::Ddqn,
-                gamma: 0.99,
-                learning_rate: 5e-4,
-                optimizer: Optimizer::Adam,
-                loss: Loss::Huber,
-                grad_clip_norm: 10.0,
-                target_update: TargetUpdate::Hard,
-                target_update_every: 500,
-                tau: 0.005,
-            },
+            agent: AgentConfig::default(),
             reward: RewardConfig::default(),
             observation: ObservationConfig::default(),
             actions: ActionTable::default(),
@@ -126,6 +116,7 @@ impl TrainConfig {
         };
         match profile {
             Profile::Tuned => tuned,
+            // Everything Table I prints; the rest as in `tuned`.
             Profile::Paper => Self {
                 episodes: 2500,
                 buffer_size: 3000,

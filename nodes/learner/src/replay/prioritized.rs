@@ -19,6 +19,13 @@ pub struct PrioritizedConfig {
     pub epsilon: f64,
 }
 
+impl PrioritizedConfig {
+    /// β for a training `progress` in [0, 1]: linear from β₀ to 1.
+    pub fn beta(&self, progress: f64) -> f64 {
+        self.beta_start + (1.0 - self.beta_start) * progress.clamp(0.0, 1.0)
+    }
+}
+
 impl Default for PrioritizedConfig {
     fn default() -> Self {
         Self {
@@ -46,11 +53,6 @@ impl Prioritized {
             config,
             max_priority: 1.0,
         }
-    }
-
-    /// β for a training `progress` in [0, 1].
-    pub fn beta(&self, progress: f64) -> f64 {
-        self.config.beta_start + (1.0 - self.config.beta_start) * progress.clamp(0.0, 1.0)
     }
 
     /// P(i), eq. 6.
@@ -111,7 +113,7 @@ impl ReplayBuffer for Prioritized {
         let total = self.tree.total();
         let segment = total / batch_size as f64;
         let n = self.storage.len() as f64;
-        let beta = self.beta(progress);
+        let beta = self.config.beta(progress);
         let mut indices = Vec::with_capacity(batch_size);
         let mut weights = Vec::with_capacity(batch_size);
         for k in 0..batch_size {

@@ -80,6 +80,8 @@ pub struct TrainConfig {
     pub eval_trials: u32,
     /// libtorch intra-op threads.
     pub threads: i32,
+    /// The ROS 2 transport's names and timeouts.
+    pub ros2: crate::transport_ros2::Ros2Config,
 }
 
 impl TrainConfig {
@@ -113,6 +115,7 @@ impl TrainConfig {
             eval_every: 25,
             eval_trials: 20,
             threads: 2,
+            ros2: Default::default(),
         };
         match profile {
             Profile::Tuned => tuned,

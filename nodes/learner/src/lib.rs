@@ -12,6 +12,7 @@ pub mod replay;
 pub mod rollout;
 pub mod train;
 pub mod transport;
+pub mod transport_ros2;
 
 pub use agent::{Agent, AgentConfig, Algorithm};
 pub use q_network::QNetwork;

@@ -10,7 +10,8 @@ use learner::{
     config::{Profile, ReplayKind, TrainConfig, TransportKind},
     eval,
     train::Trainer,
-    transport::InProc,
+    transport::{InProc, Transport},
+    transport_ros2::Ros2,
 };
 use pernav_node::{CommonArgs, NodeSetup, split_args};
 
@@ -85,6 +86,9 @@ struct EvalArgs {
     /// Where to write the JSON results (default: next to the checkpoint).
     #[arg(long)]
     output: Option<PathBuf>,
+    /// Run the trials in-process or over ROS 2 (a lockstep simulator on the domain).
+    #[arg(long, value_enum, default_value = "inproc")]
+    transport: TransportKind,
 }
 
 #[derive(Debug, Args)]
@@ -136,11 +140,31 @@ fn progress_bar(len: u64, what: &str) -> indicatif::ProgressBar {
     }
 }
 
-fn inproc(config: &TrainConfig, world: &str) -> Result<InProc> {
-    let world = sim_stub::World::from_file(&sim_stub::world_path(world))
-        .with_context(|| format!("world {world:?}"))?;
-    InProc::new(world, config.physics_rate, config.control_period)
-        .context("world has no valid episode")
+fn connect(
+    setup: &NodeSetup,
+    config: &TrainConfig,
+    kind: TransportKind,
+) -> Result<Box<dyn Transport>> {
+    Ok(match kind {
+        TransportKind::Inproc => {
+            let name = &config.world;
+            let world = sim_stub::World::from_file(&sim_stub::world_path(name))
+                .with_context(|| format!("world {name:?}"))?;
+            Box::new(
+                InProc::new(world, config.physics_rate, config.control_period)
+                    .context("world has no valid episode")?,
+            )
+        }
+        TransportKind::Ros2 => Box::new(
+            Ros2::new(
+                setup.domain_id,
+                &setup.names,
+                config.ros2.clone(),
+                config.control_period,
+            )
+            .context("connecting over ROS 2")?,
+        ),
+    })
 }
 
 fn train(setup: &NodeSetup, args: TrainArgs) -> Result<()> {
@@ -184,18 +208,12 @@ fn train(setup: &NodeSetup, args: TrainArgs) -> Result<()> {
         serde_yaml_ng::to_string(&config)?.as_bytes(),
     )?;
     tracing::info!("configuration:\n{}", serde_yaml_ng::to_string(&config)?);
-    if config.transport != TransportKind::Inproc {
-        bail!(
-            "transport {:?} is not available in this build yet; use --transport inproc",
-            config.transport
-        );
-    }
-    let mut transport = inproc(&config, &config.world)?;
+    let mut transport = connect(setup, &config, config.transport)?;
     let bar = progress_bar(u64::from(config.episodes), "train");
     bar.set_position(u64::from(trainer.episode));
     let started = std::time::Instant::now();
     let mut recent = std::collections::VecDeque::new();
-    trainer.train(&mut transport, &args.output, |m| {
+    trainer.train(transport.as_mut(), &args.output, |m| {
         recent.push_back(m.outcome == learner::env::Outcome::Goal);
         if recent.len() > 50 {
             recent.pop_front();
@@ -221,7 +239,7 @@ fn train(setup: &NodeSetup, args: TrainArgs) -> Result<()> {
     Ok(())
 }
 
-fn evaluate(args: EvalArgs) -> Result<()> {
+fn evaluate(setup: &NodeSetup, args: EvalArgs) -> Result<()> {
     let state = checkpoint::load_state(&args.checkpoint)
         .with_context(|| format!("reading {}", args.checkpoint.display()))?;
     let mut config = state.config;
@@ -236,12 +254,12 @@ fn evaluate(args: EvalArgs) -> Result<()> {
         learner::q_network::default_device(),
     )?;
     checkpoint::load_weights(&args.checkpoint, &mut agent)?;
-    let mut transport = inproc(&config, &config.world)?;
+    let mut transport = connect(setup, &config, args.transport)?;
     let bar = progress_bar(u64::from(args.trials), "eval");
     let (summary, trials) = eval::evaluate(
         &agent,
         &config,
-        &mut transport,
+        transport.as_mut(),
         args.trials,
         args.seed,
         |_| bar.inc(1),
@@ -279,7 +297,7 @@ fn main() -> Result<()> {
     let setup = NodeSetup::new("learner", &cli.common, ros_args)?;
     match cli.command {
         Command::Train(args) => train(&setup, args),
-        Command::Eval(args) => evaluate(args),
+        Command::Eval(args) => evaluate(&setup, args),
         Command::Q(args) => q_values(args),
         Command::Drive | Command::Experiment => bail!(
             "`learner {:?}` is not available in this build yet",

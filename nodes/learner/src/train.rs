@@ -141,7 +141,17 @@ impl Trainer {
         let epsilon_at_start = self.config.epsilon(self.env_steps);
         self.losses.clear();
         self.qs.clear();
-        let result = run_episode(transport, &spec, seed, self)?;
+        // A restarted simulator ends the episode; its transitions so far were real, the
+        // rest never happened, so the same episode starts over.
+        let result = loop {
+            match run_episode(transport, &spec, seed, self) {
+                Err(TransportError::Restarted) => tracing::warn!(
+                    episode = self.episode,
+                    "simulator restarted; running the episode again"
+                ),
+                other => break other?,
+            }
+        };
         let mean = |v: &[f64]| {
             if v.is_empty() {
                 f64::NAN

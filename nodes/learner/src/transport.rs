@@ -18,6 +18,9 @@ pub enum TransportError {
     Reset(String),
     #[error("no observation: {0}")]
     Silent(String),
+    /// Sim time went backwards: the simulator restarted and this episode is gone.
+    #[error("the simulator restarted mid-episode")]
+    Restarted,
 }
 
 /// What one state of the robot looks like to the learner.

@@ -1,0 +1,269 @@
+//! The ROS 2 transport: `/cmd_vel` out, `/scan` + `/odom` in, episodes started through
+//! `/sim_stub/reset_episode`. In lockstep it waits for the scan stamped after its command
+//! (reliable QoS: one lost scan would stall the loop) and re-sends on timeout rather than
+//! hang; a silent or restarted simulator makes it wait and warn, never learn from stale data.
+
+use std::time::{Duration, Instant};
+
+use pernav_msgs::{
+    RosMessage, RosService,
+    builtin_interfaces::Time,
+    geometry_msgs::{Point, Twist},
+    nav_msgs::Odometry,
+    pernav_msgs::{ResetEpisode, ResetEpisodeRequest, ResetEpisodeResponse},
+    sensor_msgs::LaserScan,
+};
+use pernav_node::{
+    NameResolver,
+    names::to_ros2_name,
+    ros::{self, COMMAND, RELIABLE_SUBSCRIBER, SERVICE},
+};
+use ros2_client::{Client, Publisher, Subscription};
+use serde::{Deserialize, Serialize};
+
+use crate::transport::{Sensed, Transport, TransportError};
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Ros2Config {
+    /// Episode reset service (pernav_msgs/srv/ResetEpisode).
+    pub reset_service: String,
+    /// `enhanced` (rmw_fastrtps) or `cyclone` (rmw_cyclonedds).
+    pub service_mapping: String,
+    /// Seconds to wait for the observation after a command before re-sending it.
+    pub step_timeout: f64,
+    /// Seconds to wait for the simulator (discovery, service replies) before warning again.
+    pub wait_warn_every: f64,
+}
+
+impl Default for Ros2Config {
+    fn default() -> Self {
+        Self {
+            reset_service: "/sim_stub/reset_episode".into(),
+            service_mapping: "enhanced".into(),
+            step_timeout: 1.0,
+            wait_warn_every: 5.0,
+        }
+    }
+}
+
+pub struct Ros2 {
+    // Drop order (fields drop top to bottom): entities, the node (which tells its spinner
+    // to stop), the runtime (ending the spinner and its readers), then the context.
+    cmd: Publisher<Twist>,
+    scans: Subscription<LaserScan>,
+    odoms: Subscription<Odometry>,
+    reset: Client<ResetEpisodeRequest, ResetEpisodeResponse>,
+    node: ros2_client::Node,
+    runtime: tokio::runtime::Runtime,
+    _context: ros2_client::Context,
+    config: Ros2Config,
+    /// Stamp of the last observation handed out (nanoseconds of sim time).
+    last_stamp: i64,
+    /// Sim time per command, to tell a re-sent command's extra step from a stale scan.
+    control_period: f64,
+}
+
+fn create<E: std::fmt::Debug>(what: &str) -> impl Fn(E) -> TransportError + '_ {
+    move |e| TransportError::Reset(format!("creating {what}: {e:?}"))
+}
+
+impl Ros2 {
+    /// Connects on `domain` with the learner's names (remaps and namespace applied).
+    ///
+    /// # Errors
+    /// DDS entities cannot be created or a name is invalid.
+    pub fn new(
+        domain: u16,
+        names: &NameResolver,
+        config: Ros2Config,
+        control_period: f64,
+    ) -> Result<Self, TransportError> {
+        // One worker keeps ros2-client's spinner (graph, discovery info) running while the
+        // learner computes between calls.
+        let runtime = tokio::runtime::Builder::new_multi_thread()
+            .worker_threads(1)
+            .enable_all()
+            .build()
+            .map_err(create("runtime"))?;
+        let context = ros::context(domain).map_err(create("context"))?;
+        let mut node = ros::node(&context, names).map_err(create("node"))?;
+        let spinner = node.spinner().map_err(create("spinner"))?;
+        runtime.spawn(spinner.spin());
+        let name = |n: &str| -> Result<ros2_client::Name, TransportError> {
+            let resolved = names.resolve(n).map_err(create("name"))?;
+            to_ros2_name(&resolved).map_err(create("name"))
+        };
+        let scan_topic = node
+            .create_topic(&name("scan")?, LaserScan::type_name(), &RELIABLE_SUBSCRIBER)
+            .map_err(create("scan topic"))?;
+        let odom_topic = node
+            .create_topic(&name("odom")?, Odometry::type_name(), &RELIABLE_SUBSCRIBER)
+            .map_err(create("odom topic"))?;
+        let cmd_topic = node
+            .create_topic(&name("cmd_vel")?, Twist::type_name(), &COMMAND)
+            .map_err(create("cmd_vel topic"))?;
+        let scans = node
+            .create_subscription(&scan_topic, Some(RELIABLE_SUBSCRIBER))
+            .map_err(create("scan subscription"))?;
+        let odoms = node
+            .create_subscription(&odom_topic, Some(RELIABLE_SUBSCRIBER))
+            .map_err(create("odom subscription"))?;
+        let cmd = node
+            .create_publisher(&cmd_topic, Some(COMMAND))
+            .map_err(create("cmd_vel publisher"))?;
+        let mapping =
+            ros::service_mapping(&config.service_mapping).map_err(create("service mapping"))?;
+        let reset = node
+            .create_client::<ResetEpisodeRequest, ResetEpisodeResponse>(
+                mapping,
+                &name(&config.reset_service)?,
+                &ResetEpisode::type_name(),
+                SERVICE,
+                SERVICE,
+            )
+            .map_err(create("reset client"))?;
+        Ok(Self {
+            cmd,
+            scans,
+            odoms,
+            reset,
+            node,
+            _context: context,
+            config,
+            last_stamp: i64::MIN,
+            control_period,
+            runtime,
+        })
+    }
+
+    /// The newest scan and odometry with stamps satisfying `fresh`, within `timeout`.
+    fn sense(&self, timeout: Duration, fresh: impl Fn(&Odometry) -> bool) -> Option<Sensed> {
+        let deadline = Instant::now() + timeout;
+        let mut odom: Option<Odometry> = None;
+        let mut scan: Option<LaserScan> = None;
+        while Instant::now() < deadline {
+            while let Ok(Some((o, _))) = self.odoms.take() {
+                if fresh(&o) {
+                    odom = Some(o);
+                }
+            }
+            while let Ok(Some((s, _))) = self.scans.take() {
+                scan = Some(s);
+            }
+            if let (Some(o), Some(s)) = (&odom, &scan)
+                && s.header.stamp == o.header.stamp
+            {
+                return Some(Sensed {
+                    scan: s.clone(),
+                    odom: o.clone(),
+                });
+            }
+            self.runtime
+                .block_on(async { tokio::time::sleep(Duration::from_micros(50)).await });
+        }
+        None
+    }
+}
+
+fn nanos(t: Time) -> i64 {
+    t.to_nanos()
+}
+
+impl Transport for Ros2 {
+    fn reset(&mut self, episode_seed: u64) -> Result<(Sensed, Point), TransportError> {
+        let request = ResetEpisodeRequest {
+            random: true,
+            use_seed: true,
+            seed: episode_seed,
+            ..Default::default()
+        };
+        let warn_every = Duration::from_secs_f64(self.config.wait_warn_every);
+        loop {
+            let reply = self.runtime.block_on(async {
+                tokio::time::timeout(warn_every, async {
+                    self.reset.wait_for_service(&self.node).await;
+                    self.reset.async_call_service(request.clone()).await
+                })
+                .await
+            });
+            let response = match reply {
+                Ok(Ok(r)) => r,
+                Ok(Err(e)) => {
+                    tracing::warn!("reset_episode call failed ({e:?}); retrying");
+                    continue;
+                }
+                Err(_) => {
+                    tracing::warn!(service = %self.config.reset_service, "simulator not answering; waiting");
+                    continue;
+                }
+            };
+            if !response.success {
+                return Err(TransportError::Reset(response.message));
+            }
+            let start = response.start.position;
+            // The sim publishes the new start state before it replies; older samples are stale.
+            let at_start = |o: &Odometry| {
+                (o.pose.pose.position.x - start.x).abs() < 1e-9
+                    && (o.pose.pose.position.y - start.y).abs() < 1e-9
+            };
+            // In lockstep nothing more is published until a command: a zero command gives
+            // the start state again if the first samples were missed.
+            let mut sensed =
+                self.sense(Duration::from_secs_f64(self.config.step_timeout), at_start);
+            if sensed.is_none() {
+                let _ = self.cmd.publish(Twist::default());
+                sensed = self.sense(Duration::from_secs_f64(self.config.step_timeout), at_start);
+            }
+            match sensed {
+                Some(s) => {
+                    self.last_stamp = nanos(s.odom.header.stamp);
+                    return Ok((s, response.goal));
+                }
+                None => {
+                    tracing::warn!("no observation of the new episode's start; resetting again")
+                }
+            }
+        }
+    }
+
+    fn step(&mut self, command: &Twist) -> Result<Sensed, TransportError> {
+        let timeout = Duration::from_secs_f64(self.config.step_timeout);
+        let last = self.last_stamp;
+        let period = (self.control_period * 1e9) as i64;
+        for attempt in 0.. {
+            if let Err(e) = self.cmd.publish(*command) {
+                tracing::warn!("publishing cmd_vel: {e:?}");
+            }
+            // Fresh: stamped after the last observation. More than one period later means the
+            // simulator stepped twice (a re-send after a lost observation) — still fresh.
+            // Stamped a second or more *before* it: sim time restarted (a new simulator).
+            let restarted = |stamp: i64| stamp < last - 1_000_000_000;
+            if let Some(s) = self.sense(timeout, |o| {
+                nanos(o.header.stamp) > last || restarted(nanos(o.header.stamp))
+            }) {
+                let stamp = nanos(s.odom.header.stamp);
+                if restarted(stamp) {
+                    self.last_stamp = stamp;
+                    return Err(TransportError::Restarted);
+                }
+                if stamp > last + period + period / 2 && attempt == 0 {
+                    tracing::warn!(
+                        "observation is {} ms after the last; the simulator stepped more than once",
+                        (stamp - last) / 1_000_000
+                    );
+                }
+                self.last_stamp = stamp;
+                return Ok(s);
+            }
+            if attempt % 5 == 0 {
+                tracing::warn!(
+                    attempt,
+                    "no observation within {:.1} s of a command; re-sending",
+                    timeout.as_secs_f64()
+                );
+            }
+        }
+        unreachable!("the loop above only exits by returning")
+    }
+}

@@ -62,6 +62,19 @@ pub struct Ros2 {
     last_stamp: i64,
     /// Sim time per command, to tell a re-sent command's extra step from a stale scan.
     control_period: f64,
+    /// Command-to-observation latency of every step, reported when the transport closes.
+    latencies: Vec<Duration>,
+}
+
+impl Drop for Ros2 {
+    fn drop(&mut self) {
+        if self.latencies.is_empty() {
+            return;
+        }
+        self.latencies.sort();
+        let pct = |p: f64| self.latencies[((self.latencies.len() - 1) as f64 * p) as usize];
+        tracing::info!(steps = self.latencies.len(), p50 = ?pct(0.5), p99 = ?pct(0.99), "command-to-scan latency over ROS 2");
+    }
 }
 
 fn create<E: std::fmt::Debug>(what: &str) -> impl Fn(E) -> TransportError + '_ {
@@ -134,15 +147,18 @@ impl Ros2 {
             last_stamp: i64::MIN,
             control_period,
             runtime,
+            latencies: Vec::new(),
         })
     }
 
-    /// The newest scan and odometry with stamps satisfying `fresh`, within `timeout`.
+    /// The newest scan and odometry of one stamp, the odometry satisfying `fresh`, within
+    /// `timeout`. Waits on the scan stream (event-driven; the simulator publishes odometry
+    /// first, so it is there when its scan arrives).
     fn sense(&self, timeout: Duration, fresh: impl Fn(&Odometry) -> bool) -> Option<Sensed> {
         let deadline = Instant::now() + timeout;
         let mut odom: Option<Odometry> = None;
         let mut scan: Option<LaserScan> = None;
-        while Instant::now() < deadline {
+        loop {
             while let Ok(Some((o, _))) = self.odoms.take() {
                 if fresh(&o) {
                     odom = Some(o);
@@ -159,10 +175,26 @@ impl Ros2 {
                     odom: o.clone(),
                 });
             }
-            self.runtime
-                .block_on(async { tokio::time::sleep(Duration::from_micros(50)).await });
+            let left = deadline.checked_duration_since(Instant::now())?;
+            // Whichever arrives first; both streams are drained on the next pass.
+            let arrived = self.runtime.block_on(async {
+                tokio::time::timeout(left.min(Duration::from_millis(20)), async {
+                    tokio::select! {
+                        s = self.scans.async_take() => s.ok().map(|(s, _)| (Some(s), None)),
+                        o = self.odoms.async_take() => o.ok().map(|(o, _)| (None, Some(o))),
+                    }
+                })
+                .await
+            });
+            if let Ok(Some((s, o))) = arrived {
+                if let Some(s) = s {
+                    scan = Some(s);
+                }
+                if let Some(o) = o.filter(|o| fresh(o)) {
+                    odom = Some(o);
+                }
+            }
         }
-        None
     }
 }
 
@@ -231,6 +263,7 @@ impl Transport for Ros2 {
         let timeout = Duration::from_secs_f64(self.config.step_timeout);
         let last = self.last_stamp;
         let period = (self.control_period * 1e9) as i64;
+        let sent = Instant::now();
         for attempt in 0.. {
             if let Err(e) = self.cmd.publish(*command) {
                 tracing::warn!("publishing cmd_vel: {e:?}");
@@ -254,6 +287,7 @@ impl Transport for Ros2 {
                     );
                 }
                 self.last_stamp = stamp;
+                self.latencies.push(sent.elapsed());
                 return Ok(s);
             }
             if attempt % 5 == 0 {

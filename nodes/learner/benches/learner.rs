@@ -41,7 +41,7 @@ fn bench(c: &mut Criterion) {
     let mut small = Uniform::new(10_000, OBS);
     filled(&mut small, 10_000, &mut rng);
     let batch = small.sample(64, 0.0, &mut rng);
-    let mut agent = Agent::new(AgentConfig::default(), OBS, 25, tch::Device::Cpu).unwrap();
+    let mut agent = Agent::new(AgentConfig::default(), OBS, 25, tch::Device::Cpu, 0).unwrap();
     c.bench_function("ddqn_update_batch64", |b| {
         b.iter(|| std::hint::black_box(agent.train(&batch).loss))
     });

@@ -124,6 +124,8 @@ pub struct Agent {
 }
 
 impl Agent {
+    /// Builds θ from `seed` (θ⁻ = θ).
+    ///
     /// # Errors
     /// libtorch cannot build the optimizer.
     pub fn new(
@@ -131,7 +133,14 @@ impl Agent {
         obs_dim: usize,
         n_actions: usize,
         device: Device,
+        seed: u64,
     ) -> Result<Self, tch::TchError> {
+        // libtorch's generator is process-global: hold it from seeding to the last weight
+        // drawn, or an agent built at the same time on another thread (another test, an eval
+        // beside a trainer) would interleave its draws and the same seed would give other weights.
+        static INIT: std::sync::Mutex<()> = std::sync::Mutex::new(());
+        let _guard = INIT.lock().unwrap_or_else(|poisoned| poisoned.into_inner());
+        tch::manual_seed(seed as i64);
         let (obs_dim, n_actions) = (obs_dim as i64, n_actions as i64);
         let online_vars = nn::VarStore::new(device);
         let online = QNetwork::new(&online_vars.root(), obs_dim, n_actions);
@@ -316,7 +325,6 @@ mod tests {
 
     #[test]
     fn a_train_step_reduces_the_td_error_on_its_batch() {
-        tch::manual_seed(0);
         let mut agent = Agent::new(
             AgentConfig {
                 loss: Loss::Mse,
@@ -325,6 +333,7 @@ mod tests {
             4,
             3,
             Device::Cpu,
+            0,
         )
         .unwrap();
         let batch = Batch {

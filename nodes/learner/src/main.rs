@@ -115,6 +115,7 @@ fn q_values(args: QArgs) -> Result<()> {
         c.observation.dim(),
         c.actions.len(),
         tch::Device::Cpu,
+        0,
     )?;
     checkpoint::load_weights(&args.checkpoint, &mut agent)?;
     println!(
@@ -252,6 +253,7 @@ fn evaluate(setup: &NodeSetup, args: EvalArgs) -> Result<()> {
         config.observation.dim(),
         config.actions.len(),
         learner::q_network::default_device(),
+        0,
     )?;
     checkpoint::load_weights(&args.checkpoint, &mut agent)?;
     let mut transport = connect(setup, &config, args.transport)?;

@@ -72,13 +72,13 @@ impl Trainer {
     /// libtorch refuses the network or optimizer.
     pub fn new(config: TrainConfig) -> Result<Self, TrainError> {
         tch::set_num_threads(config.threads);
-        tch::manual_seed(config.seed as i64);
         let obs_dim = config.observation.dim();
         let agent = Agent::new(
             config.agent.clone(),
             obs_dim,
             config.actions.len(),
             crate::q_network::default_device(),
+            config.seed,
         )?;
         let replay: Box<dyn ReplayBuffer> = match config.replay {
             ReplayKind::Uniform => Box::new(Uniform::new(config.buffer_size, obs_dim)),

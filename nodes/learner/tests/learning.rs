@@ -57,6 +57,7 @@ fn ddqn_with_per_learns_the_corridor() {
         best.config.observation.dim(),
         best.config.actions.len(),
         tch::Device::Cpu,
+        0,
     )
     .unwrap();
     checkpoint::load_weights(&dir.join("best"), &mut agent).unwrap();

@@ -5,6 +5,7 @@
 pub mod agent;
 pub mod checkpoint;
 pub mod config;
+pub mod drive;
 pub mod env;
 pub mod eval;
 pub mod q_network;

@@ -37,7 +37,7 @@ enum Command {
     /// Print Q(s, ·) of a checkpoint for one observation, as JSON.
     Q(QArgs),
     /// Deploy a checkpoint: drive to goals from `/goal_pose`.
-    Drive,
+    Drive(DriveArgs),
     /// Reproduce the paper's Table II and Fig. 3.
     Experiment,
 }
@@ -89,6 +89,77 @@ struct EvalArgs {
     /// Run the trials in-process or over ROS 2 (a lockstep simulator on the domain).
     #[arg(long, value_enum, default_value = "inproc")]
     transport: TransportKind,
+}
+
+#[derive(Debug, Args)]
+struct DriveArgs {
+    #[arg(long)]
+    checkpoint: PathBuf,
+    /// Control rate, Hz (default: 1 / the control period the policy was trained with).
+    #[arg(long)]
+    rate: Option<f64>,
+    /// Stop when scan or odometry are older than this, seconds.
+    #[arg(long, default_value_t = 0.5)]
+    silence: f64,
+    /// A fixed goal `x,y` in the odom frame instead of `/goal_pose`.
+    #[arg(long, value_delimiter = ',', allow_hyphen_values = true)]
+    goal: Option<Vec<f64>>,
+    /// Exit after this many goals (0: until SIGINT/SIGTERM).
+    #[arg(long, default_value_t = 0)]
+    max_goals: u32,
+}
+
+fn drive(setup: &NodeSetup, args: DriveArgs) -> Result<()> {
+    let state = checkpoint::load_state(&args.checkpoint)?;
+    let c = state.config;
+    let mut agent = Agent::new(
+        c.agent.clone(),
+        c.observation.dim(),
+        c.actions.len(),
+        tch::Device::Cpu,
+        0,
+    )?;
+    checkpoint::load_weights(&args.checkpoint, &mut agent)?;
+    let period = match args.rate {
+        Some(r) if r.is_finite() && r > 0.0 && r <= 1000.0 => 1.0 / r,
+        Some(r) => bail!("--rate {r}: must be in (0, 1000] Hz"),
+        None => c.control_period,
+    };
+    if !(args.silence.is_finite() && args.silence > 0.0) {
+        bail!(
+            "--silence {}: must be a positive number of seconds",
+            args.silence
+        );
+    }
+    let goal = match args.goal.as_deref() {
+        Some([x, y]) if x.is_finite() && y.is_finite() => Some(pernav_msgs::geometry_msgs::Point {
+            x: *x,
+            y: *y,
+            z: 0.0,
+        }),
+        Some(g) => bail!("--goal {g:?}: expected two finite numbers x,y"),
+        None => None,
+    };
+    let options = learner::drive::DriveOptions {
+        period: std::time::Duration::from_secs_f64(period),
+        silence: std::time::Duration::from_secs_f64(args.silence),
+        goal,
+        max_goals: args.max_goals,
+    };
+    tracing::info!(period, "driving");
+    let runtime = tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(2)
+        .enable_all()
+        .build()?;
+    let reached = runtime.block_on(learner::drive::drive(
+        &agent,
+        &c,
+        setup.domain_id,
+        &setup.names,
+        options,
+    ))?;
+    tracing::info!(reached, "drive finished");
+    Ok(())
 }
 
 #[derive(Debug, Args)]
@@ -301,9 +372,7 @@ fn main() -> Result<()> {
         Command::Train(args) => train(&setup, args),
         Command::Eval(args) => evaluate(&setup, args),
         Command::Q(args) => q_values(args),
-        Command::Drive | Command::Experiment => bail!(
-            "`learner {:?}` is not available in this build yet",
-            cli.command
-        ),
+        Command::Drive(args) => drive(&setup, args),
+        Command::Experiment => bail!("`learner experiment` is not available in this build yet"),
     }
 }

@@ -1,0 +1,162 @@
+//! Deployment: the greedy policy at a fixed control rate, goals from `/goal_pose` (what
+//! RViz's "2D Goal Pose" publishes). A zero Twist goes out on exit, on reaching the goal,
+//! and whenever scan or odometry have been silent for longer than `silence`.
+
+use std::time::{Duration, Instant};
+
+use futures::{StreamExt, pin_mut};
+use pernav_msgs::{
+    RosMessage,
+    geometry_msgs::{Point, PoseStamped, Twist},
+    nav_msgs::Odometry,
+    sensor_msgs::LaserScan,
+};
+use pernav_node::{
+    NameResolver,
+    names::to_ros2_name,
+    ros::{self, COMMAND, LATCHED, RELIABLE_SUBSCRIBER, SENSOR_SUBSCRIBER},
+};
+
+use crate::{Agent, config::TrainConfig, env::Observation};
+
+/// How the drive loop is set up.
+#[derive(Clone, Debug)]
+pub struct DriveOptions {
+    /// Time between commands (default: the control period the policy was trained with).
+    pub period: Duration,
+    /// Stop when scan or odometry are older than this.
+    pub silence: Duration,
+    /// A fixed goal instead of `/goal_pose`.
+    pub goal: Option<Point>,
+    /// Exit after reaching this many goals (0: run until SIGINT/SIGTERM).
+    pub max_goals: u32,
+}
+
+#[derive(Debug, thiserror::Error)]
+#[error("drive: {0}")]
+pub struct DriveError(String);
+
+fn err(e: impl std::fmt::Debug) -> DriveError {
+    DriveError(format!("{e:?}"))
+}
+
+/// Runs the policy until a signal (or `max_goals` goals).
+///
+/// # Errors
+/// DDS entities cannot be created.
+pub async fn drive(
+    agent: &Agent,
+    config: &TrainConfig,
+    domain: u16,
+    names: &NameResolver,
+    options: DriveOptions,
+) -> Result<u32, DriveError> {
+    let context = ros::context(domain).map_err(err)?;
+    let mut node = ros::node(&context, names).map_err(err)?;
+    let spinner = tokio::spawn(node.spinner().map_err(err)?.spin());
+    let name = |n: &str| {
+        names
+            .resolve(n)
+            .map_err(err)
+            .and_then(|r| to_ros2_name(&r).map_err(err))
+    };
+    let scan_topic = node
+        .create_topic(&name("scan")?, LaserScan::type_name(), &SENSOR_SUBSCRIBER)
+        .map_err(err)?;
+    let odom_topic = node
+        .create_topic(&name("odom")?, Odometry::type_name(), &RELIABLE_SUBSCRIBER)
+        .map_err(err)?;
+    let goal_topic = node
+        .create_topic(&name("goal_pose")?, PoseStamped::type_name(), &LATCHED)
+        .map_err(err)?;
+    let cmd_topic = node
+        .create_topic(&name("cmd_vel")?, Twist::type_name(), &COMMAND)
+        .map_err(err)?;
+    let scans = node
+        .create_subscription::<LaserScan>(&scan_topic, Some(SENSOR_SUBSCRIBER))
+        .map_err(err)?;
+    let odoms = node
+        .create_subscription::<Odometry>(&odom_topic, Some(RELIABLE_SUBSCRIBER))
+        .map_err(err)?;
+    let goals = node
+        .create_subscription::<PoseStamped>(&goal_topic, Some(LATCHED))
+        .map_err(err)?;
+    let cmd = node
+        .create_publisher::<Twist>(&cmd_topic, Some(COMMAND))
+        .map_err(err)?;
+
+    let reached = {
+        let (scan_stream, odom_stream, goal_stream) = (
+            scans.async_stream(),
+            odoms.async_stream(),
+            goals.async_stream(),
+        );
+        pin_mut!(scan_stream, odom_stream, goal_stream);
+        let shutdown = ros::shutdown_signal();
+        pin_mut!(shutdown);
+        let mut tick = tokio::time::interval(options.period);
+        tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
+        let mut scan: Option<(LaserScan, Instant)> = None;
+        let mut odom: Option<(Odometry, Instant)> = None;
+        let mut goal = options.goal;
+        let mut reached = 0u32;
+        let mut stopped = true;
+        let stop = |stopped: &mut bool| {
+            if !*stopped {
+                let _ = cmd.publish(Twist::default());
+                *stopped = true;
+            }
+        };
+        loop {
+            tokio::select! {
+                _ = &mut shutdown => break,
+                Some(Ok((s, _))) = scan_stream.next() => scan = Some((s, Instant::now())),
+                Some(Ok((o, _))) = odom_stream.next() => odom = Some((o, Instant::now())),
+                Some(Ok((g, _))) = goal_stream.next() => {
+                    if options.goal.is_none() && g.pose.position.x.is_finite() && g.pose.position.y.is_finite() {
+                        tracing::info!(x = g.pose.position.x, y = g.pose.position.y, "new goal");
+                        goal = Some(g.pose.position);
+                    }
+                }
+                _ = tick.tick() => {
+                    let Some(target) = goal else { stop(&mut stopped); continue };
+                    let fresh = |t: Instant| t.elapsed() <= options.silence;
+                    let (Some((s, ts)), Some((o, to))) = (&scan, &odom) else { stop(&mut stopped); continue };
+                    if !fresh(*ts) || !fresh(*to) {
+                        if !stopped {
+                            tracing::warn!("scan or odometry silent for more than {:?}: stopping", options.silence);
+                        }
+                        stop(&mut stopped);
+                        continue;
+                    }
+                    let observation = match Observation::new(s, o, target, &config.observation) {
+                        Ok(obs) => obs,
+                        Err(e) => { tracing::warn!("unusable observation: {e}"); stop(&mut stopped); continue }
+                    };
+                    if observation.goal_distance < config.reward.goal_distance {
+                        stop(&mut stopped);
+                        reached += 1;
+                        tracing::info!(reached, "goal reached");
+                        goal = None;
+                        if options.max_goals > 0 && reached >= options.max_goals {
+                            break;
+                        }
+                        continue;
+                    }
+                    let action = agent.greedy(&observation.features);
+                    let _ = cmd.publish(config.actions.twist(action));
+                    stopped = false;
+                }
+            }
+        }
+        // Always leave the robot at rest.
+        let _ = cmd.publish(Twist::default());
+        tokio::time::sleep(Duration::from_millis(50)).await;
+        reached
+    };
+    drop((cmd, scans, odoms, goals));
+    drop(node);
+    let _ = tokio::time::timeout(Duration::from_secs(1), spinner).await;
+    drop(context);
+    Ok(reached)
+}

@@ -238,3 +238,28 @@ pub fn resume(dir: &Path) -> Result<Trainer, CheckpointError> {
     }
     Ok(trainer)
 }
+
+/// The policy stored in a checkpoint, ready to act, with the configuration it was trained
+/// under (eval, drive and inspection all start here).
+///
+/// # Errors
+/// As [`load_state`] and [`load_weights`], or libtorch refusing the network.
+pub fn load_agent(
+    dir: &Path,
+    device: tch::Device,
+) -> Result<(Agent, TrainConfig), CheckpointError> {
+    let config = load_state(dir)?.config;
+    let mut agent = Agent::new(
+        config.agent.clone(),
+        config.observation.dim(),
+        config.actions.len(),
+        device,
+        0,
+    )
+    .map_err(|source| CheckpointError::Torch {
+        path: dir.into(),
+        source,
+    })?;
+    load_weights(dir, &mut agent)?;
+    Ok((agent, config))
+}

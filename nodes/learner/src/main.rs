@@ -5,7 +5,7 @@ use std::{io::IsTerminal, path::PathBuf};
 use anyhow::{Context, Result, bail};
 use clap::{Args, Parser, Subcommand};
 use learner::{
-    agent::{Agent, Algorithm},
+    agent::Algorithm,
     checkpoint,
     config::{Profile, ReplayKind, TrainConfig, TransportKind},
     eval,
@@ -110,16 +110,7 @@ struct DriveArgs {
 }
 
 fn drive(setup: &NodeSetup, args: DriveArgs) -> Result<()> {
-    let state = checkpoint::load_state(&args.checkpoint)?;
-    let c = state.config;
-    let mut agent = Agent::new(
-        c.agent.clone(),
-        c.observation.dim(),
-        c.actions.len(),
-        tch::Device::Cpu,
-        0,
-    )?;
-    checkpoint::load_weights(&args.checkpoint, &mut agent)?;
+    let (agent, c) = checkpoint::load_agent(&args.checkpoint, tch::Device::Cpu)?;
     let period = match args.rate {
         Some(r) if r.is_finite() && r > 0.0 && r <= 1000.0 => 1.0 / r,
         Some(r) => bail!("--rate {r}: must be in (0, 1000] Hz"),
@@ -172,8 +163,7 @@ struct QArgs {
 }
 
 fn q_values(args: QArgs) -> Result<()> {
-    let state = checkpoint::load_state(&args.checkpoint)?;
-    let c = state.config;
+    let (agent, c) = checkpoint::load_agent(&args.checkpoint, tch::Device::Cpu)?;
     if args.observation.len() != c.observation.dim() {
         bail!(
             "--observation has {} values; this checkpoint's network takes {}",
@@ -181,14 +171,6 @@ fn q_values(args: QArgs) -> Result<()> {
             c.observation.dim()
         );
     }
-    let mut agent = Agent::new(
-        c.agent.clone(),
-        c.observation.dim(),
-        c.actions.len(),
-        tch::Device::Cpu,
-        0,
-    )?;
-    checkpoint::load_weights(&args.checkpoint, &mut agent)?;
     println!(
         "{}",
         serde_json::to_string(&agent.q_values(&args.observation))?
@@ -312,21 +294,13 @@ fn train(setup: &NodeSetup, args: TrainArgs) -> Result<()> {
 }
 
 fn evaluate(setup: &NodeSetup, args: EvalArgs) -> Result<()> {
-    let state = checkpoint::load_state(&args.checkpoint)
-        .with_context(|| format!("reading {}", args.checkpoint.display()))?;
-    let mut config = state.config;
+    let (agent, mut config) =
+        checkpoint::load_agent(&args.checkpoint, learner::q_network::default_device())
+            .with_context(|| format!("reading {}", args.checkpoint.display()))?;
     if let Some(w) = args.world {
         config.world = w;
     }
     tch::set_num_threads(config.threads);
-    let mut agent = Agent::new(
-        config.agent.clone(),
-        config.observation.dim(),
-        config.actions.len(),
-        learner::q_network::default_device(),
-        0,
-    )?;
-    checkpoint::load_weights(&args.checkpoint, &mut agent)?;
     let mut transport = connect(setup, &config, args.transport)?;
     let bar = progress_bar(u64::from(args.trials), "eval");
     let (summary, trials) = eval::evaluate(

@@ -51,16 +51,7 @@ fn ddqn_with_per_learns_the_corridor() {
     let mut env = transport(&config);
     t.train(&mut env, &dir, |_| {}).unwrap();
     // The kept policy, on 50 held-out start/goal pairs.
-    let best = checkpoint::load_state(&dir.join("best")).unwrap();
-    let mut agent = learner::Agent::new(
-        best.config.agent.clone(),
-        best.config.observation.dim(),
-        best.config.actions.len(),
-        tch::Device::Cpu,
-        0,
-    )
-    .unwrap();
-    checkpoint::load_weights(&dir.join("best"), &mut agent).unwrap();
+    let (agent, _) = checkpoint::load_agent(&dir.join("best"), tch::Device::Cpu).unwrap();
     let (summary, _) = eval::evaluate(&agent, &config, &mut env, 50, 12345, |_| {}).unwrap();
     eprintln!("{}", summary.table());
     assert!(

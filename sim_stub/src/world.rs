@@ -462,7 +462,13 @@ impl World {
             }
             if let Some(leaf) = node.leaf_data() {
                 let (pose, shape) = &shapes[leaf as usize];
-                if let Some(t) = shape.cast_ray(pose, &ray, best, true) {
+                // Walls and polygon edges sit at the identity pose: skip the ray transform.
+                let toi = if *pose == Pose::IDENTITY {
+                    shape.cast_local_ray(&ray, best, true)
+                } else {
+                    shape.cast_ray(pose, &ray, best, true)
+                };
+                if let Some(t) = toi {
                     best = t;
                     hit = true;
                 }

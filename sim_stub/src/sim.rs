@@ -264,12 +264,6 @@ impl Simulator {
         ranges
     }
 
-    /// Whether the robot disc is within `CONTACT_GAP` (plus a hair) of an obstacle.
-    pub fn in_contact(&self) -> bool {
-        self.world.distance_to_obstacles([self.pose.x, self.pose.y])
-            <= self.world.spec.robot.radius + 2.0 * f64::from(CONTACT_GAP)
-    }
-
     fn place(&mut self, episode: Episode) {
         self.episode = episode;
         self.pose = episode.start;

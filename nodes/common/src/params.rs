@@ -127,13 +127,6 @@ impl Parameters {
         Parameters { values }
     }
 
-    /// Sets a value unless one is already there (CLI flags below files and `-p`).
-    pub fn set_default(&mut self, name: &str, value: Value) {
-        if get_path(&self.values, name).is_none() {
-            set_path(&mut self.values, name, value);
-        }
-    }
-
     pub fn get(&self, name: &str) -> Option<&Value> {
         get_path(&self.values, name)
     }

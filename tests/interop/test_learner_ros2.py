@@ -71,3 +71,34 @@ def test_learner_survives_a_killed_and_restarted_simulator(tmp_path):
         learner.stop()
         if second:
             second.stop()
+
+
+def test_learner_follows_an_episode_another_node_starts(tmp_path):
+    """A cyclonedds peer, as an rclpy script would, calls reset_episode (cyclone mapping)
+    while the learner trains; the learner drops its episode and follows the new one."""
+    from peer import Peer, ServiceClient
+    from ros_types import Point, Pose, ResetEpisodeRequest, ResetEpisodeResponse
+
+    domain = random_domain()
+    sim = Node([binary("sim_stub"), "--world", "corridor", "--mode", "lockstep", "--domain-id", domain,
+                "--ros-args", "-p", "control_period:=0.25", "-p", "service_mapping:=cyclone"], domain, tmp_path / "sim.log")
+    out = tmp_path / "run"
+    learner = Node(train_args(out, "ros2", 25, "-p", "eval_every:=0", "-p", "ros2.service_mapping:=cyclone"), domain,
+                   tmp_path / "learner.log")
+    try:
+        client = ServiceClient(Peer(domain), "sim_stub/reset_episode", ResetEpisodeRequest, ResetEpisodeResponse)
+        assert client.ready(), sim.output()
+        metrics = out / "metrics.csv"
+        end = time.monotonic() + 120
+        while time.monotonic() < end and not (metrics.exists() and len(rows(metrics)) > 3):
+            time.sleep(0.05)
+        reply = client.call(random=False, start=Pose(position=Point(x=0.4, y=0.5)), goal=Point(x=2.6, y=0.45))
+        assert reply is not None and reply.success, reply
+        learner.proc.wait(timeout=240)
+        assert learner.proc.returncode == 0, learner.output()[-3000:]
+        log = learner.output()
+        assert "following it" in log and "goal_x=2.6" in log, log[-3000:]
+        assert len(rows(metrics)) == 26
+    finally:
+        learner.stop()
+        sim.stop()

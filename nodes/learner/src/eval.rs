@@ -77,7 +77,7 @@ pub fn evaluate(
     let mut all = Vec::with_capacity(trials as usize);
     for index in 0..trials {
         let s = trial_seed(seed, index);
-        let result = run_episode(transport, &spec, s, &mut Greedy(agent))?;
+        let result = run_episode(transport, &spec, s, None, &mut Greedy(agent))?;
         let trial = Trial {
             index,
             seed: s,

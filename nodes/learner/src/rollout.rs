@@ -44,7 +44,9 @@ pub trait Driver {
     fn observe(&mut self, transition: Transition);
 }
 
-/// Runs one episode with `driver` choosing actions and seeing each transition.
+/// Runs one episode with `driver` choosing actions and seeing each transition. It starts
+/// with a reset to the episode of `episode_seed`, or from `start` (an episode another node
+/// began, which the learner follows).
 ///
 /// # Errors
 /// The transport failed mid-episode.
@@ -52,9 +54,13 @@ pub fn run_episode(
     transport: &mut dyn Transport,
     spec: &EpisodeSpec,
     episode_seed: u64,
+    start: Option<(Sensed, Point)>,
     driver: &mut dyn Driver,
 ) -> Result<EpisodeResult, TransportError> {
-    let (sensed, goal) = transport.reset(episode_seed)?;
+    let (sensed, goal) = match start {
+        Some(start) => start,
+        None => transport.reset(episode_seed)?,
+    };
     let mut observation = observe(&sensed, goal, spec.observation)?;
     let mut position = sensed.odom.pose.pose.position;
     let mut result = EpisodeResult::default();

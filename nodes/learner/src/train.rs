@@ -142,13 +142,25 @@ impl Trainer {
         self.losses.clear();
         self.qs.clear();
         // A restarted simulator ends the episode; its transitions so far were real, the
-        // rest never happened, so the same episode starts over.
+        // rest never happened, so the same episode starts over. An episode started by
+        // another node replaces this one: the learner follows it from its first state.
+        let mut start = None;
         let result = loop {
-            match run_episode(transport, &spec, seed, self) {
+            match run_episode(transport, &spec, seed, start.take(), self) {
                 Err(TransportError::Restarted) => tracing::warn!(
                     episode = self.episode,
                     "simulator restarted; running the episode again"
                 ),
+                Err(TransportError::EpisodeChanged(changed)) => {
+                    let goal = changed.1;
+                    tracing::warn!(
+                        episode = self.episode,
+                        goal_x = goal.x,
+                        goal_y = goal.y,
+                        "another node started a new episode; following it"
+                    );
+                    start = Some(*changed);
+                }
                 other => break other?,
             }
         };

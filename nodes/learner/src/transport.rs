@@ -21,6 +21,10 @@ pub enum TransportError {
     /// Sim time went backwards: the simulator restarted and this episode is gone.
     #[error("the simulator restarted mid-episode")]
     Restarted,
+    /// Another node started a new episode (a new goal on `goal_pose`): the state and goal
+    /// it starts from.
+    #[error("another node started a new episode")]
+    EpisodeChanged(Box<(Sensed, Point)>),
 }
 
 /// What one state of the robot looks like to the learner.

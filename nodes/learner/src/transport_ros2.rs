@@ -8,7 +8,7 @@ use std::time::{Duration, Instant};
 use pernav_msgs::{
     RosMessage, RosService,
     builtin_interfaces::Time,
-    geometry_msgs::{Point, Twist},
+    geometry_msgs::{Point, PoseStamped, Twist},
     nav_msgs::Odometry,
     pernav_msgs::{ResetEpisode, ResetEpisodeRequest, ResetEpisodeResponse},
     sensor_msgs::LaserScan,
@@ -16,7 +16,7 @@ use pernav_msgs::{
 use pernav_node::{
     NameResolver,
     names::to_ros2_name,
-    ros::{self, COMMAND, RELIABLE_SUBSCRIBER, SERVICE},
+    ros::{self, COMMAND, LATCHED, RELIABLE_SUBSCRIBER, SERVICE},
 };
 use ros2_client::{Client, Publisher, Subscription};
 use serde::{Deserialize, Serialize};
@@ -53,6 +53,7 @@ pub struct Ros2 {
     cmd: Publisher<Twist>,
     scans: Subscription<LaserScan>,
     odoms: Subscription<Odometry>,
+    goals: Subscription<PoseStamped>,
     reset: Client<ResetEpisodeRequest, ResetEpisodeResponse>,
     node: ros2_client::Node,
     runtime: tokio::runtime::Runtime,
@@ -64,6 +65,12 @@ pub struct Ros2 {
     control_period: f64,
     /// Command-to-observation latency of every step, reported when the transport closes.
     latencies: Vec<Duration>,
+    /// The current episode's goal; a different one on `goal_pose`, stamped after our
+    /// reset, means another node started an episode.
+    goal: Point,
+    /// Sim time of our latest reset; goals stamped at or before it are stale (the
+    /// transient-local sample of an earlier episode, or our own reset's).
+    reset_stamp: i64,
 }
 
 impl Drop for Ros2 {
@@ -113,6 +120,12 @@ impl Ros2 {
         let odom_topic = node
             .create_topic(&name("odom")?, Odometry::type_name(), &RELIABLE_SUBSCRIBER)
             .map_err(create("odom topic"))?;
+        let goal_topic = node
+            .create_topic(&name("goal_pose")?, PoseStamped::type_name(), &LATCHED)
+            .map_err(create("goal_pose topic"))?;
+        let goals = node
+            .create_subscription(&goal_topic, Some(LATCHED))
+            .map_err(create("goal_pose subscription"))?;
         let cmd_topic = node
             .create_topic(&name("cmd_vel")?, Twist::type_name(), &COMMAND)
             .map_err(create("cmd_vel topic"))?;
@@ -140,6 +153,7 @@ impl Ros2 {
             cmd,
             scans,
             odoms,
+            goals,
             reset,
             node,
             _context: context,
@@ -148,6 +162,8 @@ impl Ros2 {
             control_period,
             runtime,
             latencies: Vec::new(),
+            goal: Point::default(),
+            reset_stamp: i64::MIN,
         })
     }
 
@@ -233,6 +249,9 @@ impl Transport for Ros2 {
             if !response.success {
                 return Err(TransportError::Reset(response.message));
             }
+            // Goals published before this reply belong to earlier episodes.
+            while let Ok(Some(_)) = self.goals.take() {}
+            self.goal = response.goal;
             let start = response.start.position;
             // The sim publishes the new start state before it replies; older samples are stale.
             let at_start = |o: &Odometry| {
@@ -250,6 +269,7 @@ impl Transport for Ros2 {
             match sensed {
                 Some(s) => {
                     self.last_stamp = nanos(s.odom.header.stamp);
+                    self.reset_stamp = self.last_stamp;
                     return Ok((s, response.goal));
                 }
                 None => {
@@ -288,6 +308,21 @@ impl Transport for Ros2 {
                 }
                 self.last_stamp = stamp;
                 self.latencies.push(sent.elapsed());
+                let mut changed = None;
+                while let Ok(Some((g, _))) = self.goals.take() {
+                    let p = g.pose.position;
+                    if nanos(g.header.stamp) > self.reset_stamp
+                        && p.x.is_finite()
+                        && p.y.is_finite()
+                        && ((p.x - self.goal.x).abs() > 1e-6 || (p.y - self.goal.y).abs() > 1e-6)
+                    {
+                        changed = Some(p);
+                    }
+                }
+                if let Some(goal) = changed {
+                    self.goal = goal;
+                    return Err(TransportError::EpisodeChanged(Box::new((s, goal))));
+                }
                 return Ok(s);
             }
             if attempt % 5 == 0 {

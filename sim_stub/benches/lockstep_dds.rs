@@ -9,10 +9,9 @@
 use std::time::{Duration, Instant};
 
 use futures::{StreamExt, pin_mut};
-use pernav_msgs::{RosMessage, geometry_msgs::Twist, sensor_msgs::LaserScan};
+use pernav_msgs::{geometry_msgs::Twist, sensor_msgs::LaserScan};
 use pernav_node::{
     NameResolver,
-    names::to_ros2_name,
     ros::{self, COMMAND, RELIABLE_SUBSCRIBER},
 };
 
@@ -53,22 +52,8 @@ async fn run(domain: u16, steps: usize) -> anyhow::Result<()> {
     let names = NameResolver::new("/", "lockstep_bench", &[])?;
     let mut node = ros::node(&context, &names)?;
     let spinner = tokio::spawn(node.spinner().map_err(|e| anyhow::anyhow!("{e:?}"))?.spin());
-    let scan_topic = node
-        .create_topic(
-            &to_ros2_name("/scan")?,
-            LaserScan::type_name(),
-            &RELIABLE_SUBSCRIBER,
-        )
-        .map_err(|e| anyhow::anyhow!("{e:?}"))?;
-    let cmd_topic = node
-        .create_topic(&to_ros2_name("/cmd_vel")?, Twist::type_name(), &COMMAND)
-        .map_err(|e| anyhow::anyhow!("{e:?}"))?;
-    let scans = node
-        .create_subscription::<LaserScan>(&scan_topic, Some(RELIABLE_SUBSCRIBER))
-        .map_err(|e| anyhow::anyhow!("{e:?}"))?;
-    let cmd = node
-        .create_publisher::<Twist>(&cmd_topic, Some(COMMAND))
-        .map_err(|e| anyhow::anyhow!("{e:?}"))?;
+    let scans = ros::subscription::<LaserScan>(&mut node, &names, "/scan", RELIABLE_SUBSCRIBER)?;
+    let cmd = ros::publisher::<Twist>(&mut node, &names, "/cmd_vel", COMMAND)?;
     let result = measure(&scans, &cmd, steps).await;
     drop((cmd, scans));
     drop(node);

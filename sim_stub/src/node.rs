@@ -5,7 +5,7 @@ use std::time::Duration;
 use anyhow::{Context as _, Result};
 use futures::{FutureExt, StreamExt, pin_mut};
 use pernav_msgs::{
-    RosMessage, RosService,
+    RosService,
     geometry_msgs::PoseStamped,
     geometry_msgs::{Pose, Twist},
     nav_msgs::Odometry,
@@ -101,17 +101,6 @@ impl Outputs {
     }
 }
 
-fn topic<M: RosMessage>(
-    node: &mut Node,
-    setup: &NodeSetup,
-    name: &str,
-    qos: &ros2_client::QosProfile,
-) -> Result<rustdds::Topic> {
-    let resolved = setup.names.resolve(name)?;
-    node.create_topic(&to_ros2_name(&resolved)?, M::type_name(), qos)
-        .map_err(|e| anyhow::anyhow!("creating topic {resolved}: {e:?}"))
-}
-
 fn server<S: RosService>(
     node: &mut Node,
     setup: &NodeSetup,
@@ -184,25 +173,12 @@ pub async fn run(setup: NodeSetup, config: SimConfig, mut world: World) -> Resul
     let mut node = ros::node(&context, &setup.names)?;
     let spinner = tokio::spawn(node.spinner().map_err(|e| anyhow::anyhow!("{e:?}"))?.spin());
 
-    let scan_topic = topic::<LaserScan>(&mut node, &setup, "scan", &SENSOR_PUBLISHER)?;
-    let odom_topic = topic::<Odometry>(&mut node, &setup, "odom", &SENSOR_PUBLISHER)?;
-    let clock_topic = topic::<Clock>(&mut node, &setup, "/clock", &CLOCK)?;
-    let goal_topic = topic::<PoseStamped>(&mut node, &setup, "goal_pose", &LATCHED)?;
-    let cmd_topic = topic::<Twist>(&mut node, &setup, "cmd_vel", &COMMAND)?;
-    let create = |e| anyhow::anyhow!("{e:?}");
+    let names = &setup.names;
     let out = Outputs {
-        scan: node
-            .create_publisher(&scan_topic, Some(SENSOR_PUBLISHER))
-            .map_err(create)?,
-        odom: node
-            .create_publisher(&odom_topic, Some(SENSOR_PUBLISHER))
-            .map_err(create)?,
-        clock: node
-            .create_publisher(&clock_topic, Some(CLOCK))
-            .map_err(create)?,
-        goal: node
-            .create_publisher(&goal_topic, Some(LATCHED))
-            .map_err(create)?,
+        scan: ros::publisher(&mut node, names, "scan", SENSOR_PUBLISHER)?,
+        odom: ros::publisher(&mut node, names, "odom", SENSOR_PUBLISHER)?,
+        clock: ros::publisher(&mut node, names, "/clock", CLOCK)?,
+        goal: ros::publisher(&mut node, names, "goal_pose", LATCHED)?,
         frames: Frames {
             odom: config.odom_frame.clone(),
             base: config.base_frame.clone(),
@@ -213,9 +189,7 @@ pub async fn run(setup: NodeSetup, config: SimConfig, mut world: World) -> Resul
             Mode::Lockstep => config.control_period as f32,
         },
     };
-    let cmd_sub = node
-        .create_subscription::<Twist>(&cmd_topic, Some(COMMAND))
-        .map_err(create)?;
+    let cmd_sub = ros::subscription::<Twist>(&mut node, names, "cmd_vel", COMMAND)?;
     let reset_world_srv = server::<Empty>(&mut node, &setup, mapping, "reset_world")?;
     let reset_sim_srv = server::<Empty>(&mut node, &setup, mapping, "reset_simulation")?;
     let reset_episode_srv = server::<ResetEpisode>(&mut node, &setup, mapping, "~/reset_episode")?;

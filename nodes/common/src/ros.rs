@@ -7,7 +7,9 @@ use ros2_client::{
     qos::{Durability, History, WhenFull},
 };
 
-use crate::NameResolver;
+use pernav_msgs::RosMessage;
+
+use crate::{NameResolver, names::to_ros2_name};
 
 /// `/scan` and `/odom` publishers: reliable, keep last 5.
 pub const SENSOR_PUBLISHER: QosProfile = QosProfile::publisher_default()
@@ -43,6 +45,8 @@ pub enum RosError {
     Context { domain: u16, reason: String },
     #[error("cannot create node {node}: {reason}")]
     Node { node: String, reason: String },
+    #[error("{name}: {reason}")]
+    Entity { name: String, reason: String },
     #[error(
         "unknown service_mapping {0:?}: expected `enhanced` (rmw_fastrtps), `cyclone` (rmw_cyclonedds) or `basic`"
     )]
@@ -74,6 +78,59 @@ pub fn node(context: &Context, names: &NameResolver) -> Result<Node, RosError> {
     context
         .new_node(name, NodeOptions::new().enable_rosout(false))
         .map_err(|e| err(format!("{e:?}")))
+}
+
+/// The topic `name` (resolved with the node's namespace and remaps) for message type `M`.
+fn topic<M: RosMessage>(
+    node: &mut Node,
+    names: &NameResolver,
+    name: &str,
+    qos: &QosProfile,
+) -> Result<rustdds::Topic, RosError> {
+    let err = |name: &str, reason: String| RosError::Entity {
+        name: name.into(),
+        reason,
+    };
+    let resolved = names.resolve(name).map_err(|e| err(name, e.to_string()))?;
+    let ros_name = to_ros2_name(&resolved).map_err(|e| err(&resolved, e.to_string()))?;
+    node.create_topic(&ros_name, M::type_name(), qos)
+        .map_err(|e| err(&resolved, format!("creating topic: {e:?}")))
+}
+
+/// A subscription to `name` (resolved), topic and reader both with `qos`.
+///
+/// # Errors
+/// A bad name, or DDS refusing the entity.
+pub fn subscription<M: RosMessage>(
+    node: &mut Node,
+    names: &NameResolver,
+    name: &str,
+    qos: QosProfile,
+) -> Result<ros2_client::Subscription<M>, RosError> {
+    let topic = topic::<M>(node, names, name, &qos)?;
+    node.create_subscription(&topic, Some(qos))
+        .map_err(|e| RosError::Entity {
+            name: name.into(),
+            reason: format!("creating subscription: {e:?}"),
+        })
+}
+
+/// A publisher on `name` (resolved), topic and writer both with `qos`.
+///
+/// # Errors
+/// A bad name, or DDS refusing the entity.
+pub fn publisher<M: RosMessage>(
+    node: &mut Node,
+    names: &NameResolver,
+    name: &str,
+    qos: QosProfile,
+) -> Result<ros2_client::Publisher<M>, RosError> {
+    let topic = topic::<M>(node, names, name, &qos)?;
+    node.create_publisher(&topic, Some(qos))
+        .map_err(|e| RosError::Entity {
+            name: name.into(),
+            reason: format!("creating publisher: {e:?}"),
+        })
 }
 
 /// Parses the `service_mapping` parameter.

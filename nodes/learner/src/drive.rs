@@ -6,14 +6,12 @@ use std::time::{Duration, Instant};
 
 use futures::{StreamExt, pin_mut};
 use pernav_msgs::{
-    RosMessage,
     geometry_msgs::{Point, PoseStamped, Twist},
     nav_msgs::Odometry,
     sensor_msgs::LaserScan,
 };
 use pernav_node::{
     NameResolver,
-    names::to_ros2_name,
     ros::{self, COMMAND, LATCHED, RELIABLE_SUBSCRIBER, SENSOR_SUBSCRIBER},
 };
 
@@ -54,36 +52,13 @@ pub async fn drive(
     let context = ros::context(domain).map_err(err)?;
     let mut node = ros::node(&context, names).map_err(err)?;
     let spinner = tokio::spawn(node.spinner().map_err(err)?.spin());
-    let name = |n: &str| {
-        names
-            .resolve(n)
-            .map_err(err)
-            .and_then(|r| to_ros2_name(&r).map_err(err))
-    };
-    let scan_topic = node
-        .create_topic(&name("scan")?, LaserScan::type_name(), &SENSOR_SUBSCRIBER)
+    let scans =
+        ros::subscription::<LaserScan>(&mut node, names, "scan", SENSOR_SUBSCRIBER).map_err(err)?;
+    let odoms = ros::subscription::<Odometry>(&mut node, names, "odom", RELIABLE_SUBSCRIBER)
         .map_err(err)?;
-    let odom_topic = node
-        .create_topic(&name("odom")?, Odometry::type_name(), &RELIABLE_SUBSCRIBER)
-        .map_err(err)?;
-    let goal_topic = node
-        .create_topic(&name("goal_pose")?, PoseStamped::type_name(), &LATCHED)
-        .map_err(err)?;
-    let cmd_topic = node
-        .create_topic(&name("cmd_vel")?, Twist::type_name(), &COMMAND)
-        .map_err(err)?;
-    let scans = node
-        .create_subscription::<LaserScan>(&scan_topic, Some(SENSOR_SUBSCRIBER))
-        .map_err(err)?;
-    let odoms = node
-        .create_subscription::<Odometry>(&odom_topic, Some(RELIABLE_SUBSCRIBER))
-        .map_err(err)?;
-    let goals = node
-        .create_subscription::<PoseStamped>(&goal_topic, Some(LATCHED))
-        .map_err(err)?;
-    let cmd = node
-        .create_publisher::<Twist>(&cmd_topic, Some(COMMAND))
-        .map_err(err)?;
+    let goals =
+        ros::subscription::<PoseStamped>(&mut node, names, "goal_pose", LATCHED).map_err(err)?;
+    let cmd = ros::publisher::<Twist>(&mut node, names, "cmd_vel", COMMAND).map_err(err)?;
 
     let reached = {
         let (scan_stream, odom_stream, goal_stream) = (

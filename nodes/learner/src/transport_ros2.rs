@@ -6,7 +6,7 @@
 use std::time::{Duration, Instant};
 
 use pernav_msgs::{
-    RosMessage, RosService,
+    RosService,
     builtin_interfaces::Time,
     geometry_msgs::{Point, PoseStamped, Twist},
     nav_msgs::Odometry,
@@ -110,40 +110,25 @@ impl Ros2 {
         let mut node = ros::node(&context, names).map_err(create("node"))?;
         let spinner = node.spinner().map_err(create("spinner"))?;
         runtime.spawn(spinner.spin());
-        let name = |n: &str| -> Result<ros2_client::Name, TransportError> {
-            let resolved = names.resolve(n).map_err(create("name"))?;
-            to_ros2_name(&resolved).map_err(create("name"))
-        };
-        let scan_topic = node
-            .create_topic(&name("scan")?, LaserScan::type_name(), &RELIABLE_SUBSCRIBER)
-            .map_err(create("scan topic"))?;
-        let odom_topic = node
-            .create_topic(&name("odom")?, Odometry::type_name(), &RELIABLE_SUBSCRIBER)
-            .map_err(create("odom topic"))?;
-        let goal_topic = node
-            .create_topic(&name("goal_pose")?, PoseStamped::type_name(), &LATCHED)
-            .map_err(create("goal_pose topic"))?;
-        let goals = node
-            .create_subscription(&goal_topic, Some(LATCHED))
-            .map_err(create("goal_pose subscription"))?;
-        let cmd_topic = node
-            .create_topic(&name("cmd_vel")?, Twist::type_name(), &COMMAND)
-            .map_err(create("cmd_vel topic"))?;
-        let scans = node
-            .create_subscription(&scan_topic, Some(RELIABLE_SUBSCRIBER))
-            .map_err(create("scan subscription"))?;
-        let odoms = node
-            .create_subscription(&odom_topic, Some(RELIABLE_SUBSCRIBER))
-            .map_err(create("odom subscription"))?;
-        let cmd = node
-            .create_publisher(&cmd_topic, Some(COMMAND))
-            .map_err(create("cmd_vel publisher"))?;
+        let scans = ros::subscription(&mut node, names, "scan", RELIABLE_SUBSCRIBER)
+            .map_err(create("scan"))?;
+        let odoms = ros::subscription(&mut node, names, "odom", RELIABLE_SUBSCRIBER)
+            .map_err(create("odom"))?;
+        let goals = ros::subscription(&mut node, names, "goal_pose", LATCHED)
+            .map_err(create("goal_pose"))?;
+        let cmd =
+            ros::publisher(&mut node, names, "cmd_vel", COMMAND).map_err(create("cmd_vel"))?;
         let mapping =
             ros::service_mapping(&config.service_mapping).map_err(create("service mapping"))?;
         let reset = node
             .create_client::<ResetEpisodeRequest, ResetEpisodeResponse>(
                 mapping,
-                &name(&config.reset_service)?,
+                &to_ros2_name(
+                    &names
+                        .resolve(&config.reset_service)
+                        .map_err(create("reset service name"))?,
+                )
+                .map_err(create("reset service name"))?,
                 &ResetEpisode::type_name(),
                 SERVICE,
                 SERVICE,

@@ -25,6 +25,11 @@ def rows(path):
     return path.read_text().splitlines()
 
 
+def without_wall_time(path):
+    """validation.csv minus its last column (wall-clock seconds differ between runs)."""
+    return [line.rsplit(",", 1)[0] for line in rows(path)]
+
+
 def test_lockstep_training_over_dds_equals_in_process(tmp_path):
     domain = random_domain()
     sim = sim_stub(domain, tmp_path / "sim.log")
@@ -42,7 +47,8 @@ def test_lockstep_training_over_dds_equals_in_process(tmp_path):
     assert int(a[-1].split(",")[9]) > 0, "gradient steps were taken"
     # Same seed: the same episodes, actions, rewards and learning curve, to the last digit.
     assert a == b
-    assert rows(tmp_path / "ros2" / "validation.csv") == rows(tmp_path / "inproc" / "validation.csv")
+    assert without_wall_time(tmp_path / "ros2" / "validation.csv") == \
+        without_wall_time(tmp_path / "inproc" / "validation.csv")
 
 
 def test_learner_survives_a_killed_and_restarted_simulator(tmp_path):

@@ -53,6 +53,9 @@ pub struct Checkpoint {
     pub updates: u64,
     pub rng: ChaCha8Rng,
     pub best_success: f64,
+    /// Wall-clock seconds of training so far (earlier checkpoints lack it: 0).
+    #[serde(default)]
+    pub wall_time: f64,
     pub replay: Option<ReplayState>,
     #[serde(skip)]
     online: Option<Vec<(String, tch::Tensor)>>,
@@ -88,6 +91,7 @@ impl Checkpoint {
             updates: t.agent.updates,
             rng: t.rng.clone(),
             best_success: t.best_success,
+            wall_time: t.wall_time(),
             replay,
             online: Some(named(&t.agent.online_vars)),
             target: Some(named(&t.agent.target_vars)),
@@ -214,6 +218,7 @@ pub fn resume(dir: &Path) -> Result<Trainer, CheckpointError> {
     trainer.env_steps = ckpt.env_steps;
     trainer.rng = ckpt.rng;
     trainer.best_success = ckpt.best_success;
+    trainer.wall_time_before = ckpt.wall_time;
     if let Some(state) = ckpt.replay {
         let invalid = |reason: String| CheckpointError::Invalid {
             path: dir.join("state.json"),

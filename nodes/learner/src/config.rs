@@ -267,6 +267,11 @@ impl TrainConfig {
             "must be positive",
         )?;
         check(
+            self.observation.range_scale >= 0.0 && self.observation.range_scale.is_finite(),
+            "observation.range_scale",
+            "must be a finite number, 0 or more",
+        )?;
+        check(
             self.threads > 0 && self.threads <= 256,
             "threads",
             "must be in 1..=256",

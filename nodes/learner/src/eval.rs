@@ -31,7 +31,7 @@ pub struct EvalSummary {
     pub world: String,
 }
 
-#[derive(Clone, Debug, Serialize)]
+#[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct Trial {
     pub index: u32,
     pub seed: u64,
@@ -63,19 +63,36 @@ pub fn evaluate(
     transport: &mut dyn Transport,
     trials: u32,
     seed: u64,
+    on_trial: impl FnMut(&Trial),
+) -> Result<(EvalSummary, Vec<Trial>), TransportError> {
+    evaluate_recording(agent, config, transport, trials, seed, 0, on_trial)
+}
+
+/// As [`evaluate`], keeping the driven path of the first `record_paths` trials.
+///
+/// # Errors
+/// The transport failed.
+pub fn evaluate_recording(
+    agent: &Agent,
+    config: &TrainConfig,
+    transport: &mut dyn Transport,
+    trials: u32,
+    seed: u64,
+    record_paths: u32,
     mut on_trial: impl FnMut(&Trial),
 ) -> Result<(EvalSummary, Vec<Trial>), TransportError> {
     let judge = StepJudge {
         config: config.reward.clone(),
     };
-    let spec = EpisodeSpec {
-        observation: &config.observation,
-        actions: &config.actions,
-        judge: &judge,
-        control_period: config.control_period,
-    };
     let mut all = Vec::with_capacity(trials as usize);
     for index in 0..trials {
+        let spec = EpisodeSpec {
+            observation: &config.observation,
+            actions: &config.actions,
+            judge: &judge,
+            control_period: config.control_period,
+            record_path: index < record_paths,
+        };
         let s = trial_seed(seed, index);
         let result = run_episode(transport, &spec, s, None, &mut Greedy(agent))?;
         let trial = Trial {

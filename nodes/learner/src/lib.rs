@@ -8,6 +8,7 @@ pub mod config;
 pub mod drive;
 pub mod env;
 pub mod eval;
+pub mod experiment;
 pub mod q_network;
 pub mod replay;
 pub mod rollout;

@@ -38,8 +38,27 @@ enum Command {
     Q(QArgs),
     /// Deploy a checkpoint: drive to goals from `/goal_pose`.
     Drive(DriveArgs),
-    /// Reproduce the paper's Table II and Fig. 3.
-    Experiment,
+    /// Reproduce the paper's Table II and Fig. 3: every method × world × seed, in-process.
+    Experiment(ExperimentArgs),
+}
+
+#[derive(Debug, Args)]
+struct ExperimentArgs {
+    /// Experiment file (methods, worlds, seeds, budget).
+    #[arg(long, default_value = "params/experiments/table2.yaml")]
+    config: PathBuf,
+    /// The file's `quick` variant (about 10 minutes on 2 cores; results under `<name>-quick`).
+    #[arg(long)]
+    quick: bool,
+    /// Results directory [default: results/<name>].
+    #[arg(long)]
+    output: Option<PathBuf>,
+    /// Where each run keeps its checkpoints and metrics [default: <output>/runs].
+    #[arg(long)]
+    runs: Option<PathBuf>,
+    /// Runs trained at once [default: the file's `jobs`].
+    #[arg(long)]
+    jobs: Option<usize>,
 }
 
 #[derive(Debug, Args)]
@@ -322,6 +341,128 @@ fn evaluate(setup: &NodeSetup, args: EvalArgs) -> Result<()> {
     Ok(())
 }
 
+fn experiment(args: ExperimentArgs) -> Result<()> {
+    use learner::experiment::{self, Method, plots, report};
+    let started = std::time::Instant::now();
+    let mut config =
+        experiment::ExperimentConfig::from_file(&args.config).map_err(anyhow::Error::msg)?;
+    if args.quick {
+        config = config.quick();
+    }
+    if let Some(jobs) = args.jobs {
+        config.jobs = jobs;
+    }
+    config
+        .validate()
+        .map_err(|e| anyhow::anyhow!("--jobs: {e}"))?;
+    let output = args
+        .output
+        .unwrap_or_else(|| PathBuf::from("results").join(&config.name));
+    let runs_dir = args.runs.unwrap_or_else(|| output.join("runs"));
+    std::fs::create_dir_all(&output).with_context(|| format!("creating {}", output.display()))?;
+    let total = experiment::plan(&config).len();
+    tracing::info!(runs = total, jobs = config.jobs, output = %output.display(), "experiment");
+    let bar = progress_bar(total as u64, "experiment");
+    let runs = experiment::run_all(&config, &runs_dir, |id, n, total| {
+        bar.inc(1);
+        if bar.is_hidden() {
+            tracing::info!(run = %id, "finished {n}/{total}");
+        }
+    })?;
+    bar.finish_and_clear();
+
+    let command = std::env::args().collect::<Vec<_>>().join(" ");
+    let report = report::summarize(
+        &config,
+        runs,
+        command,
+        git_revision(),
+        chrono::Utc::now().format("%Y-%m-%d %H:%M UTC").to_string(),
+        started.elapsed().as_secs_f64(),
+    );
+    checkpoint::write_atomic(
+        &output.join("results.json"),
+        serde_json::to_string(&report)?.as_bytes(),
+    )?;
+    let mut markdown = report.markdown();
+    for (i, world) in config.worlds.iter().enumerate() {
+        let key = experiment::world_key(world);
+        let fig = if i == 0 {
+            "fig3.png".to_string()
+        } else {
+            format!("fig3_{key}.png")
+        };
+        plots::learning_curves(&output.join(&fig), world, &config.methods, &report.runs)
+            .map_err(anyhow::Error::msg)?;
+        // Trajectories of the last method listed (DDQN+PER in the shipped file), first seed.
+        let method = *config.methods.last().unwrap_or(&Method::DdqnPer);
+        if let Some(run) = report
+            .runs
+            .iter()
+            .find(|r| r.id.world == *world && r.id.method == method)
+        {
+            let traj = format!("trajectories_{key}.png");
+            plots::trajectories(&output.join(&traj), run).map_err(anyhow::Error::msg)?;
+            markdown +=
+                &format!("\n![Fig. 3 on {key}]({fig})\n\n![trajectories on {key}]({traj})\n");
+        }
+    }
+    // The DDQN+PER policy with the best evaluation on the first world, for `learner drive`.
+    if let Some(best) = report
+        .runs
+        .iter()
+        .filter(|r| r.id.method == Method::DdqnPer && Some(&r.id.world) == config.worlds.first())
+        .max_by(|a, b| a.summary.success_rate.total_cmp(&b.summary.success_rate))
+    {
+        let from = best.id.dir(&runs_dir).join(&best.policy);
+        let to = output.join(format!(
+            "ddqn_per_{}",
+            experiment::world_key(&best.id.world)
+        ));
+        let tmp = output.join(".partial-checkpoint");
+        let _ = std::fs::remove_dir_all(&tmp);
+        std::fs::create_dir_all(&tmp)?;
+        for file in ["online.safetensors", "target.safetensors", "state.json"] {
+            std::fs::copy(from.join(file), tmp.join(file))
+                .with_context(|| format!("copying {}", from.join(file).display()))?;
+        }
+        let _ = std::fs::remove_dir_all(&to);
+        std::fs::rename(&tmp, &to)?;
+        markdown += &format!(
+            "\nThe DDQN+PER policy of seed {} ({:.0} % here) is in `{}/`: `learner drive --checkpoint {}`.\n",
+            best.id.seed,
+            best.summary.success_rate,
+            to.file_name()
+                .map_or_else(String::new, |n| n.to_string_lossy().into_owned()),
+            to.display()
+        );
+    }
+    checkpoint::write_atomic(&output.join("table2.md"), markdown.as_bytes())?;
+    print!("{markdown}");
+    println!("results: {}", output.display());
+    Ok(())
+}
+
+/// `git rev-parse HEAD`, marked `-dirty` when tracked files differ from it.
+fn git_revision() -> String {
+    let git = |args: &[&str]| {
+        std::process::Command::new("git")
+            .args(args)
+            .output()
+            .ok()
+            .filter(|o| o.status.success())
+            .map(|o| String::from_utf8_lossy(&o.stdout).trim().to_string())
+    };
+    match git(&["rev-parse", "HEAD"]) {
+        Some(rev) => {
+            let dirty = git(&["status", "--porcelain", "--untracked-files=no"])
+                .is_some_and(|s| !s.is_empty());
+            if dirty { format!("{rev}-dirty") } else { rev }
+        }
+        None => "unknown (not a git checkout)".into(),
+    }
+}
+
 /// Serializes a clap value enum the way serde names it.
 mod erased {
     pub trait Yaml {
@@ -347,6 +488,6 @@ fn main() -> Result<()> {
         Command::Eval(args) => evaluate(&setup, args),
         Command::Q(args) => q_values(args),
         Command::Drive(args) => drive(&setup, args),
-        Command::Experiment => bail!("`learner experiment` is not available in this build yet"),
+        Command::Experiment(args) => experiment(args),
     }
 }

@@ -14,10 +14,12 @@ pub struct EpisodeSpec<'a> {
     pub actions: &'a ActionTable,
     pub judge: &'a StepJudge,
     pub control_period: f64,
+    /// Keep the robot's positions and the goal in the result (for drawing trajectories).
+    pub record_path: bool,
 }
 
 /// How an episode went.
-#[derive(Clone, Debug, Default, PartialEq, serde::Serialize)]
+#[derive(Clone, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct EpisodeResult {
     pub outcome: Option<Outcome>,
     pub steps: u32,
@@ -27,6 +29,11 @@ pub struct EpisodeResult {
     pub time: f64,
     /// Metres driven (from odometry).
     pub path_length: f64,
+    /// Positions `[x, y]` in the odom frame, start first (when the spec asks for them).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub path: Vec<[f64; 2]>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub goal: Option<[f64; 2]>,
 }
 
 fn observe(
@@ -64,6 +71,10 @@ pub fn run_episode(
     let mut observation = observe(&sensed, goal, spec.observation)?;
     let mut position = sensed.odom.pose.pose.position;
     let mut result = EpisodeResult::default();
+    if spec.record_path {
+        result.path.push([position.x, position.y]);
+        result.goal = Some([goal.x, goal.y]);
+    }
     loop {
         let action = driver.act(&observation.features);
         let sensed = transport.step(&spec.actions.twist(action))?;
@@ -74,6 +85,9 @@ pub fn run_episode(
         let p = sensed.odom.pose.pose.position;
         result.path_length += (p.x - position.x).hypot(p.y - position.y);
         position = p;
+        if spec.record_path {
+            result.path.push([p.x, p.y]);
+        }
         driver.observe(Transition {
             observation: std::mem::take(&mut observation.features),
             action,

@@ -60,6 +60,9 @@ pub struct Trainer {
     pub env_steps: u64,
     /// Best validation success rate so far (percent; −1 before the first).
     pub best_success: f64,
+    /// Wall-clock training seconds of earlier processes (a resumed run).
+    pub wall_time_before: f64,
+    clock: std::time::Instant,
     // Per-episode accumulators.
     losses: Vec<f64>,
     qs: Vec<f64>,
@@ -97,9 +100,16 @@ impl Trainer {
             episode: 0,
             env_steps: 0,
             best_success: -1.0,
+            wall_time_before: 0.0,
+            clock: std::time::Instant::now(),
             losses: vec![],
             qs: vec![],
         })
+    }
+
+    /// Wall-clock seconds spent training this run, across resumes.
+    pub fn wall_time(&self) -> f64 {
+        self.wall_time_before + self.clock.elapsed().as_secs_f64()
     }
 
     /// PER state for checkpoints.
@@ -136,6 +146,7 @@ impl Trainer {
             actions: &actions,
             judge: &judge,
             control_period: self.config.control_period,
+            record_path: false,
         };
         let seed = episode_seed(self.config.seed, u64::from(self.episode));
         let epsilon_at_start = self.config.epsilon(self.env_steps);
@@ -279,13 +290,16 @@ impl Trainer {
         );
         let path = dir.join("validation.csv");
         let line = format!(
-            "{},{},{}\n",
-            self.episode, self.env_steps, summary.success_rate
+            "{},{},{},{:.2}\n",
+            self.episode,
+            self.env_steps,
+            summary.success_rate,
+            self.wall_time()
         );
         let header = if path.exists() {
             ""
         } else {
-            "episode,env_steps,success_rate\n"
+            "episode,env_steps,success_rate,wall_time\n"
         };
         use std::io::Write;
         std::fs::OpenOptions::new()

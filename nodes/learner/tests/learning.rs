@@ -145,3 +145,55 @@ fn corrupt_checkpoints_are_refused_with_the_field_named() {
     assert!(checkpoint::load_state(&dir).is_err());
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// Steers at the goal using only the observation's last two features (goal distance and
+/// heading): the environment side is right if this reaches goals in an empty room.
+struct GoalSeeker {
+    actions: learner::env::ActionTable,
+}
+
+impl learner::rollout::Driver for GoalSeeker {
+    fn act(&mut self, features: &[f32]) -> i64 {
+        let heading = f64::from(features[features.len() - 1]) * std::f64::consts::PI;
+        let a = &self.actions;
+        let want_w = (2.0 * heading).clamp(-1.5, 1.5);
+        let want_v = if heading.abs() < 0.3 { 0.22 } else { 0.0 };
+        let mut best = (f64::INFINITY, 0);
+        for i in 0..a.len() {
+            let t = a.twist(i as i64);
+            let cost = (t.angular.z - want_w).abs() + 4.0 * (t.linear.x - want_v).abs();
+            if cost < best.0 {
+                best = (cost, i as i64);
+            }
+        }
+        best.1
+    }
+    fn observe(&mut self, _: learner::replay::Transition) {}
+}
+
+#[test]
+fn a_scripted_goal_seeker_reaches_goals_in_the_empty_room() {
+    let mut config = corridor_config(0);
+    config.world = "empty".into();
+    config.reward.max_steps = 200;
+    let mut env = transport(&config);
+    let judge = learner::env::StepJudge {
+        config: config.reward.clone(),
+    };
+    let spec = learner::rollout::EpisodeSpec {
+        observation: &config.observation,
+        actions: &config.actions,
+        judge: &judge,
+        control_period: config.control_period,
+        record_path: false,
+    };
+    let mut driver = GoalSeeker {
+        actions: config.actions.clone(),
+    };
+    let mut goals = 0;
+    for i in 0..40 {
+        let r = learner::rollout::run_episode(&mut env, &spec, i, None, &mut driver).unwrap();
+        goals += u32::from(r.outcome == Some(learner::env::Outcome::Goal));
+    }
+    assert!(goals >= 36, "the goal seeker reached {goals} of 40 goals");
+}

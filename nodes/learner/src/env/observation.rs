@@ -11,6 +11,10 @@ pub struct ObservationConfig {
     pub sectors: usize,
     /// Goal distances are divided by this and clipped to 1.
     pub goal_distance_scale: f64,
+    /// Sector ranges are divided by this and clipped to 1 (0: by the scan's range_max).
+    /// A short scale gives the network resolution where collisions are decided.
+    #[serde(default)]
+    pub range_scale: f64,
 }
 
 impl Default for ObservationConfig {
@@ -18,6 +22,7 @@ impl Default for ObservationConfig {
         Self {
             sectors: 15,
             goal_distance_scale: 5.0,
+            range_scale: 0.0,
         }
     }
 }
@@ -83,6 +88,11 @@ impl Observation {
                 Some(f64::from(r).min(range_max))
             }
         };
+        let scale = if config.range_scale > 0.0 {
+            config.range_scale
+        } else {
+            range_max
+        };
         let mut features = Vec::with_capacity(config.dim());
         let mut min_range = range_max;
         for s in 0..config.sectors {
@@ -92,7 +102,7 @@ impl Observation {
                 .filter_map(|&r| clean(r))
                 .fold(range_max, f64::min);
             min_range = min_range.min(sector_min);
-            features.push((sector_min / range_max) as f32);
+            features.push((sector_min / scale).min(1.0) as f32);
         }
         let pose = &odom.pose.pose;
         let (x, y, yaw) = (pose.position.x, pose.position.y, pose.orientation.yaw());

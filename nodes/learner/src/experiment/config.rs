@@ -1,0 +1,258 @@
+//! The experiment file (`params/experiments/table2.yaml`): which methods, worlds and seeds,
+//! the training settings every run shares, and the `--quick` variant.
+
+use std::path::Path;
+
+use serde::{Deserialize, Serialize};
+use serde_yaml_ng::{Mapping, Value};
+
+use crate::{agent::Algorithm, config::Profile, config::ReplayKind};
+
+/// One of the paper's four rows.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Method {
+    Dqn,
+    Ddqn,
+    DqnPer,
+    DdqnPer,
+}
+
+/// Table II as printed: success %, time to goal (s), path length (m).
+pub struct PaperRow {
+    pub success: f64,
+    pub time: f64,
+    pub path: f64,
+}
+
+impl Method {
+    pub const ALL: [Method; 4] = [Method::Dqn, Method::Ddqn, Method::DqnPer, Method::DdqnPer];
+
+    pub fn algorithm(self) -> Algorithm {
+        match self {
+            Method::Dqn | Method::DqnPer => Algorithm::Dqn,
+            Method::Ddqn | Method::DdqnPer => Algorithm::Ddqn,
+        }
+    }
+
+    pub fn replay(self) -> ReplayKind {
+        match self {
+            Method::Dqn | Method::Ddqn => ReplayKind::Uniform,
+            Method::DqnPer | Method::DdqnPer => ReplayKind::Per,
+        }
+    }
+
+    pub fn label(self) -> &'static str {
+        match self {
+            Method::Dqn => "DQN",
+            Method::Ddqn => "DDQN",
+            Method::DqnPer => "DQN+PER",
+            Method::DdqnPer => "DDQN+PER",
+        }
+    }
+
+    /// The directory name of its runs.
+    pub fn key(self) -> &'static str {
+        match self {
+            Method::Dqn => "dqn",
+            Method::Ddqn => "ddqn",
+            Method::DqnPer => "dqn_per",
+            Method::DdqnPer => "ddqn_per",
+        }
+    }
+
+    pub fn paper(self) -> PaperRow {
+        let (success, time, path) = match self {
+            Method::Dqn => (77.0, 18.1, 16.94),
+            Method::Ddqn => (84.0, 16.3, 17.35),
+            Method::DqnPer => (97.0, 13.4, 15.87),
+            Method::DdqnPer => (99.0, 13.9, 15.31),
+        };
+        PaperRow {
+            success,
+            time,
+            path,
+        }
+    }
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ExperimentConfig {
+    /// Results go to `results/<name>/` unless `--output` says otherwise.
+    pub name: String,
+    /// Base training settings of every run.
+    pub profile: Profile,
+    pub worlds: Vec<String>,
+    pub methods: Vec<Method>,
+    /// Runs per method and world, seeded `first_seed`, `first_seed + 1`, ….
+    pub seeds: u32,
+    #[serde(default)]
+    pub first_seed: u64,
+    /// Evaluation trials per run: the same seeded start/goal pairs for every method.
+    pub eval_trials: u32,
+    pub eval_seed: u64,
+    /// Runs trained at the same time (each on one libtorch thread).
+    pub jobs: usize,
+    /// Evaluation trials drawn on the trajectory map.
+    pub trajectories: u32,
+    /// Training parameters over the profile, named as in the learner's parameter files.
+    #[serde(default)]
+    pub train: Mapping,
+    /// What `--quick` changes.
+    #[serde(default)]
+    pub quick: Option<QuickConfig>,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct QuickConfig {
+    pub seeds: Option<u32>,
+    pub eval_trials: Option<u32>,
+    pub worlds: Option<Vec<String>>,
+    /// Laid over `train`.
+    #[serde(default)]
+    pub train: Mapping,
+}
+
+impl ExperimentConfig {
+    /// # Errors
+    /// Unreadable or invalid files, naming the field.
+    pub fn from_file(path: &Path) -> Result<Self, String> {
+        let text = std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
+        let de = serde_yaml_ng::Deserializer::from_str(&text);
+        let config: Self = serde_path_to_error::deserialize(de)
+            .map_err(|e| format!("{}: `{}`: {}", path.display(), e.path(), e.inner()))?;
+        config
+            .validate()
+            .map_err(|e| format!("{}: {e}", path.display()))?;
+        Ok(config)
+    }
+
+    /// The `--quick` variant (results under `<name>-quick`).
+    pub fn quick(mut self) -> Self {
+        if let Some(q) = self.quick.take() {
+            self.seeds = q.seeds.unwrap_or(self.seeds);
+            self.eval_trials = q.eval_trials.unwrap_or(self.eval_trials);
+            self.worlds = q.worlds.unwrap_or(self.worlds);
+            for (k, v) in q.train {
+                self.train.insert(k, v);
+            }
+        }
+        self.name = format!("{}-quick", self.name);
+        self
+    }
+
+    /// # Errors
+    /// The first unusable field, named.
+    pub fn validate(&self) -> Result<(), String> {
+        let check = |ok: bool, field: &str, why: &str| {
+            if ok {
+                Ok(())
+            } else {
+                Err(format!("`{field}`: {why}"))
+            }
+        };
+        let safe = |s: &str| {
+            !s.is_empty()
+                && s.chars()
+                    .all(|c| c.is_ascii_alphanumeric() || matches!(c, '_' | '-' | '.'))
+        };
+        check(
+            safe(&self.name),
+            "name",
+            "must be a non-empty file name (letters, digits, _ - .)",
+        )?;
+        check(!self.worlds.is_empty(), "worlds", "must name a world")?;
+        for w in &self.worlds {
+            check(
+                safe(w) || w.ends_with(".yaml"),
+                "worlds",
+                "entries are shipped world names or .yaml paths",
+            )?;
+        }
+        check(!self.methods.is_empty(), "methods", "must name a method")?;
+        check(
+            (1..=100).contains(&self.seeds),
+            "seeds",
+            "must be in 1..=100",
+        )?;
+        check(
+            (1..=100_000).contains(&self.eval_trials),
+            "eval_trials",
+            "must be in 1..=100000",
+        )?;
+        check((1..=64).contains(&self.jobs), "jobs", "must be in 1..=64")?;
+        check(
+            self.trajectories <= self.eval_trials,
+            "trajectories",
+            "must not exceed eval_trials",
+        )?;
+        for key in ["world", "seed", "agent.algorithm", "replay", "transport"] {
+            let top = key.split('.').next().unwrap_or(key);
+            let set = match self.train.get(top) {
+                Some(Value::Mapping(m)) if key.contains('.') => {
+                    m.contains_key(key.split('.').nth(1).unwrap_or_default())
+                }
+                Some(_) => !key.contains('.'),
+                None => false,
+            };
+            check(
+                !set,
+                &format!("train.{key}"),
+                "is set per run by the experiment",
+            )?;
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn parse(text: &str) -> Result<ExperimentConfig, String> {
+        let dir = std::env::temp_dir().join(format!("pernav-exp-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join(format!("{}.yaml", text.len()));
+        std::fs::write(&path, text).unwrap();
+        let r = ExperimentConfig::from_file(&path);
+        let _ = std::fs::remove_file(&path);
+        r
+    }
+
+    const GOOD: &str = "name: t\nprofile: tuned\nworlds: [corridor]\nmethods: [dqn, ddqn_per]\n\
+        seeds: 2\neval_trials: 10\neval_seed: 1\njobs: 1\ntrajectories: 2\n\
+        train: {episodes: 20}\nquick: {seeds: 1, train: {episodes: 5}}\n";
+
+    #[test]
+    fn the_shipped_file_parses() {
+        let path =
+            Path::new(env!("CARGO_MANIFEST_DIR")).join("../../params/experiments/table2.yaml");
+        let c = ExperimentConfig::from_file(&path).unwrap();
+        assert_eq!(c.methods, Method::ALL);
+        assert!(c.clone().quick().name.ends_with("-quick"));
+    }
+
+    #[test]
+    fn quick_lays_its_values_over() {
+        let c = parse(GOOD).unwrap().quick();
+        assert_eq!((c.seeds, c.name.as_str()), (1, "t-quick"));
+        assert_eq!(c.train.get("episodes"), Some(&Value::from(5)));
+    }
+
+    #[test]
+    fn bad_fields_are_named() {
+        let e = parse(&GOOD.replace("seeds: 2", "seeds: 0")).unwrap_err();
+        assert!(e.contains("`seeds`"), "{e}");
+        let e =
+            parse(&GOOD.replace("methods: [dqn, ddqn_per]", "methods: [dqn, a2c]")).unwrap_err();
+        assert!(e.contains("methods"), "{e}");
+        let e = parse(&GOOD.replace("jobs: 1", "jobs: 1\ncolour: red")).unwrap_err();
+        assert!(e.contains("colour"), "{e}");
+        let e = parse(&GOOD.replace("{episodes: 20}", "{episodes: 20, seed: 4}")).unwrap_err();
+        assert!(e.contains("train.seed"), "{e}");
+        let e = parse(&GOOD.replace("name: t", "name: ../x")).unwrap_err();
+        assert!(e.contains("`name`"), "{e}");
+    }
+}

@@ -1,0 +1,310 @@
+//! `learner experiment`: the paper's Table II and Fig. 3 — every method × world × seed
+//! trained in-process with the same budget, evaluated on the same seeded start/goal pairs,
+//! then summarised with the statistics the paper lacks.
+//!
+//! Each run lives in `<runs>/<world>/<method>/seed<k>/`; its `result.json` marks it done,
+//! so an interrupted experiment skips finished runs and resumes unfinished ones from their
+//! last checkpoint.
+
+pub mod config;
+pub mod plots;
+pub mod report;
+pub mod stats;
+
+use std::{
+    collections::VecDeque,
+    path::{Path, PathBuf},
+    sync::Mutex,
+};
+
+use serde::{Deserialize, Serialize};
+use serde_yaml_ng::Value;
+
+pub use config::{ExperimentConfig, Method};
+
+use crate::{
+    checkpoint,
+    config::TrainConfig,
+    eval::{self, EvalSummary, Trial},
+    train::{EpisodeMetrics, Trainer},
+    transport::InProc,
+};
+
+#[derive(Debug, thiserror::Error)]
+pub enum ExperimentError {
+    #[error("run {run}: {reason}")]
+    Run { run: String, reason: String },
+    #[error("{path}: {reason}")]
+    Io { path: PathBuf, reason: String },
+    #[error("{failed} of {total} runs failed (first: {first})")]
+    Failed {
+        failed: usize,
+        total: usize,
+        first: String,
+    },
+}
+
+/// One training run of the grid.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct RunId {
+    pub world: String,
+    pub method: Method,
+    pub seed: u64,
+}
+
+impl RunId {
+    pub fn dir(&self, runs: &Path) -> PathBuf {
+        runs.join(world_key(&self.world))
+            .join(self.method.key())
+            .join(format!("seed{}", self.seed))
+    }
+}
+
+impl std::fmt::Display for RunId {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "{}/{}/seed{}",
+            world_key(&self.world),
+            self.method.key(),
+            self.seed
+        )
+    }
+}
+
+/// A world's directory name: its file stem.
+pub fn world_key(world: &str) -> String {
+    Path::new(world)
+        .file_stem()
+        .map_or_else(|| world.to_string(), |s| s.to_string_lossy().into_owned())
+}
+
+/// What a finished run leaves behind (`result.json`): everything the report needs.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct RunResult {
+    pub id: RunId,
+    /// Which policy was evaluated: `best` (highest validation success) or `checkpoint`.
+    pub policy: String,
+    pub summary: EvalSummary,
+    pub trials: Vec<Trial>,
+    /// Per training episode.
+    pub returns: Vec<f64>,
+    pub successes: Vec<bool>,
+    /// Validation rows: (episode, env steps, success %, wall seconds).
+    pub validation: Vec<(u32, u64, f64, f64)>,
+    pub env_steps: u64,
+    pub train_seconds: f64,
+}
+
+/// The grid of runs, world-major, so a partial experiment has whole worlds first.
+pub fn plan(config: &ExperimentConfig) -> Vec<RunId> {
+    let mut runs = vec![];
+    for world in &config.worlds {
+        for seed in config.first_seed..config.first_seed + u64::from(config.seeds) {
+            for &method in &config.methods {
+                runs.push(RunId {
+                    world: world.clone(),
+                    method,
+                    seed,
+                });
+            }
+        }
+    }
+    runs
+}
+
+/// The training configuration of one run: profile, then the experiment's `train`, then
+/// the run's world, method and seed.
+///
+/// # Errors
+/// Parameters the learner refuses, naming the field.
+pub fn train_config(config: &ExperimentConfig, id: &RunId) -> Result<TrainConfig, String> {
+    let mut params = pernav_node::Parameters::new().over(Value::Mapping(config.train.clone()));
+    let set = |p: &mut pernav_node::Parameters, k: &str, v: Value| {
+        let text = serde_yaml_ng::to_string(&v).map_err(|e| e.to_string())?;
+        p.set_override(k, text.trim()).map_err(|e| e.to_string())
+    };
+    set(&mut params, "world", Value::String(id.world.clone()))?;
+    set(&mut params, "seed", Value::from(id.seed))?;
+    let algorithm = serde_yaml_ng::to_value(id.method.algorithm()).map_err(|e| e.to_string())?;
+    set(&mut params, "agent.algorithm", algorithm)?;
+    let replay = serde_yaml_ng::to_value(id.method.replay()).map_err(|e| e.to_string())?;
+    set(&mut params, "replay", replay)?;
+    set(&mut params, "transport", Value::String("inproc".into()))?;
+    TrainConfig::from_params(config.profile, &params)
+}
+
+fn run_err(id: &RunId) -> impl Fn(&dyn std::fmt::Display) -> ExperimentError + '_ {
+    move |e| ExperimentError::Run {
+        run: id.to_string(),
+        reason: e.to_string(),
+    }
+}
+
+fn transport(config: &TrainConfig) -> Result<InProc, String> {
+    let world = sim_stub::World::from_file(&sim_stub::world_path(&config.world))
+        .map_err(|e| format!("world {:?}: {e}", config.world))?;
+    InProc::new(world, config.physics_rate, config.control_period).map_err(|e| e.to_string())
+}
+
+/// Trains (or resumes) and evaluates one run; returns what `result.json` holds.
+///
+/// # Errors
+/// Training, checkpoint or evaluation failures, naming the run.
+pub fn run_one(
+    config: &ExperimentConfig,
+    id: &RunId,
+    runs: &Path,
+) -> Result<RunResult, ExperimentError> {
+    let err = run_err(id);
+    let dir = id.dir(runs);
+    let done = dir.join("result.json");
+    if let Ok(text) = std::fs::read_to_string(&done)
+        && let Ok(result) = serde_json::from_str::<RunResult>(&text)
+    {
+        return Ok(result);
+    }
+    let train = train_config(config, id).map_err(|e| err(&e))?;
+    let ckpt = dir.join("checkpoint");
+    let mut trainer = if ckpt.join("state.json").exists() {
+        let t = checkpoint::resume(&ckpt).map_err(|e| err(&e))?;
+        if t.config != train {
+            return Err(err(&format!(
+                "{} was trained with other settings than the experiment file now gives; \
+                 delete it or choose another --runs directory",
+                dir.display()
+            )));
+        }
+        tracing::info!(run = %id, episode = t.episode, "resuming");
+        t
+    } else {
+        Trainer::new(train.clone()).map_err(|e| err(&e))?
+    };
+    let mut env = transport(&train).map_err(|e| err(&e))?;
+    std::fs::create_dir_all(&dir).map_err(|e| err(&e))?;
+    checkpoint::write_atomic(
+        &dir.join("config.yaml"),
+        serde_yaml_ng::to_string(&train)
+            .map_err(|e| err(&e))?
+            .as_bytes(),
+    )
+    .map_err(|e| err(&e))?;
+    trainer.train(&mut env, &dir, |_| {}).map_err(|e| err(&e))?;
+    let train_seconds = trainer.wall_time();
+    let env_steps = trainer.env_steps;
+    drop(trainer);
+
+    let best = dir.join("best");
+    let policy = if best.join("state.json").exists() {
+        "best"
+    } else {
+        "checkpoint"
+    };
+    let (agent, mut eval_config) =
+        checkpoint::load_agent(&dir.join(policy), tch::Device::Cpu).map_err(|e| err(&e))?;
+    eval_config.world = train.world.clone();
+    let (summary, trials) = eval::evaluate_recording(
+        &agent,
+        &eval_config,
+        &mut env,
+        config.eval_trials,
+        config.eval_seed,
+        config.trajectories,
+        |_| {},
+    )
+    .map_err(|e| err(&e))?;
+    let (returns, successes) = read_metrics(&dir.join("metrics.csv")).map_err(|e| err(&e))?;
+    let validation = read_validation(&dir.join("validation.csv")).map_err(|e| err(&e))?;
+    let result = RunResult {
+        id: id.clone(),
+        policy: policy.into(),
+        summary,
+        trials,
+        returns,
+        successes,
+        validation,
+        env_steps,
+        train_seconds,
+    };
+    let json = serde_json::to_vec(&result).map_err(|e| err(&e))?;
+    checkpoint::write_atomic(&done, &json).map_err(|e| err(&e))?;
+    Ok(result)
+}
+
+fn read_metrics(path: &Path) -> Result<(Vec<f64>, Vec<bool>), String> {
+    let mut reader =
+        csv::Reader::from_path(path).map_err(|e| format!("{}: {e}", path.display()))?;
+    let (mut returns, mut successes) = (vec![], vec![]);
+    for row in reader.deserialize::<EpisodeMetrics>() {
+        let m = row.map_err(|e| format!("{}: {e}", path.display()))?;
+        returns.push(m.episode_return);
+        successes.push(m.outcome == crate::env::Outcome::Goal);
+    }
+    Ok((returns, successes))
+}
+
+fn read_validation(path: &Path) -> Result<Vec<(u32, u64, f64, f64)>, String> {
+    if !path.exists() {
+        return Ok(vec![]);
+    }
+    let mut reader =
+        csv::Reader::from_path(path).map_err(|e| format!("{}: {e}", path.display()))?;
+    reader
+        .deserialize::<(u32, u64, f64, f64)>()
+        .map(|r| r.map_err(|e| format!("{}: {e}", path.display())))
+        .collect()
+}
+
+/// Runs the whole grid with `config.jobs` workers; finished runs are read back, not rerun.
+/// `on_done` sees each run as it finishes (index, total).
+///
+/// # Errors
+/// Any run failed (the others still complete and keep their results).
+pub fn run_all(
+    config: &ExperimentConfig,
+    runs: &Path,
+    on_done: impl Fn(&RunId, usize, usize) + Sync,
+) -> Result<Vec<RunResult>, ExperimentError> {
+    let plan = plan(config);
+    let total = plan.len();
+    for id in &plan {
+        // Refuse a bad grid before any training starts.
+        train_config(config, id).map_err(|e| run_err(id)(&e))?;
+    }
+    let queue = Mutex::new(plan.iter().enumerate().collect::<VecDeque<_>>());
+    let results: Mutex<Vec<(usize, Result<RunResult, ExperimentError>)>> = Mutex::new(vec![]);
+    let finished = std::sync::atomic::AtomicUsize::new(0);
+    std::thread::scope(|scope| {
+        for _ in 0..config.jobs.min(total) {
+            scope.spawn(|| {
+                loop {
+                    let next = queue.lock().map(|mut q| q.pop_front()).unwrap_or(None);
+                    let Some((index, id)) = next else { break };
+                    let result = run_one(config, id, runs);
+                    if let Err(e) = &result {
+                        tracing::error!("{e}");
+                    }
+                    let n = finished.fetch_add(1, std::sync::atomic::Ordering::SeqCst) + 1;
+                    on_done(id, n, total);
+                    if let Ok(mut r) = results.lock() {
+                        r.push((index, result));
+                    }
+                }
+            });
+        }
+    });
+    let mut results = results.into_inner().unwrap_or_default();
+    results.sort_by_key(|(i, _)| *i);
+    let failed: Vec<String> = results
+        .iter()
+        .filter_map(|(_, r)| r.as_ref().err().map(ToString::to_string))
+        .collect();
+    if let Some(first) = failed.first() {
+        return Err(ExperimentError::Failed {
+            failed: failed.len(),
+            total,
+            first: first.clone(),
+        });
+    }
+    Ok(results.into_iter().filter_map(|(_, r)| r.ok()).collect())
+}

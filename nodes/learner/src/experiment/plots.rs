@@ -1,0 +1,312 @@
+//! The figures (plotters, PNG): Fig. 3's learning curves with a confidence band per method,
+//! and evaluation trajectories drawn on the world map. Text uses an embedded DejaVu Sans,
+//! so the figures look the same on a machine without fonts.
+
+use std::path::Path;
+
+use plotters::prelude::*;
+
+use super::{Method, RunResult, stats, world_key};
+use crate::env::Outcome;
+
+/// Episodes in each moving average of the learning curves.
+pub const WINDOW: usize = 50;
+/// Most points drawn per curve.
+const POINTS: usize = 300;
+
+fn font() {
+    static ONCE: std::sync::Once = std::sync::Once::new();
+    ONCE.call_once(|| {
+        if plotters::style::register_font("sans-serif", FontStyle::Normal, dejavu::sans::regular())
+            .is_err()
+        {
+            tracing::warn!("could not register the embedded font; figures will lack text");
+        }
+    });
+}
+
+fn color(method: Method) -> RGBColor {
+    match method {
+        Method::Dqn => RGBColor(31, 119, 180),
+        Method::Ddqn => RGBColor(255, 127, 14),
+        Method::DqnPer => RGBColor(44, 160, 44),
+        Method::DdqnPer => RGBColor(214, 39, 40),
+    }
+}
+
+fn draw_err(e: impl std::fmt::Display) -> String {
+    format!("drawing: {e}")
+}
+
+/// Renders to a temporary file beside `path`, then renames it over `path`.
+fn atomic_png(
+    path: &Path,
+    size: (u32, u32),
+    draw: impl FnOnce(&DrawingArea<BitMapBackend, plotters::coord::Shift>) -> Result<(), String>,
+) -> Result<(), String> {
+    font();
+    let name = path
+        .file_name()
+        .map_or_else(|| "figure.png".into(), |n| n.to_string_lossy().into_owned());
+    let tmp = path.with_file_name(format!(".partial-{}-{name}", std::process::id()));
+    {
+        let root = BitMapBackend::new(&tmp, size).into_drawing_area();
+        root.fill(&WHITE).map_err(draw_err)?;
+        draw(&root)?;
+        root.present().map_err(draw_err)?;
+    }
+    std::fs::rename(&tmp, path).map_err(|e| format!("{}: {e}", path.display()))
+}
+
+/// Trailing moving average over `WINDOW` episodes.
+fn smooth(x: &[f64]) -> Vec<f64> {
+    let mut out = Vec::with_capacity(x.len());
+    let mut sum = 0.0;
+    for i in 0..x.len() {
+        sum += x[i];
+        if i >= WINDOW {
+            sum -= x[i - WINDOW];
+        }
+        out.push(sum / (i + 1).min(WINDOW) as f64);
+    }
+    out
+}
+
+/// Per sampled episode: (episode, mean over runs, 95 % bootstrap low, high).
+fn band(curves: &[Vec<f64>]) -> Vec<(f64, f64, f64, f64)> {
+    let n = curves.iter().map(Vec::len).min().unwrap_or(0);
+    let step = n.div_ceil(POINTS).max(1);
+    (0..n)
+        .step_by(step)
+        .map(|e| {
+            let at: Vec<f64> = curves.iter().map(|c| c[e]).collect();
+            let mut rng_seed = e as u64;
+            rng_seed ^= 0x5eed;
+            let est = {
+                // Fewer resamples than the tables: a band has hundreds of points.
+                use rand::{Rng, SeedableRng};
+                let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(rng_seed);
+                let mut draws: Vec<f64> = (0..1000)
+                    .map(|_| {
+                        stats::mean(
+                            &(0..at.len())
+                                .map(|_| at[rng.random_range(0..at.len())])
+                                .collect::<Vec<_>>(),
+                        )
+                    })
+                    .collect();
+                draws.sort_by(f64::total_cmp);
+                (draws[25], draws[974])
+            };
+            (e as f64, stats::mean(&at), est.0, est.1)
+        })
+        .collect()
+}
+
+/// Fig. 3: per-episode return (the paper's "cumulative reward") and training success rate,
+/// both as `WINDOW`-episode moving averages, mean over seeds with a 95 % band, per method.
+///
+/// # Errors
+/// The PNG cannot be drawn or written.
+pub fn learning_curves(
+    path: &Path,
+    world: &str,
+    methods: &[Method],
+    runs: &[RunResult],
+) -> Result<(), String> {
+    let series: Vec<(Method, Vec<_>, Vec<_>)> = methods
+        .iter()
+        .filter_map(|&m| {
+            let g: Vec<&RunResult> = runs
+                .iter()
+                .filter(|r| r.id.world == world && r.id.method == m)
+                .collect();
+            if g.is_empty() {
+                return None;
+            }
+            let returns: Vec<Vec<f64>> = g.iter().map(|r| smooth(&r.returns)).collect();
+            let success: Vec<Vec<f64>> = g
+                .iter()
+                .map(|r| {
+                    smooth(
+                        &r.successes
+                            .iter()
+                            .map(|&s| if s { 100.0 } else { 0.0 })
+                            .collect::<Vec<_>>(),
+                    )
+                })
+                .collect();
+            Some((m, band(&returns), band(&success)))
+        })
+        .collect();
+    let episodes = series
+        .iter()
+        .flat_map(|s| s.1.last().map(|p| p.0))
+        .fold(1.0, f64::max);
+    let (lo, hi) = series
+        .iter()
+        .flat_map(|s| s.1.iter())
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), p| {
+            (lo.min(p.2), hi.max(p.3))
+        });
+    let (lo, hi) = if lo.is_finite() && hi > lo {
+        (lo, hi)
+    } else {
+        (-1.0, 1.0)
+    };
+    atomic_png(path, (1100, 900), |root| {
+        let panels = root.split_evenly((2, 1));
+        let panes: [(&str, f64, f64, usize); 2] = [
+            ("episode return (cumulative reward)", lo, hi, 1),
+            ("training success rate (%)", 0.0, 100.0, 2),
+        ];
+        for (panel, (label, y0, y1, which)) in panels.iter().zip(panes) {
+            let mut chart = ChartBuilder::on(panel)
+                .caption(
+                    format!(
+                        "{}: {label}, {WINDOW}-episode moving average, mean and 95 % CI over seeds",
+                        world_key(world)
+                    ),
+                    ("sans-serif", 18),
+                )
+                .margin(12)
+                .x_label_area_size(36)
+                .y_label_area_size(56)
+                .build_cartesian_2d(0.0..episodes, y0..y1)
+                .map_err(draw_err)?;
+            chart
+                .configure_mesh()
+                .x_desc("episode")
+                .y_desc(label)
+                .label_style(("sans-serif", 14))
+                .draw()
+                .map_err(draw_err)?;
+            for (m, returns, success) in &series {
+                let pts = if which == 1 { returns } else { success };
+                let c = color(*m);
+                let mut poly: Vec<(f64, f64)> = pts.iter().map(|p| (p.0, p.2)).collect();
+                poly.extend(pts.iter().rev().map(|p| (p.0, p.3)));
+                chart
+                    .draw_series(std::iter::once(Polygon::new(poly, c.mix(0.18).filled())))
+                    .map_err(draw_err)?;
+                chart
+                    .draw_series(LineSeries::new(
+                        pts.iter().map(|p| (p.0, p.1)),
+                        c.stroke_width(2),
+                    ))
+                    .map_err(draw_err)?
+                    .label(m.label())
+                    .legend(move |(x, y)| {
+                        PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2))
+                    });
+            }
+            chart
+                .configure_series_labels()
+                .position(SeriesLabelPosition::LowerRight)
+                .label_font(("sans-serif", 14))
+                .background_style(WHITE.mix(0.85))
+                .border_style(BLACK)
+                .draw()
+                .map_err(draw_err)?;
+        }
+        Ok(())
+    })
+}
+
+/// Evaluation trajectories on the map: obstacles in grey, each trial's path coloured by
+/// its outcome, start as a dot and goal as a cross.
+///
+/// # Errors
+/// The world cannot be read, or the PNG cannot be drawn or written.
+pub fn trajectories(path: &Path, run: &RunResult) -> Result<(), String> {
+    let world = sim_stub::World::from_file(&sim_stub::world_path(&run.id.world))
+        .map_err(|e| format!("world {:?}: {e}", run.id.world))?;
+    let b = &world.spec.bounds;
+    let (w, h) = (b.max[0] - b.min[0], b.max[1] - b.min[1]);
+    let px = 800.0 / w.max(h);
+    let size = ((w * px) as u32 + 80, (h * px) as u32 + 110);
+    // Cells within a cell (at least 2 cm) of a surface are drawn solid, so thin walls show.
+    let res = (w.max(h) / 300.0).max(0.005);
+    let mut cells = vec![];
+    let mut y = b.min[1];
+    while y < b.max[1] {
+        let mut x = b.min[0];
+        while x < b.max[0] {
+            if world.distance_to_obstacles([x + res / 2.0, y + res / 2.0]) < res.max(0.02) {
+                cells.push((x, y));
+            }
+            x += res;
+        }
+        y += res;
+    }
+    atomic_png(path, size, |root| {
+        let mut chart = ChartBuilder::on(root)
+            .caption(
+                format!(
+                    "{} on `{}`, seed {}: first {} evaluation trials (green goal, red collision, orange timeout)",
+                    run.id.method.label(),
+                    world_key(&run.id.world),
+                    run.id.seed,
+                    run.trials.iter().filter(|t| !t.result.path.is_empty()).count()
+                ),
+                ("sans-serif", 15),
+            )
+            .margin(10)
+            .x_label_area_size(30)
+            .y_label_area_size(40)
+            .build_cartesian_2d(b.min[0]..b.max[0], b.min[1]..b.max[1])
+            .map_err(draw_err)?;
+        chart
+            .configure_mesh()
+            .disable_mesh()
+            .label_style(("sans-serif", 12))
+            .draw()
+            .map_err(draw_err)?;
+        chart
+            .draw_series(cells.iter().map(|&(x, y)| {
+                Rectangle::new([(x, y), (x + res, y + res)], RGBColor(90, 90, 90).filled())
+            }))
+            .map_err(draw_err)?;
+        for t in run.trials.iter().filter(|t| !t.result.path.is_empty()) {
+            let c = match t.result.outcome {
+                Some(Outcome::Goal) => RGBColor(30, 150, 60),
+                Some(Outcome::Collision) => RGBColor(210, 40, 40),
+                _ => RGBColor(240, 150, 20),
+            };
+            let pts: Vec<(f64, f64)> = t.result.path.iter().map(|p| (p[0], p[1])).collect();
+            chart
+                .draw_series(LineSeries::new(pts.clone(), c.stroke_width(2)))
+                .map_err(draw_err)?;
+            if let Some(&(x, y)) = pts.first() {
+                chart
+                    .draw_series(std::iter::once(Circle::new((x, y), 5, c.filled())))
+                    .map_err(draw_err)?;
+            }
+            if let Some(g) = t.result.goal {
+                chart
+                    .draw_series(std::iter::once(Cross::new(
+                        (g[0], g[1]),
+                        7,
+                        c.stroke_width(3),
+                    )))
+                    .map_err(draw_err)?;
+            }
+        }
+        Ok(())
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn moving_average_is_trailing_and_exact_at_the_start() {
+        let x: Vec<f64> = (0..60).map(f64::from).collect();
+        let s = smooth(&x);
+        assert_eq!(s[0], 0.0);
+        assert_eq!(s[1], 0.5);
+        // Episodes 10..=59.
+        assert_eq!(s[59], (10..60).sum::<i32>() as f64 / 50.0);
+    }
+}

@@ -1,0 +1,290 @@
+//! From finished runs to `table2.md` and `results.json`: Table II rows with 95 % bootstrap
+//! intervals over seeds beside the paper's numbers, rliable-style effect sizes (PER against
+//! uniform, DDQN against DQN), and the wall time DDQN+PER needs to reach 95 % success.
+
+use std::collections::BTreeMap;
+
+use serde::{Deserialize, Serialize};
+
+use super::{
+    ExperimentConfig, Method, RunResult,
+    stats::{self, Estimate},
+    world_key,
+};
+
+/// One row of Table II.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct MethodSummary {
+    pub world: String,
+    pub method: Method,
+    pub seeds: Vec<u64>,
+    /// Success % of each seed's run.
+    pub success: Vec<f64>,
+    /// Mean over seeds with a 95 % bootstrap interval.
+    pub success_mean: Estimate,
+    pub success_iqm: f64,
+    /// Means over seeds of each run's mean over its successful trials (NaN: none).
+    pub time_to_goal: f64,
+    pub path_length: f64,
+    /// Per run, mean over seeds.
+    pub collisions: f64,
+    pub timeouts: f64,
+    pub env_steps: f64,
+    pub train_seconds: f64,
+}
+
+/// A difference between two groups of runs.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct Comparison {
+    pub world: String,
+    pub name: String,
+    /// IQM success % of `a`'s runs minus `b`'s, stratified bootstrap 95 % interval.
+    pub iqm_difference: Estimate,
+    /// P(a run of `a` beats a run of `b`).
+    pub probability_of_improvement: f64,
+    pub runs: (usize, usize),
+}
+
+/// Wall time of one run to its first validation at or above the target success.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct TimeToTarget {
+    pub world: String,
+    pub method: Method,
+    pub seed: u64,
+    pub target: f64,
+    /// (episode, env steps, wall seconds), or None if never reached.
+    pub reached: Option<(u32, u64, f64)>,
+}
+
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct Report {
+    pub name: String,
+    pub command: String,
+    pub revision: String,
+    pub date: String,
+    pub config: ExperimentConfig,
+    /// Wall seconds of this invocation (runs skipped as finished count nothing).
+    pub wall_seconds: f64,
+    pub methods: Vec<MethodSummary>,
+    pub comparisons: Vec<Comparison>,
+    pub time_to_95: Vec<TimeToTarget>,
+    /// Every run's raw numbers.
+    pub runs: Vec<RunResult>,
+}
+
+fn mean_finite(x: impl Iterator<Item = f64>) -> f64 {
+    let v: Vec<f64> = x.filter(|v| v.is_finite()).collect();
+    stats::mean(&v)
+}
+
+fn group<'a>(runs: &'a [RunResult], world: &str, methods: &[Method]) -> Vec<&'a RunResult> {
+    runs.iter()
+        .filter(|r| r.id.world == world && methods.contains(&r.id.method))
+        .collect()
+}
+
+fn success(runs: &[&RunResult]) -> Vec<f64> {
+    runs.iter().map(|r| r.summary.success_rate).collect()
+}
+
+pub fn summarize(
+    config: &ExperimentConfig,
+    runs: Vec<RunResult>,
+    command: String,
+    revision: String,
+    date: String,
+    wall_seconds: f64,
+) -> Report {
+    let mut methods = vec![];
+    let mut comparisons = vec![];
+    let mut time_to_95 = vec![];
+    for (w, world) in config.worlds.iter().enumerate() {
+        for (m, &method) in config.methods.iter().enumerate() {
+            let g = group(&runs, world, &[method]);
+            if g.is_empty() {
+                continue;
+            }
+            let s = success(&g);
+            let per_run = |f: fn(&RunResult) -> f64| mean_finite(g.iter().map(|r| f(r)));
+            methods.push(MethodSummary {
+                world: world.clone(),
+                method,
+                seeds: g.iter().map(|r| r.id.seed).collect(),
+                success_mean: stats::bootstrap(&s, stats::mean, (w * 16 + m) as u64),
+                success_iqm: stats::iqm(&s),
+                success: s,
+                time_to_goal: per_run(|r| r.summary.mean_time),
+                path_length: per_run(|r| r.summary.mean_path_length),
+                collisions: per_run(|r| f64::from(r.summary.collisions)),
+                timeouts: per_run(|r| f64::from(r.summary.timeouts)),
+                env_steps: per_run(|r| r.env_steps as f64),
+                train_seconds: per_run(|r| r.train_seconds),
+            });
+            for r in &g {
+                time_to_95.push(TimeToTarget {
+                    world: world.clone(),
+                    method,
+                    seed: r.id.seed,
+                    target: 95.0,
+                    reached: r
+                        .validation
+                        .iter()
+                        .find(|v| v.2 >= 95.0)
+                        .map(|v| (v.0, v.1, v.3)),
+                });
+            }
+        }
+        use Method::*;
+        let pairs: [(&str, &[Method], &[Method]); 6] = [
+            (
+                "PER − uniform (both algorithms)",
+                &[DqnPer, DdqnPer],
+                &[Dqn, Ddqn],
+            ),
+            ("DQN+PER − DQN", &[DqnPer], &[Dqn]),
+            ("DDQN+PER − DDQN", &[DdqnPer], &[Ddqn]),
+            (
+                "DDQN − DQN (both replays)",
+                &[Ddqn, DdqnPer],
+                &[Dqn, DqnPer],
+            ),
+            ("DDQN − DQN", &[Ddqn], &[Dqn]),
+            ("DDQN+PER − DQN+PER", &[DdqnPer], &[DqnPer]),
+        ];
+        for (i, (name, a, b)) in pairs.into_iter().enumerate() {
+            let (a, b) = (
+                success(&group(&runs, world, a)),
+                success(&group(&runs, world, b)),
+            );
+            if a.is_empty() || b.is_empty() {
+                continue;
+            }
+            comparisons.push(Comparison {
+                world: world.clone(),
+                name: name.into(),
+                iqm_difference: stats::bootstrap_difference(
+                    &a,
+                    &b,
+                    stats::iqm,
+                    1000 + (w * 16 + i) as u64,
+                ),
+                probability_of_improvement: stats::probability_of_improvement(&a, &b),
+                runs: (a.len(), b.len()),
+            });
+        }
+    }
+    Report {
+        name: config.name.clone(),
+        command,
+        revision,
+        date,
+        config: config.clone(),
+        wall_seconds,
+        methods,
+        comparisons,
+        time_to_95,
+        runs,
+    }
+}
+
+fn num(x: f64, digits: usize) -> String {
+    if x.is_finite() {
+        format!("{x:.digits$}")
+    } else {
+        "–".into()
+    }
+}
+
+impl Report {
+    /// `table2.md`.
+    pub fn markdown(&self) -> String {
+        let c = &self.config;
+        let mut out = format!(
+            "# Table II, reproduced: `{}`\n\n\
+             Produced by `{}` at revision `{}` on {} ({:.0} min of wall time in this invocation).\n\n\
+             Every row: {} seeds ({}–{}) × the same budget, each run evaluated greedily on the same \
+             {} seeded start/goal pairs (eval seed {}) with the policy its own validation picked \
+             (`best/`). Success % is the mean over seeds with a 95 % percentile-bootstrap interval; \
+             time and path are over successful trials; collisions and timeouts are per run of {} trials.\n",
+            self.name,
+            self.command,
+            self.revision,
+            self.date,
+            self.wall_seconds / 60.0,
+            c.seeds,
+            c.first_seed,
+            c.first_seed + u64::from(c.seeds) - 1,
+            c.eval_trials,
+            c.eval_seed,
+            c.eval_trials,
+        );
+        let mut by_world: BTreeMap<usize, Vec<&MethodSummary>> = BTreeMap::new();
+        for m in &self.methods {
+            let w = c.worlds.iter().position(|w| *w == m.world).unwrap_or(0);
+            by_world.entry(w).or_default().push(m);
+        }
+        for (w, rows) in by_world {
+            let world = &c.worlds[w];
+            out += &format!(
+                "\n## `{}`\n\n| method | success % (95 % CI) | IQM success % | time to goal (s) | path (m) | collisions | timeouts | env steps / run | train min / run | paper: success % | time (s) | path (m) |\n|---|---|---|---|---|---|---|---|---|---|---|---|\n",
+                world_key(world)
+            );
+            for m in rows {
+                let p = m.method.paper();
+                out += &format!(
+                    "| {} | {} | {} | {} | {} | {} | {} | {:.0} | {:.1} | {} | {} | {} |\n",
+                    m.method.label(),
+                    m.success_mean.show(1),
+                    num(m.success_iqm, 1),
+                    num(m.time_to_goal, 1),
+                    num(m.path_length, 2),
+                    num(m.collisions, 1),
+                    num(m.timeouts, 1),
+                    m.env_steps,
+                    m.train_seconds / 60.0,
+                    p.success,
+                    p.time,
+                    p.path,
+                );
+            }
+        }
+        out += "\n## Effect sizes\n\nDifference of the interquartile mean (IQM) of per-run success %, \
+                with a stratified bootstrap 95 % interval, and the probability that a run of the first \
+                group beats a run of the second (rliable's statistics; the paper reports single runs).\n\n\
+                | world | comparison | IQM difference (pp) | P(improvement) | runs |\n|---|---|---|---|---|\n";
+        for x in &self.comparisons {
+            out += &format!(
+                "| {} | {} | {} | {} | {} vs {} |\n",
+                world_key(&x.world),
+                x.name,
+                x.iqm_difference.show(1),
+                num(x.probability_of_improvement, 2),
+                x.runs.0,
+                x.runs.1
+            );
+        }
+        out += "\n## Wall time to 95 % validation success\n\nFirst validation (the run's own held-out \
+                pairs) at or above 95 %, with the training wall time so far (one libtorch thread per run, \
+                runs sharing the machine's cores).\n\n| world | method | seed | reached at |\n|---|---|---|---|\n";
+        for t in self
+            .time_to_95
+            .iter()
+            .filter(|t| t.method == Method::DdqnPer)
+        {
+            let at = t.reached.map_or_else(
+                || "not reached".to_string(),
+                |(ep, steps, secs)| {
+                    format!("{:.1} min (episode {ep}, {steps} env steps)", secs / 60.0)
+                },
+            );
+            out += &format!(
+                "| {} | {} | {} | {} |\n",
+                world_key(&t.world),
+                t.method.label(),
+                t.seed,
+                at
+            );
+        }
+        out
+    }
+}

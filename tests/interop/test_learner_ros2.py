@@ -108,3 +108,100 @@ def test_learner_follows_an_episode_another_node_starts(tmp_path):
     finally:
         learner.stop()
         sim.stop()
+
+
+def metrics(path):
+    import csv
+    with open(path) as f:
+        return list(csv.DictReader(f))
+
+
+def test_realtime_training_waits_out_stale_sensors(tmp_path):
+    """ros2.mode realtime against a free-running sim_stub: a fixed control rate, the newest
+    scan and odometry. The simulator killed mid-episode makes the learner stop the robot and
+    wait (it never steps on stale data); a new simulator (sim time from 0) restarts the episode.
+    (SIGSTOP would be the gentler freeze, but rustdds's event loop dies on the EINTR it causes.)"""
+    domain = random_domain()
+    realtime = [binary("sim_stub"), "--world", "corridor", "--mode", "realtime", "--domain-id", domain]
+    sim = Node(realtime, domain, tmp_path / "sim.log")
+    out = tmp_path / "run"
+    learner = Node(train_args(out, "ros2", 4, "-p", "eval_every:=0", "-p", "ros2.mode:=realtime",
+                              "-p", "reward.max_steps:=16", "-p", "learning_starts:=10", "-p", "ros2.step_timeout:=0.4"),
+                   domain, tmp_path / "learner.log")
+    second = None
+    try:
+        path = out / "metrics.csv"
+        end = time.monotonic() + 60
+        while time.monotonic() < end and not (path.exists() and len(rows(path)) >= 2):
+            time.sleep(0.05)
+        assert path.exists() and len(rows(path)) >= 2, learner.output()[-3000:]
+        time.sleep(0.6)  # into the next episode's steps
+        sim.stop(signal.SIGKILL)
+        time.sleep(1.5)
+        assert learner.proc.poll() is None, "the learner waits for the simulator"
+        second = Node(realtime, domain, tmp_path / "sim2.log")
+        learner.proc.wait(timeout=120)
+        assert learner.proc.returncode == 0, learner.output()[-3000:]
+        log = learner.output()
+        assert "robot stopped, waiting" in log, log[-3000:]
+        assert "running the episode again" in log, log[-3000:]
+        m = metrics(path)
+        assert len(m) == 4
+        for row in m:
+            steps = int(row["steps"])
+            assert 0 < steps <= 16
+            # The control rate holds: stamps advance about one 0.25 s period a step (scans come
+            # at 10 Hz), neither racing ahead as in lockstep nor stalling.
+            assert 0.2 * steps <= float(row["sim_time"]) <= 0.4 * steps + 0.2, row
+        assert "command-to-scan latency" in log
+    finally:
+        learner.stop()
+        sim.stop()
+        if second:
+            second.stop()
+
+
+def test_std_srvs_resets_take_the_goal_from_goal_pose(tmp_path):
+    """Gazebo-style episodes: std_srvs/Empty /reset_world puts the robot back at its start,
+    the goal is the one on /goal_pose (transient local, as sim_stub and RViz publish it)."""
+    from peer import LATCHED, Peer, wait_for
+    from ros_types import PoseStamped
+
+    domain = random_domain()
+    sim = sim_stub(domain, tmp_path / "sim.log")
+    out = tmp_path / "run"
+    learner = Node(train_args(out, "ros2", 4, "-p", "eval_every:=0", "-p", "ros2.reset:=std_srvs",
+                              "-p", "ros2.reset_service:=/reset_world", "-p", "reward.max_steps:=20"),
+                   domain, tmp_path / "learner.log")
+    try:
+        goal = wait_for(Peer(domain).reader("rt/goal_pose", PoseStamped, LATCHED), 10.0)
+        assert goal is not None, sim.output()
+        learner.proc.wait(timeout=120)
+        assert learner.proc.returncode == 0, learner.output()[-3000:]
+        m = metrics(out / "metrics.csv")
+        assert len(m) == 4
+        for row in m:
+            assert abs(float(row["goal_x"]) - goal.pose.position.x) < 1e-9
+            assert abs(float(row["goal_y"]) - goal.pose.position.y) < 1e-9
+            assert int(row["steps"]) > 0
+    finally:
+        learner.stop()
+        sim.stop()
+
+
+def test_std_srvs_resets_take_goals_from_the_parameter(tmp_path):
+    domain = random_domain()
+    sim = sim_stub(domain, tmp_path / "sim.log")
+    out = tmp_path / "run"
+    learner = Node(train_args(out, "ros2", 3, "-p", "eval_every:=0", "-p", "ros2.reset:=std_srvs",
+                              "-p", "ros2.reset_service:=/reset_simulation", "-p", "reward.max_steps:=10",
+                              "-p", "ros2.goals:=[[2.5, 0.4], [2.6, 0.6]]"),
+                   domain, tmp_path / "learner.log")
+    try:
+        learner.proc.wait(timeout=120)
+        assert learner.proc.returncode == 0, learner.output()[-3000:]
+        goals = [(float(r["goal_x"]), float(r["goal_y"])) for r in metrics(out / "metrics.csv")]
+        assert goals == [(2.5, 0.4), (2.6, 0.6), (2.5, 0.4)]
+    finally:
+        learner.stop()
+        sim.stop()

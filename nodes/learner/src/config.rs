@@ -271,6 +271,32 @@ impl TrainConfig {
             "observation.range_scale",
             "must be a finite number, 0 or more",
         )?;
+        let r = &self.ros2;
+        for (name, v) in [
+            ("ros2.step_timeout", r.step_timeout),
+            ("ros2.wait_warn_every", r.wait_warn_every),
+        ] {
+            check(
+                v.is_finite() && v > 0.0 && v <= 3600.0,
+                name,
+                "must be in (0, 3600] seconds",
+            )?;
+        }
+        for (name, v) in [
+            ("ros2.max_skew", r.max_skew),
+            ("ros2.reset_settle", r.reset_settle),
+        ] {
+            check(
+                v.is_finite() && (0.0..=60.0).contains(&v),
+                name,
+                "must be in [0, 60] seconds",
+            )?;
+        }
+        check(
+            r.goals.iter().flatten().all(|v| v.is_finite()),
+            "ros2.goals",
+            "must be finite [x, y] pairs",
+        )?;
         check(
             self.threads > 0 && self.threads <= 256,
             "threads",

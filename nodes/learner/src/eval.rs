@@ -90,7 +90,6 @@ pub fn evaluate_recording(
             observation: &config.observation,
             actions: &config.actions,
             judge: &judge,
-            control_period: config.control_period,
             record_path: index < record_paths,
         };
         let s = trial_seed(seed, index);

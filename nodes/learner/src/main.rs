@@ -344,6 +344,8 @@ fn evaluate(setup: &NodeSetup, args: EvalArgs) -> Result<()> {
 fn experiment(args: ExperimentArgs) -> Result<()> {
     use learner::experiment::{self, Method, plots, report};
     let started = std::time::Instant::now();
+    // The code that trains is the code at the start (the tree may move on during a long run).
+    let revision = git_revision();
     let mut config =
         experiment::ExperimentConfig::from_file(&args.config).map_err(anyhow::Error::msg)?;
     if args.quick {
@@ -376,7 +378,7 @@ fn experiment(args: ExperimentArgs) -> Result<()> {
         &config,
         runs,
         command,
-        git_revision(),
+        revision,
         chrono::Utc::now().format("%Y-%m-%d %H:%M UTC").to_string(),
         started.elapsed().as_secs_f64(),
     );

@@ -13,7 +13,6 @@ pub struct EpisodeSpec<'a> {
     pub observation: &'a ObservationConfig,
     pub actions: &'a ActionTable,
     pub judge: &'a StepJudge,
-    pub control_period: f64,
     /// Keep the robot's positions and the goal in the result (for drawing trajectories).
     pub record_path: bool,
 }
@@ -70,10 +69,11 @@ pub fn run_episode(
     };
     let mut observation = observe(&sensed, goal, spec.observation)?;
     let mut position = sensed.odom.pose.pose.position;
+    let started = sensed.odom.header.stamp.to_nanos();
     let mut result = EpisodeResult::default();
+    result.goal = Some([goal.x, goal.y]);
     if spec.record_path {
         result.path.push([position.x, position.y]);
-        result.goal = Some([goal.x, goal.y]);
     }
     loop {
         let action = driver.act(&observation.features);
@@ -98,7 +98,8 @@ pub fn run_episode(
         observation = next;
         if outcome.is_done() {
             result.outcome = Some(outcome);
-            result.time = f64::from(result.steps) * spec.control_period;
+            // Sim time from the stamps: in realtime a step is not exactly one period.
+            result.time = (sensed.odom.header.stamp.to_nanos() - started) as f64 * 1e-9;
             return Ok(result);
         }
     }

@@ -35,6 +35,9 @@ pub struct EpisodeMetrics {
     pub updates: u64,
     pub sim_time: f64,
     pub path_length: f64,
+    /// The episode's goal in the odom frame.
+    pub goal_x: f64,
+    pub goal_y: f64,
 }
 
 #[derive(Debug, thiserror::Error)]
@@ -145,7 +148,6 @@ impl Trainer {
             observation: &observation,
             actions: &actions,
             judge: &judge,
-            control_period: self.config.control_period,
             record_path: false,
         };
         let seed = episode_seed(self.config.seed, u64::from(self.episode));
@@ -162,6 +164,9 @@ impl Trainer {
                     episode = self.episode,
                     "simulator restarted; running the episode again"
                 ),
+                Err(TransportError::Interrupted(why)) => {
+                    tracing::warn!(episode = self.episode, "{why}; running the episode again")
+                }
                 Err(TransportError::EpisodeChanged(changed)) => {
                     let goal = changed.1;
                     tracing::warn!(
@@ -195,6 +200,8 @@ impl Trainer {
             updates: self.agent.updates,
             sim_time: result.time,
             path_length: result.path_length,
+            goal_x: result.goal.map_or(f64::NAN, |g| g[0]),
+            goal_y: result.goal.map_or(f64::NAN, |g| g[1]),
         };
         self.episode += 1;
         Ok(metrics)

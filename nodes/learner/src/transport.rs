@@ -21,6 +21,9 @@ pub enum TransportError {
     /// Sim time went backwards: the simulator restarted and this episode is gone.
     #[error("the simulator restarted mid-episode")]
     Restarted,
+    /// The episode cannot go on as it was (realtime data went stale); run it again.
+    #[error("episode interrupted: {0}")]
+    Interrupted(String),
     /// Another node started a new episode (a new goal on `goal_pose`): the state and goal
     /// it starts from.
     #[error("another node started a new episode")]

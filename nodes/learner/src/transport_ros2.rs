@@ -1,7 +1,15 @@
 //! The ROS 2 transport: `/cmd_vel` out, `/scan` + `/odom` in, episodes started through
-//! `/sim_stub/reset_episode`. In lockstep it waits for the scan stamped after its command
-//! (reliable QoS: one lost scan would stall the loop) and re-sends on timeout rather than
-//! hang; a silent or restarted simulator makes it wait and warn, never learn from stale data.
+//! `/sim_stub/reset_episode` or, against Gazebo, a std_srvs/Empty reset with the goal from
+//! a parameter or `/goal_pose`.
+//!
+//! - `lockstep`: waits for the scan stamped after its command (reliable QoS: one lost scan
+//!   would stall the loop) and re-sends on timeout rather than hang.
+//! - `realtime`: holds each command for one control period of wall time, then takes the
+//!   newest scan and odometry, which must be newer than the last step's and stamped close
+//!   together; stale data is never used: the learner stops the robot, waits and warns, and
+//!   the interrupted episode runs again.
+//!
+//! A silent or restarted simulator makes it wait and warn, never learn from stale data.
 
 use std::time::{Duration, Instant};
 
@@ -12,22 +20,53 @@ use pernav_msgs::{
     nav_msgs::Odometry,
     pernav_msgs::{ResetEpisode, ResetEpisodeRequest, ResetEpisodeResponse},
     sensor_msgs::LaserScan,
+    std_srvs::{Empty, EmptyRequest, EmptyResponse},
 };
 use pernav_node::{
     NameResolver,
     names::to_ros2_name,
-    ros::{self, COMMAND, LATCHED, RELIABLE_SUBSCRIBER, SERVICE},
+    ros::{self, COMMAND, LATCHED, RELIABLE_SUBSCRIBER, SENSOR_SUBSCRIBER, SERVICE},
 };
 use ros2_client::{Client, Publisher, Subscription};
 use serde::{Deserialize, Serialize};
 
 use crate::transport::{Sensed, Transport, TransportError};
 
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum StepMode {
+    /// One command, one simulator step: as fast as the simulator answers.
+    Lockstep,
+    /// A fixed control rate against a free-running simulator or a robot.
+    Realtime,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ResetKind {
+    /// pernav_msgs/srv/ResetEpisode: seeded random start and goal (sim_stub).
+    ResetEpisode,
+    /// std_srvs/srv/Empty (Gazebo's `/reset_world`, `/reset_simulation`): the robot goes
+    /// back to its start; the goal comes from `goals` or `/goal_pose`.
+    StdSrvs,
+}
+
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct Ros2Config {
-    /// Episode reset service (pernav_msgs/srv/ResetEpisode).
+    /// `lockstep` (sim_stub's lockstep mode) or `realtime` (Gazebo, a robot).
+    pub mode: StepMode,
+    /// How episodes start: `reset_episode` or `std_srvs`.
+    pub reset: ResetKind,
+    /// The reset service: pernav_msgs/srv/ResetEpisode, or std_srvs/srv/Empty with `std_srvs`.
     pub reset_service: String,
+    /// `std_srvs` resets: goals `[x, y]` in the odom frame, one per episode in turn
+    /// (empty: the newest `/goal_pose`).
+    pub goals: Vec<[f64; 2]>,
+    /// Realtime: the most scan and odometry stamps may differ to count as one state, seconds.
+    pub max_skew: f64,
+    /// Realtime, `std_srvs` resets: seconds to let the simulator settle after a reset.
+    pub reset_settle: f64,
     /// `enhanced` (rmw_fastrtps) or `cyclone` (rmw_cyclonedds).
     pub service_mapping: String,
     /// Seconds to wait for the observation after a command before re-sending it.
@@ -39,12 +78,23 @@ pub struct Ros2Config {
 impl Default for Ros2Config {
     fn default() -> Self {
         Self {
+            mode: StepMode::Lockstep,
+            reset: ResetKind::ResetEpisode,
             reset_service: "/sim_stub/reset_episode".into(),
+            goals: vec![],
+            max_skew: 0.15,
+            reset_settle: 0.3,
             service_mapping: "enhanced".into(),
             step_timeout: 1.0,
             wait_warn_every: 5.0,
         }
     }
+}
+
+/// The reset client of either kind.
+enum Resetter {
+    Episode(Client<ResetEpisodeRequest, ResetEpisodeResponse>),
+    Empty(Client<EmptyRequest, EmptyResponse>),
 }
 
 pub struct Ros2 {
@@ -54,15 +104,22 @@ pub struct Ros2 {
     scans: Subscription<LaserScan>,
     odoms: Subscription<Odometry>,
     goals: Subscription<PoseStamped>,
-    reset: Client<ResetEpisodeRequest, ResetEpisodeResponse>,
+    reset: Resetter,
     node: ros2_client::Node,
     runtime: tokio::runtime::Runtime,
     _context: ros2_client::Context,
     config: Ros2Config,
     /// Stamp of the last observation handed out (nanoseconds of sim time).
     last_stamp: i64,
+    /// Realtime: stamp of the last scan handed out.
+    last_scan_stamp: i64,
     /// Sim time per command, to tell a re-sent command's extra step from a stale scan.
     control_period: f64,
+    /// Realtime: when the current command's period ends.
+    next_tick: Instant,
+    /// Realtime: the newest samples seen (kept across steps; the readers only hold new ones).
+    newest_scan: Option<LaserScan>,
+    newest_odom: Option<Odometry>,
     /// Command-to-observation latency of every step, reported when the transport closes.
     latencies: Vec<Duration>,
     /// The current episode's goal; a different one on `goal_pose`, stamped after our
@@ -71,10 +128,15 @@ pub struct Ros2 {
     /// Sim time of our latest reset; goals stamped at or before it are stale (the
     /// transient-local sample of an earlier episode, or our own reset's).
     reset_stamp: i64,
+    /// `std_srvs` resets: the newest goal on `goal_pose`, and episodes started so far.
+    latest_goal: Option<Point>,
+    episodes: usize,
 }
 
 impl Drop for Ros2 {
     fn drop(&mut self) {
+        // Never leave a robot driving on the last command.
+        let _ = self.cmd.publish(Twist::default());
         if self.latencies.is_empty() {
             return;
         }
@@ -110,8 +172,13 @@ impl Ros2 {
         let mut node = ros::node(&context, names).map_err(create("node"))?;
         let spinner = node.spinner().map_err(create("spinner"))?;
         runtime.spawn(spinner.spin());
-        let scans = ros::subscription(&mut node, names, "scan", RELIABLE_SUBSCRIBER)
-            .map_err(create("scan"))?;
+        // Realtime readers take the sensor-data profile a robot's drivers publish with.
+        let sensor_qos = match config.mode {
+            StepMode::Lockstep => RELIABLE_SUBSCRIBER,
+            StepMode::Realtime => SENSOR_SUBSCRIBER,
+        };
+        let scans =
+            ros::subscription(&mut node, names, "scan", sensor_qos).map_err(create("scan"))?;
         let odoms = ros::subscription(&mut node, names, "odom", RELIABLE_SUBSCRIBER)
             .map_err(create("odom"))?;
         let goals = ros::subscription(&mut node, names, "goal_pose", LATCHED)
@@ -120,20 +187,34 @@ impl Ros2 {
             ros::publisher(&mut node, names, "cmd_vel", COMMAND).map_err(create("cmd_vel"))?;
         let mapping =
             ros::service_mapping(&config.service_mapping).map_err(create("service mapping"))?;
-        let reset = node
-            .create_client::<ResetEpisodeRequest, ResetEpisodeResponse>(
-                mapping,
-                &to_ros2_name(
-                    &names
-                        .resolve(&config.reset_service)
-                        .map_err(create("reset service name"))?,
-                )
+        let service = to_ros2_name(
+            &names
+                .resolve(&config.reset_service)
                 .map_err(create("reset service name"))?,
-                &ResetEpisode::type_name(),
-                SERVICE,
-                SERVICE,
-            )
-            .map_err(create("reset client"))?;
+        )
+        .map_err(create("reset service name"))?;
+        let reset = match config.reset {
+            ResetKind::ResetEpisode => Resetter::Episode(
+                node.create_client::<ResetEpisodeRequest, ResetEpisodeResponse>(
+                    mapping,
+                    &service,
+                    &ResetEpisode::type_name(),
+                    SERVICE,
+                    SERVICE,
+                )
+                .map_err(create("reset client"))?,
+            ),
+            ResetKind::StdSrvs => Resetter::Empty(
+                node.create_client::<EmptyRequest, EmptyResponse>(
+                    mapping,
+                    &service,
+                    &Empty::type_name(),
+                    SERVICE,
+                    SERVICE,
+                )
+                .map_err(create("reset client"))?,
+            ),
+        };
         Ok(Self {
             cmd,
             scans,
@@ -144,11 +225,17 @@ impl Ros2 {
             _context: context,
             config,
             last_stamp: i64::MIN,
+            last_scan_stamp: i64::MIN,
             control_period,
+            next_tick: Instant::now(),
+            newest_scan: None,
+            newest_odom: None,
             runtime,
             latencies: Vec::new(),
             goal: Point::default(),
             reset_stamp: i64::MIN,
+            latest_goal: None,
+            episodes: 0,
         })
     }
 
@@ -169,7 +256,9 @@ impl Ros2 {
                 scan = Some(s);
             }
             if let (Some(o), Some(s)) = (&odom, &scan)
-                && s.header.stamp == o.header.stamp
+                && (s.header.stamp == o.header.stamp
+                    || (self.config.mode == StepMode::Realtime
+                        && within(s.header.stamp, o.header.stamp, self.config.max_skew)))
             {
                 return Some(Sensed {
                     scan: s.clone(),
@@ -177,17 +266,7 @@ impl Ros2 {
                 });
             }
             let left = deadline.checked_duration_since(Instant::now())?;
-            // Whichever arrives first; both streams are drained on the next pass.
-            let arrived = self.runtime.block_on(async {
-                tokio::time::timeout(left.min(Duration::from_millis(20)), async {
-                    tokio::select! {
-                        s = self.scans.async_take() => s.ok().map(|(s, _)| (Some(s), None)),
-                        o = self.odoms.async_take() => o.ok().map(|(o, _)| (None, Some(o))),
-                    }
-                })
-                .await
-            });
-            if let Ok(Some((s, o))) = arrived {
+            if let Some((s, o)) = self.wait_for_data(left) {
                 if let Some(s) = s {
                     scan = Some(s);
                 }
@@ -197,74 +276,120 @@ impl Ros2 {
             }
         }
     }
-}
 
-fn nanos(t: Time) -> i64 {
-    t.to_nanos()
-}
+    /// Blocks until a scan or an odometry sample arrives (at most `left`, and 20 ms).
+    fn wait_for_data(&self, left: Duration) -> Option<(Option<LaserScan>, Option<Odometry>)> {
+        self.runtime
+            .block_on(async {
+                tokio::time::timeout(left.min(Duration::from_millis(20)), async {
+                    tokio::select! {
+                        s = self.scans.async_take() => s.ok().map(|(s, _)| (Some(s), None)),
+                        o = self.odoms.async_take() => o.ok().map(|(o, _)| (None, Some(o))),
+                    }
+                })
+                .await
+            })
+            .ok()
+            .flatten()
+    }
 
-impl Transport for Ros2 {
-    fn reset(&mut self, episode_seed: u64) -> Result<(Sensed, Point), TransportError> {
-        let request = ResetEpisodeRequest {
-            random: true,
-            use_seed: true,
-            seed: episode_seed,
-            ..Default::default()
-        };
+    /// Calls the reset service until it answers, warning while the simulator is away.
+    /// Returns the episode's start position and goal when the service gives them.
+    fn call_reset(&self, episode_seed: u64) -> Result<Option<(Point, Point)>, TransportError> {
         let warn_every = Duration::from_secs_f64(self.config.wait_warn_every);
         loop {
             let reply = self.runtime.block_on(async {
                 tokio::time::timeout(warn_every, async {
-                    self.reset.wait_for_service(&self.node).await;
-                    self.reset.async_call_service(request.clone()).await
+                    match &self.reset {
+                        Resetter::Episode(client) => {
+                            client.wait_for_service(&self.node).await;
+                            let request = ResetEpisodeRequest {
+                                random: true,
+                                use_seed: true,
+                                seed: episode_seed,
+                                ..Default::default()
+                            };
+                            client.async_call_service(request).await.map(Some)
+                        }
+                        Resetter::Empty(client) => {
+                            client.wait_for_service(&self.node).await;
+                            client
+                                .async_call_service(EmptyRequest::default())
+                                .await
+                                .map(|_| None)
+                        }
+                    }
                 })
                 .await
             });
-            let response = match reply {
-                Ok(Ok(r)) => r,
-                Ok(Err(e)) => {
-                    tracing::warn!("reset_episode call failed ({e:?}); retrying");
-                    continue;
+            match reply {
+                Ok(Ok(Some(response))) => {
+                    if !response.success {
+                        return Err(TransportError::Reset(response.message));
+                    }
+                    return Ok(Some((response.start.position, response.goal)));
                 }
+                Ok(Ok(None)) => return Ok(None),
+                Ok(Err(e)) => tracing::warn!("reset call failed ({e:?}); retrying"),
                 Err(_) => {
-                    tracing::warn!(service = %self.config.reset_service, "simulator not answering; waiting");
-                    continue;
-                }
-            };
-            if !response.success {
-                return Err(TransportError::Reset(response.message));
-            }
-            // Goals published before this reply belong to earlier episodes.
-            while let Ok(Some(_)) = self.goals.take() {}
-            self.goal = response.goal;
-            let start = response.start.position;
-            // The sim publishes the new start state before it replies; older samples are stale.
-            let at_start = |o: &Odometry| {
-                (o.pose.pose.position.x - start.x).abs() < 1e-9
-                    && (o.pose.pose.position.y - start.y).abs() < 1e-9
-            };
-            // In lockstep nothing more is published until a command: a zero command gives
-            // the start state again if the first samples were missed.
-            let mut sensed =
-                self.sense(Duration::from_secs_f64(self.config.step_timeout), at_start);
-            if sensed.is_none() {
-                let _ = self.cmd.publish(Twist::default());
-                sensed = self.sense(Duration::from_secs_f64(self.config.step_timeout), at_start);
-            }
-            match sensed {
-                Some(s) => {
-                    self.last_stamp = nanos(s.odom.header.stamp);
-                    self.reset_stamp = self.last_stamp;
-                    return Ok((s, response.goal));
-                }
-                None => {
-                    tracing::warn!("no observation of the new episode's start; resetting again")
+                    tracing::warn!(service = %self.config.reset_service, "simulator not answering; waiting")
                 }
             }
         }
     }
 
-    fn step(&mut self, command: &Twist) -> Result<Sensed, TransportError> {
+    /// The goal of a `std_srvs` episode: the next of `goals`, else the newest `/goal_pose`
+    /// (waiting for one, with a warning now and then).
+    fn next_goal(&mut self) -> Point {
+        if !self.config.goals.is_empty() {
+            let [x, y] = self.config.goals[self.episodes % self.config.goals.len()];
+            return Point { x, y, z: 0.0 };
+        }
+        let warn_every = Duration::from_secs_f64(self.config.wait_warn_every);
+        let mut warned = Instant::now();
+        loop {
+            while let Ok(Some((g, _))) = self.goals.take() {
+                let p = g.pose.position;
+                if p.x.is_finite() && p.y.is_finite() {
+                    self.latest_goal = Some(p);
+                }
+            }
+            if let Some(goal) = self.latest_goal {
+                return goal;
+            }
+            if warned.elapsed() > warn_every {
+                tracing::warn!("waiting for a goal on goal_pose (or set ros2.goals)");
+                warned = Instant::now();
+            }
+            std::thread::sleep(Duration::from_millis(20));
+        }
+    }
+
+    /// Another node's new episode: a goal on `goal_pose` stamped after our reset (only with
+    /// `reset_episode`; with `std_srvs` the goal is ours to choose).
+    fn check_goal(&mut self, s: Sensed) -> Result<Sensed, TransportError> {
+        let mut changed = None;
+        while let Ok(Some((g, _))) = self.goals.take() {
+            let p = g.pose.position;
+            if !(p.x.is_finite() && p.y.is_finite()) {
+                continue;
+            }
+            self.latest_goal = Some(p);
+            if self.config.reset == ResetKind::ResetEpisode
+                && nanos(g.header.stamp) > self.reset_stamp
+                && ((p.x - self.goal.x).abs() > 1e-6 || (p.y - self.goal.y).abs() > 1e-6)
+            {
+                changed = Some(p);
+            }
+        }
+        if let Some(goal) = changed {
+            self.goal = goal;
+            return Err(TransportError::EpisodeChanged(Box::new((s, goal))));
+        }
+        Ok(s)
+    }
+
+    fn step_lockstep(&mut self, command: &Twist) -> Result<Sensed, TransportError> {
         let timeout = Duration::from_secs_f64(self.config.step_timeout);
         let last = self.last_stamp;
         let period = (self.control_period * 1e9) as i64;
@@ -293,21 +418,6 @@ impl Transport for Ros2 {
                 }
                 self.last_stamp = stamp;
                 self.latencies.push(sent.elapsed());
-                let mut changed = None;
-                while let Ok(Some((g, _))) = self.goals.take() {
-                    let p = g.pose.position;
-                    if nanos(g.header.stamp) > self.reset_stamp
-                        && p.x.is_finite()
-                        && p.y.is_finite()
-                        && ((p.x - self.goal.x).abs() > 1e-6 || (p.y - self.goal.y).abs() > 1e-6)
-                    {
-                        changed = Some(p);
-                    }
-                }
-                if let Some(goal) = changed {
-                    self.goal = goal;
-                    return Err(TransportError::EpisodeChanged(Box::new((s, goal))));
-                }
                 return Ok(s);
             }
             if attempt % 5 == 0 {
@@ -319,5 +429,184 @@ impl Transport for Ros2 {
             }
         }
         unreachable!("the loop above only exits by returning")
+    }
+
+    /// Keeps the newest scan and odometry the readers hold.
+    fn drain_newest(&mut self) {
+        while let Ok(Some((s, _))) = self.scans.take() {
+            self.newest_scan = Some(s);
+        }
+        while let Ok(Some((o, _))) = self.odoms.take() {
+            self.newest_odom = Some(o);
+        }
+    }
+
+    fn step_realtime(&mut self, command: &Twist) -> Result<Sensed, TransportError> {
+        let period = Duration::from_secs_f64(self.control_period);
+        let timeout = Duration::from_secs_f64(self.config.step_timeout);
+        if let Err(e) = self.cmd.publish(*command) {
+            tracing::warn!("publishing cmd_vel: {e:?}");
+        }
+        let sent = Instant::now();
+        // A fixed rate: this command holds until the tick; a late learner starts afresh.
+        self.next_tick += period;
+        if self.next_tick < sent {
+            self.next_tick = sent + period;
+        }
+        std::thread::sleep(self.next_tick.saturating_duration_since(Instant::now()));
+        let (last_odom, last_scan) = (self.last_stamp, self.last_scan_stamp);
+        let skew = self.config.max_skew;
+        let restarted = |stamp: i64, last: i64| last != i64::MIN && stamp < last - 1_000_000_000;
+        let waiting = Instant::now();
+        let mut stopped = false;
+        let warn_every = Duration::from_secs_f64(self.config.wait_warn_every);
+        let mut warned = Instant::now();
+        loop {
+            self.drain_newest();
+            if let (Some(s), Some(o)) = (&self.newest_scan, &self.newest_odom) {
+                let (ts, to) = (nanos(s.header.stamp), nanos(o.header.stamp));
+                if restarted(ts, last_scan) || restarted(to, last_odom) {
+                    self.last_stamp = i64::MIN;
+                    self.last_scan_stamp = i64::MIN;
+                    return Err(TransportError::Restarted);
+                }
+                if ts > last_scan && to > last_odom && within(s.header.stamp, o.header.stamp, skew)
+                {
+                    if stopped {
+                        // The robot stood still for part of this step: not the command's effect.
+                        self.last_stamp = to;
+                        self.last_scan_stamp = ts;
+                        return Err(TransportError::Interrupted(
+                            "scan or odometry went stale mid-episode".into(),
+                        ));
+                    }
+                    let sensed = Sensed {
+                        scan: s.clone(),
+                        odom: o.clone(),
+                    };
+                    self.last_stamp = to;
+                    self.last_scan_stamp = ts;
+                    self.latencies.push(sent.elapsed());
+                    if sent.elapsed() > period * 3 / 2 {
+                        tracing::warn!(
+                            "step took {} ms for a {} ms control period; sensors are slower than the control rate",
+                            sent.elapsed().as_millis(),
+                            period.as_millis()
+                        );
+                        self.next_tick = Instant::now();
+                    }
+                    return Ok(sensed);
+                }
+            }
+            if !stopped && waiting.elapsed() > timeout {
+                // Blind: stop the robot rather than let the last command run on.
+                let _ = self.cmd.publish(Twist::default());
+                stopped = true;
+                warned = Instant::now();
+                let at = |t: Option<Time>| t.map_or(f64::NAN, |t| nanos(t) as f64 * 1e-9);
+                tracing::warn!(
+                    newest_scan = at(self.newest_scan.as_ref().map(|s| s.header.stamp)),
+                    newest_odom = at(self.newest_odom.as_ref().map(|o| o.header.stamp)),
+                    last_scan = last_scan as f64 * 1e-9,
+                    last_odom = last_odom as f64 * 1e-9,
+                    "no fresh scan and odometry (newer than the last step's, stamped within {skew} s of each other) for {:.1} s; robot stopped, waiting",
+                    timeout.as_secs_f64()
+                );
+            } else if stopped && warned.elapsed() > warn_every {
+                tracing::warn!("still no fresh scan and odometry; waiting");
+                warned = Instant::now();
+            }
+            if let Some((s, o)) = self.wait_for_data(timeout) {
+                if s.is_some() {
+                    self.newest_scan = s;
+                }
+                if o.is_some() {
+                    self.newest_odom = o;
+                }
+            }
+        }
+    }
+}
+
+/// Whether two stamps are at most `seconds` apart.
+fn within(a: Time, b: Time, seconds: f64) -> bool {
+    ((nanos(a) - nanos(b)).abs() as f64) <= seconds * 1e9
+}
+
+fn nanos(t: Time) -> i64 {
+    t.to_nanos()
+}
+
+impl Transport for Ros2 {
+    fn reset(&mut self, episode_seed: u64) -> Result<(Sensed, Point), TransportError> {
+        // Nothing moves the robot while the episode changes.
+        if self.config.mode == StepMode::Realtime {
+            let _ = self.cmd.publish(Twist::default());
+        }
+        loop {
+            // Goals and states published before this reset belong to earlier episodes.
+            while let Ok(Some((g, _))) = self.goals.take() {
+                let p = g.pose.position;
+                if p.x.is_finite() && p.y.is_finite() {
+                    self.latest_goal = Some(p);
+                }
+            }
+            let given = self.call_reset(episode_seed)?;
+            let (goal, at_start): (Point, Box<dyn Fn(&Odometry) -> bool>) = match given {
+                Some((start, goal)) => {
+                    // The sim publishes the new start state before it replies; older samples
+                    // are stale.
+                    let at_start = move |o: &Odometry| {
+                        (o.pose.pose.position.x - start.x).abs() < 1e-9
+                            && (o.pose.pose.position.y - start.y).abs() < 1e-9
+                    };
+                    (goal, Box::new(at_start))
+                }
+                None => {
+                    // std_srvs: no start is given. Time may have jumped (reset_simulation),
+                    // so stamps start over; in realtime, let the reset take effect first.
+                    self.last_stamp = i64::MIN;
+                    self.last_scan_stamp = i64::MIN;
+                    if self.config.mode == StepMode::Realtime {
+                        std::thread::sleep(Duration::from_secs_f64(self.config.reset_settle));
+                        self.newest_scan = None;
+                        self.newest_odom = None;
+                        while let Ok(Some(_)) = self.scans.take() {}
+                        while let Ok(Some(_)) = self.odoms.take() {}
+                    }
+                    (self.next_goal(), Box::new(|_: &Odometry| true))
+                }
+            };
+            self.goal = goal;
+            // In lockstep nothing more is published until a command: a zero command gives
+            // the start state again if the first samples were missed.
+            let timeout = Duration::from_secs_f64(self.config.step_timeout);
+            let mut sensed = self.sense(timeout, &*at_start);
+            if sensed.is_none() {
+                let _ = self.cmd.publish(Twist::default());
+                sensed = self.sense(timeout, &*at_start);
+            }
+            match sensed {
+                Some(s) => {
+                    self.last_stamp = nanos(s.odom.header.stamp);
+                    self.last_scan_stamp = nanos(s.scan.header.stamp);
+                    self.reset_stamp = self.last_stamp;
+                    self.next_tick = Instant::now();
+                    self.episodes += 1;
+                    return Ok((s, goal));
+                }
+                None => {
+                    tracing::warn!("no observation of the new episode's start; resetting again")
+                }
+            }
+        }
+    }
+
+    fn step(&mut self, command: &Twist) -> Result<Sensed, TransportError> {
+        let sensed = match self.config.mode {
+            StepMode::Lockstep => self.step_lockstep(command)?,
+            StepMode::Realtime => self.step_realtime(command)?,
+        };
+        self.check_goal(sensed)
     }
 }

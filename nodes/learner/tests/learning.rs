@@ -184,7 +184,6 @@ fn a_scripted_goal_seeker_reaches_goals_in_the_empty_room() {
         observation: &config.observation,
         actions: &config.actions,
         judge: &judge,
-        control_period: config.control_period,
         record_path: false,
     };
     let mut driver = GoalSeeker {

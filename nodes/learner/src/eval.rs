@@ -23,12 +23,19 @@ pub struct EvalSummary {
     pub timeouts: u32,
     /// Percent.
     pub success_rate: f64,
-    /// Mean sim seconds to the goal over successful trials.
+    /// Mean sim seconds to the goal over successful trials (NaN, JSON null: none).
+    #[serde(deserialize_with = "null_as_nan")]
     pub mean_time: f64,
     /// Mean metres driven over successful trials.
+    #[serde(deserialize_with = "null_as_nan")]
     pub mean_path_length: f64,
     pub seed: u64,
     pub world: String,
+}
+
+/// JSON has no NaN: serde_json writes it as null, and this reads null back as NaN.
+fn null_as_nan<'de, D: serde::Deserializer<'de>>(d: D) -> Result<f64, D::Error> {
+    Ok(Option::<f64>::deserialize(d)?.unwrap_or(f64::NAN))
 }
 
 #[derive(Clone, Debug, Serialize, Deserialize)]

@@ -162,6 +162,7 @@ pub fn run_one(
     if let Ok(text) = std::fs::read_to_string(&done)
         && let Ok(result) = serde_json::from_str::<RunResult>(&text)
     {
+        tracing::info!(run = %id, "already finished");
         return Ok(result);
     }
     let train = train_config(config, id).map_err(|e| err(&e))?;

@@ -1,0 +1,89 @@
+"""`learner experiment` end to end on a tiny grid: every output is written, numbers agree
+across files, and a second invocation skips finished runs and retrains only what is missing."""
+
+import json
+import subprocess
+
+from conftest import binary
+
+TINY = """
+name: tiny
+profile: tuned
+worlds: [corridor, empty]
+methods: [dqn, ddqn_per]
+seeds: 2
+eval_trials: 6
+eval_seed: 7
+jobs: 2
+trajectories: 3
+train:
+  episodes: 12
+  threads: 1
+  control_period: 0.25
+  learning_starts: 100
+  eval_every: 6
+  eval_trials: 3
+  reward: {max_steps: 40}
+"""
+
+
+def run(config, out, *extra):
+    return subprocess.run([binary("learner"), "experiment", "--config", config, "--output", out, *extra],
+                          capture_output=True, text=True, timeout=600)
+
+
+def test_experiment_writes_the_table_the_figures_and_every_raw_number(tmp_path):
+    config = tmp_path / "tiny.yaml"
+    config.write_text(TINY)
+    out = tmp_path / "results"
+    first = run(config, out)
+    assert first.returncode == 0, first.stderr[-3000:]
+    for name in ["table2.md", "results.json", "fig3.png", "fig3_empty.png", "trajectories_corridor.png",
+                 "trajectories_empty.png"]:
+        assert (out / name).exists(), name
+    for png in out.glob("*.png"):
+        assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert not list(out.glob(".partial*")), "temporary files are renamed into place"
+    report = json.loads((out / "results.json").read_text())
+    assert len(report["runs"]) == 2 * 2 * 2
+    assert report["revision"] and report["command"].split()[1] == "experiment"
+    # Every method saw the same evaluation pairs.
+    seeds = {tuple(t["seed"] for t in r["trials"]) for r in report["runs"] if r["id"]["world"] == "corridor"}
+    assert len(seeds) == 1
+    for r in report["runs"]:
+        assert len(r["returns"]) == 12 and r["summary"]["trials"] == 6
+        assert sum(1 for t in r["trials"] if t.get("path")) == 3
+        outcomes = [t["outcome"] for t in r["trials"]]
+        assert r["summary"]["successes"] == outcomes.count("goal")
+    rows = {(m["world"], m["method"]): m for m in report["methods"]}
+    assert set(rows) == {(w, m) for w in ["corridor", "empty"] for m in ["dqn", "ddqn_per"]}
+    for (world, method), m in rows.items():
+        per_seed = [r["summary"]["success_rate"] for r in report["runs"]
+                    if r["id"]["world"] == world and r["id"]["method"] == method]
+        assert m["success"] == per_seed
+        assert abs(m["success_mean"]["value"] - sum(per_seed) / 2) < 1e-9
+        assert m["success_mean"]["low"] <= m["success_mean"]["value"] <= m["success_mean"]["high"]
+    table = (out / "table2.md").read_text()
+    assert "| DDQN+PER |" in table and "| 99 | 13.9 | 15.31 |" in table, "beside the paper's numbers"
+    assert "PER − uniform" in table and "fig3.png" in table
+    assert (out / "ddqn_per_corridor" / "online.safetensors").exists()
+
+    # Finished runs are skipped; a run whose result is gone is trained again.
+    lost = out / "runs" / "empty" / "dqn" / "seed1"
+    (lost / "result.json").unlink()
+    second = run(config, out)
+    assert second.returncode == 0, second.stderr[-3000:]
+    assert second.stderr.count("already finished") == 7, second.stderr[-3000:]
+    again = json.loads((out / "results.json").read_text())
+    assert [r["summary"] for r in again["runs"]] == [r["summary"] for r in report["runs"]], \
+        "the same seeds give the same results"
+
+
+def test_a_bad_experiment_file_is_refused_with_the_field_named(tmp_path):
+    config = tmp_path / "bad.yaml"
+    config.write_text(TINY.replace("seeds: 2", "seeds: 0"))
+    done = run(config, tmp_path / "out")
+    assert done.returncode != 0 and "`seeds`" in done.stderr
+    config.write_text(TINY.replace("episodes: 12", "episodes: 12\n  batch_size: -1"))
+    done = run(config, tmp_path / "out")
+    assert done.returncode != 0 and "batch_size" in done.stderr

@@ -15,4 +15,9 @@ learner:
       gamma: 0.95
       target_update_every: 250
     reward:
+      goal: 10.0
+      collision: -10.0
+      collision_distance: 0.15
       max_steps: 80
+    observation:
+      range_scale: 0.0

@@ -90,7 +90,7 @@ impl TrainConfig {
             world: "paper".into(),
             transport: TransportKind::Inproc,
             seed: 0,
-            episodes: 600,
+            episodes: 1000,
             replay: ReplayKind::Per,
             buffer_size: 100_000,
             per: PrioritizedConfig {
@@ -99,20 +99,38 @@ impl TrainConfig {
                 epsilon: 1e-3,
             },
             batch_size: 64,
-            learning_starts: 1_000,
+            learning_starts: 500,
             train_frequency: 2,
             epsilon_start: 1.0,
             epsilon_end: 0.05,
             epsilon_decay_steps: 20_000,
-            agent: AgentConfig::default(),
-            reward: RewardConfig::default(),
-            observation: ObservationConfig::default(),
+            // γ 0.95 with 0.25 s steps: a 5 s horizon, the scale of one manoeuvre.
+            agent: AgentConfig {
+                gamma: 0.95,
+                target_update_every: 250,
+                ..AgentConfig::default()
+            },
+            // ±30: a crash must outweigh the progress reward it took to get there (up to
+            // 20 per metre); collision 2.5 cm from the robot's edge, so 0.45 m doorways leave
+            // room to steer.
+            reward: RewardConfig {
+                goal: 30.0,
+                collision: -30.0,
+                collision_distance: 0.13,
+                max_steps: 300,
+                ..RewardConfig::default()
+            },
+            // Sector ranges over 1 m rather than 3.5 m: resolution where collisions happen.
+            observation: ObservationConfig {
+                range_scale: 1.0,
+                ..ObservationConfig::default()
+            },
             actions: ActionTable::default(),
-            control_period: 0.1,
+            control_period: 0.25,
             physics_rate: 50.0,
             checkpoint_every: 100,
             checkpoint_replay: false,
-            eval_every: 25,
+            eval_every: 50,
             eval_trials: 20,
             threads: 2,
             ros2: Default::default(),
@@ -131,6 +149,7 @@ impl TrainConfig {
                 epsilon_end: 0.05,
                 epsilon_decay_steps: 0,
                 agent: AgentConfig {
+                    gamma: 0.99,
                     learning_rate: 0.03,
                     loss: Loss::Mse,
                     ..tuned.agent.clone()

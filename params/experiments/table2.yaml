@@ -2,8 +2,8 @@
 # cluttered `paper` room and on `deadzones` (U-traps where greedy driving oscillates), with
 # equal budgets, every run evaluated on the same 100 seeded start/goal pairs.
 #
-#   learner experiment --config params/experiments/table2.yaml           # ≈ 75 min on 2 cores
-#   learner experiment --config params/experiments/table2.yaml --quick   # ≈ 10 min
+#   learner experiment --config params/experiments/table2.yaml           # ≈ 45 min on 2 cores
+#   learner experiment --config params/experiments/table2.yaml --quick   # ≈ 9 min
 #
 # `train` is laid over the `tuned` profile; each entry is one of the learner's parameters.
 # Everything here that differs from Table I is a deviation, with the reason in the README.
@@ -51,4 +51,4 @@ quick:
   seeds: 2
   eval_trials: 50
   train:
-    episodes: 300
+    episodes: 600

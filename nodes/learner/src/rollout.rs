@@ -70,8 +70,10 @@ pub fn run_episode(
     let mut observation = observe(&sensed, goal, spec.observation)?;
     let mut position = sensed.odom.pose.pose.position;
     let started = sensed.odom.header.stamp.to_nanos();
-    let mut result = EpisodeResult::default();
-    result.goal = Some([goal.x, goal.y]);
+    let mut result = EpisodeResult {
+        goal: Some([goal.x, goal.y]),
+        ..EpisodeResult::default()
+    };
     if spec.record_path {
         result.path.push([position.x, position.y]);
     }

@@ -91,6 +91,9 @@ impl Default for Ros2Config {
     }
 }
 
+/// Which odometry shows the new episode's start.
+type StartTest = Box<dyn Fn(&Odometry) -> bool>;
+
 /// The reset client of either kind.
 enum Resetter {
     Episode(Client<ResetEpisodeRequest, ResetEpisodeResponse>),
@@ -552,7 +555,7 @@ impl Transport for Ros2 {
                 }
             }
             let given = self.call_reset(episode_seed)?;
-            let (goal, at_start): (Point, Box<dyn Fn(&Odometry) -> bool>) = match given {
+            let (goal, at_start): (Point, StartTest) = match given {
                 Some((start, goal)) => {
                     // The sim publishes the new start state before it replies; older samples
                     // are stale.

@@ -341,4 +341,19 @@ mod tests {
         p.validate().unwrap();
         TrainConfig::profile(Profile::Tuned).validate().unwrap();
     }
+
+    #[test]
+    fn bad_ros2_settings_are_refused_by_name() {
+        let mut c = TrainConfig::profile(Profile::Tuned);
+        c.ros2.max_skew = -1.0;
+        assert!(c.validate().unwrap_err().contains("ros2.max_skew"));
+        c.ros2.max_skew = 0.1;
+        c.ros2.goals = vec![[1.0, f64::NAN]];
+        assert!(c.validate().unwrap_err().contains("ros2.goals"));
+        c.ros2.goals = vec![[1.0, 2.0]];
+        c.ros2.step_timeout = 0.0;
+        assert!(c.validate().unwrap_err().contains("ros2.step_timeout"));
+        c.ros2.step_timeout = 1.0;
+        c.validate().unwrap();
+    }
 }

@@ -138,8 +138,11 @@ pub struct Ros2 {
 
 impl Drop for Ros2 {
     fn drop(&mut self) {
-        // Never leave a robot driving on the last command.
-        let _ = self.cmd.publish(Twist::default());
+        // Never leave a robot driving on the last command. (In lockstep a command is a
+        // step request, and the simulator holds still between them anyway.)
+        if self.config.mode == StepMode::Realtime {
+            let _ = self.cmd.publish(Twist::default());
+        }
         if self.latencies.is_empty() {
             return;
         }

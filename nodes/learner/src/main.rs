@@ -219,15 +219,7 @@ fn connect(
     kind: TransportKind,
 ) -> Result<Box<dyn Transport>> {
     Ok(match kind {
-        TransportKind::Inproc => {
-            let name = &config.world;
-            let world = sim_stub::World::from_file(&sim_stub::world_path(name))
-                .with_context(|| format!("world {name:?}"))?;
-            Box::new(
-                InProc::new(world, config.physics_rate, config.control_period)
-                    .context("world has no valid episode")?,
-            )
-        }
+        TransportKind::Inproc => Box::new(InProc::for_config(config)?),
         TransportKind::Ros2 => Box::new(
             Ros2::new(
                 setup.domain_id,

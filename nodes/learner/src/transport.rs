@@ -51,6 +51,21 @@ pub trait Transport {
     fn step(&mut self, command: &Twist) -> Result<Sensed, TransportError>;
 }
 
+/// Why the in-process simulator cannot start.
+#[derive(Debug, thiserror::Error)]
+pub enum InProcError {
+    #[error("world {world:?}: {source}")]
+    World {
+        world: String,
+        source: sim_stub::WorldError,
+    },
+    #[error("world {world:?} has no valid episode: {source}")]
+    Episode {
+        world: String,
+        source: sim_stub::EpisodeError,
+    },
+}
+
 /// The sim_stub library linked in: same episodes and messages as over DDS, no DDS.
 pub struct InProc {
     sim: Simulator,
@@ -70,6 +85,25 @@ impl InProc {
             sim: Simulator::new(world, 0, physics_rate)?,
             frames: Frames::default(),
             control_period,
+        })
+    }
+
+    /// The world, physics rate and control period a training configuration names.
+    ///
+    /// # Errors
+    /// An unreadable or invalid world file, or a world with no valid episode.
+    pub fn for_config(config: &crate::config::TrainConfig) -> Result<Self, InProcError> {
+        let world = World::from_file(&sim_stub::world_path(&config.world)).map_err(|source| {
+            InProcError::World {
+                world: config.world.clone(),
+                source,
+            }
+        })?;
+        Self::new(world, config.physics_rate, config.control_period).map_err(|source| {
+            InProcError::Episode {
+                world: config.world.clone(),
+                source,
+            }
         })
     }
 

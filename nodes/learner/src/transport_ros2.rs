@@ -199,27 +199,25 @@ impl Ros2 {
                 .map_err(create("reset service name"))?,
         )
         .map_err(create("reset service name"))?;
+        fn client<S: RosService>(
+            node: &mut ros2_client::Node,
+            mapping: ros2_client::ServiceMapping,
+            service: &ros2_client::Name,
+        ) -> Result<Client<S::Request, S::Response>, TransportError> {
+            node.create_client::<S::Request, S::Response>(
+                mapping,
+                service,
+                &S::type_name(),
+                SERVICE,
+                SERVICE,
+            )
+            .map_err(create("reset client"))
+        }
         let reset = match config.reset {
-            ResetKind::ResetEpisode => Resetter::Episode(
-                node.create_client::<ResetEpisodeRequest, ResetEpisodeResponse>(
-                    mapping,
-                    &service,
-                    &ResetEpisode::type_name(),
-                    SERVICE,
-                    SERVICE,
-                )
-                .map_err(create("reset client"))?,
-            ),
-            ResetKind::StdSrvs => Resetter::Empty(
-                node.create_client::<EmptyRequest, EmptyResponse>(
-                    mapping,
-                    &service,
-                    &Empty::type_name(),
-                    SERVICE,
-                    SERVICE,
-                )
-                .map_err(create("reset client"))?,
-            ),
+            ResetKind::ResetEpisode => {
+                Resetter::Episode(client::<ResetEpisode>(&mut node, mapping, &service)?)
+            }
+            ResetKind::StdSrvs => Resetter::Empty(client::<Empty>(&mut node, mapping, &service)?),
         };
         Ok(Self {
             cmd,
@@ -344,6 +342,20 @@ impl Ros2 {
         }
     }
 
+    /// The goals that arrived since the last call, non-finite ones dropped; the newest is
+    /// kept as `latest_goal`.
+    fn take_goals(&mut self) -> Vec<PoseStamped> {
+        let mut goals = vec![];
+        while let Ok(Some((g, _))) = self.goals.take() {
+            let p = g.pose.position;
+            if p.x.is_finite() && p.y.is_finite() {
+                self.latest_goal = Some(p);
+                goals.push(g);
+            }
+        }
+        goals
+    }
+
     /// The goal of a `std_srvs` episode: the next of `goals`, else the newest `/goal_pose`
     /// (waiting for one, with a warning now and then).
     fn next_goal(&mut self) -> Point {
@@ -354,12 +366,7 @@ impl Ros2 {
         let warn_every = Duration::from_secs_f64(self.config.wait_warn_every);
         let mut warned = Instant::now();
         loop {
-            while let Ok(Some((g, _))) = self.goals.take() {
-                let p = g.pose.position;
-                if p.x.is_finite() && p.y.is_finite() {
-                    self.latest_goal = Some(p);
-                }
-            }
+            self.take_goals();
             if let Some(goal) = self.latest_goal {
                 return goal;
             }
@@ -375,12 +382,8 @@ impl Ros2 {
     /// `reset_episode`; with `std_srvs` the goal is ours to choose).
     fn check_goal(&mut self, s: Sensed) -> Result<Sensed, TransportError> {
         let mut changed = None;
-        while let Ok(Some((g, _))) = self.goals.take() {
+        for g in self.take_goals() {
             let p = g.pose.position;
-            if !(p.x.is_finite() && p.y.is_finite()) {
-                continue;
-            }
-            self.latest_goal = Some(p);
             if self.config.reset == ResetKind::ResetEpisode
                 && nanos(g.header.stamp) > self.reset_stamp
                 && ((p.x - self.goal.x).abs() > 1e-6 || (p.y - self.goal.y).abs() > 1e-6)
@@ -551,12 +554,7 @@ impl Transport for Ros2 {
         }
         loop {
             // Goals and states published before this reset belong to earlier episodes.
-            while let Ok(Some((g, _))) = self.goals.take() {
-                let p = g.pose.position;
-                if p.x.is_finite() && p.y.is_finite() {
-                    self.latest_goal = Some(p);
-                }
-            }
+            self.take_goals();
             let given = self.call_reset(episode_seed)?;
             let (goal, at_start): (Point, StartTest) = match given {
                 Some((start, goal)) => {

@@ -29,8 +29,7 @@ fn corridor_config(seed: u64) -> TrainConfig {
 }
 
 fn transport(c: &TrainConfig) -> InProc {
-    let world = sim_stub::World::from_file(&sim_stub::world_path(&c.world)).unwrap();
-    InProc::new(world, c.physics_rate, c.control_period).unwrap()
+    InProc::for_config(c).unwrap()
 }
 
 fn scratch(name: &str) -> PathBuf {

@@ -141,12 +141,6 @@ fn run_err(id: &RunId) -> impl Fn(&dyn std::fmt::Display) -> ExperimentError + '
     }
 }
 
-fn transport(config: &TrainConfig) -> Result<InProc, String> {
-    let world = sim_stub::World::from_file(&sim_stub::world_path(&config.world))
-        .map_err(|e| format!("world {:?}: {e}", config.world))?;
-    InProc::new(world, config.physics_rate, config.control_period).map_err(|e| e.to_string())
-}
-
 /// Trains (or resumes) and evaluates one run; returns what `result.json` holds.
 ///
 /// # Errors
@@ -181,7 +175,7 @@ pub fn run_one(
     } else {
         Trainer::new(train.clone()).map_err(|e| err(&e))?
     };
-    let mut env = transport(&train).map_err(|e| err(&e))?;
+    let mut env = InProc::for_config(&train).map_err(|e| err(&e))?;
     std::fs::create_dir_all(&dir).map_err(|e| err(&e))?;
     checkpoint::write_atomic(
         &dir.join("config.yaml"),

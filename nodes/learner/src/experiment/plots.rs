@@ -80,25 +80,8 @@ fn band(curves: &[Vec<f64>]) -> Vec<(f64, f64, f64, f64)> {
         .step_by(step)
         .map(|e| {
             let at: Vec<f64> = curves.iter().map(|c| c[e]).collect();
-            let mut rng_seed = e as u64;
-            rng_seed ^= 0x5eed;
-            let est = {
-                // Fewer resamples than the tables: a band has hundreds of points.
-                use rand::{Rng, SeedableRng};
-                let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(rng_seed);
-                let mut draws: Vec<f64> = (0..1000)
-                    .map(|_| {
-                        stats::mean(
-                            &(0..at.len())
-                                .map(|_| at[rng.random_range(0..at.len())])
-                                .collect::<Vec<_>>(),
-                        )
-                    })
-                    .collect();
-                draws.sort_by(f64::total_cmp);
-                (draws[25], draws[974])
-            };
-            (e as f64, stats::mean(&at), est.0, est.1)
+            let est = stats::bootstrap_n(&at, stats::mean, e as u64 ^ 0x5eed, 1000);
+            (e as f64, est.value, est.low, est.high)
         })
         .collect()
 }

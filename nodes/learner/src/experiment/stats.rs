@@ -90,11 +90,21 @@ fn interval(value: f64, mut draws: Vec<f64>) -> Estimate {
 
 /// `statistic(x)` with a 95 % percentile-bootstrap interval (runs resampled with replacement).
 pub fn bootstrap(x: &[f64], statistic: fn(&[f64]) -> f64, seed: u64) -> Estimate {
+    bootstrap_n(x, statistic, seed, RESAMPLES)
+}
+
+/// As [`bootstrap`] with `resamples` draws (a figure's band has hundreds of points).
+pub fn bootstrap_n(
+    x: &[f64],
+    statistic: fn(&[f64]) -> f64,
+    seed: u64,
+    resamples: usize,
+) -> Estimate {
     if x.is_empty() {
         return interval(f64::NAN, vec![]);
     }
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
-    let draws = (0..RESAMPLES)
+    let draws = (0..resamples)
         .map(|_| statistic(&resample(x, &mut rng)))
         .collect();
     interval(statistic(x), draws)

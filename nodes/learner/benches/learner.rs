@@ -40,10 +40,16 @@ fn bench(c: &mut Criterion) {
     let mut rng = ChaCha8Rng::seed_from_u64(0);
     let mut small = Uniform::new(10_000, OBS);
     filled(&mut small, 10_000, &mut rng);
-    let batch = small.sample(64, 0.0, &mut rng);
+    // Fresh batches in turn, as in training: one batch fitted thousands of times drives the
+    // gradients and Adam's second moments into denormals, which the CPU steps slowly.
+    let batches: Vec<_> = (0..256).map(|_| small.sample(64, 0.0, &mut rng)).collect();
     let mut agent = Agent::new(AgentConfig::default(), OBS, 25, tch::Device::Cpu, 0).unwrap();
+    let mut k = 0;
     c.bench_function("ddqn_update_batch64", |b| {
-        b.iter(|| std::hint::black_box(agent.train(&batch).loss))
+        b.iter(|| {
+            k = (k + 1) % batches.len();
+            std::hint::black_box(agent.train(&batches[k]).unwrap().loss)
+        })
     });
 
     let mut per = Prioritized::new(1_000_000, OBS, PrioritizedConfig::default());

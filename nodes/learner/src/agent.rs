@@ -6,7 +6,11 @@ use rand::{Rng, RngCore};
 use serde::{Deserialize, Serialize};
 use tch::{Device, Kind, Reduction, Tensor, nn, nn::Module, nn::OptimizerConfig};
 
-use crate::{QNetwork, replay::Batch};
+use crate::{
+    QNetwork,
+    optim::{AdamConfig, FusedAdam, OptimError},
+    replay::Batch,
+};
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
 #[serde(rename_all = "lowercase")]
@@ -29,10 +33,19 @@ pub enum Loss {
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum Optimizer {
+    /// libtorch's fused Adam kernel, its moments saved in checkpoints (exact resume).
     Adam,
+    /// libtorch's C++ RMSprop through tch: its running averages are not saved.
     Rmsprop,
     /// Plain SGD: stateless, so a resumed run matches an uninterrupted one exactly.
     Sgd,
+}
+
+/// θ's update rule: Adam is ours over libtorch's fused kernel (see `optim`), the others
+/// are tch's wrappers of libtorch's C++ optimizers.
+enum Update {
+    Adam(FusedAdam),
+    Tch(nn::Optimizer),
 }
 
 /// How θ⁻ follows θ.
@@ -116,7 +129,7 @@ pub struct Agent {
     pub target_vars: nn::VarStore,
     online: QNetwork,
     target: QNetwork,
-    optimizer: nn::Optimizer,
+    optimizer: Update,
     obs_dim: i64,
     n_actions: i64,
     /// Gradient steps taken.
@@ -140,6 +153,8 @@ impl Agent {
         // beside a trainer) would interleave its draws and the same seed would give other weights.
         static INIT: std::sync::Mutex<()> = std::sync::Mutex::new(());
         let _guard = INIT.lock().unwrap_or_else(|poisoned| poisoned.into_inner());
+        // Before this thread's first libtorch parallel region, so its workers inherit it.
+        crate::optim::flush_denormals();
         tch::manual_seed(seed as i64);
         let (obs_dim, n_actions) = (obs_dim as i64, n_actions as i64);
         let online_vars = nn::VarStore::new(device);
@@ -149,11 +164,16 @@ impl Agent {
         target_vars.copy(&online_vars)?;
         target_vars.freeze();
         let optimizer = match config.optimizer {
-            Optimizer::Adam => nn::Adam::default().build(&online_vars, config.learning_rate)?,
+            Optimizer::Adam => Update::Adam(FusedAdam::new(
+                &online_vars,
+                AdamConfig::new(config.learning_rate),
+            )),
             Optimizer::Rmsprop => {
-                nn::RmsProp::default().build(&online_vars, config.learning_rate)?
+                Update::Tch(nn::RmsProp::default().build(&online_vars, config.learning_rate)?)
             }
-            Optimizer::Sgd => nn::Sgd::default().build(&online_vars, config.learning_rate)?,
+            Optimizer::Sgd => {
+                Update::Tch(nn::Sgd::default().build(&online_vars, config.learning_rate)?)
+            }
         };
         Ok(Self {
             config,
@@ -203,7 +223,10 @@ impl Agent {
     }
 
     /// One gradient step on `batch` (the narrow `train()`: everything else is the loop's).
-    pub fn train(&mut self, batch: &Batch) -> TrainStats {
+    ///
+    /// # Errors
+    /// libtorch refuses the optimizer step (never seen).
+    pub fn train(&mut self, batch: &Batch) -> Result<TrainStats, OptimError> {
         let b = batch.len() as i64;
         let to =
             |v: &[f32], shape: &[i64]| Tensor::from_slice(v).to_device(self.device).view(shape);
@@ -243,21 +266,51 @@ impl Agent {
         };
         // IS weights (all 1 for uniform replay) correct PER's sampling bias, eq. 7.
         let loss = (elementwise * &weights).mean(Kind::Float);
-        self.optimizer.zero_grad();
-        loss.backward();
-        if self.config.grad_clip_norm > 0.0 {
-            self.optimizer.clip_grad_norm(self.config.grad_clip_norm);
+        let clip = self.config.grad_clip_norm;
+        match &mut self.optimizer {
+            Update::Adam(adam) => {
+                adam.zero_grad()?;
+                loss.backward();
+                adam.step(clip)?;
+            }
+            Update::Tch(optimizer) => {
+                optimizer.zero_grad();
+                loss.backward();
+                if clip > 0.0 {
+                    optimizer.clip_grad_norm(clip);
+                }
+                optimizer.step();
+            }
         }
-        self.optimizer.step();
         self.updates += 1;
         self.follow_target();
 
         let td_errors =
             Vec::<f32>::try_from(&td.detach().to_device(Device::Cpu)).unwrap_or_default();
-        TrainStats {
+        Ok(TrainStats {
             loss: loss.double_value(&[]),
             mean_q: q.mean(Kind::Float).double_value(&[]),
             td_errors,
+        })
+    }
+
+    /// The optimizer's state for a checkpoint (empty for the optimizers that keep none
+    /// we can read: SGD has none, tch's RMSprop hides its averages).
+    pub fn optimizer_state(&self) -> Vec<(String, Tensor)> {
+        match &self.optimizer {
+            Update::Adam(adam) => adam.state(),
+            Update::Tch(_) => Vec::new(),
+        }
+    }
+
+    /// Restores [`Agent::optimizer_state`].
+    ///
+    /// # Errors
+    /// A tensor missing or of the wrong shape, by name.
+    pub fn load_optimizer_state(&mut self, named: &[(String, Tensor)]) -> Result<(), OptimError> {
+        match &mut self.optimizer {
+            Update::Adam(adam) => adam.load_state(named),
+            Update::Tch(_) => Ok(()),
         }
     }
 
@@ -345,11 +398,11 @@ mod tests {
             terminals: vec![1.0, 1.0],
             weights: vec![1.0, 1.0],
         };
-        let first = agent.train(&batch);
+        let first = agent.train(&batch).unwrap();
         for _ in 0..50 {
-            agent.train(&batch);
+            agent.train(&batch).unwrap();
         }
-        let last = agent.train(&batch);
+        let last = agent.train(&batch).unwrap();
         assert!(
             last.loss < 0.1 * first.loss,
             "{} -> {}",

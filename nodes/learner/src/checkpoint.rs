@@ -1,5 +1,6 @@
 //! Checkpoints: `online.safetensors` and `target.safetensors` (loadable by Python torch via
-//! `safetensors.torch.load_file`), and `state.json` with everything else a resume needs
+//! `safetensors.torch.load_file`), `optimizer.safetensors` (Adam's moments and step counts,
+//! when the optimizer is Adam), and `state.json` with everything else a resume needs
 //! (config, counters, RNG, optionally the replay buffer). A checkpoint directory is
 //! replaced as a whole: written beside, then renamed into place, so a crash mid-save never
 //! loses the previous one.
@@ -61,13 +62,19 @@ pub struct Checkpoint {
     online: Option<Vec<(String, tch::Tensor)>>,
     #[serde(skip)]
     target: Option<Vec<(String, tch::Tensor)>>,
+    /// Empty for optimizers with no readable state.
+    #[serde(skip)]
+    optimizer: Vec<(String, tch::Tensor)>,
 }
+
+/// Adam's state beside the weights.
+const OPTIMIZER_FILE: &str = "optimizer.safetensors";
 
 fn named(vs: &tch::nn::VarStore) -> Vec<(String, tch::Tensor)> {
     let mut v: Vec<_> = vs
         .variables()
         .into_iter()
-        .map(|(k, t)| (k, t.detach().to_device(tch::Device::Cpu)))
+        .map(|(k, t)| (k, t.detach().to_device(tch::Device::Cpu).copy()))
         .collect();
     v.sort_by(|a, b| a.0.cmp(&b.0));
     v
@@ -95,6 +102,7 @@ impl Checkpoint {
             replay,
             online: Some(named(&t.agent.online_vars)),
             target: Some(named(&t.agent.target_vars)),
+            optimizer: t.agent.optimizer_state(),
         })
     }
 }
@@ -134,6 +142,11 @@ pub fn save(dir: &Path, ckpt: &Checkpoint) -> Result<(), CheckpointError> {
             .ok_or_else(|| io(dir, "no weights captured"))?;
         let path = tmp.join(file);
         tch::Tensor::write_safetensors(tensors, &path)
+            .map_err(|source| CheckpointError::Torch { path, source })?;
+    }
+    if !ckpt.optimizer.is_empty() {
+        let path = tmp.join(OPTIMIZER_FILE);
+        tch::Tensor::write_safetensors(&ckpt.optimizer, &path)
             .map_err(|source| CheckpointError::Torch { path, source })?;
     }
     let state = serde_json::to_vec(ckpt).map_err(|e| io(dir, e))?;
@@ -205,6 +218,39 @@ pub fn load_weights(dir: &Path, agent: &mut Agent) -> Result<(), CheckpointError
     Ok(())
 }
 
+/// Restores the optimizer's state if the checkpoint has it. Checkpoints written before it
+/// was saved resume with fresh Adam moments (and say so).
+///
+/// # Errors
+/// An unreadable file, or tensors that do not fit the optimizer, by name.
+pub fn load_optimizer(dir: &Path, agent: &mut Agent) -> Result<(), CheckpointError> {
+    let dir = existing(dir);
+    let path = dir.join(OPTIMIZER_FILE);
+    if !path.exists() {
+        if !agent.optimizer_state().is_empty() {
+            tracing::warn!(
+                checkpoint = %dir.display(),
+                "no {OPTIMIZER_FILE}: resuming with fresh Adam moments"
+            );
+        }
+        return Ok(());
+    }
+    let named = tch::Tensor::read_safetensors(&path).map_err(|source| CheckpointError::Torch {
+        path: path.clone(),
+        source,
+    })?;
+    agent
+        .load_optimizer_state(&named)
+        .map_err(|e| CheckpointError::Invalid {
+            path,
+            field: match &e {
+                crate::optim::OptimError::State { name, .. } => name.clone(),
+                crate::optim::OptimError::Torch(_) => "optimizer".into(),
+            },
+            reason: e.to_string(),
+        })
+}
+
 /// A trainer that continues exactly where the checkpoint left off.
 ///
 /// # Errors
@@ -213,6 +259,7 @@ pub fn resume(dir: &Path) -> Result<Trainer, CheckpointError> {
     let ckpt = load_state(dir)?;
     let mut trainer = Trainer::new(ckpt.config.clone()).map_err(|e| io(dir, e))?;
     load_weights(dir, &mut trainer.agent)?;
+    load_optimizer(dir, &mut trainer.agent)?;
     trainer.agent.updates = ckpt.updates;
     trainer.episode = ckpt.episode;
     trainer.env_steps = ckpt.env_steps;

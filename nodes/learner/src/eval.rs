@@ -7,9 +7,10 @@ use crate::{
     agent::Agent,
     config::TrainConfig,
     env::{Outcome, StepJudge},
+    optim::OptimError,
     replay::Transition,
-    rollout::{Driver, EpisodeResult, EpisodeSpec, run_episode},
-    transport::{Transport, TransportError, episode_seed},
+    rollout::{Driver, EpisodeResult, EpisodeSpec, RolloutError, run_episode},
+    transport::{Transport, episode_seed},
 };
 
 /// Evaluation seeds live in their own stream, apart from training episodes.
@@ -52,7 +53,9 @@ impl Driver for Greedy<'_> {
     fn act(&mut self, features: &[f32]) -> i64 {
         self.0.greedy(features)
     }
-    fn observe(&mut self, _: Transition) {}
+    fn observe(&mut self, _: Transition) -> Result<(), OptimError> {
+        Ok(())
+    }
 }
 
 /// The episode seed of evaluation trial `index` for `seed`.
@@ -71,7 +74,7 @@ pub fn evaluate(
     trials: u32,
     seed: u64,
     on_trial: impl FnMut(&Trial),
-) -> Result<(EvalSummary, Vec<Trial>), TransportError> {
+) -> Result<(EvalSummary, Vec<Trial>), RolloutError> {
     evaluate_recording(agent, config, transport, trials, seed, 0, on_trial)
 }
 
@@ -87,7 +90,7 @@ pub fn evaluate_recording(
     seed: u64,
     record_paths: u32,
     mut on_trial: impl FnMut(&Trial),
-) -> Result<(EvalSummary, Vec<Trial>), TransportError> {
+) -> Result<(EvalSummary, Vec<Trial>), RolloutError> {
     let judge = StepJudge {
         config: config.reward.clone(),
     };

@@ -9,6 +9,7 @@ pub mod drive;
 pub mod env;
 pub mod eval;
 pub mod experiment;
+pub mod optim;
 pub mod q_network;
 pub mod replay;
 pub mod rollout;

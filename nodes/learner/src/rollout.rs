@@ -4,6 +4,7 @@ use pernav_msgs::geometry_msgs::Point;
 
 use crate::{
     env::{ActionTable, Observation, ObservationConfig, Outcome, StepJudge},
+    optim::OptimError,
     replay::Transition,
     transport::{Sensed, Transport, TransportError},
 };
@@ -44,10 +45,22 @@ fn observe(
         .map_err(|e| TransportError::Silent(e.to_string()))
 }
 
+/// Why an episode stopped short.
+#[derive(Debug, thiserror::Error)]
+pub enum RolloutError {
+    #[error(transparent)]
+    Transport(#[from] TransportError),
+    /// The driver's learning step failed.
+    #[error("learning step: {0}")]
+    Learn(#[from] OptimError),
+}
+
 /// Picks actions and sees what they did: a learning agent, or a frozen policy.
 pub trait Driver {
     fn act(&mut self, features: &[f32]) -> i64;
-    fn observe(&mut self, transition: Transition);
+    /// # Errors
+    /// A learning driver's gradient step failed.
+    fn observe(&mut self, transition: Transition) -> Result<(), OptimError>;
 }
 
 /// Runs one episode with `driver` choosing actions and seeing each transition. It starts
@@ -55,14 +68,14 @@ pub trait Driver {
 /// began, which the learner follows).
 ///
 /// # Errors
-/// The transport failed mid-episode.
+/// The transport failed mid-episode, or the driver's learning step did.
 pub fn run_episode(
     transport: &mut dyn Transport,
     spec: &EpisodeSpec,
     episode_seed: u64,
     start: Option<(Sensed, Point)>,
     driver: &mut dyn Driver,
-) -> Result<EpisodeResult, TransportError> {
+) -> Result<EpisodeResult, RolloutError> {
     let (sensed, goal) = match start {
         Some(start) => start,
         None => transport.reset(episode_seed)?,
@@ -96,7 +109,7 @@ pub fn run_episode(
             reward: reward as f32,
             next_observation: next.features.clone(),
             terminal: outcome.is_terminal(),
-        });
+        })?;
         observation = next;
         if outcome.is_done() {
             result.outcome = Some(outcome);

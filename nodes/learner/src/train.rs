@@ -14,7 +14,7 @@ use crate::{
     config::{ReplayKind, TrainConfig},
     env::{Outcome, StepJudge},
     replay::{Prioritized, ReplayBuffer, Transition, Uniform},
-    rollout::{Driver, EpisodeSpec, run_episode},
+    rollout::{Driver, EpisodeSpec, RolloutError, run_episode},
     transport::{Transport, TransportError, episode_seed},
 };
 
@@ -48,6 +48,8 @@ pub enum TrainError {
     Checkpoint(#[from] CheckpointError),
     #[error("libtorch: {0}")]
     Torch(#[from] tch::TchError),
+    #[error(transparent)]
+    Rollout(#[from] RolloutError),
     #[error("metrics file {path}: {reason}")]
     Metrics { path: PathBuf, reason: String },
 }
@@ -160,14 +162,14 @@ impl Trainer {
         let mut start = None;
         let result = loop {
             match run_episode(transport, &spec, seed, start.take(), self) {
-                Err(TransportError::Restarted) => tracing::warn!(
+                Err(RolloutError::Transport(TransportError::Restarted)) => tracing::warn!(
                     episode = self.episode,
                     "simulator restarted; running the episode again"
                 ),
-                Err(TransportError::Interrupted(why)) => {
+                Err(RolloutError::Transport(TransportError::Interrupted(why))) => {
                     tracing::warn!(episode = self.episode, "{why}; running the episode again")
                 }
-                Err(TransportError::EpisodeChanged(changed)) => {
+                Err(RolloutError::Transport(TransportError::EpisodeChanged(changed))) => {
                     let goal = changed.1;
                     tracing::warn!(
                         episode = self.episode,
@@ -342,7 +344,7 @@ impl Driver for Trainer {
         self.agent.act(features, epsilon, &mut self.rng)
     }
 
-    fn observe(&mut self, transition: Transition) {
+    fn observe(&mut self, transition: Transition) -> Result<(), crate::optim::OptimError> {
         self.replay.push(transition);
         self.env_steps += 1;
         let c = &self.config;
@@ -352,11 +354,12 @@ impl Driver for Trainer {
         {
             let progress = self.progress();
             let batch = self.replay.sample(c.batch_size, progress, &mut self.rng);
-            let stats = self.agent.train(&batch);
+            let stats = self.agent.train(&batch)?;
             self.replay
                 .update_priorities(&batch.indices, &stats.td_errors);
             self.losses.push(stats.loss);
             self.qs.push(stats.mean_q);
         }
+        Ok(())
     }
 }

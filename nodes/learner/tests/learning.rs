@@ -93,40 +93,78 @@ fn all_four_combinations_train_and_evaluate() {
 
 #[test]
 fn a_resumed_run_continues_exactly_as_an_uninterrupted_one() {
+    // Adam (its moments are in the checkpoint) and plain SGD (stateless).
+    for optimizer in [Optimizer::Adam, Optimizer::Sgd] {
+        resumed_run_matches(optimizer);
+    }
+}
+
+fn resumed_run_matches(optimizer: Optimizer) {
     let mut config = corridor_config(9);
     config.episodes = 24;
     config.learning_starts = 100;
     config.checkpoint_every = 12;
     config.checkpoint_replay = true;
     config.eval_every = 0;
-    // Plain SGD: tch exposes no optimizer state, so only a stateless optimizer resumes exactly.
-    config.agent.optimizer = Optimizer::Sgd;
-    config.agent.learning_rate = 1e-2;
+    config.agent.optimizer = optimizer;
+    config.agent.learning_rate = if optimizer == Optimizer::Sgd {
+        1e-2
+    } else {
+        1e-3
+    };
 
-    let whole = scratch("whole");
+    let whole = scratch(&format!("whole-{optimizer:?}"));
     let mut t = Trainer::new(config.clone()).unwrap();
     t.train(&mut transport(&config), &whole, |_| {}).unwrap();
 
     // The same run, stopped after the episode-12 checkpoint (process gone), then resumed.
-    let split = scratch("split");
+    let split = scratch(&format!("split-{optimizer:?}"));
     let mut t1 = Trainer::new(config.clone()).unwrap();
     t1.train_until(&mut transport(&config), &split, 12, |_| {})
         .unwrap();
     drop(t1);
+    // Control: the same checkpoint without Adam's state must drift, or this test proves nothing.
+    let control = scratch(&format!("control-{optimizer:?}"));
+    if optimizer == Optimizer::Adam {
+        copy_dir(&split, &control);
+        let moments = control.join("checkpoint/optimizer.safetensors");
+        std::fs::remove_file(&moments).expect("an Adam checkpoint saves optimizer.safetensors");
+        let mut t3 = checkpoint::resume(&control.join("checkpoint")).unwrap();
+        t3.train(&mut transport(&config), &control, |_| {}).unwrap();
+        assert_ne!(
+            t.agent.q_values(&vec![0.3f32; config.observation.dim()]),
+            t3.agent.q_values(&vec![0.3f32; config.observation.dim()]),
+            "fresh Adam moments should have changed the resumed run"
+        );
+    }
     let mut t2 = checkpoint::resume(&split.join("checkpoint")).unwrap();
     assert_eq!(t2.episode, 12);
     t2.train(&mut transport(&config), &split, |_| {}).unwrap();
 
     let a = std::fs::read_to_string(whole.join("metrics.csv")).unwrap();
     let b = std::fs::read_to_string(split.join("metrics.csv")).unwrap();
-    assert_eq!(a, b, "metrics of the resumed run differ");
+    assert_eq!(a, b, "{optimizer:?}: metrics of the resumed run differ");
     assert_eq!(t.agent.updates, t2.agent.updates);
     let probe = vec![0.3f32; config.observation.dim()];
     assert_eq!(t.agent.q_values(&probe), t2.agent.q_values(&probe));
     let _ = (
         std::fs::remove_dir_all(&whole),
         std::fs::remove_dir_all(&split),
+        std::fs::remove_dir_all(&control),
     );
+}
+
+fn copy_dir(from: &std::path::Path, to: &std::path::Path) {
+    std::fs::create_dir_all(to).unwrap();
+    for entry in std::fs::read_dir(from).unwrap() {
+        let entry = entry.unwrap();
+        let target = to.join(entry.file_name());
+        if entry.file_type().unwrap().is_dir() {
+            copy_dir(&entry.path(), &target);
+        } else {
+            std::fs::copy(entry.path(), target).unwrap();
+        }
+    }
 }
 
 #[test]
@@ -142,6 +180,29 @@ fn corrupt_checkpoints_are_refused_with_the_field_named() {
     assert!(e.contains("config.world"), "{e}");
     std::fs::write(dir.join("state.json"), b"not json").unwrap();
     assert!(checkpoint::load_state(&dir).is_err());
+    let _ = std::fs::remove_dir_all(&dir);
+
+    // Adam's state: a file that is not safetensors, then a moment of the wrong shape.
+    let config = corridor_config(1);
+    let t = Trainer::new(config).unwrap();
+    checkpoint::save(&dir, &checkpoint::Checkpoint::capture(&t).unwrap()).unwrap();
+    let moments = dir.join("optimizer.safetensors");
+    let saved = tch::Tensor::read_safetensors(&moments).unwrap();
+    std::fs::write(&moments, b"garbage").unwrap();
+    let e = checkpoint::resume(&dir)
+        .err()
+        .expect("garbage moments")
+        .to_string();
+    assert!(e.contains("optimizer.safetensors"), "{e}");
+    let mut bad = saved;
+    let name = bad[0].0.clone();
+    bad[0].1 = tch::Tensor::zeros([3], (tch::Kind::Float, tch::Device::Cpu));
+    tch::Tensor::write_safetensors(&bad, &moments).unwrap();
+    let e = checkpoint::resume(&dir)
+        .err()
+        .expect("misshapen moments")
+        .to_string();
+    assert!(e.contains(&name), "{e}");
     let _ = std::fs::remove_dir_all(&dir);
 }
 
@@ -167,7 +228,12 @@ impl learner::rollout::Driver for GoalSeeker {
         }
         best.1
     }
-    fn observe(&mut self, _: learner::replay::Transition) {}
+    fn observe(
+        &mut self,
+        _: learner::replay::Transition,
+    ) -> Result<(), learner::optim::OptimError> {
+        Ok(())
+    }
 }
 
 #[test]

@@ -51,3 +51,42 @@ def test_torch_loads_the_weights_and_agrees_on_q_values(tmp_path):
     with torch.no_grad():
         theirs = net(torch.tensor([obs], dtype=torch.float32))[0]
     assert torch.allclose(ours, theirs, atol=1e-5), (ours, theirs)
+
+
+def test_adam_state_is_torch_adam_state(tmp_path):
+    """optimizer.safetensors holds, per parameter, what torch.optim.Adam keeps in its state:
+    exp_avg and exp_avg_sq of the parameter's shape and step = the number of updates, so
+    it loads into a torch Adam and that Adam steps the weights as the learner's would."""
+    run = tmp_path / "run"
+    train = subprocess.run(
+        [binary("learner"), "train", "--params", ROOT / "params/learner_corridor.yaml", "--episodes", "3", "--seed", "4",
+         "--output", run, "--ros-args", "-p", "learning_starts:=40", "-p", "eval_every:=0",
+         "-p", "agent.optimizer:=adam"],
+        capture_output=True, text=True, timeout=300)
+    assert train.returncode == 0, train.stderr
+    weights = read_safetensors(run / "checkpoint" / "online.safetensors")
+    state = read_safetensors(run / "checkpoint" / "optimizer.safetensors")
+    updates = json.loads((run / "checkpoint" / "state.json").read_text())["updates"]
+    assert updates > 0
+    assert set(state) == {f"{k}.{name}" for k in ("exp_avg", "exp_avg_sq", "step") for name in weights}
+    for name, w in weights.items():
+        assert state[f"exp_avg.{name}"].shape == w.shape
+        assert (state[f"exp_avg_sq.{name}"] >= 0).all()
+        assert state[f"step.{name}"].item() == updates
+
+    # Loaded into torch's own fused Adam, one step with a zero gradient moves each weight by
+    # exactly -lr · m̂ / (√v̂ + ε) computed from the saved moments.
+    params = {name: torch.nn.Parameter(w.clone()) for name, w in weights.items()}
+    opt = torch.optim.Adam(params.values(), lr=1e-3, fused=True)
+    opt.load_state_dict({"state": {i: {"step": state[f"step.{n}"].clone(), "exp_avg": state[f"exp_avg.{n}"].clone(),
+                                       "exp_avg_sq": state[f"exp_avg_sq.{n}"].clone()} for i, n in enumerate(params)},
+                         "param_groups": [dict(opt.param_groups[0], params=list(range(len(params))))]})
+    for p in params.values():
+        p.grad = torch.zeros_like(p)
+    opt.step()
+    t = updates + 1
+    for name, p in params.items():
+        m = 0.9 * state[f"exp_avg.{name}"]
+        v = 0.999 * state[f"exp_avg_sq.{name}"]
+        expected = weights[name] - 1e-3 * (m / (1 - 0.9 ** t)) / ((v / (1 - 0.999 ** t)).sqrt() + 1e-8)
+        assert torch.allclose(p.detach(), expected, atol=1e-6), name

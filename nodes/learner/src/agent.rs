@@ -8,7 +8,7 @@ use tch::{Device, Kind, Reduction, Tensor, nn, nn::Module, nn::OptimizerConfig};
 
 use crate::{
     QNetwork,
-    optim::{AdamConfig, FusedAdam, OptimError},
+    optim::{AdamConfig, FusedAdam, OptimError, RmsProp, RmsPropConfig},
     replay::Batch,
 };
 
@@ -35,17 +35,17 @@ pub enum Loss {
 pub enum Optimizer {
     /// libtorch's fused Adam kernel, its moments saved in checkpoints (exact resume).
     Adam,
-    /// libtorch's C++ RMSprop through tch: its running averages are not saved.
+    /// libtorch's C++ RMSprop, its running averages saved in checkpoints (exact resume).
     Rmsprop,
     /// Plain SGD: stateless, so a resumed run matches an uninterrupted one exactly.
     Sgd,
 }
 
-/// θ's update rule: Adam is ours over libtorch's fused kernel (see `optim`), the others
-/// are tch's wrappers of libtorch's C++ optimizers.
+/// θ's update rule (see `optim` for why Adam and RMSprop are not tch's wrappers).
 enum Update {
     Adam(FusedAdam),
-    Tch(nn::Optimizer),
+    Rmsprop(RmsProp),
+    Sgd(nn::Optimizer),
 }
 
 /// How θ⁻ follows θ.
@@ -168,11 +168,12 @@ impl Agent {
                 &online_vars,
                 AdamConfig::new(config.learning_rate),
             )),
-            Optimizer::Rmsprop => {
-                Update::Tch(nn::RmsProp::default().build(&online_vars, config.learning_rate)?)
-            }
+            Optimizer::Rmsprop => Update::Rmsprop(
+                RmsProp::new(&online_vars, RmsPropConfig::new(config.learning_rate))
+                    .map_err(|e| tch::TchError::Torch(e.to_string()))?,
+            ),
             Optimizer::Sgd => {
-                Update::Tch(nn::Sgd::default().build(&online_vars, config.learning_rate)?)
+                Update::Sgd(nn::Sgd::default().build(&online_vars, config.learning_rate)?)
             }
         };
         Ok(Self {
@@ -273,7 +274,12 @@ impl Agent {
                 loss.backward();
                 adam.step(clip)?;
             }
-            Update::Tch(optimizer) => {
+            Update::Rmsprop(rmsprop) => {
+                rmsprop.zero_grad()?;
+                loss.backward();
+                rmsprop.step(clip)?;
+            }
+            Update::Sgd(optimizer) => {
                 optimizer.zero_grad();
                 loss.backward();
                 if clip > 0.0 {
@@ -294,13 +300,21 @@ impl Agent {
         })
     }
 
-    /// The optimizer's state for a checkpoint (empty for the optimizers that keep none
-    /// we can read: SGD has none, tch's RMSprop hides its averages).
-    pub fn optimizer_state(&self) -> Vec<(String, Tensor)> {
+    /// The optimizer's state for a checkpoint (empty for plain SGD, which has none).
+    ///
+    /// # Errors
+    /// libtorch refuses to hand it over (never seen).
+    pub fn optimizer_state(&self) -> Result<Vec<(String, Tensor)>, OptimError> {
         match &self.optimizer {
-            Update::Adam(adam) => adam.state(),
-            Update::Tch(_) => Vec::new(),
+            Update::Adam(adam) => Ok(adam.state()),
+            Update::Rmsprop(rmsprop) => rmsprop.state(),
+            Update::Sgd(_) => Ok(Vec::new()),
         }
+    }
+
+    /// Whether [`Agent::optimizer_state`] has anything to save.
+    pub fn optimizer_has_state(&self) -> bool {
+        !matches!(self.optimizer, Update::Sgd(_))
     }
 
     /// Restores [`Agent::optimizer_state`].
@@ -310,7 +324,8 @@ impl Agent {
     pub fn load_optimizer_state(&mut self, named: &[(String, Tensor)]) -> Result<(), OptimError> {
         match &mut self.optimizer {
             Update::Adam(adam) => adam.load_state(named),
-            Update::Tch(_) => Ok(()),
+            Update::Rmsprop(rmsprop) => rmsprop.load_state(named),
+            Update::Sgd(_) => Ok(()),
         }
     }
 

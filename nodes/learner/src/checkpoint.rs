@@ -1,6 +1,6 @@
 //! Checkpoints: `online.safetensors` and `target.safetensors` (loadable by Python torch via
-//! `safetensors.torch.load_file`), `optimizer.safetensors` (Adam's moments and step counts,
-//! when the optimizer is Adam), and `state.json` with everything else a resume needs
+//! `safetensors.torch.load_file`), `optimizer.safetensors` (Adam's moments or RMSprop's
+//! averages, and step counts), and `state.json` with everything else a resume needs
 //! (config, counters, RNG, optionally the replay buffer). A checkpoint directory is
 //! replaced as a whole: written beside, then renamed into place, so a crash mid-save never
 //! loses the previous one.
@@ -62,7 +62,7 @@ pub struct Checkpoint {
     online: Option<Vec<(String, tch::Tensor)>>,
     #[serde(skip)]
     target: Option<Vec<(String, tch::Tensor)>>,
-    /// Empty for optimizers with no readable state.
+    /// Empty for plain SGD, which has no state.
     #[serde(skip)]
     optimizer: Vec<(String, tch::Tensor)>,
 }
@@ -84,7 +84,7 @@ impl Checkpoint {
     /// Snapshots a trainer.
     ///
     /// # Errors
-    /// Never in practice (kept fallible for future state).
+    /// libtorch refuses to hand over the optimizer's state (never seen).
     pub fn capture(t: &Trainer) -> Result<Self, CheckpointError> {
         let replay = t.config.checkpoint_replay.then(|| ReplayState {
             storage: t.replay.storage().clone(),
@@ -102,7 +102,10 @@ impl Checkpoint {
             replay,
             online: Some(named(&t.agent.online_vars)),
             target: Some(named(&t.agent.target_vars)),
-            optimizer: t.agent.optimizer_state(),
+            optimizer: t
+                .agent
+                .optimizer_state()
+                .map_err(|e| io(Path::new("optimizer"), e))?,
         })
     }
 }
@@ -219,7 +222,7 @@ pub fn load_weights(dir: &Path, agent: &mut Agent) -> Result<(), CheckpointError
 }
 
 /// Restores the optimizer's state if the checkpoint has it. Checkpoints written before it
-/// was saved resume with fresh Adam moments (and say so).
+/// was saved resume with a fresh optimizer state (and say so).
 ///
 /// # Errors
 /// An unreadable file, or tensors that do not fit the optimizer, by name.
@@ -227,10 +230,10 @@ pub fn load_optimizer(dir: &Path, agent: &mut Agent) -> Result<(), CheckpointErr
     let dir = existing(dir);
     let path = dir.join(OPTIMIZER_FILE);
     if !path.exists() {
-        if !agent.optimizer_state().is_empty() {
+        if agent.optimizer_has_state() {
             tracing::warn!(
                 checkpoint = %dir.display(),
-                "no {OPTIMIZER_FILE}: resuming with fresh Adam moments"
+                "no {OPTIMIZER_FILE}: resuming with a fresh optimizer state"
             );
         }
         return Ok(());

@@ -93,8 +93,8 @@ fn all_four_combinations_train_and_evaluate() {
 
 #[test]
 fn a_resumed_run_continues_exactly_as_an_uninterrupted_one() {
-    // Adam (its moments are in the checkpoint) and plain SGD (stateless).
-    for optimizer in [Optimizer::Adam, Optimizer::Sgd] {
+    // Adam and RMSprop (their state is in the checkpoint) and plain SGD (stateless).
+    for optimizer in [Optimizer::Adam, Optimizer::Rmsprop, Optimizer::Sgd] {
         resumed_run_matches(optimizer);
     }
 }
@@ -123,18 +123,19 @@ fn resumed_run_matches(optimizer: Optimizer) {
     t1.train_until(&mut transport(&config), &split, 12, |_| {})
         .unwrap();
     drop(t1);
-    // Control: the same checkpoint without Adam's state must drift, or this test proves nothing.
+    // Control: the same checkpoint without the optimizer's state must drift, or this test
+    // proves nothing.
     let control = scratch(&format!("control-{optimizer:?}"));
-    if optimizer == Optimizer::Adam {
+    if optimizer != Optimizer::Sgd {
         copy_dir(&split, &control);
         let moments = control.join("checkpoint/optimizer.safetensors");
-        std::fs::remove_file(&moments).expect("an Adam checkpoint saves optimizer.safetensors");
+        std::fs::remove_file(&moments).expect("the checkpoint saves optimizer.safetensors");
         let mut t3 = checkpoint::resume(&control.join("checkpoint")).unwrap();
         t3.train(&mut transport(&config), &control, |_| {}).unwrap();
         assert_ne!(
             t.agent.q_values(&vec![0.3f32; config.observation.dim()]),
             t3.agent.q_values(&vec![0.3f32; config.observation.dim()]),
-            "fresh Adam moments should have changed the resumed run"
+            "{optimizer:?}: a fresh optimizer state should have changed the resumed run"
         );
     }
     let mut t2 = checkpoint::resume(&split.join("checkpoint")).unwrap();

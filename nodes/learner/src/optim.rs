@@ -136,8 +136,11 @@ fn pointers(tensors: &mut [Tensor]) -> Vec<*mut torch_sys::C_tensor> {
     tensors.iter_mut().map(Tensor::as_mut_ptr).collect()
 }
 
-fn check(code: i32, error: &[c_char]) -> Result<(), OptimError> {
-    if code == 0 {
+/// Runs one shim call, handing it an error buffer; a non-zero status becomes the message
+/// the shim wrote.
+fn shim(call: impl FnOnce(*mut c_char, usize) -> i32) -> Result<(), OptimError> {
+    let mut error = [0 as c_char; 512];
+    if call(error.as_mut_ptr(), error.len()) == 0 {
         return Ok(());
     }
     // SAFETY: the shim always NUL-terminates what it writes into `error`.
@@ -206,18 +209,11 @@ impl FusedAdam {
     /// # Errors
     /// libtorch refuses (never seen).
     pub fn zero_grad(&mut self) -> Result<(), OptimError> {
-        let mut error = [0 as c_char; 512];
         let params = pointers(&mut self.params);
         // SAFETY: every pointer is a live `at::Tensor` owned by `self.params` for the call.
-        let code = unsafe {
-            pernav_clear_grads(
-                params.as_ptr(),
-                params.len(),
-                error.as_mut_ptr(),
-                error.len(),
-            )
-        };
-        check(code, &error)
+        shim(|error, error_len| unsafe {
+            pernav_clear_grads(params.as_ptr(), params.len(), error, error_len)
+        })
     }
 
     /// One Adam step on the gradients of the last backward, after clipping their global
@@ -226,7 +222,6 @@ impl FusedAdam {
     /// # Errors
     /// A parameter without a gradient, or libtorch refusing the step.
     pub fn step(&mut self, max_grad_norm: f64) -> Result<Option<f64>, OptimError> {
-        let mut error = [0 as c_char; 512];
         let mut grad_norm = f64::NAN;
         let c = self.config;
         let params = pointers(&mut self.params);
@@ -234,7 +229,7 @@ impl FusedAdam {
         let exp_avg_sqs = pointers(&mut self.exp_avg_sqs);
         let steps = pointers(&mut self.steps);
         // SAFETY: four arrays of `params.len()` live `at::Tensor`s owned by `self`.
-        let code = unsafe {
+        shim(|error, error_len| unsafe {
             pernav_fused_adam_step(
                 params.as_ptr(),
                 exp_avgs.as_ptr(),
@@ -248,11 +243,10 @@ impl FusedAdam {
                 c.eps,
                 max_grad_norm,
                 &mut grad_norm,
-                error.as_mut_ptr(),
-                error.len(),
+                error,
+                error_len,
             )
-        };
-        check(code, &error)?;
+        })?;
         Ok((max_grad_norm > 0.0).then_some(grad_norm))
     }
 
@@ -348,21 +342,25 @@ impl RmsProp {
     /// libtorch refuses the options.
     pub fn new(vars: &VarStore, config: RmsPropConfig) -> Result<Self, OptimError> {
         let (names, mut params) = trainable(vars);
-        let mut error = [0 as c_char; 512];
         let pointers = pointers(&mut params);
-        // SAFETY: `pointers` are live tensors; libtorch keeps its own references to them.
-        let raw = unsafe {
-            pernav_rmsprop_new(
-                pointers.as_ptr(),
-                pointers.len(),
-                config.lr,
-                config.alpha,
-                config.eps,
-                error.as_mut_ptr(),
-                error.len(),
-            )
-        };
-        let raw = std::ptr::NonNull::new(raw).ok_or_else(|| check(1, &error).unwrap_err())?;
+        let mut raw = std::ptr::null_mut();
+        shim(|error, error_len| {
+            // SAFETY: `pointers` are live tensors; libtorch keeps its own references to them.
+            raw = unsafe {
+                pernav_rmsprop_new(
+                    pointers.as_ptr(),
+                    pointers.len(),
+                    config.lr,
+                    config.alpha,
+                    config.eps,
+                    error,
+                    error_len,
+                )
+            };
+            i32::from(raw.is_null())
+        })?;
+        let raw = std::ptr::NonNull::new(raw)
+            .ok_or_else(|| OptimError::Torch("no RMSprop handle".into()))?;
         Ok(Self { raw, names, params })
     }
 
@@ -371,11 +369,10 @@ impl RmsProp {
     /// # Errors
     /// libtorch refuses (never seen).
     pub fn zero_grad(&mut self) -> Result<(), OptimError> {
-        let mut error = [0 as c_char; 512];
         // SAFETY: a live optimizer handle.
-        let code =
-            unsafe { pernav_rmsprop_zero_grad(self.raw.as_ptr(), error.as_mut_ptr(), error.len()) };
-        check(code, &error)
+        shim(|error, error_len| unsafe {
+            pernav_rmsprop_zero_grad(self.raw.as_ptr(), error, error_len)
+        })
     }
 
     /// One step after clipping the global gradient norm to `max_grad_norm` (0 = none).
@@ -384,19 +381,17 @@ impl RmsProp {
     /// # Errors
     /// A parameter without a gradient, or libtorch refusing the step.
     pub fn step(&mut self, max_grad_norm: f64) -> Result<Option<f64>, OptimError> {
-        let mut error = [0 as c_char; 512];
         let mut grad_norm = f64::NAN;
         // SAFETY: a live optimizer handle.
-        let code = unsafe {
+        shim(|error, error_len| unsafe {
             pernav_rmsprop_step(
                 self.raw.as_ptr(),
                 max_grad_norm,
                 &mut grad_norm,
-                error.as_mut_ptr(),
-                error.len(),
+                error,
+                error_len,
             )
-        };
-        check(code, &error)?;
+        })?;
         Ok((max_grad_norm > 0.0).then_some(grad_norm))
     }
 
@@ -408,21 +403,19 @@ impl RmsProp {
         let mut averages = Vec::with_capacity(self.names.len());
         let mut steps = Vec::with_capacity(self.names.len());
         for (index, name) in self.names.iter().enumerate() {
-            let mut error = [0 as c_char; 512];
             let (mut square_avg, mut step) = (std::ptr::null_mut(), 0i64);
             // SAFETY: a live handle and an index below its parameter count; on success the
             // shim hands over a new tensor, owned from here by `Tensor::from_ptr`.
-            let code = unsafe {
+            shim(|error, error_len| unsafe {
                 pernav_rmsprop_get_state(
                     self.raw.as_ptr(),
                     index,
                     &mut square_avg,
                     &mut step,
-                    error.as_mut_ptr(),
-                    error.len(),
+                    error,
+                    error_len,
                 )
-            };
-            check(code, &error)?;
+            })?;
             // SAFETY: see above; non-null on success.
             let square_avg = unsafe { Tensor::from_ptr(square_avg) };
             averages.push((
@@ -455,19 +448,17 @@ impl RmsProp {
             restored.push((square_avg, step));
         }
         for (index, (square_avg, step)) in restored.into_iter().enumerate() {
-            let mut error = [0 as c_char; 512];
             // SAFETY: a live handle, an index below its parameter count, a live tensor.
-            let code = unsafe {
+            shim(|error, error_len| unsafe {
                 pernav_rmsprop_set_state(
                     self.raw.as_ptr(),
                     index,
                     square_avg.as_ptr(),
                     step,
-                    error.as_mut_ptr(),
-                    error.len(),
+                    error,
+                    error_len,
                 )
-            };
-            check(code, &error)?;
+            })?;
         }
         Ok(())
     }

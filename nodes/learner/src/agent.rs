@@ -48,6 +48,35 @@ enum Update {
     Sgd(nn::Optimizer),
 }
 
+impl Update {
+    fn zero_grad(&mut self) -> Result<(), OptimError> {
+        match self {
+            Update::Adam(adam) => adam.zero_grad(),
+            Update::Rmsprop(rmsprop) => rmsprop.zero_grad(),
+            Update::Sgd(sgd) => {
+                sgd.zero_grad();
+                Ok(())
+            }
+        }
+    }
+
+    /// One step on the last backward's gradients, their global norm clipped to `clip`
+    /// (0 = none).
+    fn step(&mut self, clip: f64) -> Result<(), OptimError> {
+        match self {
+            Update::Adam(adam) => adam.step(clip).map(drop),
+            Update::Rmsprop(rmsprop) => rmsprop.step(clip).map(drop),
+            Update::Sgd(sgd) => {
+                if clip > 0.0 {
+                    sgd.clip_grad_norm(clip);
+                }
+                sgd.step();
+                Ok(())
+            }
+        }
+    }
+}
+
 /// How θ⁻ follows θ.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
@@ -267,27 +296,9 @@ impl Agent {
         };
         // IS weights (all 1 for uniform replay) correct PER's sampling bias, eq. 7.
         let loss = (elementwise * &weights).mean(Kind::Float);
-        let clip = self.config.grad_clip_norm;
-        match &mut self.optimizer {
-            Update::Adam(adam) => {
-                adam.zero_grad()?;
-                loss.backward();
-                adam.step(clip)?;
-            }
-            Update::Rmsprop(rmsprop) => {
-                rmsprop.zero_grad()?;
-                loss.backward();
-                rmsprop.step(clip)?;
-            }
-            Update::Sgd(optimizer) => {
-                optimizer.zero_grad();
-                loss.backward();
-                if clip > 0.0 {
-                    optimizer.clip_grad_norm(clip);
-                }
-                optimizer.step();
-            }
-        }
+        self.optimizer.zero_grad()?;
+        loss.backward();
+        self.optimizer.step(self.config.grad_clip_norm)?;
         self.updates += 1;
         self.follow_target();
 

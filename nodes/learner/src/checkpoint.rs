@@ -67,7 +67,7 @@ pub struct Checkpoint {
     optimizer: Vec<(String, tch::Tensor)>,
 }
 
-/// Adam's state beside the weights.
+/// The optimizer's state beside the weights.
 const OPTIMIZER_FILE: &str = "optimizer.safetensors";
 
 fn named(vs: &tch::nn::VarStore) -> Vec<(String, tch::Tensor)> {

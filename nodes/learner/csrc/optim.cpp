@@ -9,6 +9,7 @@
 #include <ATen/ATen.h>
 #include <torch/optim/rmsprop.h>
 
+#include <cmath>
 #include <cstring>
 #include <exception>
 #include <stdexcept>

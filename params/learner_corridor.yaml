@@ -5,7 +5,7 @@ learner:
     world: corridor
     episodes: 200
     learning_starts: 500
-    train_frequency: 1
+    replay_ratio: 1.0
     epsilon_decay_steps: 3000
     eval_every: 20
     eval_trials: 20

@@ -25,7 +25,7 @@ train:
   # 0.25 s per action (5.5 cm at top speed): credit reaches back further per step.
   control_period: 0.25
   learning_starts: 500
-  train_frequency: 2
+  replay_ratio: 0.5
   epsilon_start: 1.0
   epsilon_end: 0.05
   epsilon_decay_steps: 20000

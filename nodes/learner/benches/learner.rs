@@ -25,6 +25,7 @@ fn filled(buffer: &mut dyn ReplayBuffer, n: usize, rng: &mut ChaCha8Rng) {
             reward: rng.random(),
             next_observation: (0..OBS).map(|_| rng.random()).collect(),
             terminal: k % 50 == 0,
+            steps: 1,
         });
     }
 }

@@ -49,6 +49,16 @@ enum Update {
 }
 
 impl Update {
+    /// False for RMSprop, whose libtorch options fix the rate at construction.
+    fn set_lr(&mut self, lr: f64) -> bool {
+        match self {
+            Update::Adam(adam) => adam.set_lr(lr),
+            Update::Rmsprop(_) => return false,
+            Update::Sgd(sgd) => sgd.set_lr(lr),
+        }
+        true
+    }
+
     fn zero_grad(&mut self) -> Result<(), OptimError> {
         match self {
             Update::Adam(adam) => adam.zero_grad(),
@@ -103,6 +113,14 @@ pub struct AgentConfig {
     pub target_update_every: u64,
     /// τ of Polyak averaging.
     pub tau: f64,
+    /// The dueling head (Wang et al. 2016) instead of the paper's plain linear head.
+    pub dueling: bool,
+    /// n of n-step returns (1: the paper's one-step target). PER's priorities are then the
+    /// n-step TD errors.
+    pub n_step: u32,
+    /// Learning rate at the end of training, reached linearly (equal to `learning_rate`
+    /// or 0: constant). Adam and SGD only.
+    pub learning_rate_end: f64,
 }
 
 impl Default for AgentConfig {
@@ -117,6 +135,9 @@ impl Default for AgentConfig {
             target_update: TargetUpdate::Hard,
             target_update_every: 500,
             tau: 0.005,
+            dueling: false,
+            n_step: 1,
+            learning_rate_end: 0.0,
         }
     }
 }
@@ -130,11 +151,12 @@ pub struct TrainStats {
     pub td_errors: Vec<f32>,
 }
 
-/// y = r + γ (1 − terminal) · Q_target(s', a*), with a* chosen by the target net (DQN) or the
-/// online net (DDQN, eq. 3). All inputs `[B]` or `[B, A]`; returns `[B]`.
+/// y = r + γᵏ (1 − terminal) · Q_target(s', a*), with a* chosen by the target net (DQN) or
+/// the online net (DDQN, eq. 3); k = 1, or the steps an n-step reward spans (`discounts`
+/// holds γᵏ per row). All inputs `[B]` or `[B, A]`; returns `[B]`.
 pub fn td_target(
     algorithm: Algorithm,
-    gamma: f64,
+    discounts: &Tensor,
     rewards: &Tensor,
     terminals: &Tensor,
     next_q_online: &Tensor,
@@ -148,7 +170,15 @@ pub fn td_target(
             .squeeze_dim(1), // [B]
     };
     // CRUCIAL: no bootstrap past a real end (goal, collision); a timeout still bootstraps.
-    rewards + gamma * (1.0 - terminals) * next_value
+    rewards + discounts * (1.0 - terminals) * next_value
+}
+
+/// Index of the largest value (the last of equals; 0 for an empty slice).
+fn argmax(q: &[f32]) -> i64 {
+    q.iter()
+        .enumerate()
+        .max_by(|a, b| a.1.total_cmp(b.1))
+        .map_or(0, |(i, _)| i as i64)
 }
 
 pub struct Agent {
@@ -187,9 +217,10 @@ impl Agent {
         tch::manual_seed(seed as i64);
         let (obs_dim, n_actions) = (obs_dim as i64, n_actions as i64);
         let online_vars = nn::VarStore::new(device);
-        let online = QNetwork::new(&online_vars.root(), obs_dim, n_actions);
+        let dueling = config.dueling;
+        let online = QNetwork::with_head(&online_vars.root(), obs_dim, n_actions, dueling);
         let mut target_vars = nn::VarStore::new(device);
-        let target = QNetwork::new(&target_vars.root(), obs_dim, n_actions);
+        let target = QNetwork::with_head(&target_vars.root(), obs_dim, n_actions, dueling);
         target_vars.copy(&online_vars)?;
         target_vars.freeze();
         let optimizer = match config.optimizer {
@@ -236,11 +267,7 @@ impl Agent {
 
     /// The greedy action.
     pub fn greedy(&self, observation: &[f32]) -> i64 {
-        let q = self.q_values(observation);
-        q.iter()
-            .enumerate()
-            .max_by(|a, b| a.1.total_cmp(b.1))
-            .map_or(0, |(i, _)| i as i64)
+        argmax(&self.q_values(observation))
     }
 
     /// ε-greedy: a uniformly random action with probability ε, else the greedy one.
@@ -268,6 +295,13 @@ impl Agent {
         let rewards = to(&batch.rewards, &[b]); // [B]
         let terminals = to(&batch.terminals, &[b]); // [B]
         let weights = to(&batch.weights, &[b]); // [B]
+        let gamma = self.config.gamma;
+        let discounts: Vec<f32> = batch
+            .steps
+            .iter()
+            .map(|&k| gamma.powf(f64::from(k)) as f32)
+            .collect();
+        let discounts = to(&discounts, &[b]); // [B], γᵏ
 
         let target = tch::no_grad(|| {
             let next_q_target = self.target.forward(&next_observations); // [B, A]
@@ -277,7 +311,7 @@ impl Agent {
             };
             td_target(
                 self.config.algorithm,
-                self.config.gamma,
+                &discounts,
                 &rewards,
                 &terminals,
                 &next_q_online,
@@ -340,6 +374,61 @@ impl Agent {
         }
     }
 
+    /// The learning rate for training `progress` in [0, 1]: linear from `learning_rate` to
+    /// `learning_rate_end` (when that is set).
+    pub fn set_progress(&mut self, progress: f64) {
+        let c = &self.config;
+        if c.learning_rate_end > 0.0 && c.learning_rate_end != c.learning_rate {
+            let lr = c.learning_rate
+                + (c.learning_rate_end - c.learning_rate) * progress.clamp(0.0, 1.0);
+            self.optimizer.set_lr(lr);
+        }
+    }
+
+    /// Q(s, ·; θ) for a batch of observations `[n · obs_dim]`: `[n][A]`.
+    pub fn q_values_batch(&self, observations: &[f32]) -> Vec<Vec<f32>> {
+        let n = observations.len() as i64 / self.obs_dim.max(1);
+        if n == 0 {
+            return vec![];
+        }
+        tch::no_grad(|| {
+            let x = Tensor::from_slice(observations)
+                .to_device(self.device)
+                .view([n, self.obs_dim]);
+            let q = self.online.forward(&x).to_device(Device::Cpu).view([-1]); // [n·A]
+            let flat = Vec::<f32>::try_from(&q).unwrap_or_default();
+            flat.chunks(self.n_actions as usize)
+                .map(<[f32]>::to_vec)
+                .collect()
+        })
+    }
+
+    /// The greedy action of each of a batch of observations (one forward pass).
+    pub fn greedy_batch(&self, observations: &[f32]) -> Vec<i64> {
+        self.q_values_batch(observations)
+            .iter()
+            .map(|q| argmax(q))
+            .collect()
+    }
+
+    /// ε-greedy per row with one forward pass: row i draws its coin (and random action)
+    /// from `rng` in row order, so a run is the same for the same seed and batch size.
+    pub fn act_batch(&self, observations: &[f32], epsilon: f64, rng: &mut dyn RngCore) -> Vec<i64> {
+        let n = observations.len() / self.obs_dim.max(1) as usize;
+        let explore: Vec<Option<i64>> = (0..n)
+            .map(|_| (rng.random::<f64>() < epsilon).then(|| rng.random_range(0..self.n_actions)))
+            .collect();
+        if explore.iter().all(Option::is_some) {
+            return explore.into_iter().flatten().collect();
+        }
+        let greedy = self.greedy_batch(observations);
+        explore
+            .into_iter()
+            .zip(greedy)
+            .map(|(random, best)| random.unwrap_or(best))
+            .collect()
+    }
+
     fn follow_target(&mut self) {
         let (every, tau) = (self.config.target_update_every, self.config.tau);
         match self.config.target_update {
@@ -371,11 +460,11 @@ mod tests {
         let terminals = Tensor::from_slice(&[0.0f32, 1.0]);
         let next_q_online = Tensor::from_slice(&[1.0f32, 3.0, 2.0, 0.0, 0.0, 9.0]).view([2, 3]);
         let next_q_target = Tensor::from_slice(&[5.0f32, 4.0, 6.0, 7.0, 7.0, 7.0]).view([2, 3]);
-        let gamma = 0.9;
+        let gamma = Tensor::from_slice(&[0.9f32, 0.9]);
         // DQN: 1 + 0.9 · max(5, 4, 6) = 6.4; terminal row: −1.
         let dqn = td_target(
             Algorithm::Dqn,
-            gamma,
+            &gamma,
             &rewards,
             &terminals,
             &next_q_online,
@@ -384,7 +473,7 @@ mod tests {
         // DDQN: online argmax is action 1, target value 4 → 1 + 0.9 · 4 = 4.6; terminal row: −1.
         let ddqn = td_target(
             Algorithm::Ddqn,
-            gamma,
+            &gamma,
             &rewards,
             &terminals,
             &next_q_online,
@@ -422,6 +511,7 @@ mod tests {
             rewards: vec![1.0, -1.0],
             next_observations: vec![0.0; 8],
             terminals: vec![1.0, 1.0],
+            steps: vec![1.0, 1.0],
             weights: vec![1.0, 1.0],
         };
         let first = agent.train(&batch).unwrap();

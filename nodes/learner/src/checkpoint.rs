@@ -57,6 +57,9 @@ pub struct Checkpoint {
     /// Wall-clock seconds of training so far (earlier checkpoints lack it: 0).
     #[serde(default)]
     pub wall_time: f64,
+    /// Gradient steps owed (the replay ratio's fraction carried over).
+    #[serde(default)]
+    pub update_credit: f64,
     pub replay: Option<ReplayState>,
     #[serde(skip)]
     online: Option<Vec<(String, tch::Tensor)>>,
@@ -99,6 +102,7 @@ impl Checkpoint {
             rng: t.rng.clone(),
             best_success: t.best_success,
             wall_time: t.wall_time(),
+            update_credit: t.update_credit,
             replay,
             online: Some(named(&t.agent.online_vars)),
             target: Some(named(&t.agent.target_vars)),
@@ -269,7 +273,8 @@ pub fn resume(dir: &Path) -> Result<Trainer, CheckpointError> {
     trainer.rng = ckpt.rng;
     trainer.best_success = ckpt.best_success;
     trainer.wall_time_before = ckpt.wall_time;
-    if let Some(state) = ckpt.replay {
+    trainer.update_credit = ckpt.update_credit;
+    if let Some(mut state) = ckpt.replay {
         let invalid = |reason: String| CheckpointError::Invalid {
             path: dir.join("state.json"),
             field: "replay".into(),

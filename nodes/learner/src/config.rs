@@ -43,8 +43,13 @@ pub struct TrainConfig {
     pub transport: TransportKind,
     /// Seed of weights, exploration, replay sampling and episodes.
     pub seed: u64,
-    /// Training episodes.
+    /// Training budget in episodes (0: no episode limit) …
     pub episodes: u32,
+    /// … and in environment steps (0: no step limit); training stops at whichever comes first.
+    pub steps: u64,
+    /// In-process environments stepped together (one batched forward pass picks all their
+    /// actions; they feed one replay buffer). The ROS 2 transport drives one robot.
+    pub envs: u32,
     pub replay: ReplayKind,
     /// Replay capacity, transitions.
     pub buffer_size: usize,
@@ -52,8 +57,8 @@ pub struct TrainConfig {
     pub batch_size: usize,
     /// Environment steps before the first gradient step.
     pub learning_starts: u64,
-    /// Environment steps per gradient step.
-    pub train_frequency: u64,
+    /// Gradient steps per environment step (the replay ratio; 0.5 = one every second step).
+    pub replay_ratio: f64,
     /// ε at the start …
     pub epsilon_start: f64,
     /// … decaying linearly to this …
@@ -91,6 +96,8 @@ impl TrainConfig {
             transport: TransportKind::Inproc,
             seed: 0,
             episodes: 1000,
+            steps: 0,
+            envs: 1,
             replay: ReplayKind::Per,
             buffer_size: 100_000,
             per: PrioritizedConfig {
@@ -100,7 +107,7 @@ impl TrainConfig {
             },
             batch_size: 64,
             learning_starts: 500,
-            train_frequency: 2,
+            replay_ratio: 0.5,
             epsilon_start: 1.0,
             epsilon_end: 0.05,
             epsilon_decay_steps: 20_000,
@@ -155,7 +162,7 @@ impl TrainConfig {
                     ..tuned.agent.clone()
                 },
                 learning_starts: 64,
-                train_frequency: 1,
+                replay_ratio: 1.0,
                 ..tuned
             },
         }
@@ -191,7 +198,21 @@ impl TrainConfig {
                 Err(format!("parameter `{field}`: {why}"))
             }
         };
-        check(self.episodes > 0, "episodes", "must be positive")?;
+        check(
+            self.episodes > 0 || self.steps > 0,
+            "episodes",
+            "and `steps` cannot both be 0 (no budget)",
+        )?;
+        check(
+            (1..=1024).contains(&self.envs),
+            "envs",
+            "must be in 1..=1024",
+        )?;
+        check(
+            self.envs == 1 || self.transport == TransportKind::Inproc,
+            "envs",
+            "must be 1 with the ros2 transport (it drives one robot)",
+        )?;
         check(
             self.buffer_size >= self.batch_size && self.buffer_size <= 50_000_000,
             "buffer_size",
@@ -203,9 +224,26 @@ impl TrainConfig {
             "must be in 1..=65536",
         )?;
         check(
-            self.train_frequency > 0,
-            "train_frequency",
-            "must be positive",
+            self.replay_ratio.is_finite() && self.replay_ratio > 0.0 && self.replay_ratio <= 64.0,
+            "replay_ratio",
+            "must be in (0, 64] gradient steps per environment step",
+        )?;
+        check(
+            (1..=100).contains(&self.agent.n_step),
+            "agent.n_step",
+            "must be in 1..=100",
+        )?;
+        check(
+            self.agent.learning_rate_end >= 0.0 && self.agent.learning_rate_end.is_finite(),
+            "agent.learning_rate_end",
+            "must be zero (constant) or positive",
+        )?;
+        check(
+            self.agent.learning_rate_end == 0.0
+                || self.agent.learning_rate_end == self.agent.learning_rate
+                || self.agent.optimizer != crate::agent::Optimizer::Rmsprop,
+            "agent.learning_rate_end",
+            "a schedule needs Adam or SGD (libtorch's RMSprop fixes its rate)",
         )?;
         for (name, v) in [
             ("epsilon_start", self.epsilon_start),
@@ -275,21 +313,7 @@ impl TrainConfig {
             "reward.max_steps",
             "must be positive",
         )?;
-        check(
-            self.observation.sectors > 0 && self.observation.sectors <= 4096,
-            "observation.sectors",
-            "must be in 1..=4096",
-        )?;
-        check(
-            self.observation.goal_distance_scale > 0.0,
-            "observation.goal_distance_scale",
-            "must be positive",
-        )?;
-        check(
-            self.observation.range_scale >= 0.0 && self.observation.range_scale.is_finite(),
-            "observation.range_scale",
-            "must be a finite number, 0 or more",
-        )?;
+        self.observation.validate()?;
         let r = &self.ros2;
         for (name, v) in [
             ("ros2.step_timeout", r.step_timeout),

@@ -7,9 +7,7 @@ use crate::{
     agent::Agent,
     config::TrainConfig,
     env::{Outcome, StepJudge},
-    optim::OptimError,
-    replay::Transition,
-    rollout::{Driver, EpisodeResult, EpisodeSpec, RolloutError, run_episode},
+    rollout::{EpisodeResult, EpisodeSpec, RolloutError, Running},
     transport::{Transport, episode_seed},
 };
 
@@ -47,45 +45,22 @@ pub struct Trial {
     pub result: EpisodeResult,
 }
 
-struct Greedy<'a>(&'a Agent);
-
-impl Driver for Greedy<'_> {
-    fn act(&mut self, features: &[f32]) -> i64 {
-        self.0.greedy(features)
-    }
-    fn observe(&mut self, _: Transition) -> Result<(), OptimError> {
-        Ok(())
-    }
-}
-
 /// The episode seed of evaluation trial `index` for `seed`.
 pub fn trial_seed(seed: u64, index: u32) -> u64 {
     episode_seed(seed ^ EVAL_STREAM, u64::from(index))
 }
 
-/// Runs `trials` greedy episodes.
+/// Runs `trials` greedy episodes spread over `envs` (one batched forward pass a step),
+/// keeping the driven path of the first `record_paths`. Trial i is the episode of
+/// [`trial_seed`]`(seed, i)` whichever environment runs it, so the results do not depend on
+/// how many there are.
 ///
 /// # Errors
 /// The transport failed.
-pub fn evaluate(
+pub fn evaluate<T: Transport>(
     agent: &Agent,
     config: &TrainConfig,
-    transport: &mut dyn Transport,
-    trials: u32,
-    seed: u64,
-    on_trial: impl FnMut(&Trial),
-) -> Result<(EvalSummary, Vec<Trial>), RolloutError> {
-    evaluate_recording(agent, config, transport, trials, seed, 0, on_trial)
-}
-
-/// As [`evaluate`], keeping the driven path of the first `record_paths` trials.
-///
-/// # Errors
-/// The transport failed.
-pub fn evaluate_recording(
-    agent: &Agent,
-    config: &TrainConfig,
-    transport: &mut dyn Transport,
+    envs: &mut [T],
     trials: u32,
     seed: u64,
     record_paths: u32,
@@ -94,24 +69,54 @@ pub fn evaluate_recording(
     let judge = StepJudge {
         config: config.reward.clone(),
     };
+    let spec = |index: u32| EpisodeSpec {
+        observation: &config.observation,
+        actions: &config.actions,
+        judge: &judge,
+        record_path: index < record_paths,
+        n_step: 1,
+        gamma: config.agent.gamma,
+    };
     let mut all = Vec::with_capacity(trials as usize);
-    for index in 0..trials {
-        let spec = EpisodeSpec {
-            observation: &config.observation,
-            actions: &config.actions,
-            judge: &judge,
-            record_path: index < record_paths,
-        };
-        let s = trial_seed(seed, index);
-        let result = run_episode(transport, &spec, s, None, &mut Greedy(agent))?;
-        let trial = Trial {
-            index,
-            seed: s,
-            result,
-        };
-        on_trial(&trial);
-        all.push(trial);
+    let mut slots: Vec<Option<Running>> = envs.iter().map(|_| None).collect();
+    let mut next = 0;
+    let mut features = Vec::new();
+    let mut ignore =
+        |_: crate::replay::Transition| -> Result<(), crate::optim::OptimError> { Ok(()) };
+    loop {
+        for (slot, env) in slots.iter_mut().zip(envs.iter_mut()) {
+            if slot.is_none() && next < trials {
+                let s = trial_seed(seed, next);
+                *slot = Some(Running::start(env, &spec(next), next, s, None)?);
+                next += 1;
+            }
+        }
+        if slots.iter().all(Option::is_none) {
+            break;
+        }
+        features.clear();
+        for running in slots.iter().flatten() {
+            features.extend_from_slice(running.features());
+        }
+        let mut actions = agent.greedy_batch(&features).into_iter();
+        for (slot, env) in slots.iter_mut().zip(envs.iter_mut()) {
+            let Some(running) = slot.as_mut() else {
+                continue;
+            };
+            let action = actions.next().unwrap_or(0);
+            if let Some(result) = running.step(env, &spec(running.index), action, &mut ignore)? {
+                let trial = Trial {
+                    index: running.index,
+                    seed: running.seed,
+                    result,
+                };
+                on_trial(&trial);
+                all.push(trial);
+                *slot = None;
+            }
+        }
     }
+    all.sort_by_key(|t| t.index);
     Ok((summarize(&all, seed, &config.world), all))
 }
 

@@ -3,12 +3,14 @@
 //! Markov decision process. The `learner` node calls this library.
 
 pub mod agent;
+pub mod baseline;
 pub mod checkpoint;
 pub mod config;
 pub mod drive;
 pub mod env;
 pub mod eval;
 pub mod experiment;
+pub mod failures;
 pub mod optim;
 pub mod q_network;
 pub mod replay;

@@ -40,6 +40,57 @@ enum Command {
     Drive(DriveArgs),
     /// Reproduce the paper's Table II and Fig. 3: every method × world × seed, in-process.
     Experiment(ExperimentArgs),
+    /// The classical baseline (A* + dynamic-window follower) on the same trials as `eval`.
+    Baseline(BaselineArgs),
+}
+
+#[derive(Debug, Args)]
+struct BaselineArgs {
+    /// Base settings (reward and termination rules, action table) as for `train`.
+    #[arg(long, value_enum, default_value = "tuned")]
+    profile: Profile,
+    #[arg(long)]
+    world: Option<String>,
+    #[arg(long, default_value_t = 100)]
+    trials: u32,
+    /// Seed of the trial start/goal pairs (as `eval --seed`).
+    #[arg(long, default_value_t = 12345)]
+    seed: u64,
+    /// Keep the driven path of the first N trials.
+    #[arg(long, default_value_t = 0)]
+    record_paths: u32,
+    /// Where to write the JSON results.
+    #[arg(long, default_value = "runs/baseline.json")]
+    output: PathBuf,
+}
+
+fn baseline(setup: &NodeSetup, args: BaselineArgs) -> Result<()> {
+    let mut params = setup.params.clone();
+    if let Some(w) = &args.world {
+        params.set_override("world", &serde_yaml_ng::to_string(w)?)?;
+    }
+    let config = TrainConfig::from_params(args.profile, &params).map_err(anyhow::Error::msg)?;
+    let mut env = InProc::for_config(&config)?;
+    let world = env.simulator().world().clone();
+    let (summary, trials) = learner::baseline::evaluate(
+        &world,
+        &config,
+        &mut env,
+        args.trials,
+        args.seed,
+        args.record_paths,
+    )?;
+    let json = serde_json::json!({ "summary": summary, "trials": trials });
+    if let Some(dir) = args.output.parent() {
+        std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+    }
+    checkpoint::write_atomic(
+        &args.output,
+        serde_json::to_string_pretty(&json)?.as_bytes(),
+    )?;
+    print!("{}", summary.table());
+    println!("results: {}", args.output.display());
+    Ok(())
 }
 
 #[derive(Debug, Args)]
@@ -76,6 +127,12 @@ struct TrainArgs {
     replay: Option<ReplayKind>,
     #[arg(long)]
     episodes: Option<u32>,
+    /// Budget in environment steps (0: by episodes alone).
+    #[arg(long)]
+    steps: Option<u64>,
+    /// In-process environments stepped together.
+    #[arg(long)]
+    envs: Option<u32>,
     #[arg(long)]
     seed: Option<u64>,
     /// Run directory.
@@ -108,6 +165,13 @@ struct EvalArgs {
     /// Run the trials in-process or over ROS 2 (a lockstep simulator on the domain).
     #[arg(long, value_enum, default_value = "inproc")]
     transport: TransportKind,
+    /// Keep the driven path of the first N trials in the results (for plots and reports).
+    #[arg(long, default_value_t = 0)]
+    record_paths: u32,
+    /// Write a failure report (failures.md, .json, .png: every collision and timeout on the
+    /// map, and the collision rule checked against exact geometry) into this directory.
+    #[arg(long)]
+    report: Option<PathBuf>,
 }
 
 #[derive(Debug, Args)]
@@ -202,7 +266,7 @@ fn progress_bar(len: u64, what: &str) -> indicatif::ProgressBar {
         let bar = indicatif::ProgressBar::new(len);
         bar.set_style(
             indicatif::ProgressStyle::with_template(
-                "{prefix} [{elapsed_precise}] {wide_bar} {pos}/{len} {msg}",
+                "{prefix} [{elapsed_precise}] {wide_bar} {pos}/{len} ETA {eta} {msg}",
             )
             .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
         );
@@ -213,14 +277,18 @@ fn progress_bar(len: u64, what: &str) -> indicatif::ProgressBar {
     }
 }
 
+/// `config.envs` in-process simulators, or the one ROS 2 robot.
 fn connect(
     setup: &NodeSetup,
     config: &TrainConfig,
     kind: TransportKind,
-) -> Result<Box<dyn Transport>> {
+) -> Result<Vec<Box<dyn Transport>>> {
     Ok(match kind {
-        TransportKind::Inproc => Box::new(InProc::for_config(config)?),
-        TransportKind::Ros2 => Box::new(
+        TransportKind::Inproc => InProc::many_for_config(config)?
+            .into_iter()
+            .map(|env| Box::new(env) as Box<dyn Transport>)
+            .collect(),
+        TransportKind::Ros2 => vec![Box::new(
             Ros2::new(
                 setup.domain_id,
                 &setup.names,
@@ -228,7 +296,7 @@ fn connect(
                 config.control_period,
             )
             .context("connecting over ROS 2")?,
-        ),
+        )],
     })
 }
 
@@ -257,6 +325,8 @@ fn train(setup: &NodeSetup, args: TrainArgs) -> Result<()> {
         set("agent.algorithm", args.algorithm.map(|v| yaml(&v)))?;
         set("replay", args.replay.map(|v| yaml(&v)))?;
         set("episodes", args.episodes.map(|v| v.to_string()))?;
+        set("steps", args.steps.map(|v| v.to_string()))?;
+        set("envs", args.envs.map(|v| v.to_string()))?;
         set("seed", args.seed.map(|v| v.to_string()))?;
         let config = TrainConfig::from_params(args.profile, &params).map_err(anyhow::Error::msg)?;
         if args.print_config {
@@ -273,23 +343,45 @@ fn train(setup: &NodeSetup, args: TrainArgs) -> Result<()> {
         serde_yaml_ng::to_string(&config)?.as_bytes(),
     )?;
     tracing::info!("configuration:\n{}", serde_yaml_ng::to_string(&config)?);
-    let mut transport = connect(setup, &config, config.transport)?;
-    let bar = progress_bar(u64::from(config.episodes), "train");
-    bar.set_position(u64::from(trainer.episode));
+    let mut envs = connect(setup, &config, config.transport)?;
+    // The bar runs over the budget that binds: environment steps if set, else episodes.
+    let by_steps = config.steps > 0;
+    let bar = progress_bar(
+        if by_steps {
+            config.steps
+        } else {
+            u64::from(config.episodes)
+        },
+        "train",
+    );
+    bar.set_position(if by_steps {
+        trainer.env_steps
+    } else {
+        u64::from(trainer.episode)
+    });
     let started = std::time::Instant::now();
     let mut recent = std::collections::VecDeque::new();
-    trainer.train(transport.as_mut(), &args.output, |m| {
+    let mut finished = trainer.episode;
+    trainer.train(&mut envs, &args.output, |m| {
         recent.push_back(m.outcome == learner::env::Outcome::Goal);
         if recent.len() > 50 {
             recent.pop_front();
         }
+        finished += 1;
         let rate = 100.0 * recent.iter().filter(|x| **x).count() as f64 / recent.len() as f64;
-        bar.inc(1);
-        bar.set_message(format!("success(50) {rate:.0}%  ε {:.2}", m.epsilon));
+        bar.set_position(if by_steps {
+            m.env_steps
+        } else {
+            u64::from(finished)
+        });
+        bar.set_message(format!(
+            "episode {finished}  success(50) {rate:.0}%  ε {:.2}",
+            m.epsilon
+        ));
         if !bar.is_hidden() {
             return;
         }
-        if m.episode % 25 == 0 || m.episode + 1 == config.episodes {
+        if finished % 25 == 0 || finished == config.episodes {
             tracing::info!(episode = m.episode, outcome = ?m.outcome, ret = format!("{:.1}", m.episode_return), success_last_50 = format!("{rate:.0}%"), epsilon = format!("{:.2}", m.epsilon), steps = m.env_steps, "train");
         }
     })?;
@@ -312,17 +404,42 @@ fn evaluate(setup: &NodeSetup, args: EvalArgs) -> Result<()> {
         config.world = w;
     }
     tch::set_num_threads(config.threads);
-    let mut transport = connect(setup, &config, args.transport)?;
+    let mut envs = connect(setup, &config, args.transport)?;
     let bar = progress_bar(u64::from(args.trials), "eval");
     let (summary, trials) = eval::evaluate(
         &agent,
         &config,
-        transport.as_mut(),
+        &mut envs,
         args.trials,
         args.seed,
+        if args.report.is_some() {
+            args.trials
+        } else {
+            args.record_paths
+        },
         |_| bar.inc(1),
     )?;
     bar.finish_and_clear();
+    if let Some(dir) = &args.report {
+        let world = sim_stub::World::from_file(&sim_stub::world_path(&config.world))
+            .with_context(|| format!("world {:?} (the report needs its map)", config.world))?;
+        let report = learner::failures::FailureReport::new(&world, &config, &trials);
+        let title = format!("{} on `{}`", args.checkpoint.display(), config.world);
+        report
+            .write(dir, &title, &config.world, &trials)
+            .map_err(anyhow::Error::msg)?;
+        println!(
+            "failure report: {} ({} collisions, {} timeouts; collision rule {})",
+            dir.join("failures.md").display(),
+            report.collisions,
+            report.timeouts,
+            if report.rule_agrees() {
+                "agrees with contact"
+            } else {
+                "DISAGREES with contact"
+            }
+        );
+    }
     let out = args
         .output
         .unwrap_or_else(|| args.checkpoint.with_file_name("eval.json"));
@@ -365,6 +482,31 @@ fn experiment(args: ExperimentArgs) -> Result<()> {
     })?;
     bar.finish_and_clear();
 
+    // The classical row: the same evaluation pairs, reward rules and action table.
+    let mut baselines = vec![];
+    if config.baseline {
+        for world in &config.worlds {
+            let id = experiment::RunId {
+                world: world.clone(),
+                method: Method::DdqnPer,
+                seed: config.first_seed,
+                variant: String::new(),
+            };
+            let train = experiment::train_config(&config, &id).map_err(anyhow::Error::msg)?;
+            let mut env = InProc::for_config(&train)?;
+            let map = env.simulator().world().clone();
+            let (summary, _) = learner::baseline::evaluate(
+                &map,
+                &train,
+                &mut env,
+                config.eval_trials,
+                config.eval_seed,
+                0,
+            )?;
+            tracing::info!(world, success = summary.success_rate, "classical baseline");
+            baselines.push(summary);
+        }
+    }
     let command = std::env::args().collect::<Vec<_>>().join(" ");
     let report = report::summarize(
         &config,
@@ -373,6 +515,7 @@ fn experiment(args: ExperimentArgs) -> Result<()> {
         revision,
         chrono::Utc::now().format("%Y-%m-%d %H:%M UTC").to_string(),
         started.elapsed().as_secs_f64(),
+        baselines,
     );
     checkpoint::write_atomic(
         &output.join("results.json"),
@@ -393,7 +536,7 @@ fn experiment(args: ExperimentArgs) -> Result<()> {
         if let Some(run) = report
             .runs
             .iter()
-            .find(|r| r.id.world == *world && r.id.method == method)
+            .find(|r| r.id.world == *world && r.id.method == method && r.id.variant.is_empty())
         {
             let traj = format!("trajectories_{key}.png");
             plots::trajectories(&output.join(&traj), run).map_err(anyhow::Error::msg)?;
@@ -405,7 +548,11 @@ fn experiment(args: ExperimentArgs) -> Result<()> {
     if let Some(best) = report
         .runs
         .iter()
-        .filter(|r| r.id.method == Method::DdqnPer && Some(&r.id.world) == config.worlds.first())
+        .filter(|r| {
+            r.id.method == Method::DdqnPer
+                && r.id.variant.is_empty()
+                && Some(&r.id.world) == config.worlds.first()
+        })
         .max_by(|a, b| a.summary.success_rate.total_cmp(&b.summary.success_rate))
     {
         let from = best.id.dir(&runs_dir).join(&best.policy);
@@ -480,6 +627,7 @@ fn main() -> Result<()> {
     match cli.command {
         Command::Train(args) => train(&setup, args),
         Command::Eval(args) => evaluate(&setup, args),
+        Command::Baseline(args) => baseline(&setup, args),
         Command::Q(args) => q_values(args),
         Command::Drive(args) => drive(&setup, args),
         Command::Experiment(args) => experiment(args),

@@ -1,7 +1,8 @@
 //! The paper's Q-network (Sec. II-A): two fully connected layers of 512 with ReLU, then a
-//! linear head with one Q-value per discrete action.
+//! linear head with one Q-value per discrete action; optionally the dueling head of Wang et
+//! al. 2016, Q(s, a) = V(s) + A(s, a) − mean_a' A(s, a').
 
-use tch::{Device, Tensor, nn, nn::Module};
+use tch::{Device, Kind, Tensor, nn, nn::Module};
 
 /// Hidden width of both fully connected layers (paper: "two FC layers of size 512").
 pub const HIDDEN: i64 = 512;
@@ -9,7 +10,12 @@ pub const HIDDEN: i64 = 512;
 /// Q(s, ·; θ): observation `[B, obs_dim]` → action values `[B, n_actions]`.
 #[derive(Debug)]
 pub struct QNetwork {
-    net: nn::Sequential,
+    fc1: nn::Linear,
+    fc2: nn::Linear,
+    /// Q(s, ·), or A(s, ·) with the dueling head.
+    head: nn::Linear,
+    /// V(s) of the dueling head.
+    value: Option<nn::Linear>,
     obs_dim: i64,
     n_actions: i64,
 }
@@ -17,24 +23,18 @@ pub struct QNetwork {
 impl QNetwork {
     /// Builds the layers under `path` (whose var store holds θ).
     pub fn new(path: &nn::Path, obs_dim: i64, n_actions: i64) -> Self {
-        let net = nn::seq()
-            .add(nn::linear(
-                path / "fc1",
-                obs_dim,
-                HIDDEN,
-                Default::default(),
-            ))
-            .add_fn(|x| x.relu())
-            .add(nn::linear(path / "fc2", HIDDEN, HIDDEN, Default::default()))
-            .add_fn(|x| x.relu())
-            .add(nn::linear(
-                path / "head",
-                HIDDEN,
-                n_actions,
-                Default::default(),
-            ));
+        Self::with_head(path, obs_dim, n_actions, false)
+    }
+
+    /// As [`QNetwork::new`], with the dueling head when `dueling`.
+    pub fn with_head(path: &nn::Path, obs_dim: i64, n_actions: i64, dueling: bool) -> Self {
+        let linear =
+            |name: &str, from: i64, to: i64| nn::linear(path / name, from, to, Default::default());
         Self {
-            net,
+            fc1: linear("fc1", obs_dim, HIDDEN),
+            fc2: linear("fc2", HIDDEN, HIDDEN),
+            head: linear("head", HIDDEN, n_actions),
+            value: dueling.then(|| linear("value", HIDDEN, 1)),
             obs_dim,
             n_actions,
         }
@@ -51,7 +51,13 @@ impl QNetwork {
 
 impl Module for QNetwork {
     fn forward(&self, observations: &Tensor) -> Tensor {
-        self.net.forward(observations) // [B, n_actions]
+        let hidden = observations.apply(&self.fc1).relu().apply(&self.fc2).relu(); // [B, 512]
+        let head = hidden.apply(&self.head); // [B, A]
+        match &self.value {
+            None => head,
+            // Dueling: V(s) + A(s, a) − mean_a' A(s, a'), so V and A stay identifiable.
+            Some(value) => hidden.apply(value) + &head - head.mean_dim(1, true, Kind::Float),
+        }
     }
 }
 
@@ -63,7 +69,7 @@ pub fn default_device() -> Device {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use tch::{Kind, nn::OptimizerConfig};
+    use tch::nn::OptimizerConfig;
 
     #[test]
     fn forward_and_backward_on_cpu_change_the_prediction() {
@@ -97,5 +103,24 @@ mod tests {
         for v in vs.trainable_variables() {
             assert!(v.grad().defined());
         }
+    }
+
+    #[test]
+    fn dueling_q_is_value_plus_centred_advantage() {
+        tch::manual_seed(3);
+        let vs = nn::VarStore::new(Device::Cpu);
+        let q = QNetwork::with_head(&vs.root(), 5, 4, true);
+        assert_eq!(vs.variables().len(), 8);
+        let x = Tensor::randn([3, 5], (Kind::Float, Device::Cpu));
+        let out = q.forward(&x); // [3, 4]
+        assert_eq!(out.size(), vec![3, 4]);
+        // mean_a Q(s, a) = V(s) exactly.
+        let hidden = x.apply(&q.fc1).relu().apply(&q.fc2).relu();
+        let v = hidden.apply(q.value.as_ref().unwrap()).squeeze_dim(1);
+        let gap = (out.mean_dim(1, false, Kind::Float) - v)
+            .abs()
+            .max()
+            .double_value(&[]);
+        assert!(gap < 1e-5, "{gap}");
     }
 }

@@ -1,4 +1,7 @@
-//! One episode: observe, act, step, judge, until goal, collision or timeout.
+//! Episodes: observe, act, step, judge, until goal, collision or timeout — on one
+//! environment or on N at once ([`Rollout`]), emitting one- or n-step transitions.
+
+use std::collections::VecDeque;
 
 use pernav_msgs::geometry_msgs::Point;
 
@@ -16,6 +19,9 @@ pub struct EpisodeSpec<'a> {
     pub judge: &'a StepJudge,
     /// Keep the robot's positions and the goal in the result (for drawing trajectories).
     pub record_path: bool,
+    /// n of n-step returns (1: one-step transitions) and the γ that discounts them.
+    pub n_step: u32,
+    pub gamma: f64,
 }
 
 /// How an episode went.
@@ -34,6 +40,12 @@ pub struct EpisodeResult {
     pub path: Vec<[f64; 2]>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub goal: Option<[f64; 2]>,
+    /// At the end: the robot's forward and angular speed (from odometry) and the smallest
+    /// scan range, for failure reports.
+    #[serde(default)]
+    pub final_speed: [f64; 2],
+    #[serde(default)]
+    pub final_min_range: f64,
 }
 
 fn observe(
@@ -63,6 +75,147 @@ pub trait Driver {
     fn observe(&mut self, transition: Transition) -> Result<(), OptimError>;
 }
 
+/// One episode in flight.
+pub struct Running {
+    /// Which episode of the run this is (its seed's index).
+    pub index: u32,
+    pub seed: u64,
+    goal: Point,
+    observation: Observation,
+    /// The latest scan and odometry (classical baselines steer on them).
+    sensed: Sensed,
+    position: Point,
+    started: i64,
+    result: EpisodeResult,
+    /// (s, a, r) not yet long enough for an n-step transition, oldest first.
+    pending: VecDeque<(Vec<f32>, i64, f64)>,
+}
+
+impl Running {
+    /// Starts from a reset to the episode of `seed`, or from `start` (an episode another
+    /// node began, which the learner follows).
+    ///
+    /// # Errors
+    /// The transport failed, or its first observation is unusable.
+    pub fn start(
+        transport: &mut dyn Transport,
+        spec: &EpisodeSpec,
+        index: u32,
+        seed: u64,
+        start: Option<(Sensed, Point)>,
+    ) -> Result<Self, TransportError> {
+        let (sensed, goal) = match start {
+            Some(start) => start,
+            None => transport.reset(seed)?,
+        };
+        let observation = observe(&sensed, goal, spec.observation)?;
+        let position = sensed.odom.pose.pose.position;
+        let mut result = EpisodeResult {
+            goal: Some([goal.x, goal.y]),
+            ..EpisodeResult::default()
+        };
+        if spec.record_path {
+            result.path.push([position.x, position.y]);
+        }
+        Ok(Self {
+            index,
+            seed,
+            goal,
+            observation,
+            position,
+            started: sensed.odom.header.stamp.to_nanos(),
+            sensed,
+            result,
+            pending: VecDeque::new(),
+        })
+    }
+
+    /// The network input of the current state.
+    pub fn features(&self) -> &[f32] {
+        &self.observation.features
+    }
+
+    /// The current scan and odometry.
+    pub fn sensed(&self) -> &Sensed {
+        &self.sensed
+    }
+
+    pub fn goal(&self) -> Point {
+        self.goal
+    }
+
+    /// Applies `action`, judges the step and hands finished transitions to `emit`; returns
+    /// the result when the episode ended.
+    ///
+    /// # Errors
+    /// The transport failed or gave an unusable observation, or `emit` failed.
+    pub fn step(
+        &mut self,
+        transport: &mut dyn Transport,
+        spec: &EpisodeSpec,
+        action: i64,
+        emit: &mut dyn FnMut(Transition) -> Result<(), OptimError>,
+    ) -> Result<Option<EpisodeResult>, RolloutError> {
+        let sensed = transport.step(&spec.actions.twist(action))?;
+        let next = observe(&sensed, self.goal, spec.observation)?;
+        let result = &mut self.result;
+        result.steps += 1;
+        let (reward, outcome) = spec.judge.judge(&self.observation, &next, result.steps);
+        result.episode_return += reward;
+        let p = sensed.odom.pose.pose.position;
+        result.path_length += (p.x - self.position.x).hypot(p.y - self.position.y);
+        self.position = p;
+        if spec.record_path {
+            result.path.push([p.x, p.y]);
+        }
+        let observation = std::mem::replace(&mut self.observation, next);
+        self.pending
+            .push_back((observation.features, action, reward));
+        let n = spec.n_step.max(1) as usize;
+        if outcome.is_done() {
+            // Every pending state gets the rest of the episode as its return; only a real
+            // end (goal, collision) stops the bootstrap, a timeout still bootstraps from s_T.
+            while !self.pending.is_empty() {
+                emit(self.n_step_transition(spec.gamma, outcome.is_terminal()))?;
+            }
+            let twist = &sensed.odom.twist.twist;
+            let result = &mut self.result;
+            result.final_speed = [twist.linear.x, twist.angular.z];
+            result.final_min_range = self.observation.min_range;
+            result.outcome = Some(outcome);
+            // Sim time from the stamps: in realtime a step is not exactly one period.
+            result.time = (sensed.odom.header.stamp.to_nanos() - self.started) as f64 * 1e-9;
+            self.sensed = sensed;
+            return Ok(Some(std::mem::take(&mut self.result)));
+        }
+        self.sensed = sensed;
+        if self.pending.len() == n {
+            emit(self.n_step_transition(spec.gamma, false))?;
+        }
+        Ok(None)
+    }
+
+    /// Pops the oldest pending (s, a): R = Σ_k γᵏ r_k over what is pending, next state the
+    /// current one, k steps for the bootstrap's γᵏ.
+    fn n_step_transition(&mut self, gamma: f64, terminal: bool) -> Transition {
+        let steps = self.pending.len() as u32;
+        let reward = self
+            .pending
+            .iter()
+            .rev()
+            .fold(0.0, |acc, (_, _, r)| r + gamma * acc);
+        let (observation, action, _) = self.pending.pop_front().unwrap_or_default();
+        Transition {
+            observation,
+            action,
+            reward: reward as f32,
+            next_observation: self.observation.features.clone(),
+            terminal,
+            steps,
+        }
+    }
+}
+
 /// Runs one episode with `driver` choosing actions and seeing each transition. It starts
 /// with a reset to the episode of `episode_seed`, or from `start` (an episode another node
 /// began, which the learner follows).
@@ -76,45 +229,11 @@ pub fn run_episode(
     start: Option<(Sensed, Point)>,
     driver: &mut dyn Driver,
 ) -> Result<EpisodeResult, RolloutError> {
-    let (sensed, goal) = match start {
-        Some(start) => start,
-        None => transport.reset(episode_seed)?,
-    };
-    let mut observation = observe(&sensed, goal, spec.observation)?;
-    let mut position = sensed.odom.pose.pose.position;
-    let started = sensed.odom.header.stamp.to_nanos();
-    let mut result = EpisodeResult {
-        goal: Some([goal.x, goal.y]),
-        ..EpisodeResult::default()
-    };
-    if spec.record_path {
-        result.path.push([position.x, position.y]);
-    }
+    let mut running = Running::start(transport, spec, 0, episode_seed, start)?;
     loop {
-        let action = driver.act(&observation.features);
-        let sensed = transport.step(&spec.actions.twist(action))?;
-        let next = observe(&sensed, goal, spec.observation)?;
-        result.steps += 1;
-        let (reward, outcome) = spec.judge.judge(&observation, &next, result.steps);
-        result.episode_return += reward;
-        let p = sensed.odom.pose.pose.position;
-        result.path_length += (p.x - position.x).hypot(p.y - position.y);
-        position = p;
-        if spec.record_path {
-            result.path.push([p.x, p.y]);
-        }
-        driver.observe(Transition {
-            observation: std::mem::take(&mut observation.features),
-            action,
-            reward: reward as f32,
-            next_observation: next.features.clone(),
-            terminal: outcome.is_terminal(),
-        })?;
-        observation = next;
-        if outcome.is_done() {
-            result.outcome = Some(outcome);
-            // Sim time from the stamps: in realtime a step is not exactly one period.
-            result.time = (sensed.odom.header.stamp.to_nanos() - started) as f64 * 1e-9;
+        let action = driver.act(running.features());
+        let mut emit = |t: Transition| driver.observe(t);
+        if let Some(result) = running.step(transport, spec, action, &mut emit)? {
             return Ok(result);
         }
     }

@@ -1,9 +1,11 @@
-//! The training loop (CleanRL's dqn.py, top to bottom): ε-greedy acting, replay, one
-//! gradient step every `train_frequency` environment steps, per-episode metrics,
+//! The training loop (CleanRL's dqn.py, top to bottom): N environments stepped together
+//! with ε-greedy actions from one forward pass, one- or n-step transitions into one replay
+//! buffer, `replay_ratio` gradient steps per environment step, per-episode metrics,
 //! checkpoints with full resume.
 
 use std::path::{Path, PathBuf};
 
+use pernav_msgs::geometry_msgs::Point;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
@@ -14,8 +16,8 @@ use crate::{
     config::{ReplayKind, TrainConfig},
     env::{Outcome, StepJudge},
     replay::{Prioritized, ReplayBuffer, Transition, Uniform},
-    rollout::{Driver, EpisodeSpec, RolloutError, run_episode},
-    transport::{Transport, TransportError, episode_seed},
+    rollout::{EpisodeResult, EpisodeSpec, RolloutError, Running},
+    transport::{Sensed, Transport, TransportError, episode_seed},
 };
 
 /// One row of `metrics.csv`.
@@ -67,6 +69,8 @@ pub struct Trainer {
     pub best_success: f64,
     /// Wall-clock training seconds of earlier processes (a resumed run).
     pub wall_time_before: f64,
+    /// Gradient steps owed (`replay_ratio` accrues per environment step).
+    pub update_credit: f64,
     clock: std::time::Instant,
     // Per-episode accumulators.
     losses: Vec<f64>,
@@ -106,6 +110,7 @@ impl Trainer {
             env_steps: 0,
             best_success: -1.0,
             wall_time_before: 0.0,
+            update_credit: 0.0,
             clock: std::time::Instant::now(),
             losses: vec![],
             qs: vec![],
@@ -122,114 +127,59 @@ impl Trainer {
         self.replay.priorities()
     }
 
-    /// Training progress in [0, 1] (drives β annealing).
+    /// Training progress in [0, 1] (drives β annealing and the learning-rate schedule):
+    /// the further along of the episode and the environment-step budgets.
     pub fn progress(&self) -> f64 {
-        f64::from(self.episode) / f64::from(self.config.episodes)
+        let c = &self.config;
+        let by_episodes = if c.episodes > 0 {
+            f64::from(self.episode) / f64::from(c.episodes)
+        } else {
+            0.0
+        };
+        let by_steps = if c.steps > 0 {
+            self.env_steps as f64 / c.steps as f64
+        } else {
+            0.0
+        };
+        by_episodes.max(by_steps).min(1.0)
     }
 
     pub fn beta(&self) -> f64 {
         match self.config.replay {
-            ReplayKind::Per => {
-                self.config.per.beta_start + (1.0 - self.config.per.beta_start) * self.progress()
-            }
+            ReplayKind::Per => self.config.per.beta(self.progress()),
             ReplayKind::Uniform => 0.0,
         }
     }
 
-    /// Runs one training episode and returns its metrics.
-    ///
-    /// # Errors
-    /// The transport failed.
-    pub fn run_one(&mut self, transport: &mut dyn Transport) -> Result<EpisodeMetrics, TrainError> {
-        let judge = StepJudge {
-            config: self.config.reward.clone(),
-        };
-        let observation = self.config.observation.clone();
-        let actions = self.config.actions.clone();
-        let spec = EpisodeSpec {
-            observation: &observation,
-            actions: &actions,
-            judge: &judge,
-            record_path: false,
-        };
-        let seed = episode_seed(self.config.seed, u64::from(self.episode));
-        let epsilon_at_start = self.config.epsilon(self.env_steps);
-        self.losses.clear();
-        self.qs.clear();
-        // A restarted simulator ends the episode; its transitions so far were real, the
-        // rest never happened, so the same episode starts over. An episode started by
-        // another node replaces this one: the learner follows it from its first state.
-        let mut start = None;
-        let result = loop {
-            match run_episode(transport, &spec, seed, start.take(), self) {
-                Err(RolloutError::Transport(TransportError::Restarted)) => tracing::warn!(
-                    episode = self.episode,
-                    "simulator restarted; running the episode again"
-                ),
-                Err(RolloutError::Transport(TransportError::Interrupted(why))) => {
-                    tracing::warn!(episode = self.episode, "{why}; running the episode again")
-                }
-                Err(RolloutError::Transport(TransportError::EpisodeChanged(changed))) => {
-                    let goal = changed.1;
-                    tracing::warn!(
-                        episode = self.episode,
-                        goal_x = goal.x,
-                        goal_y = goal.y,
-                        "another node started a new episode; following it"
-                    );
-                    start = Some(*changed);
-                }
-                other => break other?,
-            }
-        };
-        let mean = |v: &[f64]| {
-            if v.is_empty() {
-                f64::NAN
-            } else {
-                v.iter().sum::<f64>() / v.len() as f64
-            }
-        };
-        let metrics = EpisodeMetrics {
-            episode: self.episode,
-            episode_return: result.episode_return,
-            steps: result.steps,
-            outcome: result.outcome.unwrap_or(Outcome::Timeout),
-            epsilon: epsilon_at_start,
-            beta: self.beta(),
-            loss: mean(&self.losses),
-            mean_q: mean(&self.qs),
-            env_steps: self.env_steps,
-            updates: self.agent.updates,
-            sim_time: result.time,
-            path_length: result.path_length,
-            goal_x: result.goal.map_or(f64::NAN, |g| g[0]),
-            goal_y: result.goal.map_or(f64::NAN, |g| g[1]),
-        };
-        self.episode += 1;
-        Ok(metrics)
+    /// Whether the budget (episodes or environment steps, whichever comes first) is spent.
+    pub fn finished(&self) -> bool {
+        let c = &self.config;
+        (c.episodes > 0 && self.episode >= c.episodes) || (c.steps > 0 && self.env_steps >= c.steps)
     }
 
-    /// Trains until `config.episodes`, appending to `dir/metrics.csv` and checkpointing to
-    /// `dir/checkpoint` every `checkpoint_every` episodes and at the end.
+    /// Trains until the budget is spent, appending to `dir/metrics.csv` and checkpointing to
+    /// `dir/checkpoint` every `checkpoint_every` episodes and at the end. `envs` are stepped
+    /// together: one batched forward pass picks all their actions.
     ///
     /// # Errors
     /// Transport, checkpoint or metrics-file failures.
-    pub fn train(
+    pub fn train<T: Transport>(
         &mut self,
-        transport: &mut dyn Transport,
+        envs: &mut [T],
         dir: &Path,
         on_episode: impl FnMut(&EpisodeMetrics),
     ) -> Result<(), TrainError> {
-        self.train_until(transport, dir, self.config.episodes, on_episode)
+        self.train_until(envs, dir, u32::MAX, on_episode)
     }
 
-    /// As [`Trainer::train`], stopping after episode `stop` (as an interrupted run would).
+    /// As [`Trainer::train`], stopping after `stop` finished episodes (as an interrupted run
+    /// would).
     ///
     /// # Errors
     /// As [`Trainer::train`].
-    pub fn train_until(
+    pub fn train_until<T: Transport>(
         &mut self,
-        transport: &mut dyn Transport,
+        envs: &mut [T],
         dir: &Path,
         stop: u32,
         mut on_episode: impl FnMut(&EpisodeMetrics),
@@ -257,39 +207,199 @@ impl Trainer {
         let mut writer = csv::WriterBuilder::new()
             .has_headers(fresh)
             .from_writer(file);
-        while self.episode < self.config.episodes.min(stop) {
-            let m = self.run_one(transport)?;
-            writer.serialize(&m).map_err(|e| metrics_err(&e))?;
-            writer.flush().map_err(|e| metrics_err(&e))?;
-            on_episode(&m);
-            let every = self.config.checkpoint_every;
-            if (every > 0 && self.episode.is_multiple_of(every))
-                || self.episode == self.config.episodes
-            {
-                checkpoint::save(&dir.join("checkpoint"), &Checkpoint::capture(self)?)?;
+
+        let judge = StepJudge {
+            config: self.config.reward.clone(),
+        };
+        let observation = self.config.observation.clone();
+        let actions = self.config.actions.clone();
+        let spec = EpisodeSpec {
+            observation: &observation,
+            actions: &actions,
+            judge: &judge,
+            record_path: false,
+            n_step: self.config.agent.n_step,
+            gamma: self.config.agent.gamma,
+        };
+        // Episodes in flight, one slot per environment, with ε at their start; episode
+        // indices (and so seeds) are handed out in slot order.
+        let mut slots: Vec<Option<(Running, f64)>> = envs.iter().map(|_| None).collect();
+        let mut next_episode = self.episode;
+        let mut features = Vec::new();
+        while !self.finished() && self.episode < stop {
+            for (slot, env) in slots.iter_mut().zip(envs.iter_mut()) {
+                if slot.is_none() {
+                    let index = next_episode;
+                    next_episode += 1;
+                    let running = self.start_episode(env, &spec, index, None)?;
+                    *slot = Some((running, self.config.epsilon(self.env_steps)));
+                }
             }
-            let every = self.config.eval_every;
-            if every > 0
-                && (self.episode.is_multiple_of(every) || self.episode == self.config.episodes)
-            {
-                self.validate(transport, dir)?;
+            // One forward pass for every environment's action, ε-greedy per environment.
+            features.clear();
+            for (running, _) in slots.iter().flatten() {
+                features.extend_from_slice(running.features());
+            }
+            let epsilon = self.config.epsilon(self.env_steps);
+            let chosen = self.agent.act_batch(&features, epsilon, &mut self.rng);
+            let mut ended = vec![];
+            for ((slot, env), action) in slots.iter_mut().zip(envs.iter_mut()).zip(chosen) {
+                let Some((running, _)) = slot.as_mut() else {
+                    continue;
+                };
+                let replay = &mut self.replay;
+                let mut emit = |t: Transition| {
+                    replay.push(t);
+                    Ok(())
+                };
+                match running.step(env, &spec, action, &mut emit) {
+                    Ok(step) => {
+                        self.env_steps += 1;
+                        if self.env_steps >= self.config.learning_starts {
+                            self.update_credit += self.config.replay_ratio;
+                        }
+                        if let Some(result) = step {
+                            let (running, epsilon) = slot.take().expect("slot in flight");
+                            ended.push((running.index, epsilon, result));
+                        }
+                    }
+                    Err(RolloutError::Transport(
+                        e @ (TransportError::Restarted | TransportError::Interrupted(_)),
+                    )) => {
+                        // Its transitions so far were real; the rest never happened, so
+                        // the same episode starts over.
+                        tracing::warn!(episode = running.index, "{e}; running the episode again");
+                        let (index, epsilon) =
+                            (running.index, slot.as_ref().map_or(epsilon, |s| s.1));
+                        let running = self.start_episode(env, &spec, index, None)?;
+                        *slot = Some((running, epsilon));
+                    }
+                    Err(RolloutError::Transport(TransportError::EpisodeChanged(changed))) => {
+                        // Another node started a new episode: follow it from its first state.
+                        let goal = changed.1;
+                        tracing::warn!(
+                            episode = running.index,
+                            goal_x = goal.x,
+                            goal_y = goal.y,
+                            "another node started a new episode; following it"
+                        );
+                        let index = running.index;
+                        let running = self.start_episode(env, &spec, index, Some(*changed))?;
+                        *slot = Some((running, epsilon));
+                    }
+                    Err(e) => return Err(e.into()),
+                }
+            }
+            self.learn()?;
+            for (index, epsilon, result) in ended {
+                let m = self.metrics(index, epsilon, &result);
+                writer.serialize(&m).map_err(|e| metrics_err(&e))?;
+                writer.flush().map_err(|e| metrics_err(&e))?;
+                on_episode(&m);
+                self.episode += 1;
+                let every = self.config.eval_every;
+                if (every > 0 && self.episode.is_multiple_of(every))
+                    || (self.finished() && every > 0)
+                {
+                    self.validate(envs, dir)?;
+                }
+                let every = self.config.checkpoint_every;
+                if (every > 0 && self.episode.is_multiple_of(every)) || self.finished() {
+                    checkpoint::save(&dir.join("checkpoint"), &Checkpoint::capture(self)?)?;
+                }
+                if self.finished() || self.episode >= stop {
+                    break;
+                }
             }
         }
         Ok(())
+    }
+
+    /// Starts episode `index` in one environment, retrying while the simulator restarts
+    /// or another node changes the episode under it.
+    fn start_episode<T: Transport>(
+        &mut self,
+        env: &mut T,
+        spec: &EpisodeSpec,
+        index: u32,
+        mut start: Option<(Sensed, Point)>,
+    ) -> Result<Running, TrainError> {
+        let seed = episode_seed(self.config.seed, u64::from(index));
+        loop {
+            match Running::start(env, spec, index, seed, start.take()) {
+                Err(e @ (TransportError::Restarted | TransportError::Interrupted(_))) => {
+                    tracing::warn!(episode = index, "{e}; starting the episode again")
+                }
+                Err(TransportError::EpisodeChanged(changed)) => start = Some(*changed),
+                other => return Ok(other?),
+            }
+        }
+    }
+
+    /// The gradient steps owed: `replay_ratio` per environment step after `learning_starts`.
+    fn learn(&mut self) -> Result<(), TrainError> {
+        let c = &self.config;
+        if self.replay.len() < c.batch_size {
+            return Ok(());
+        }
+        let progress = self.progress();
+        self.agent.set_progress(progress);
+        while self.update_credit >= 1.0 {
+            self.update_credit -= 1.0;
+            let batch = self.replay.sample(c.batch_size, progress, &mut self.rng);
+            let stats = self.agent.train(&batch).map_err(RolloutError::from)?;
+            // PER: the sampled slots' priorities become their new |δ| (n-step δ with n-step returns).
+            self.replay
+                .update_priorities(&batch.indices, &stats.td_errors);
+            self.losses.push(stats.loss);
+            self.qs.push(stats.mean_q);
+        }
+        Ok(())
+    }
+
+    fn metrics(&mut self, index: u32, epsilon: f64, result: &EpisodeResult) -> EpisodeMetrics {
+        // Losses and Q since the last finished episode.
+        let mean = |v: &[f64]| {
+            if v.is_empty() {
+                f64::NAN
+            } else {
+                v.iter().sum::<f64>() / v.len() as f64
+            }
+        };
+        let m = EpisodeMetrics {
+            episode: index,
+            episode_return: result.episode_return,
+            steps: result.steps,
+            outcome: result.outcome.unwrap_or(Outcome::Timeout),
+            epsilon,
+            beta: self.beta(),
+            loss: mean(&self.losses),
+            mean_q: mean(&self.qs),
+            env_steps: self.env_steps,
+            updates: self.agent.updates,
+            sim_time: result.time,
+            path_length: result.path_length,
+            goal_x: result.goal.map_or(f64::NAN, |g| g[0]),
+            goal_y: result.goal.map_or(f64::NAN, |g| g[1]),
+        };
+        self.losses.clear();
+        self.qs.clear();
+        m
     }
 }
 
 impl Trainer {
     /// Greedy validation; saves `dir/best` when the success rate is at least the best so far
     /// (later policies win ties: they have trained longer).
-    fn validate(&mut self, transport: &mut dyn Transport, dir: &Path) -> Result<(), TrainError> {
+    fn validate<T: Transport>(&mut self, envs: &mut [T], dir: &Path) -> Result<(), TrainError> {
         let seed = self.config.seed ^ VALIDATION_STREAM;
         let (summary, _) = crate::eval::evaluate(
             &self.agent,
             &self.config,
-            transport,
+            envs,
             self.config.eval_trials,
             seed,
+            0,
             |_| {},
         )?;
         tracing::debug!(
@@ -336,30 +446,4 @@ fn truncate_metrics(path: &Path, episode: u32) -> std::io::Result<()> {
     let text = std::fs::read_to_string(path)?;
     let kept: Vec<&str> = text.lines().take(episode as usize + 1).collect();
     checkpoint::write_atomic(path, (kept.join("\n") + "\n").as_bytes())
-}
-
-impl Driver for Trainer {
-    fn act(&mut self, features: &[f32]) -> i64 {
-        let epsilon = self.config.epsilon(self.env_steps);
-        self.agent.act(features, epsilon, &mut self.rng)
-    }
-
-    fn observe(&mut self, transition: Transition) -> Result<(), crate::optim::OptimError> {
-        self.replay.push(transition);
-        self.env_steps += 1;
-        let c = &self.config;
-        if self.env_steps >= c.learning_starts
-            && self.env_steps.is_multiple_of(c.train_frequency)
-            && self.replay.len() >= c.batch_size
-        {
-            let progress = self.progress();
-            let batch = self.replay.sample(c.batch_size, progress, &mut self.rng);
-            let stats = self.agent.train(&batch)?;
-            self.replay
-                .update_priorities(&batch.indices, &stats.td_errors);
-            self.losses.push(stats.loss);
-            self.qs.push(stats.mean_q);
-        }
-        Ok(())
-    }
 }

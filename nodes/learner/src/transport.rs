@@ -51,6 +51,15 @@ pub trait Transport {
     fn step(&mut self, command: &Twist) -> Result<Sensed, TransportError>;
 }
 
+impl<T: Transport + ?Sized> Transport for Box<T> {
+    fn reset(&mut self, episode_seed: u64) -> Result<(Sensed, Point), TransportError> {
+        (**self).reset(episode_seed)
+    }
+    fn step(&mut self, command: &Twist) -> Result<Sensed, TransportError> {
+        (**self).step(command)
+    }
+}
+
 /// Why the in-process simulator cannot start.
 #[derive(Debug, thiserror::Error)]
 pub enum InProcError {
@@ -86,6 +95,16 @@ impl InProc {
             frames: Frames::default(),
             control_period,
         })
+    }
+
+    /// `config.envs` simulators of the configured world (vectorised training).
+    ///
+    /// # Errors
+    /// As [`InProc::for_config`].
+    pub fn many_for_config(config: &crate::config::TrainConfig) -> Result<Vec<Self>, InProcError> {
+        (0..config.envs.max(1))
+            .map(|_| Self::for_config(config))
+            .collect()
     }
 
     /// The world, physics rate and control period a training configuration names.

@@ -48,10 +48,20 @@ fn ddqn_with_per_learns_the_corridor() {
     let dir = scratch("ddqn-per");
     let mut t = Trainer::new(config.clone()).unwrap();
     let mut env = transport(&config);
-    t.train(&mut env, &dir, |_| {}).unwrap();
+    t.train(std::slice::from_mut(&mut env), &dir, |_| {})
+        .unwrap();
     // The kept policy, on 50 held-out start/goal pairs.
     let (agent, _) = checkpoint::load_agent(&dir.join("best"), tch::Device::Cpu).unwrap();
-    let (summary, _) = eval::evaluate(&agent, &config, &mut env, 50, 12345, |_| {}).unwrap();
+    let (summary, _) = eval::evaluate(
+        &agent,
+        &config,
+        std::slice::from_mut(&mut env),
+        50,
+        12345,
+        0,
+        |_| {},
+    )
+    .unwrap();
     eprintln!("{}", summary.table());
     assert!(
         summary.success_rate >= 90.0,
@@ -73,7 +83,8 @@ fn all_four_combinations_train_and_evaluate() {
             let dir = scratch(&format!("{algorithm:?}-{replay:?}"));
             let mut t = Trainer::new(config.clone()).unwrap();
             let mut env = transport(&config);
-            t.train(&mut env, &dir, |_| {}).unwrap();
+            t.train(std::slice::from_mut(&mut env), &dir, |_| {})
+                .unwrap();
             assert!(
                 t.agent.updates > 0,
                 "{algorithm:?}+{replay:?} took no gradient step"
@@ -83,7 +94,16 @@ fn all_four_combinations_train_and_evaluate() {
                 .lines()
                 .count();
             assert_eq!(rows, 16, "header + one row per episode");
-            let (s, trials) = eval::evaluate(&t.agent, &config, &mut env, 5, 1, |_| {}).unwrap();
+            let (s, trials) = eval::evaluate(
+                &t.agent,
+                &config,
+                std::slice::from_mut(&mut env),
+                5,
+                1,
+                0,
+                |_| {},
+            )
+            .unwrap();
             assert_eq!(s.successes + s.collisions + s.timeouts, 5);
             assert!(trials.iter().all(|t| t.result.steps > 0));
             let _ = std::fs::remove_dir_all(&dir);
@@ -115,12 +135,12 @@ fn resumed_run_matches(optimizer: Optimizer) {
 
     let whole = scratch(&format!("whole-{optimizer:?}"));
     let mut t = Trainer::new(config.clone()).unwrap();
-    t.train(&mut transport(&config), &whole, |_| {}).unwrap();
+    t.train(&mut [transport(&config)], &whole, |_| {}).unwrap();
 
     // The same run, stopped after the episode-12 checkpoint (process gone), then resumed.
     let split = scratch(&format!("split-{optimizer:?}"));
     let mut t1 = Trainer::new(config.clone()).unwrap();
-    t1.train_until(&mut transport(&config), &split, 12, |_| {})
+    t1.train_until(&mut [transport(&config)], &split, 12, |_| {})
         .unwrap();
     drop(t1);
     // Control: the same checkpoint without the optimizer's state must drift, or this test
@@ -131,7 +151,8 @@ fn resumed_run_matches(optimizer: Optimizer) {
         let moments = control.join("checkpoint/optimizer.safetensors");
         std::fs::remove_file(&moments).expect("the checkpoint saves optimizer.safetensors");
         let mut t3 = checkpoint::resume(&control.join("checkpoint")).unwrap();
-        t3.train(&mut transport(&config), &control, |_| {}).unwrap();
+        t3.train(&mut [transport(&config)], &control, |_| {})
+            .unwrap();
         assert_ne!(
             t.agent.q_values(&vec![0.3f32; config.observation.dim()]),
             t3.agent.q_values(&vec![0.3f32; config.observation.dim()]),
@@ -140,7 +161,7 @@ fn resumed_run_matches(optimizer: Optimizer) {
     }
     let mut t2 = checkpoint::resume(&split.join("checkpoint")).unwrap();
     assert_eq!(t2.episode, 12);
-    t2.train(&mut transport(&config), &split, |_| {}).unwrap();
+    t2.train(&mut [transport(&config)], &split, |_| {}).unwrap();
 
     let a = std::fs::read_to_string(whole.join("metrics.csv")).unwrap();
     let b = std::fs::read_to_string(split.join("metrics.csv")).unwrap();
@@ -251,6 +272,8 @@ fn a_scripted_goal_seeker_reaches_goals_in_the_empty_room() {
         actions: &config.actions,
         judge: &judge,
         record_path: false,
+        n_step: 1,
+        gamma: config.agent.gamma,
     };
     let mut driver = GoalSeeker {
         actions: config.actions.clone(),
@@ -261,4 +284,213 @@ fn a_scripted_goal_seeker_reaches_goals_in_the_empty_room() {
         goals += u32::from(r.outcome == Some(learner::env::Outcome::Goal));
     }
     assert!(goals >= 36, "the goal seeker reached {goals} of 40 goals");
+}
+
+/// Drives a fixed action sequence and keeps every transition the rollout emits.
+fn scripted_transitions(
+    config: &TrainConfig,
+    n_step: u32,
+    actions: &[i64],
+) -> (
+    Vec<learner::replay::Transition>,
+    learner::rollout::EpisodeResult,
+) {
+    let mut env = transport(config);
+    let judge = learner::env::StepJudge {
+        config: config.reward.clone(),
+    };
+    let spec = learner::rollout::EpisodeSpec {
+        observation: &config.observation,
+        actions: &config.actions,
+        judge: &judge,
+        record_path: false,
+        n_step,
+        gamma: config.agent.gamma,
+    };
+    let mut running = learner::rollout::Running::start(&mut env, &spec, 0, 11, None).unwrap();
+    let mut out = vec![];
+    let mut emit = |t: learner::replay::Transition| {
+        out.push(t);
+        Ok(())
+    };
+    for &a in actions.iter().cycle() {
+        if let Some(result) = running.step(&mut env, &spec, a, &mut emit).unwrap() {
+            return (out, result);
+        }
+    }
+    unreachable!("the episode ends at max_steps")
+}
+
+#[test]
+fn n_step_returns_sum_discounted_rewards_and_bootstrap_from_n_ahead() {
+    let mut config = corridor_config(0);
+    config.reward.max_steps = 40;
+    // Straight ahead, a turn, straight: the episode of seed 11 in the corridor.
+    let actions = [22, 22, 23, 22, 21, 22];
+    let (one, r1) = scripted_transitions(&config, 1, &actions);
+    let (three, r3) = scripted_transitions(&config, 3, &actions);
+    assert_eq!(r1, r3, "the same episode either way");
+    assert_eq!(one.len(), three.len(), "one transition per step");
+    let g = config.agent.gamma;
+    let len = one.len();
+    for (t, tr) in three.iter().enumerate() {
+        let k = (len - t).min(3);
+        let expected: f64 = (0..k)
+            .map(|i| g.powi(i as i32) * f64::from(one[t + i].reward))
+            .sum();
+        assert_eq!(tr.steps as usize, k, "transition {t}");
+        assert!(
+            (f64::from(tr.reward) - expected).abs() < 1e-4,
+            "transition {t}: {} vs {expected}",
+            tr.reward
+        );
+        assert_eq!(tr.observation, one[t].observation);
+        assert_eq!(tr.next_observation, one[t + k - 1].next_observation);
+        // Only the transitions reaching the real end are terminal.
+        assert_eq!(tr.terminal, one[len - 1].terminal && t + k == len);
+    }
+}
+
+#[test]
+fn vectorised_training_is_the_same_run_for_the_same_seed_and_envs() {
+    let mut config = corridor_config(4);
+    config.episodes = 0;
+    config.steps = 1500;
+    config.envs = 4;
+    config.learning_starts = 200;
+    config.replay_ratio = 0.25;
+    config.agent.n_step = 3;
+    config.eval_every = 0;
+    let run = |name: &str| {
+        let dir = scratch(name);
+        let mut t = Trainer::new(config.clone()).unwrap();
+        let mut envs = InProc::many_for_config(&config).unwrap();
+        assert_eq!(envs.len(), 4);
+        t.train(&mut envs, &dir, |_| {}).unwrap();
+        let metrics = std::fs::read_to_string(dir.join("metrics.csv")).unwrap();
+        let _ = std::fs::remove_dir_all(&dir);
+        (
+            metrics,
+            t.env_steps,
+            t.agent.updates,
+            t.agent.q_values(&vec![0.2; config.observation.dim()]),
+        )
+    };
+    let (a, b) = (run("vec-a"), run("vec-b"));
+    assert_eq!(a, b);
+    assert!(
+        a.1 >= 1500 && a.1 < 1504,
+        "stops at the step budget: {}",
+        a.1
+    );
+    // 0.25 gradient steps per environment step once learning starts.
+    let expected = (a.1 - 199) / 4;
+    assert!(
+        a.2.abs_diff(expected) <= 1,
+        "{} updates for {} steps",
+        a.2,
+        a.1
+    );
+    // Episodes from all four environments: their indices are each run's seeds, all distinct.
+    let mut episodes: Vec<u32> =
+        a.0.lines()
+            .skip(1)
+            .map(|l| l.split(',').next().unwrap().parse().unwrap())
+            .collect();
+    let n = episodes.len();
+    episodes.sort_unstable();
+    episodes.dedup();
+    assert_eq!(episodes.len(), n);
+}
+
+#[test]
+fn evaluation_results_do_not_depend_on_how_many_environments_run_them() {
+    let config = corridor_config(6);
+    let t = Trainer::new(config.clone()).unwrap();
+    let (one, trials1) = eval::evaluate(
+        &t.agent,
+        &config,
+        &mut [transport(&config)],
+        12,
+        5,
+        2,
+        |_| {},
+    )
+    .unwrap();
+    let mut envs = InProc::many_for_config(&TrainConfig {
+        envs: 5,
+        ..config.clone()
+    })
+    .unwrap();
+    let (five, trials5) = eval::evaluate(&t.agent, &config, &mut envs, 12, 5, 2, |_| {}).unwrap();
+    assert_eq!(one.table(), five.table());
+    let key = |v: &[eval::Trial]| {
+        v.iter()
+            .map(|t| (t.index, t.seed, t.result.clone()))
+            .collect::<Vec<_>>()
+    };
+    assert_eq!(key(&trials1), key(&trials5));
+    assert!(!trials5[1].result.path.is_empty() && trials5[2].result.path.is_empty());
+}
+
+#[test]
+fn the_classical_baseline_solves_the_paper_room() {
+    let mut config = corridor_config(0);
+    config.world = "paper".into();
+    config.reward.max_steps = 300;
+    let mut env = transport(&config);
+    let world = env.simulator().world().clone();
+    let (summary, trials) =
+        learner::baseline::evaluate(&world, &config, &mut env, 30, 99, 30).unwrap();
+    assert!(summary.success_rate >= 95.0, "{}", summary.table());
+    // Its failure report finds the collision rule consistent with exact geometry.
+    let report = learner::failures::FailureReport::new(&world, &config, &trials);
+    assert!(report.rule_agrees(), "{report:?}");
+    assert_eq!(report.collisions, summary.collisions);
+}
+
+#[test]
+fn the_failure_report_places_an_untrained_policys_crashes() {
+    let mut config = corridor_config(1);
+    config.world = "paper".into();
+    let t = Trainer::new(config.clone()).unwrap();
+    let (summary, trials) = eval::evaluate(
+        &t.agent,
+        &config,
+        &mut [transport(&config)],
+        20,
+        3,
+        20,
+        |_| {},
+    )
+    .unwrap();
+    let world = sim_stub::World::from_file(&sim_stub::world_path("paper")).unwrap();
+    let report = learner::failures::FailureReport::new(&world, &config, &trials);
+    assert_eq!(report.collisions, summary.collisions);
+    assert_eq!(report.timeouts, summary.timeouts);
+    assert_eq!(
+        report.failures.len() as u32,
+        summary.collisions + summary.timeouts
+    );
+    assert!(report.rule_agrees(), "{report:?}");
+    for f in report
+        .failures
+        .iter()
+        .filter(|f| f.outcome == learner::env::Outcome::Collision)
+    {
+        // The scan's minimum (or −inf below range_min, read as 0) matches exact geometry.
+        assert!(
+            f.obstacle_distance < config.reward.collision_distance + 0.01,
+            "{f:?}"
+        );
+    }
+    let dir = scratch("report");
+    report.write(&dir, "untrained", "paper", &trials).unwrap();
+    assert!(
+        std::fs::read_to_string(dir.join("failures.md"))
+            .unwrap()
+            .contains("agree on every step")
+    );
+    assert!(dir.join("failures.png").exists());
+    let _ = std::fs::remove_dir_all(&dir);
 }

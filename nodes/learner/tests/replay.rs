@@ -13,6 +13,7 @@ fn transition(k: usize) -> Transition {
         reward: k as f32,
         next_observation: vec![-(k as f32); 3],
         terminal: k.is_multiple_of(2),
+        steps: 1 + (k % 3) as u32,
     }
 }
 

@@ -1,8 +1,22 @@
 //! The paper's state (Sec. II-A): the scan split into 15 equal sectors, the minimum range of
-//! each normalised by range_max, then goal distance and heading in the robot frame.
+//! each normalised by range_max, then goal distance and heading in the robot frame; and the
+//! optional extras that make it Markov for a fixed map: the robot's velocity (it has
+//! acceleration limits) and its pose and goal in the odom frame.
 
 use pernav_msgs::{geometry_msgs::Point, nav_msgs::Odometry, sensor_msgs::LaserScan};
 use serde::{Deserialize, Serialize};
+
+/// How a sector's minimum range becomes a feature in [0, 1].
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum RangeEncoding {
+    /// min(r / range_scale, 1): the paper's, blind past the scale.
+    Linear,
+    /// 1 / (1 + r / range_scale): fine near the robot, still changing out to range_max.
+    Inverse,
+    /// Two features a sector: min(r / range_scale, 1) and r / range_max.
+    Dual,
+}
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -15,6 +29,20 @@ pub struct ObservationConfig {
     /// A short scale gives the network resolution where collisions are decided.
     #[serde(default)]
     pub range_scale: f64,
+    /// Sector range encoding (paper: linear).
+    pub range_encoding: RangeEncoding,
+    /// Append the current linear and angular velocity from `/odom`'s twist, over
+    /// `max_linear` and `max_angular`: the same command from another speed ends elsewhere.
+    pub velocity: bool,
+    /// |v| and |ω| that scale to 1 (TurtleBot3 burger's limits).
+    pub max_linear: f64,
+    pub max_angular: f64,
+    /// Append the robot's position (over `pose_scale`), cos and sin of its yaw, and the goal's
+    /// position in the odom frame: with a fixed map, what the scan cannot show (where the
+    /// doorways are) becomes learnable. The paper feeds "the position of the robot".
+    pub pose: bool,
+    /// Metres that scale odom-frame positions to about ±1.
+    pub pose_scale: f64,
 }
 
 impl Default for ObservationConfig {
@@ -23,14 +51,54 @@ impl Default for ObservationConfig {
             sectors: 15,
             goal_distance_scale: 5.0,
             range_scale: 0.0,
+            range_encoding: RangeEncoding::Linear,
+            velocity: false,
+            max_linear: 0.22,
+            max_angular: 2.84,
+            pose: false,
+            pose_scale: 3.0,
         }
     }
 }
 
 impl ObservationConfig {
-    /// sectors + goal distance + goal heading.
+    /// Sector features + goal distance + goal heading (+ v, ω) (+ x, y, cos, sin, goal x, y).
     pub fn dim(&self) -> usize {
-        self.sectors + 2
+        let per_sector = if self.range_encoding == RangeEncoding::Dual {
+            2
+        } else {
+            1
+        };
+        self.sectors * per_sector
+            + 2
+            + if self.velocity { 2 } else { 0 }
+            + if self.pose { 6 } else { 0 }
+    }
+
+    /// # Errors
+    /// The first unusable field, named.
+    pub fn validate(&self) -> Result<(), String> {
+        let positive = |name: &str, v: f64| {
+            if v.is_finite() && v > 0.0 {
+                Ok(())
+            } else {
+                Err(format!(
+                    "parameter `observation.{name}`: must be positive, got {v}"
+                ))
+            }
+        };
+        if self.sectors == 0 || self.sectors > 4096 {
+            return Err("parameter `observation.sectors`: must be in 1..=4096".into());
+        }
+        positive("goal_distance_scale", self.goal_distance_scale)?;
+        if !(self.range_scale >= 0.0 && self.range_scale.is_finite()) {
+            return Err(
+                "parameter `observation.range_scale`: must be a finite number, 0 or more".into(),
+            );
+        }
+        positive("max_linear", self.max_linear)?;
+        positive("max_angular", self.max_angular)?;
+        positive("pose_scale", self.pose_scale)
     }
 }
 
@@ -56,6 +124,8 @@ pub enum ObservationError {
     BadRangeMax(f32),
     #[error("odometry pose is not finite")]
     BadPose,
+    #[error("odometry twist is not finite")]
+    BadTwist,
 }
 
 impl Observation {
@@ -102,7 +172,14 @@ impl Observation {
                 .filter_map(|&r| clean(r))
                 .fold(range_max, f64::min);
             min_range = min_range.min(sector_min);
-            features.push((sector_min / scale).min(1.0) as f32);
+            match config.range_encoding {
+                RangeEncoding::Linear => features.push((sector_min / scale).min(1.0) as f32),
+                RangeEncoding::Inverse => features.push((1.0 / (1.0 + sector_min / scale)) as f32),
+                RangeEncoding::Dual => {
+                    features.push((sector_min / scale).min(1.0) as f32);
+                    features.push((sector_min / range_max).min(1.0) as f32);
+                }
+            }
         }
         let pose = &odom.pose.pose;
         let (x, y, yaw) = (pose.position.x, pose.position.y, pose.orientation.yaw());
@@ -115,6 +192,30 @@ impl Observation {
         let goal_heading = sim_stub::kinematics::wrap_angle(dy.atan2(dx) - yaw);
         features.push((goal_distance / config.goal_distance_scale).min(1.0) as f32);
         features.push((goal_heading / std::f64::consts::PI) as f32);
+        if config.velocity {
+            let twist = &odom.twist.twist;
+            let (v, w) = (twist.linear.x, twist.angular.z);
+            if !(v.is_finite() && w.is_finite()) {
+                return Err(ObservationError::BadTwist);
+            }
+            features.push((v / config.max_linear).clamp(-1.0, 1.0) as f32);
+            features.push((w / config.max_angular).clamp(-1.0, 1.0) as f32);
+        }
+        if config.pose {
+            if !(goal.x.is_finite() && goal.y.is_finite()) {
+                return Err(ObservationError::BadPose);
+            }
+            let s = config.pose_scale;
+            let clip = |v: f64| (v / s).clamp(-2.0, 2.0) as f32;
+            features.extend([
+                clip(x),
+                clip(y),
+                yaw.cos() as f32,
+                yaw.sin() as f32,
+                clip(goal.x),
+                clip(goal.y),
+            ]);
+        }
         Ok(Self {
             features,
             min_range,
@@ -166,6 +267,50 @@ mod tests {
         // Goal 2 m straight ahead (robot faces +y).
         assert!((o.goal_distance - 2.0).abs() < 1e-12 && o.goal_heading.abs() < 1e-12);
         assert!((o.features[15] - 0.4).abs() < 1e-6);
+    }
+
+    #[test]
+    fn velocity_pose_and_range_encodings_extend_the_state() {
+        let mut ranges = vec![f32::INFINITY; 30];
+        ranges[0] = 0.5;
+        let mut odom = Odometry::default();
+        odom.pose.pose = Pose::planar(1.5, -3.0, 0.0);
+        odom.twist.twist.linear.x = 0.11;
+        odom.twist.twist.angular.z = -2.84;
+        let goal = Point {
+            x: 3.0,
+            y: 0.0,
+            z: 0.0,
+        };
+        let c = ObservationConfig {
+            range_scale: 1.0,
+            range_encoding: RangeEncoding::Dual,
+            velocity: true,
+            pose: true,
+            ..Default::default()
+        };
+        let o = Observation::new(&scan(ranges.clone()), &odom, goal, &c).unwrap();
+        assert_eq!(o.features.len(), c.dim());
+        assert_eq!(c.dim(), 30 + 2 + 2 + 6);
+        // Sector 0: 0.5 over 1 m, and over range_max 3.5 m.
+        assert_eq!(o.features[0], 0.5);
+        assert!((o.features[1] - 0.5 / 3.5).abs() < 1e-6);
+        assert_eq!(o.features[2..4], [1.0, 1.0]);
+        assert_eq!(o.features[32..34], [0.5, -1.0]);
+        assert_eq!(o.features[34..], [0.5, -1.0, 1.0, 0.0, 1.0, 0.0]);
+        let inverse = ObservationConfig {
+            range_encoding: RangeEncoding::Inverse,
+            ..c
+        };
+        let o = Observation::new(&scan(ranges), &odom, goal, &inverse).unwrap();
+        assert!((o.features[0] - 1.0 / 1.5).abs() < 1e-6);
+        assert!((o.features[1] - 1.0 / 4.5).abs() < 1e-6);
+        let mut bad = odom.clone();
+        bad.twist.twist.angular.z = f64::NAN;
+        assert_eq!(
+            Observation::new(&scan(vec![1.0; 30]), &bad, goal, &inverse),
+            Err(ObservationError::BadTwist)
+        );
     }
 
     #[test]

@@ -22,6 +22,11 @@ pub struct RewardConfig {
     pub collision_distance: f64,
     /// Episode step limit (timeout).
     pub max_steps: u32,
+    /// Reward (negative) per step at the collision distance, shrinking linearly to 0 at
+    /// `proximity_distance`: a dense warning before the sparse crash (0: off, the paper).
+    pub proximity: f64,
+    /// Minimum range below which the proximity term starts, metres.
+    pub proximity_distance: f64,
 }
 
 impl Default for RewardConfig {
@@ -34,6 +39,8 @@ impl Default for RewardConfig {
             goal_distance: 0.2,
             collision_distance: 0.15,
             max_steps: 400,
+            proximity: 0.0,
+            proximity_distance: 0.3,
         }
     }
 }
@@ -74,7 +81,12 @@ impl StepJudge {
         if after.min_range < c.collision_distance {
             return (c.collision, Outcome::Collision);
         }
-        let reward = c.progress * (before.goal_distance - after.goal_distance) + c.step;
+        let mut reward = c.progress * (before.goal_distance - after.goal_distance) + c.step;
+        if c.proximity != 0.0 && c.proximity_distance > c.collision_distance {
+            let depth = (c.proximity_distance - after.min_range)
+                / (c.proximity_distance - c.collision_distance);
+            reward += c.proximity * depth.clamp(0.0, 1.0);
+        }
         let outcome = if steps >= c.max_steps {
             Outcome::Timeout
         } else {
@@ -117,5 +129,21 @@ mod tests {
             Outcome::Timeout
         );
         assert!(!Outcome::Timeout.is_terminal() && Outcome::Collision.is_terminal());
+    }
+
+    #[test]
+    fn proximity_warns_between_its_distance_and_a_collision() {
+        let j = StepJudge {
+            config: RewardConfig {
+                proximity: -2.0,
+                proximity_distance: 0.35,
+                step: 0.0,
+                ..RewardConfig::default()
+            },
+        };
+        // Collision at 0.15: halfway (0.25 m) costs half of 2.
+        let (r, _) = j.judge(&obs(1.0, 1.0), &obs(1.0, 0.25), 1);
+        assert!((r + 1.0).abs() < 1e-12, "{r}");
+        assert_eq!(j.judge(&obs(1.0, 1.0), &obs(1.0, 0.5), 1).0, 0.0);
     }
 }

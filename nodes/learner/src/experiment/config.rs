@@ -99,9 +99,45 @@ pub struct ExperimentConfig {
     /// Training parameters over the profile, named as in the learner's parameter files.
     #[serde(default)]
     pub train: Mapping,
+    /// Variants of DDQN+PER on the first world, each with one lever changed (an ablation
+    /// row per entry, same seeds and evaluation pairs as the main grid).
+    #[serde(default)]
+    pub ablations: Vec<Ablation>,
+    /// Also evaluate the classical baseline (A* + dynamic-window follower) on every world's
+    /// evaluation pairs: the row a Nav2 user compares against.
+    #[serde(default = "yes")]
+    pub baseline: bool,
     /// What `--quick` changes.
     #[serde(default)]
     pub quick: Option<QuickConfig>,
+}
+
+fn yes() -> bool {
+    true
+}
+
+/// One ablation row: DDQN+PER with `train` laid over the experiment's `train`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Ablation {
+    /// Its directory and row name (letters, digits, _ - .).
+    pub name: String,
+    /// What it changes, for the table.
+    pub description: String,
+    pub train: Mapping,
+}
+
+/// `over` laid onto `base`, mappings merged key by key (so `{agent: {n_step: 1}}` keeps the
+/// other agent settings).
+pub fn merge(base: &mut Mapping, over: &Mapping) {
+    for (k, v) in over {
+        match (base.get_mut(k), v) {
+            (Some(Value::Mapping(b)), Value::Mapping(o)) => merge(b, o),
+            _ => {
+                base.insert(k.clone(), v.clone());
+            }
+        }
+    }
 }
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -110,6 +146,8 @@ pub struct QuickConfig {
     pub seeds: Option<u32>,
     pub eval_trials: Option<u32>,
     pub worlds: Option<Vec<String>>,
+    /// Replaces `ablations` (`[]`: none).
+    pub ablations: Option<Vec<Ablation>>,
     /// Laid over `train`.
     #[serde(default)]
     pub train: Mapping,
@@ -135,9 +173,8 @@ impl ExperimentConfig {
             self.seeds = q.seeds.unwrap_or(self.seeds);
             self.eval_trials = q.eval_trials.unwrap_or(self.eval_trials);
             self.worlds = q.worlds.unwrap_or(self.worlds);
-            for (k, v) in q.train {
-                self.train.insert(k, v);
-            }
+            self.ablations = q.ablations.unwrap_or(self.ablations);
+            merge(&mut self.train, &q.train);
         }
         self.name = format!("{}-quick", self.name);
         self
@@ -188,6 +225,14 @@ impl ExperimentConfig {
             "trajectories",
             "must not exceed eval_trials",
         )?;
+        let mut names = std::collections::HashSet::new();
+        for a in &self.ablations {
+            check(
+                safe(&a.name) && names.insert(a.name.clone()),
+                "ablations.name",
+                "must be distinct file names (letters, digits, _ - .)",
+            )?;
+        }
         for key in ["world", "seed", "agent.algorithm", "replay", "transport"] {
             let top = key.split('.').next().unwrap_or(key);
             let set = match self.train.get(top) {

@@ -50,12 +50,24 @@ pub struct RunId {
     pub world: String,
     pub method: Method,
     pub seed: u64,
+    /// The ablation this run belongs to (empty: the main grid).
+    #[serde(default, skip_serializing_if = "String::is_empty")]
+    pub variant: String,
 }
 
 impl RunId {
+    /// `<method>` or `<method>-<ablation>`.
+    pub fn key(&self) -> String {
+        if self.variant.is_empty() {
+            self.method.key().to_string()
+        } else {
+            format!("{}-{}", self.method.key(), self.variant)
+        }
+    }
+
     pub fn dir(&self, runs: &Path) -> PathBuf {
         runs.join(world_key(&self.world))
-            .join(self.method.key())
+            .join(self.key())
             .join(format!("seed{}", self.seed))
     }
 }
@@ -66,7 +78,7 @@ impl std::fmt::Display for RunId {
             f,
             "{}/{}/seed{}",
             world_key(&self.world),
-            self.method.key(),
+            self.key(),
             self.seed
         )
     }
@@ -87,9 +99,12 @@ pub struct RunResult {
     pub policy: String,
     pub summary: EvalSummary,
     pub trials: Vec<Trial>,
-    /// Per training episode.
+    /// Per training episode, in the order they finished.
     pub returns: Vec<f64>,
     pub successes: Vec<bool>,
+    /// Environment steps when each episode finished (Fig. 3's x-axis).
+    #[serde(default)]
+    pub episode_steps: Vec<u64>,
     /// Validation rows: (episode, env steps, success %, wall seconds).
     pub validation: Vec<(u32, u64, f64, f64)>,
     pub env_steps: u64,
@@ -106,6 +121,19 @@ pub fn plan(config: &ExperimentConfig) -> Vec<RunId> {
                     world: world.clone(),
                     method,
                     seed,
+                    variant: String::new(),
+                });
+            }
+        }
+    }
+    if let Some(world) = config.worlds.first() {
+        for a in &config.ablations {
+            for seed in config.first_seed..config.first_seed + u64::from(config.seeds) {
+                runs.push(RunId {
+                    world: world.clone(),
+                    method: Method::DdqnPer,
+                    seed,
+                    variant: a.name.clone(),
                 });
             }
         }
@@ -119,7 +147,16 @@ pub fn plan(config: &ExperimentConfig) -> Vec<RunId> {
 /// # Errors
 /// Parameters the learner refuses, naming the field.
 pub fn train_config(config: &ExperimentConfig, id: &RunId) -> Result<TrainConfig, String> {
-    let mut params = pernav_node::Parameters::new().over(Value::Mapping(config.train.clone()));
+    let mut train = config.train.clone();
+    if !id.variant.is_empty() {
+        let ablation = config
+            .ablations
+            .iter()
+            .find(|a| a.name == id.variant)
+            .ok_or_else(|| format!("no ablation named {:?}", id.variant))?;
+        config::merge(&mut train, &ablation.train);
+    }
+    let mut params = pernav_node::Parameters::new().over(Value::Mapping(train));
     let set = |p: &mut pernav_node::Parameters, k: &str, v: Value| {
         let text = serde_yaml_ng::to_string(&v).map_err(|e| e.to_string())?;
         p.set_override(k, text.trim()).map_err(|e| e.to_string())
@@ -175,7 +212,7 @@ pub fn run_one(
     } else {
         Trainer::new(train.clone()).map_err(|e| err(&e))?
     };
-    let mut env = InProc::for_config(&train).map_err(|e| err(&e))?;
+    let mut envs = InProc::many_for_config(&train).map_err(|e| err(&e))?;
     std::fs::create_dir_all(&dir).map_err(|e| err(&e))?;
     checkpoint::write_atomic(
         &dir.join("config.yaml"),
@@ -184,7 +221,9 @@ pub fn run_one(
             .as_bytes(),
     )
     .map_err(|e| err(&e))?;
-    trainer.train(&mut env, &dir, |_| {}).map_err(|e| err(&e))?;
+    trainer
+        .train(&mut envs, &dir, |_| {})
+        .map_err(|e| err(&e))?;
     let train_seconds = trainer.wall_time();
     let env_steps = trainer.env_steps;
     drop(trainer);
@@ -198,17 +237,18 @@ pub fn run_one(
     let (agent, mut eval_config) =
         checkpoint::load_agent(&dir.join(policy), tch::Device::Cpu).map_err(|e| err(&e))?;
     eval_config.world = train.world.clone();
-    let (summary, trials) = eval::evaluate_recording(
+    let (summary, trials) = eval::evaluate(
         &agent,
         &eval_config,
-        &mut env,
+        &mut envs,
         config.eval_trials,
         config.eval_seed,
         config.trajectories,
         |_| {},
     )
     .map_err(|e| err(&e))?;
-    let (returns, successes) = read_metrics(&dir.join("metrics.csv")).map_err(|e| err(&e))?;
+    let (returns, successes, episode_steps) =
+        read_metrics(&dir.join("metrics.csv")).map_err(|e| err(&e))?;
     let validation = read_validation(&dir.join("validation.csv")).map_err(|e| err(&e))?;
     let result = RunResult {
         id: id.clone(),
@@ -217,6 +257,7 @@ pub fn run_one(
         trials,
         returns,
         successes,
+        episode_steps,
         validation,
         env_steps,
         train_seconds,
@@ -226,16 +267,19 @@ pub fn run_one(
     Ok(result)
 }
 
-fn read_metrics(path: &Path) -> Result<(Vec<f64>, Vec<bool>), String> {
+type Curves = (Vec<f64>, Vec<bool>, Vec<u64>);
+
+fn read_metrics(path: &Path) -> Result<Curves, String> {
     let mut reader =
         csv::Reader::from_path(path).map_err(|e| format!("{}: {e}", path.display()))?;
-    let (mut returns, mut successes) = (vec![], vec![]);
+    let (mut returns, mut successes, mut steps) = (vec![], vec![], vec![]);
     for row in reader.deserialize::<EpisodeMetrics>() {
         let m = row.map_err(|e| format!("{}: {e}", path.display()))?;
         returns.push(m.episode_return);
         successes.push(m.outcome == crate::env::Outcome::Goal);
+        steps.push(m.env_steps);
     }
-    Ok((returns, successes))
+    Ok((returns, successes, steps))
 }
 
 fn read_validation(path: &Path) -> Result<Vec<(u32, u64, f64, f64)>, String> {

@@ -72,22 +72,39 @@ fn smooth(x: &[f64]) -> Vec<f64> {
     out
 }
 
-/// Per sampled episode: (episode, mean over runs, 95 % bootstrap low, high).
-fn band(curves: &[Vec<f64>]) -> Vec<(f64, f64, f64, f64)> {
-    let n = curves.iter().map(Vec::len).min().unwrap_or(0);
-    let step = n.div_ceil(POINTS).max(1);
-    (0..n)
-        .step_by(step)
-        .map(|e| {
-            let at: Vec<f64> = curves.iter().map(|c| c[e]).collect();
-            let est = stats::bootstrap_n(&at, stats::mean, e as u64 ^ 0x5eed, 1000);
-            (e as f64, est.value, est.low, est.high)
+/// `curve` (one value per finished episode, finishing at `at[e]` on the x-axis) read at `x`:
+/// the value of the last episode finished by then (None before the first).
+fn value_at(curve: &[f64], at: &[f64], x: f64) -> Option<f64> {
+    let k = at.partition_point(|&a| a <= x);
+    (k > 0).then(|| curve[k - 1])
+}
+
+/// Mean over runs with a 95 % bootstrap band at `POINTS` x positions up to the shortest run:
+/// (x, mean, low, high). Each run is (curve, x of each point).
+fn band(runs: &[(Vec<f64>, Vec<f64>)]) -> Vec<(f64, f64, f64, f64)> {
+    let end = runs
+        .iter()
+        .map(|(_, at)| at.last().copied().unwrap_or(0.0))
+        .fold(f64::INFINITY, f64::min);
+    if !end.is_finite() || end <= 0.0 {
+        return vec![];
+    }
+    (1..=POINTS)
+        .filter_map(|i| {
+            let x = end * i as f64 / POINTS as f64;
+            let at: Vec<f64> = runs.iter().filter_map(|(c, a)| value_at(c, a, x)).collect();
+            (at.len() == runs.len()).then(|| {
+                let est = stats::bootstrap_n(&at, stats::mean, i as u64 ^ 0x5eed, 1000);
+                (x, est.value, est.low, est.high)
+            })
         })
         .collect()
 }
 
-/// Fig. 3: per-episode return (the paper's "cumulative reward") and training success rate,
-/// both as `WINDOW`-episode moving averages, mean over seeds with a 95 % band, per method.
+/// Fig. 3 against environment steps and wall time: per-episode return (the paper's
+/// "cumulative reward") and training success rate as `WINDOW`-episode moving averages over
+/// environment steps, and validation success over training wall time; mean over seeds
+/// with a 95 % band, per method.
 ///
 /// # Errors
 /// The PNG cannot be drawn or written.
@@ -97,38 +114,57 @@ pub fn learning_curves(
     methods: &[Method],
     runs: &[RunResult],
 ) -> Result<(), String> {
-    let series: Vec<(Method, Vec<_>, Vec<_>)> = methods
+    type Band = Vec<(f64, f64, f64, f64)>;
+    let series: Vec<(Method, [Band; 3])> = methods
         .iter()
         .filter_map(|&m| {
             let g: Vec<&RunResult> = runs
                 .iter()
-                .filter(|r| r.id.world == world && r.id.method == m)
+                .filter(|r| r.id.world == world && r.id.method == m && r.id.variant.is_empty())
                 .collect();
             if g.is_empty() {
                 return None;
             }
-            let returns: Vec<Vec<f64>> = g.iter().map(|r| smooth(&r.returns)).collect();
-            let success: Vec<Vec<f64>> = g
+            let steps = |r: &RunResult| -> Vec<f64> {
+                if r.episode_steps.len() == r.returns.len() {
+                    r.episode_steps.iter().map(|&s| s as f64).collect()
+                } else {
+                    (1..=r.returns.len()).map(|e| e as f64).collect()
+                }
+            };
+            let returns: Vec<_> = g.iter().map(|r| (smooth(&r.returns), steps(r))).collect();
+            let success: Vec<_> = g
                 .iter()
                 .map(|r| {
-                    smooth(
-                        &r.successes
-                            .iter()
-                            .map(|&s| if s { 100.0 } else { 0.0 })
-                            .collect::<Vec<_>>(),
+                    let s: Vec<f64> = r
+                        .successes
+                        .iter()
+                        .map(|&s| if s { 100.0 } else { 0.0 })
+                        .collect();
+                    (smooth(&s), steps(r))
+                })
+                .collect();
+            let validation: Vec<_> = g
+                .iter()
+                .map(|r| {
+                    (
+                        r.validation.iter().map(|v| v.2).collect::<Vec<_>>(),
+                        r.validation.iter().map(|v| v.3 / 60.0).collect::<Vec<_>>(),
                     )
                 })
                 .collect();
-            Some((m, band(&returns), band(&success)))
+            Some((m, [band(&returns), band(&success), band(&validation)]))
         })
         .collect();
-    let episodes = series
-        .iter()
-        .flat_map(|s| s.1.last().map(|p| p.0))
-        .fold(1.0, f64::max);
+    let x_end = |k: usize| {
+        series
+            .iter()
+            .flat_map(|s| s.1[k].last().map(|p| p.0))
+            .fold(1.0, f64::max)
+    };
     let (lo, hi) = series
         .iter()
-        .flat_map(|s| s.1.iter())
+        .flat_map(|s| s.1[0].iter())
         .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), p| {
             (lo.min(p.2), hi.max(p.3))
         });
@@ -137,17 +173,33 @@ pub fn learning_curves(
     } else {
         (-1.0, 1.0)
     };
-    atomic_png(path, (1100, 900), |root| {
-        let panels = root.split_evenly((2, 1));
-        let panes: [(&str, f64, f64, usize); 2] = [
-            ("episode return (cumulative reward)", lo, hi, 1),
-            ("training success rate (%)", 0.0, 100.0, 2),
+    atomic_png(path, (1100, 1300), |root| {
+        let panels = root.split_evenly((3, 1));
+        let panes: [(&str, &str, f64, f64); 3] = [
+            (
+                "episode return (cumulative reward)",
+                "environment steps",
+                lo,
+                hi,
+            ),
+            ("training success rate (%)", "environment steps", 0.0, 100.0),
+            (
+                "validation success (%)",
+                "training wall time (min)",
+                0.0,
+                100.0,
+            ),
         ];
-        for (panel, (label, y0, y1, which)) in panels.iter().zip(panes) {
+        for (k, (panel, (label, x_label, y0, y1))) in panels.iter().zip(panes).enumerate() {
+            let smoothing = if k < 2 {
+                format!(", {WINDOW}-episode moving average")
+            } else {
+                String::new()
+            };
             let mut chart = ChartBuilder::on(panel)
                 .caption(
                     format!(
-                        "{}: {label}, {WINDOW}-episode moving average, mean and 95 % CI over seeds",
+                        "{}: {label}{smoothing}, mean and 95 % CI over seeds",
                         world_key(world)
                     ),
                     ("sans-serif", 18),
@@ -155,17 +207,17 @@ pub fn learning_curves(
                 .margin(12)
                 .x_label_area_size(36)
                 .y_label_area_size(56)
-                .build_cartesian_2d(0.0..episodes, y0..y1)
+                .build_cartesian_2d(0.0..x_end(k), y0..y1)
                 .map_err(draw_err)?;
             chart
                 .configure_mesh()
-                .x_desc("episode")
+                .x_desc(x_label)
                 .y_desc(label)
                 .label_style(("sans-serif", 14))
                 .draw()
                 .map_err(draw_err)?;
-            for (m, returns, success) in &series {
-                let pts = if which == 1 { returns } else { success };
+            for (m, bands) in &series {
+                let pts = &bands[k];
                 let c = color(*m);
                 let mut poly: Vec<(f64, f64)> = pts.iter().map(|p| (p.0, p.2)).collect();
                 poly.extend(pts.iter().rev().map(|p| (p.0, p.3)));
@@ -202,8 +254,31 @@ pub fn learning_curves(
 /// # Errors
 /// The world cannot be read, or the PNG cannot be drawn or written.
 pub fn trajectories(path: &Path, run: &RunResult) -> Result<(), String> {
-    let world = sim_stub::World::from_file(&sim_stub::world_path(&run.id.world))
-        .map_err(|e| format!("world {:?}: {e}", run.id.world))?;
+    let caption = format!(
+        "{} on `{}`, seed {}: first {} evaluation trials (green goal, red collision, orange timeout)",
+        run.id.method.label(),
+        world_key(&run.id.world),
+        run.id.seed,
+        run.trials
+            .iter()
+            .filter(|t| !t.result.path.is_empty())
+            .count()
+    );
+    trials_on_map(path, &run.id.world, &caption, &run.trials)
+}
+
+/// The recorded paths of `trials` on the map of `world`, coloured by outcome.
+///
+/// # Errors
+/// The world cannot be read, or the PNG cannot be drawn or written.
+pub fn trials_on_map(
+    path: &Path,
+    world: &str,
+    caption: &str,
+    trials: &[crate::eval::Trial],
+) -> Result<(), String> {
+    let world = sim_stub::World::from_file(&sim_stub::world_path(world))
+        .map_err(|e| format!("world {world:?}: {e}"))?;
     let b = &world.spec.bounds;
     let (w, h) = (b.max[0] - b.min[0], b.max[1] - b.min[1]);
     let px = 800.0 / w.max(h);
@@ -224,16 +299,7 @@ pub fn trajectories(path: &Path, run: &RunResult) -> Result<(), String> {
     }
     atomic_png(path, size, |root| {
         let mut chart = ChartBuilder::on(root)
-            .caption(
-                format!(
-                    "{} on `{}`, seed {}: first {} evaluation trials (green goal, red collision, orange timeout)",
-                    run.id.method.label(),
-                    world_key(&run.id.world),
-                    run.id.seed,
-                    run.trials.iter().filter(|t| !t.result.path.is_empty()).count()
-                ),
-                ("sans-serif", 15),
-            )
+            .caption(caption, ("sans-serif", 15))
             .margin(10)
             .x_label_area_size(30)
             .y_label_area_size(40)
@@ -250,7 +316,7 @@ pub fn trajectories(path: &Path, run: &RunResult) -> Result<(), String> {
                 Rectangle::new([(x, y), (x + res, y + res)], RGBColor(90, 90, 90).filled())
             }))
             .map_err(draw_err)?;
-        for t in run.trials.iter().filter(|t| !t.result.path.is_empty()) {
+        for t in trials.iter().filter(|t| !t.result.path.is_empty()) {
             let c = match t.result.outcome {
                 Some(Outcome::Goal) => RGBColor(30, 150, 60),
                 Some(Outcome::Collision) => RGBColor(210, 40, 40),
@@ -291,5 +357,21 @@ mod tests {
         assert_eq!(s[1], 0.5);
         // Episodes 10..=59.
         assert_eq!(s[59], (10..60).sum::<i32>() as f64 / 50.0);
+    }
+
+    #[test]
+    fn curves_are_read_at_the_last_episode_finished_by_then() {
+        let curve = [1.0, 2.0, 3.0];
+        let at = [10.0, 20.0, 30.0];
+        assert_eq!(value_at(&curve, &at, 5.0), None);
+        assert_eq!(value_at(&curve, &at, 10.0), Some(1.0));
+        assert_eq!(value_at(&curve, &at, 29.9), Some(2.0));
+        // Two runs of different length: the band ends with the shorter.
+        let b = band(&[
+            (curve.to_vec(), at.to_vec()),
+            (vec![5.0, 7.0], vec![15.0, 25.0]),
+        ]);
+        assert!((b.last().unwrap().0 - 25.0).abs() < 1e-9);
+        assert!(b.iter().all(|p| p.0 >= 15.0));
     }
 }

@@ -17,6 +17,11 @@ use super::{
 pub struct MethodSummary {
     pub world: String,
     pub method: Method,
+    /// The ablation (empty: the main grid) and what it changes.
+    #[serde(default)]
+    pub variant: String,
+    #[serde(default)]
+    pub description: String,
     pub seeds: Vec<u64>,
     /// Success % of each seed's run.
     pub success: Vec<f64>,
@@ -31,6 +36,14 @@ pub struct MethodSummary {
     pub timeouts: f64,
     pub env_steps: f64,
     pub train_seconds: f64,
+    /// Runs whose validation reached 95 %, and the median wall minutes and environment
+    /// steps to it over those runs.
+    #[serde(default)]
+    pub reached_95: usize,
+    #[serde(default)]
+    pub median_minutes_to_95: f64,
+    #[serde(default)]
+    pub median_steps_to_95: f64,
 }
 
 /// A difference between two groups of runs.
@@ -68,6 +81,15 @@ pub struct Report {
     pub methods: Vec<MethodSummary>,
     pub comparisons: Vec<Comparison>,
     pub time_to_95: Vec<TimeToTarget>,
+    /// Ablation rows (DDQN+PER, first world, one lever changed) and their IQM difference
+    /// from the main DDQN+PER row.
+    #[serde(default)]
+    pub ablations: Vec<MethodSummary>,
+    #[serde(default)]
+    pub ablation_effects: Vec<Comparison>,
+    /// The classical baseline on each world's evaluation pairs.
+    #[serde(default)]
+    pub baselines: Vec<crate::eval::EvalSummary>,
     /// Every run's raw numbers.
     pub runs: Vec<RunResult>,
 }
@@ -79,8 +101,60 @@ fn mean_finite(x: impl Iterator<Item = f64>) -> f64 {
 
 fn group<'a>(runs: &'a [RunResult], world: &str, methods: &[Method]) -> Vec<&'a RunResult> {
     runs.iter()
-        .filter(|r| r.id.world == world && methods.contains(&r.id.method))
+        .filter(|r| {
+            r.id.world == world && methods.contains(&r.id.method) && r.id.variant.is_empty()
+        })
         .collect()
+}
+
+fn first_at_or_above(r: &RunResult, target: f64) -> Option<(u32, u64, f64)> {
+    r.validation
+        .iter()
+        .find(|v| v.2 >= target)
+        .map(|v| (v.0, v.1, v.3))
+}
+
+fn median(mut v: Vec<f64>) -> f64 {
+    if v.is_empty() {
+        return f64::NAN;
+    }
+    v.sort_by(f64::total_cmp);
+    let n = v.len();
+    if n % 2 == 1 {
+        v[n / 2]
+    } else {
+        0.5 * (v[n / 2 - 1] + v[n / 2])
+    }
+}
+
+/// One row over the runs `g` (all of one world, method and variant).
+fn row(g: &[&RunResult], description: &str, seed: u64) -> Option<MethodSummary> {
+    let first = g.first()?;
+    let s = success(g);
+    let per_run = |f: fn(&RunResult) -> f64| mean_finite(g.iter().map(|r| f(r)));
+    let reached: Vec<(u32, u64, f64)> = g
+        .iter()
+        .filter_map(|r| first_at_or_above(r, 95.0))
+        .collect();
+    Some(MethodSummary {
+        world: first.id.world.clone(),
+        method: first.id.method,
+        variant: first.id.variant.clone(),
+        description: description.into(),
+        seeds: g.iter().map(|r| r.id.seed).collect(),
+        success_mean: stats::bootstrap(&s, stats::mean, seed),
+        success_iqm: stats::iqm(&s),
+        success: s,
+        time_to_goal: per_run(|r| r.summary.mean_time),
+        path_length: per_run(|r| r.summary.mean_path_length),
+        collisions: per_run(|r| f64::from(r.summary.collisions)),
+        timeouts: per_run(|r| f64::from(r.summary.timeouts)),
+        env_steps: per_run(|r| r.env_steps as f64),
+        train_seconds: per_run(|r| r.train_seconds),
+        reached_95: reached.len(),
+        median_minutes_to_95: median(reached.iter().map(|r| r.2 / 60.0).collect()),
+        median_steps_to_95: median(reached.iter().map(|r| r.1 as f64).collect()),
+    })
 }
 
 fn success(runs: &[&RunResult]) -> Vec<f64> {
@@ -94,6 +168,7 @@ pub fn summarize(
     revision: String,
     date: String,
     wall_seconds: f64,
+    baselines: Vec<crate::eval::EvalSummary>,
 ) -> Report {
     let mut methods = vec![];
     let mut comparisons = vec![];
@@ -101,36 +176,17 @@ pub fn summarize(
     for (w, world) in config.worlds.iter().enumerate() {
         for (m, &method) in config.methods.iter().enumerate() {
             let g = group(&runs, world, &[method]);
-            if g.is_empty() {
+            let Some(summary) = row(&g, "", (w * 16 + m) as u64) else {
                 continue;
-            }
-            let s = success(&g);
-            let per_run = |f: fn(&RunResult) -> f64| mean_finite(g.iter().map(|r| f(r)));
-            methods.push(MethodSummary {
-                world: world.clone(),
-                method,
-                seeds: g.iter().map(|r| r.id.seed).collect(),
-                success_mean: stats::bootstrap(&s, stats::mean, (w * 16 + m) as u64),
-                success_iqm: stats::iqm(&s),
-                success: s,
-                time_to_goal: per_run(|r| r.summary.mean_time),
-                path_length: per_run(|r| r.summary.mean_path_length),
-                collisions: per_run(|r| f64::from(r.summary.collisions)),
-                timeouts: per_run(|r| f64::from(r.summary.timeouts)),
-                env_steps: per_run(|r| r.env_steps as f64),
-                train_seconds: per_run(|r| r.train_seconds),
-            });
+            };
+            methods.push(summary);
             for r in &g {
                 time_to_95.push(TimeToTarget {
                     world: world.clone(),
                     method,
                     seed: r.id.seed,
                     target: 95.0,
-                    reached: r
-                        .validation
-                        .iter()
-                        .find(|v| v.2 >= 95.0)
-                        .map(|v| (v.0, v.1, v.3)),
+                    reached: first_at_or_above(r, 95.0),
                 });
             }
         }
@@ -173,7 +229,42 @@ pub fn summarize(
             });
         }
     }
+    let mut ablations = vec![];
+    let mut ablation_effects = vec![];
+    if let Some(world) = config.worlds.first() {
+        let main = success(&group(&runs, world, &[Method::DdqnPer]));
+        for (i, a) in config.ablations.iter().enumerate() {
+            let g: Vec<&RunResult> = runs
+                .iter()
+                .filter(|r| r.id.world == *world && r.id.variant == a.name)
+                .collect();
+            let Some(summary) = row(&g, &a.description, 500 + i as u64) else {
+                continue;
+            };
+            if !main.is_empty() {
+                ablation_effects.push(Comparison {
+                    world: world.clone(),
+                    name: format!("{} − DDQN+PER", a.name),
+                    iqm_difference: stats::bootstrap_difference(
+                        &summary.success,
+                        &main,
+                        stats::iqm,
+                        2000 + i as u64,
+                    ),
+                    probability_of_improvement: stats::probability_of_improvement(
+                        &summary.success,
+                        &main,
+                    ),
+                    runs: (summary.success.len(), main.len()),
+                });
+            }
+            ablations.push(summary);
+        }
+    }
     Report {
+        ablations,
+        ablation_effects,
+        baselines,
         name: config.name.clone(),
         command,
         revision,
@@ -226,13 +317,23 @@ impl Report {
         for (w, rows) in by_world {
             let world = &c.worlds[w];
             out += &format!(
-                "\n## `{}`\n\n| method | success % (95 % CI) | IQM success % | time to goal (s) | path (m) | collisions | timeouts | env steps / run | train min / run | paper: success % | time (s) | path (m) |\n|---|---|---|---|---|---|---|---|---|---|---|---|\n",
+                "\n## `{}`\n\n| method | success % (95 % CI) | IQM success % | time to goal (s) | path (m) | collisions | timeouts | env steps / run | train min / run | reached 95 % (median min) | paper: success % | time (s) | path (m) |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|\n",
                 world_key(world)
             );
+            if let Some(b) = self.baselines.iter().find(|b| b.world == *world) {
+                out += &format!(
+                    "| A* + DWA (classical, not learned) | {:.1} (one run) | – | {} | {} | {} | {} | – | – | – | – | – | – |\n",
+                    b.success_rate,
+                    num(b.mean_time, 1),
+                    num(b.mean_path_length, 2),
+                    b.collisions,
+                    b.timeouts
+                );
+            }
             for m in rows {
                 let p = m.method.paper();
                 out += &format!(
-                    "| {} | {} | {} | {} | {} | {} | {} | {:.0} | {:.1} | {} | {} | {} |\n",
+                    "| {} | {} | {} | {} | {} | {} | {} | {:.0} | {:.1} | {}/{} ({}) | {} | {} | {} |\n",
                     m.method.label(),
                     m.success_mean.show(1),
                     num(m.success_iqm, 1),
@@ -242,9 +343,34 @@ impl Report {
                     num(m.timeouts, 1),
                     m.env_steps,
                     m.train_seconds / 60.0,
+                    m.reached_95,
+                    m.seeds.len(),
+                    num(m.median_minutes_to_95, 1),
                     p.success,
                     p.time,
                     p.path,
+                );
+            }
+        }
+        if !self.ablations.is_empty() {
+            out += &format!(
+                "\n## Ablations: DDQN+PER on `{}`, one lever changed\n\nSame seeds, budget and evaluation pairs as the main row; the effect is the IQM difference from it with a stratified bootstrap 95 % interval.\n\n| ablation | what it changes | success % (95 % CI) | IQM | collisions | timeouts | reached 95 % (median min) | IQM difference (pp) | P(better) |\n|---|---|---|---|---|---|---|---|---|\n",
+                c.worlds.first().map_or_else(String::new, |w| world_key(w))
+            );
+            for (a, e) in self.ablations.iter().zip(&self.ablation_effects) {
+                out += &format!(
+                    "| {} | {} | {} | {} | {} | {} | {}/{} ({}) | {} | {} |\n",
+                    a.variant,
+                    a.description,
+                    a.success_mean.show(1),
+                    num(a.success_iqm, 1),
+                    num(a.collisions, 1),
+                    num(a.timeouts, 1),
+                    a.reached_95,
+                    a.seeds.len(),
+                    num(a.median_minutes_to_95, 1),
+                    e.iqm_difference.show(1),
+                    num(e.probability_of_improvement, 2)
                 );
             }
         }

@@ -82,6 +82,11 @@ impl FusedAdam {
         }
     }
 
+    /// Sets the step size of the next steps (a learning-rate schedule).
+    pub fn set_lr(&mut self, lr: f64) {
+        self.config.lr = lr;
+    }
+
     /// Drops the gradients (PyTorch's `set_to_none`), so the next backward writes them.
     ///
     /// # Errors

@@ -24,6 +24,9 @@ pub struct Transition {
     /// True only when the episode really ended (goal or collision): no bootstrap from s'.
     /// A timeout is not terminal — the state had a future, we just stopped watching.
     pub terminal: bool,
+    /// Environment steps from `observation` to `next_observation`: 1, or up to n for an
+    /// n-step return (`reward` is then Σ γ^k r_k and the bootstrap is discounted by γ^steps).
+    pub steps: u32,
 }
 
 /// A sampled minibatch: flat row-major arrays ready to become tensors.
@@ -36,6 +39,8 @@ pub struct Batch {
     pub rewards: Vec<f32>,           // [B]
     pub next_observations: Vec<f32>, // [B * obs_dim]
     pub terminals: Vec<f32>,         // [B], 1.0 = no bootstrap
+    /// Environment steps each reward spans (n-step returns), `[B]`.
+    pub steps: Vec<f32>,
     /// Importance-sampling weights (all 1 for uniform replay), eq. 7.
     pub weights: Vec<f32>, // [B]
 }

@@ -16,6 +16,10 @@ pub struct Storage {
     actions: Vec<i64>,
     rewards: Vec<f32>,
     terminals: Vec<f32>,
+    /// Steps each stored reward spans; empty in checkpoints written before n-step returns
+    /// (read as all 1).
+    #[serde(default)]
+    steps: Vec<f32>,
 }
 
 impl Storage {
@@ -31,6 +35,7 @@ impl Storage {
             actions: vec![0; capacity],
             rewards: vec![0.0; capacity],
             terminals: vec![0.0; capacity],
+            steps: vec![1.0; capacity],
         }
     }
 
@@ -47,11 +52,15 @@ impl Storage {
         self.obs_dim
     }
 
-    /// Checks a deserialized storage against the expected shape.
+    /// Checks a deserialized storage against the expected shape (filling in the n-step
+    /// column of an older checkpoint).
     ///
     /// # Errors
     /// Array lengths that disagree with capacity and observation size.
-    pub fn validate(&self, capacity: usize, obs_dim: usize) -> Result<(), String> {
+    pub fn validate(&mut self, capacity: usize, obs_dim: usize) -> Result<(), String> {
+        if self.steps.is_empty() {
+            self.steps = vec![1.0; self.capacity];
+        }
         let ok = self.capacity == capacity
             && self.obs_dim == obs_dim
             && self.len <= capacity
@@ -60,7 +69,8 @@ impl Storage {
             && self.next_observations.len() == capacity * obs_dim
             && self.actions.len() == capacity
             && self.rewards.len() == capacity
-            && self.terminals.len() == capacity;
+            && self.terminals.len() == capacity
+            && self.steps.len() == capacity;
         if ok {
             Ok(())
         } else {
@@ -85,6 +95,7 @@ impl Storage {
         self.actions[slot] = t.action;
         self.rewards[slot] = t.reward;
         self.terminals[slot] = if t.terminal { 1.0 } else { 0.0 };
+        self.steps[slot] = t.steps as f32;
         self.cursor = (self.cursor + 1) % self.capacity;
         self.len = (self.len + 1).min(self.capacity);
         slot
@@ -98,6 +109,7 @@ impl Storage {
             reward: self.rewards[slot],
             next_observation: self.next_observations[row].to_vec(),
             terminal: self.terminals[slot] > 0.5,
+            steps: self.steps[slot] as u32,
         }
     }
 
@@ -117,6 +129,7 @@ impl Storage {
             b.actions.push(self.actions[i]);
             b.rewards.push(self.rewards[i]);
             b.terminals.push(self.terminals[i]);
+            b.steps.push(self.steps[i]);
         }
         b.indices = indices;
         b.weights = weights;

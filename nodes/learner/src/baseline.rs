@@ -1,0 +1,319 @@
+//! The classical baseline a Nav2 user compares against: A* on the world's grid, inflated by
+//! a clearance cost, followed by a dynamic-window controller that picks, among the learner's
+//! own 25 actions, the one whose predicted arc stays clear of the current scan and ends
+//! nearest a carrot on the path. Same pairs, same collision and goal rules, same summary as
+//! the learned policies, so it tells which pairs are solvable at all.
+
+use pathfinding::directed::astar::astar;
+use pernav_msgs::geometry_msgs::Point;
+use sim_stub::{
+    World,
+    kinematics::{Pose2, Velocity, integrate},
+};
+
+use crate::{
+    config::TrainConfig,
+    env::StepJudge,
+    eval::{EvalSummary, Trial, summarize, trial_seed},
+    rollout::{EpisodeSpec, RolloutError, Running},
+    transport::{Sensed, Transport},
+};
+
+/// Grid edge, metres.
+const RESOLUTION: f64 = 0.05;
+/// Clearances (gap between robot disc and obstacle) below this cost extra, metres.
+const INFLATION: f64 = 0.25;
+/// How much a cell at zero clearance costs over free space.
+const INFLATION_WEIGHT: f64 = 6.0;
+/// The carrot: this far along the path ahead of the closest path point, metres.
+const LOOKAHEAD: f64 = 0.35;
+/// The controller's prediction horizon, seconds.
+const HORIZON: f64 = 0.75;
+/// Extra gap kept between the predicted disc and any scan point, metres.
+const SAFETY: f64 = 0.03;
+
+/// A* over the free cells of `world`, from `start` to `goal`; `None` when unreachable.
+pub struct Planner {
+    origin: [f64; 2],
+    nx: usize,
+    ny: usize,
+    /// Gap to the nearest obstacle per cell centre (negative: the disc does not fit).
+    clearance: Vec<f64>,
+}
+
+impl Planner {
+    pub fn new(world: &World) -> Self {
+        let b = world.spec.bounds;
+        let nx = ((b.max[0] - b.min[0]) / RESOLUTION).ceil().max(1.0) as usize;
+        let ny = ((b.max[1] - b.min[1]) / RESOLUTION).ceil().max(1.0) as usize;
+        let radius = world.spec.robot.radius;
+        let mut clearance = Vec::with_capacity(nx * ny);
+        for j in 0..ny {
+            for i in 0..nx {
+                let p = [
+                    b.min[0] + (i as f64 + 0.5) * RESOLUTION,
+                    b.min[1] + (j as f64 + 0.5) * RESOLUTION,
+                ];
+                let to_bounds = (p[0] - b.min[0])
+                    .min(b.max[0] - p[0])
+                    .min(p[1] - b.min[1])
+                    .min(b.max[1] - p[1]);
+                clearance.push(world.distance_to_obstacles(p).min(to_bounds) - radius);
+            }
+        }
+        Self {
+            origin: b.min,
+            nx,
+            ny,
+            clearance,
+        }
+    }
+
+    fn cell(&self, p: [f64; 2]) -> Option<(usize, usize)> {
+        let i = ((p[0] - self.origin[0]) / RESOLUTION).floor();
+        let j = ((p[1] - self.origin[1]) / RESOLUTION).floor();
+        (i >= 0.0 && j >= 0.0 && (i as usize) < self.nx && (j as usize) < self.ny)
+            .then_some((i as usize, j as usize))
+    }
+
+    fn centre(&self, (i, j): (usize, usize)) -> [f64; 2] {
+        [
+            self.origin[0] + (i as f64 + 0.5) * RESOLUTION,
+            self.origin[1] + (j as f64 + 0.5) * RESOLUTION,
+        ]
+    }
+
+    /// Cell centres from start to goal (the goal itself last).
+    pub fn plan(&self, start: [f64; 2], goal: [f64; 2]) -> Option<Vec<[f64; 2]>> {
+        let (from, to) = (self.cell(start)?, self.cell(goal)?);
+        let free = |c: (usize, usize)| self.clearance[c.1 * self.nx + c.0] > 0.01;
+        // Costs in tenths of millimetres: A* needs an integer (Ord) cost.
+        let cost = |c: (usize, usize), length: f64| {
+            let gap = self.clearance[c.1 * self.nx + c.0];
+            let penalty = INFLATION_WEIGHT * ((INFLATION - gap) / INFLATION).clamp(0.0, 1.0);
+            (length * (1.0 + penalty) * 1e4) as u64
+        };
+        let (path, _) = astar(
+            &from,
+            |&(i, j)| {
+                let mut next = Vec::with_capacity(8);
+                for (di, dj) in [
+                    (-1, 0),
+                    (1, 0),
+                    (0, -1),
+                    (0, 1),
+                    (-1, -1),
+                    (-1, 1),
+                    (1, -1),
+                    (1, 1),
+                ] {
+                    let (ni, nj) = (i as i64 + di, j as i64 + dj);
+                    if ni < 0 || nj < 0 || ni >= self.nx as i64 || nj >= self.ny as i64 {
+                        continue;
+                    }
+                    let n = (ni as usize, nj as usize);
+                    // Diagonals only where both side cells are free: no corner cutting.
+                    if !free(n) || !free((ni as usize, j)) || !free((i, nj as usize)) {
+                        continue;
+                    }
+                    let length = RESOLUTION * ((di * di + dj * dj) as f64).sqrt();
+                    next.push((n, cost(n, length)));
+                }
+                next
+            },
+            |&(i, j)| {
+                let (di, dj) = (i as f64 - to.0 as f64, j as f64 - to.1 as f64);
+                (di.hypot(dj) * RESOLUTION * 1e4) as u64
+            },
+            |&c| c == to,
+        )?;
+        let mut points: Vec<[f64; 2]> = path.into_iter().map(|c| self.centre(c)).collect();
+        points.push(goal);
+        Some(points)
+    }
+}
+
+/// The dynamic-window follower of a planned path over the learner's action table.
+pub struct Follower<'a> {
+    config: &'a TrainConfig,
+    radius: f64,
+    path: Vec<[f64; 2]>,
+    /// Index of the path point the robot last was closest to (never moves back).
+    progress: usize,
+}
+
+impl<'a> Follower<'a> {
+    pub fn new(config: &'a TrainConfig, radius: f64, path: Vec<[f64; 2]>) -> Self {
+        Self {
+            config,
+            radius,
+            path,
+            progress: 0,
+        }
+    }
+
+    /// The action for the current scan and odometry.
+    pub fn act(&mut self, sensed: &Sensed) -> i64 {
+        let pose = &sensed.odom.pose.pose;
+        let here = Pose2 {
+            x: pose.position.x,
+            y: pose.position.y,
+            yaw: pose.orientation.yaw(),
+        };
+        // Closest path point ahead of the last one, then the carrot LOOKAHEAD further on.
+        let window = (self.progress + 40).min(self.path.len());
+        let distance = |p: &[f64; 2]| (p[0] - here.x).hypot(p[1] - here.y);
+        if let Some((k, _)) = self.path[self.progress..window]
+            .iter()
+            .enumerate()
+            .min_by(|a, b| distance(a.1).total_cmp(&distance(b.1)))
+        {
+            self.progress += k;
+        }
+        let mut carrot = self.path[self.path.len() - 1];
+        let mut along = 0.0;
+        for w in self.path[self.progress..].windows(2) {
+            along += (w[1][0] - w[0][0]).hypot(w[1][1] - w[0][1]);
+            if along >= LOOKAHEAD {
+                carrot = w[1];
+                break;
+            }
+        }
+        // Scan points in the odom frame (the lidar sits at the robot centre).
+        let scan = &sensed.scan;
+        let points: Vec<[f64; 2]> = scan
+            .ranges
+            .iter()
+            .enumerate()
+            .filter(|(_, r)| r.is_finite() && **r < 1.5)
+            .map(|(k, &r)| {
+                let angle = here.yaw
+                    + f64::from(scan.angle_min)
+                    + k as f64 * f64::from(scan.angle_increment);
+                [
+                    here.x + f64::from(r) * angle.cos(),
+                    here.y + f64::from(r) * angle.sin(),
+                ]
+            })
+            .collect();
+        let actions = &self.config.actions;
+        let steps = 6;
+        let dt = HORIZON / f64::from(steps);
+        let mut best = (f64::INFINITY, 0);
+        for a in 0..actions.len() as i64 {
+            let twist = actions.twist(a);
+            let velocity = Velocity {
+                linear: twist.linear.x,
+                angular: twist.angular.z,
+            };
+            let mut p = here;
+            let mut min_gap = f64::INFINITY;
+            for _ in 0..steps {
+                p = integrate(p, velocity, dt);
+                for q in &points {
+                    min_gap = min_gap.min((q[0] - p.x).hypot(q[1] - p.y) - self.radius);
+                }
+            }
+            if min_gap < SAFETY {
+                continue;
+            }
+            let to_carrot = (carrot[0] - p.x).hypot(carrot[1] - p.y);
+            let heading =
+                sim_stub::kinematics::wrap_angle((carrot[1] - p.y).atan2(carrot[0] - p.x) - p.yaw);
+            let cost = to_carrot + 0.1 * heading.abs() - 0.02 * min_gap.min(0.3);
+            if cost < best.0 {
+                best = (cost, a);
+            }
+        }
+        if best.0.is_infinite() {
+            // Every arc is blocked: turn in place toward the carrot (the slowest, safest move).
+            let heading = sim_stub::kinematics::wrap_angle(
+                (carrot[1] - here.y).atan2(carrot[0] - here.x) - here.yaw,
+            );
+            let spin = actions
+                .angular
+                .iter()
+                .enumerate()
+                .max_by(|a, b| (a.1 * heading.signum()).total_cmp(&(b.1 * heading.signum())))
+                .map_or(0, |(j, _)| j);
+            return spin as i64; // linear index 0 (standing) × angular j
+        }
+        best.1
+    }
+}
+
+/// The baseline on `trials` pairs of `seed`, exactly as [`crate::eval::evaluate`] runs the
+/// learned policy (trial i is the episode of `trial_seed(seed, i)`).
+///
+/// # Errors
+/// The transport failed.
+pub fn evaluate<T: Transport>(
+    world: &World,
+    config: &TrainConfig,
+    env: &mut T,
+    trials: u32,
+    seed: u64,
+    record_paths: u32,
+) -> Result<(EvalSummary, Vec<Trial>), RolloutError> {
+    let planner = Planner::new(world);
+    let judge = StepJudge {
+        config: config.reward.clone(),
+    };
+    let mut ignore =
+        |_: crate::replay::Transition| -> Result<(), crate::optim::OptimError> { Ok(()) };
+    let mut all = vec![];
+    for index in 0..trials {
+        let spec = EpisodeSpec {
+            observation: &config.observation,
+            actions: &config.actions,
+            judge: &judge,
+            record_path: index < record_paths,
+            n_step: 1,
+            gamma: config.agent.gamma,
+        };
+        let s = trial_seed(seed, index);
+        let mut running = Running::start(env, &spec, index, s, None)?;
+        let start = running.sensed().odom.pose.pose.position;
+        let Point { x: gx, y: gy, .. } = running.goal();
+        let path = planner
+            .plan([start.x, start.y], [gx, gy])
+            .unwrap_or_else(|| vec![[gx, gy]]);
+        let mut follower = Follower::new(config, world.spec.robot.radius, path);
+        let result = loop {
+            let action = follower.act(running.sensed());
+            if let Some(result) = running.step(env, &spec, action, &mut ignore)? {
+                break result;
+            }
+        };
+        all.push(Trial {
+            index,
+            seed: s,
+            result,
+        });
+    }
+    Ok((summarize(&all, seed, &config.world), all))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_star_goes_around_the_wall_and_keeps_off_it() {
+        let world = World::from_file(&sim_stub::world_path("paper")).unwrap();
+        let planner = Planner::new(&world);
+        // West half to east half: the wall stubs at x = 0 leave the middle open.
+        let path = planner.plan([-2.0, 2.5], [2.0, 2.5]).unwrap();
+        assert!(
+            path.iter()
+                .all(|p| world.distance_to_obstacles(*p) > world.spec.robot.radius)
+        );
+        let crossing = path
+            .windows(2)
+            .find(|w| w[0][0] < 0.0 && w[1][0] >= 0.0)
+            .unwrap();
+        assert!(crossing[0][1] < 1.6, "crossed at y = {}", crossing[0][1]);
+        // Inside an obstacle: no plan.
+        assert!(planner.plan([-1.8, 1.8], [2.0, 2.5]).is_none());
+    }
+}

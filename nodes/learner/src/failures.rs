@@ -1,0 +1,203 @@
+//! Failure report of an evaluation: where each collision and timeout happened, how fast the
+//! robot was going, how far the nearest obstacle really was, and whether the learner's
+//! collision rule (minimum scan range below a threshold) agrees with the simulator's contact
+//! (the disc touching a surface), judged from the world's exact geometry.
+
+use std::path::Path;
+
+use serde::{Deserialize, Serialize};
+use sim_stub::World;
+
+use crate::{config::TrainConfig, env::Outcome, eval::Trial};
+
+/// The simulator stops a disc this close to a surface (its contact gap, with slack).
+const CONTACT: f64 = 3e-3;
+/// Slack on the scan's minimum range against exact geometry (beams are 1° apart).
+const SCAN_SLACK: f64 = 0.01;
+
+/// One failed trial, where it ended.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct Failure {
+    pub index: u32,
+    pub seed: u64,
+    pub outcome: Outcome,
+    pub steps: u32,
+    pub position: [f64; 2],
+    pub goal: [f64; 2],
+    pub goal_distance: f64,
+    /// Forward and angular speed at the end (odometry).
+    pub speed: [f64; 2],
+    /// The smallest scan range at the end, metres from the lidar at the robot centre.
+    pub scan_min_range: f64,
+    /// Exact distance from the robot centre to the nearest surface.
+    pub obstacle_distance: f64,
+}
+
+#[derive(Clone, Debug, Default, Serialize, Deserialize)]
+pub struct FailureReport {
+    pub trials: u32,
+    pub collisions: u32,
+    pub timeouts: u32,
+    /// Collisions at more than half the top speed.
+    pub collisions_at_speed: u32,
+    /// Timeouts that ended within 0.5 m of the goal, and those that drove less than 0.5 m.
+    pub timeouts_near_goal: u32,
+    pub timeouts_stuck: u32,
+    /// Path points (any trial) where the disc touched a surface but the episode went on:
+    /// contacts the learner's rule missed. Must be 0.
+    pub missed_contacts: u32,
+    /// Collisions called where the exact nearest surface was further than the threshold
+    /// (plus slack): the scan disagreeing with geometry. Must be 0.
+    pub false_collisions: u32,
+    pub failures: Vec<Failure>,
+}
+
+impl FailureReport {
+    /// # Panics
+    /// Never: trials without recorded paths are counted but not placed.
+    pub fn new(world: &World, config: &TrainConfig, trials: &[Trial]) -> Self {
+        let radius = world.spec.robot.radius;
+        let threshold = config.reward.collision_distance;
+        let top_speed = config.actions.linear.iter().copied().fold(0.0, f64::max);
+        let mut report = Self {
+            trials: trials.len() as u32,
+            ..Self::default()
+        };
+        for t in trials {
+            let r = &t.result;
+            let Some(outcome) = r.outcome else { continue };
+            let path = &r.path;
+            // Every point but a collision's last must be clear of contact.
+            let checked = if outcome == Outcome::Collision {
+                path.len().saturating_sub(1)
+            } else {
+                path.len()
+            };
+            report.missed_contacts += path[..checked]
+                .iter()
+                .filter(|p| world.distance_to_obstacles(**p) - radius < CONTACT)
+                .count() as u32;
+            if outcome == Outcome::Goal {
+                continue;
+            }
+            let (Some(&position), Some(goal)) = (path.last(), r.goal) else {
+                continue;
+            };
+            let obstacle_distance = world.distance_to_obstacles(position);
+            let goal_distance = (goal[0] - position[0]).hypot(goal[1] - position[1]);
+            match outcome {
+                Outcome::Collision => {
+                    report.collisions += 1;
+                    if obstacle_distance > threshold + SCAN_SLACK {
+                        report.false_collisions += 1;
+                    }
+                    if r.final_speed[0].abs() > 0.5 * top_speed {
+                        report.collisions_at_speed += 1;
+                    }
+                }
+                _ => {
+                    report.timeouts += 1;
+                    report.timeouts_near_goal += u32::from(goal_distance < 0.5);
+                    report.timeouts_stuck += u32::from(r.path_length < 0.5);
+                }
+            }
+            report.failures.push(Failure {
+                index: t.index,
+                seed: t.seed,
+                outcome,
+                steps: r.steps,
+                position,
+                goal,
+                goal_distance,
+                speed: r.final_speed,
+                scan_min_range: r.final_min_range,
+                obstacle_distance,
+            });
+        }
+        report
+    }
+
+    /// Whether the learner's collision rule and the simulator's contact agree on every trial.
+    pub fn rule_agrees(&self) -> bool {
+        self.missed_contacts == 0 && self.false_collisions == 0
+    }
+
+    /// A Markdown summary and one row per failure.
+    pub fn markdown(&self, title: &str) -> String {
+        let mut s = format!(
+            "# Failure report: {title}\n\n\
+             | trials | collisions | at > half speed | timeouts | near goal (< 0.5 m) | stuck (< 0.5 m driven) | missed contacts | false collisions |\n\
+             |---|---|---|---|---|---|---|---|\n\
+             | {} | {} | {} | {} | {} | {} | {} | {} |\n\n\
+             Collision rule vs simulator contact: {}.\n\n\
+             | trial | outcome | steps | x | y | v (m/s) | ω (rad/s) | scan min (m) | nearest surface (m) | to goal (m) |\n\
+             |---|---|---|---|---|---|---|---|---|---|\n",
+            self.trials,
+            self.collisions,
+            self.collisions_at_speed,
+            self.timeouts,
+            self.timeouts_near_goal,
+            self.timeouts_stuck,
+            self.missed_contacts,
+            self.false_collisions,
+            if self.rule_agrees() {
+                "agree on every step of every trial"
+            } else {
+                "DISAGREE (see the counts above)"
+            }
+        );
+        for f in &self.failures {
+            s += &format!(
+                "| {} | {:?} | {} | {:.2} | {:.2} | {:.2} | {:.2} | {:.3} | {:.3} | {:.2} |\n",
+                f.index,
+                f.outcome,
+                f.steps,
+                f.position[0],
+                f.position[1],
+                f.speed[0],
+                f.speed[1],
+                f.scan_min_range,
+                f.obstacle_distance,
+                f.goal_distance
+            );
+        }
+        s
+    }
+
+    /// `failures.md`, `failures.json` and `failures.png` (failed paths on the map) in `dir`.
+    ///
+    /// # Errors
+    /// A file cannot be written or drawn.
+    pub fn write(
+        &self,
+        dir: &Path,
+        title: &str,
+        world: &str,
+        trials: &[Trial],
+    ) -> Result<(), String> {
+        std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
+        let write = |name: &str, bytes: &[u8]| {
+            crate::checkpoint::write_atomic(&dir.join(name), bytes)
+                .map_err(|e| format!("{}: {e}", dir.join(name).display()))
+        };
+        write("failures.md", self.markdown(title).as_bytes())?;
+        write(
+            "failures.json",
+            &serde_json::to_vec_pretty(self).map_err(|e| e.to_string())?,
+        )?;
+        let failed: Vec<Trial> = trials
+            .iter()
+            .filter(|t| t.result.outcome != Some(Outcome::Goal))
+            .cloned()
+            .collect();
+        crate::experiment::plots::trials_on_map(
+            &dir.join("failures.png"),
+            world,
+            &format!(
+                "{title}: the {} failed trials (red collision, orange timeout)",
+                failed.len()
+            ),
+            &failed,
+        )
+    }
+}

@@ -1,13 +1,16 @@
 # The learning test's settings (`tuned` profile plus these): the tiny corridor world,
-# short episodes and quick exploration decay, so DDQN+PER learns it in about two minutes.
+# short episodes, a small step budget and quick exploration decay, so DDQN+PER learns it
+# in well under a minute on one core.
 learner:
   ros__parameters:
     world: corridor
-    episodes: 200
+    episodes: 0
+    steps: 12000
+    envs: 8
     learning_starts: 500
-    replay_ratio: 1.0
-    epsilon_decay_steps: 3000
-    eval_every: 20
+    replay_ratio: 0.25
+    epsilon_decay_steps: 6000
+    eval_every: 50
     eval_trials: 20
     threads: 1
     control_period: 0.25

@@ -6,9 +6,10 @@ pub mod episode;
 pub mod kinematics;
 pub mod lidar;
 pub mod messages;
-pub mod occupancy;
 pub mod sim;
 pub mod world;
+
+pub use world::occupancy;
 
 pub use episode::{Episode, EpisodeError};
 pub use kinematics::{DriveLimits, Pose2, Velocity};

@@ -3,85 +3,9 @@
 
 use rand::Rng;
 use rand_distr::{Distribution, Normal};
-use serde::{Deserialize, Serialize};
 
+pub use crate::world::LidarSpec;
 use crate::{kinematics::Pose2, world::World};
-
-/// Lidar settings (defaults: TurtleBot3 burger LDS-01).
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct LidarSpec {
-    pub beams: u32,
-    /// Angle of the first beam in `base_scan`, rad.
-    pub angle_min: f64,
-    /// Angular span covered by the beams (`angle_increment × beams`), rad.
-    pub span: f64,
-    pub range_min: f64,
-    pub range_max: f64,
-    /// Standard deviation of additive Gaussian range noise, metres (0: exact).
-    pub noise_stddev: f64,
-}
-
-impl Default for LidarSpec {
-    fn default() -> Self {
-        Self {
-            beams: 360,
-            angle_min: 0.0,
-            span: std::f64::consts::TAU,
-            range_min: 0.12,
-            range_max: 3.5,
-            noise_stddev: 0.0,
-        }
-    }
-}
-
-impl LidarSpec {
-    /// # Errors
-    /// `(field, reason)` for an unusable setting.
-    pub fn validate(&self) -> Result<(), (&'static str, String)> {
-        if self.beams == 0 || self.beams > 100_000 {
-            return Err((
-                "beams",
-                format!("must be in 1..=100000, got {}", self.beams),
-            ));
-        }
-        if !(self.span.is_finite() && self.span > 0.0 && self.span <= std::f64::consts::TAU + 1e-9)
-        {
-            return Err(("span", format!("must be in (0, 2π], got {}", self.span)));
-        }
-        if !self.angle_min.is_finite() {
-            return Err(("angle_min", "must be finite".into()));
-        }
-        if !(self.range_min.is_finite() && self.range_min >= 0.0) {
-            return Err((
-                "range_min",
-                format!("must be zero or positive, got {}", self.range_min),
-            ));
-        }
-        if !(self.range_max.is_finite() && self.range_max > self.range_min) {
-            return Err((
-                "range_max",
-                format!("must be finite and above range_min, got {}", self.range_max),
-            ));
-        }
-        if !(self.noise_stddev.is_finite() && self.noise_stddev >= 0.0) {
-            return Err((
-                "noise_stddev",
-                format!("must be zero or positive, got {}", self.noise_stddev),
-            ));
-        }
-        Ok(())
-    }
-
-    pub fn angle_increment(&self) -> f64 {
-        self.span / f64::from(self.beams)
-    }
-
-    /// Angle of the last beam (what LaserScan calls angle_max).
-    pub fn angle_max(&self) -> f64 {
-        self.angle_min + self.angle_increment() * f64::from(self.beams - 1)
-    }
-}
 
 /// Scratch for repeated scans: beam directions in the robot frame, computed once.
 #[derive(Clone, Debug)]

@@ -4,10 +4,13 @@
 
 use serde::{Deserialize, Serialize};
 
+use sim_stub::World;
+
 use crate::{
     agent::{AgentConfig, Loss, TargetUpdate},
-    env::{ActionTable, ObservationConfig, RewardConfig},
+    env::{ActionTable, ObservationConfig, ProgressMetric, RewardConfig},
     replay::PrioritizedConfig,
+    transport::{InProc, InProcError},
 };
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
@@ -86,7 +89,7 @@ pub struct TrainConfig {
     /// libtorch intra-op threads.
     pub threads: i32,
     /// The ROS 2 transport's names and timeouts.
-    pub ros2: crate::transport_ros2::Ros2Config,
+    pub ros2: crate::transport::ros2::Ros2Config,
 }
 
 impl TrainConfig {
@@ -95,9 +98,10 @@ impl TrainConfig {
             world: "paper".into(),
             transport: TransportKind::Inproc,
             seed: 0,
-            episodes: 1000,
-            steps: 0,
-            envs: 1,
+            // The budget is in environment steps; 16 simulators share it.
+            episodes: 0,
+            steps: 150_000,
+            envs: 16,
             replay: ReplayKind::Per,
             buffer_size: 100_000,
             per: PrioritizedConfig {
@@ -107,29 +111,39 @@ impl TrainConfig {
             },
             batch_size: 64,
             learning_starts: 500,
-            replay_ratio: 0.5,
+            // One gradient step per 4 environment steps: 16 samples per transition.
+            replay_ratio: 0.25,
             epsilon_start: 1.0,
             epsilon_end: 0.05,
-            epsilon_decay_steps: 20_000,
-            // γ 0.95 with 0.25 s steps: a 5 s horizon, the scale of one manoeuvre.
+            epsilon_decay_steps: 50_000,
+            // γ 0.99 with 0.25 s steps: a 25 s horizon, the length of a trip round the room;
+            // 3-step returns carry the goal back three times as fast.
             agent: AgentConfig {
-                gamma: 0.95,
+                gamma: 0.99,
+                n_step: 3,
                 target_update_every: 250,
+                learning_rate_end: 5e-5,
                 ..AgentConfig::default()
             },
             // ±30: a crash must outweigh the progress reward it took to get there (up to
-            // 20 per metre); collision 2.5 cm from the robot's edge, so 0.45 m doorways leave
-            // room to steer.
+            // 20 per metre of path); collision 2.5 cm from the robot's edge, so 0.45 m
+            // doorways leave room to steer; a proximity warning inside 0.35 m.
             reward: RewardConfig {
                 goal: 30.0,
                 collision: -30.0,
                 collision_distance: 0.13,
                 max_steps: 300,
+                progress_metric: ProgressMetric::Geodesic,
+                proximity: -2.0,
+                proximity_distance: 0.35,
                 ..RewardConfig::default()
             },
-            // Sector ranges over 1 m rather than 3.5 m: resolution where collisions happen.
+            // Sector ranges over 1 m rather than 3.5 m: resolution where collisions happen;
+            // the robot's speed (acceleration limits) and the path's next waypoint.
             observation: ObservationConfig {
                 range_scale: 1.0,
+                velocity: true,
+                waypoint: true,
                 ..ObservationConfig::default()
             },
             actions: ActionTable::default(),
@@ -137,16 +151,23 @@ impl TrainConfig {
             physics_rate: 50.0,
             checkpoint_every: 100,
             checkpoint_replay: false,
-            eval_every: 50,
-            eval_trials: 20,
+            eval_every: 100,
+            eval_trials: 50,
             threads: 2,
             ros2: Default::default(),
         };
         match profile {
             Profile::Tuned => tuned,
-            // Everything Table I prints; the rest as in `tuned`.
+            // Everything Table I prints and the paper's 17-value state, one robot, a gradient
+            // step per environment step; reward and termination as in `tuned`.
             Profile::Paper => Self {
                 episodes: 2500,
+                steps: 0,
+                envs: 1,
+                observation: ObservationConfig {
+                    range_scale: 1.0,
+                    ..ObservationConfig::default()
+                },
                 buffer_size: 3000,
                 per: PrioritizedConfig {
                     beta_start: 0.1,
@@ -159,6 +180,8 @@ impl TrainConfig {
                     gamma: 0.99,
                     learning_rate: 0.03,
                     loss: Loss::Mse,
+                    n_step: 1,
+                    learning_rate_end: 0.0,
                     ..tuned.agent.clone()
                 },
                 learning_starts: 64,
@@ -177,6 +200,53 @@ impl TrainConfig {
         let config: Self = params.over(base).deserialize().map_err(|e| e.to_string())?;
         config.validate()?;
         Ok(config)
+    }
+
+    /// The in-process simulator of the configured world, physics rate and control period.
+    ///
+    /// # Errors
+    /// An unreadable or invalid world file, or a world with no valid episode.
+    pub fn inproc(&self) -> Result<InProc, InProcError> {
+        let world = World::from_file(&sim_stub::world_path(&self.world)).map_err(|source| {
+            InProcError::World {
+                world: self.world.clone(),
+                source,
+            }
+        })?;
+        InProc::new(world, self.physics_rate, self.control_period).map_err(|source| {
+            InProcError::Episode {
+                world: self.world.clone(),
+                source,
+            }
+        })
+    }
+
+    /// `envs` in-process simulators (vectorised training).
+    ///
+    /// # Errors
+    /// As [`TrainConfig::inproc`].
+    pub fn inproc_envs(&self) -> Result<Vec<InProc>, InProcError> {
+        (0..self.envs.max(1)).map(|_| self.inproc()).collect()
+    }
+
+    /// The world's free space when geodesic progress or the waypoint feature needs it.
+    ///
+    /// # Errors
+    /// The world file cannot be read.
+    pub fn free_space(&self) -> Result<Option<crate::env::FreeSpace>, String> {
+        let needed = self.observation.waypoint
+            || self.reward.progress_metric == crate::env::ProgressMetric::Geodesic;
+        if !needed {
+            return Ok(None);
+        }
+        let world =
+            sim_stub::World::from_file(&sim_stub::world_path(&self.world)).map_err(|e| {
+                format!(
+                    "world {:?} (geodesic progress and the waypoint feature need its map): {e}",
+                    self.world
+                )
+            })?;
+        Ok(Some(crate::env::FreeSpace::new(&world)))
     }
 
     /// ε after `steps` environment steps.
@@ -207,11 +277,6 @@ impl TrainConfig {
             (1..=1024).contains(&self.envs),
             "envs",
             "must be in 1..=1024",
-        )?;
-        check(
-            self.envs == 1 || self.transport == TransportKind::Inproc,
-            "envs",
-            "must be 1 with the ros2 transport (it drives one robot)",
         )?;
         check(
             self.buffer_size >= self.batch_size && self.buffer_size <= 50_000_000,
@@ -362,6 +427,8 @@ mod tests {
         assert_eq!(p.per.beta_start, 0.1);
         assert_eq!(p.episodes, 2500);
         assert_eq!(p.buffer_size, 3000);
+        // The paper's state: 15 sectors, goal distance and heading.
+        assert_eq!(p.observation.dim(), 17);
         p.validate().unwrap();
         TrainConfig::profile(Profile::Tuned).validate().unwrap();
     }

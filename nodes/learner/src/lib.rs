@@ -1,23 +1,19 @@
-//! The learning side of pernav: the paper's Q-network, replay and agent, and the
-//! environment logic (observation, actions, reward) that turns `/scan` + `/odom` into a
-//! Markov decision process. The `learner` node calls this library.
+//! The learning side of pernav, by layer:
+//! - [`rl`]: the paper's Q-network, replay buffers, agent and optimizers (no ROS, no sim);
+//! - [`env`]: observation, actions, reward and termination from `/scan` + `/odom` + goal;
+//! - [`transport`]: where observations come from (the simulator in-process, or ROS 2);
+//! - [`run`]: rollouts, training, evaluation, deployment, checkpoints, the classical
+//!   baseline and failure reports, on top of the three above;
+//! - [`experiment`]: the Table II grid and its report, on top of `run`.
+//!
+//! The `learner` node is a thin CLI over this library.
 
-pub mod agent;
-pub mod baseline;
-pub mod checkpoint;
 pub mod config;
-pub mod drive;
 pub mod env;
-pub mod eval;
 pub mod experiment;
-pub mod failures;
-pub mod optim;
-pub mod q_network;
-pub mod replay;
-pub mod rollout;
-pub mod train;
+pub mod rl;
+pub mod run;
 pub mod transport;
-pub mod transport_ros2;
 
-pub use agent::{Agent, AgentConfig, Algorithm};
-pub use q_network::QNetwork;
+pub use rl::{Agent, AgentConfig, Algorithm, QNetwork, agent, optim, q_network, replay};
+pub use run::{baseline, checkpoint, drive, eval, failures, rollout, train};

@@ -10,8 +10,8 @@ use learner::{
     config::{Profile, ReplayKind, TrainConfig, TransportKind},
     eval,
     train::Trainer,
-    transport::{InProc, Transport},
-    transport_ros2::Ros2,
+    transport::Transport,
+    transport::ros2::Ros2,
 };
 use pernav_node::{CommonArgs, NodeSetup, split_args};
 
@@ -70,7 +70,7 @@ fn baseline(setup: &NodeSetup, args: BaselineArgs) -> Result<()> {
         params.set_override("world", &serde_yaml_ng::to_string(w)?)?;
     }
     let config = TrainConfig::from_params(args.profile, &params).map_err(anyhow::Error::msg)?;
-    let mut env = InProc::for_config(&config)?;
+    let mut env = config.inproc()?;
     let world = env.simulator().world().clone();
     let (summary, trials) = learner::baseline::evaluate(
         &world,
@@ -284,19 +284,28 @@ fn connect(
     kind: TransportKind,
 ) -> Result<Vec<Box<dyn Transport>>> {
     Ok(match kind {
-        TransportKind::Inproc => InProc::many_for_config(config)?
+        TransportKind::Inproc => config
+            .inproc_envs()?
             .into_iter()
             .map(|env| Box::new(env) as Box<dyn Transport>)
             .collect(),
-        TransportKind::Ros2 => vec![Box::new(
-            Ros2::new(
-                setup.domain_id,
-                &setup.names,
-                config.ros2.clone(),
-                config.control_period,
-            )
-            .context("connecting over ROS 2")?,
-        )],
+        TransportKind::Ros2 => {
+            if config.envs > 1 {
+                tracing::info!(
+                    envs = config.envs,
+                    "the ros2 transport drives one robot; `envs` applies in-process only"
+                );
+            }
+            vec![Box::new(
+                Ros2::new(
+                    setup.domain_id,
+                    &setup.names,
+                    config.ros2.clone(),
+                    config.control_period,
+                )
+                .context("connecting over ROS 2")?,
+            )]
+        }
     })
 }
 
@@ -304,7 +313,7 @@ fn train(setup: &NodeSetup, args: TrainArgs) -> Result<()> {
     let mut trainer = if args.resume {
         let dir = args.output.join("checkpoint");
         let t =
-            checkpoint::resume(&dir).with_context(|| format!("resuming from {}", dir.display()))?;
+            Trainer::resume(&dir).with_context(|| format!("resuming from {}", dir.display()))?;
         tracing::info!(episode = t.episode, env_steps = t.env_steps, "resumed");
         t
     } else {
@@ -451,7 +460,7 @@ fn evaluate(setup: &NodeSetup, args: EvalArgs) -> Result<()> {
 }
 
 fn experiment(args: ExperimentArgs) -> Result<()> {
-    use learner::experiment::{self, Method, plots, report};
+    use learner::experiment;
     let started = std::time::Instant::now();
     // The code that trains is the code at the start (the tree may move on during a long run).
     let revision = git_revision();
@@ -482,103 +491,15 @@ fn experiment(args: ExperimentArgs) -> Result<()> {
     })?;
     bar.finish_and_clear();
 
-    // The classical row: the same evaluation pairs, reward rules and action table.
-    let mut baselines = vec![];
-    if config.baseline {
-        for world in &config.worlds {
-            let id = experiment::RunId {
-                world: world.clone(),
-                method: Method::DdqnPer,
-                seed: config.first_seed,
-                variant: String::new(),
-            };
-            let train = experiment::train_config(&config, &id).map_err(anyhow::Error::msg)?;
-            let mut env = InProc::for_config(&train)?;
-            let map = env.simulator().world().clone();
-            let (summary, _) = learner::baseline::evaluate(
-                &map,
-                &train,
-                &mut env,
-                config.eval_trials,
-                config.eval_seed,
-                0,
-            )?;
-            tracing::info!(world, success = summary.success_rate, "classical baseline");
-            baselines.push(summary);
-        }
-    }
     let command = std::env::args().collect::<Vec<_>>().join(" ");
-    let report = report::summarize(
-        &config,
-        runs,
+    let meta = experiment::write::Meta {
         command,
         revision,
-        chrono::Utc::now().format("%Y-%m-%d %H:%M UTC").to_string(),
-        started.elapsed().as_secs_f64(),
-        baselines,
-    );
-    checkpoint::write_atomic(
-        &output.join("results.json"),
-        serde_json::to_string(&report)?.as_bytes(),
-    )?;
-    let mut markdown = report.markdown();
-    for (i, world) in config.worlds.iter().enumerate() {
-        let key = experiment::world_key(world);
-        let fig = if i == 0 {
-            "fig3.png".to_string()
-        } else {
-            format!("fig3_{key}.png")
-        };
-        plots::learning_curves(&output.join(&fig), world, &config.methods, &report.runs)
-            .map_err(anyhow::Error::msg)?;
-        // Trajectories of the last method listed (DDQN+PER in the shipped file), first seed.
-        let method = *config.methods.last().unwrap_or(&Method::DdqnPer);
-        if let Some(run) = report
-            .runs
-            .iter()
-            .find(|r| r.id.world == *world && r.id.method == method && r.id.variant.is_empty())
-        {
-            let traj = format!("trajectories_{key}.png");
-            plots::trajectories(&output.join(&traj), run).map_err(anyhow::Error::msg)?;
-            markdown +=
-                &format!("\n![Fig. 3 on {key}]({fig})\n\n![trajectories on {key}]({traj})\n");
-        }
-    }
-    // The DDQN+PER policy with the best evaluation on the first world, for `learner drive`.
-    if let Some(best) = report
-        .runs
-        .iter()
-        .filter(|r| {
-            r.id.method == Method::DdqnPer
-                && r.id.variant.is_empty()
-                && Some(&r.id.world) == config.worlds.first()
-        })
-        .max_by(|a, b| a.summary.success_rate.total_cmp(&b.summary.success_rate))
-    {
-        let from = best.id.dir(&runs_dir).join(&best.policy);
-        let to = output.join(format!(
-            "ddqn_per_{}",
-            experiment::world_key(&best.id.world)
-        ));
-        let tmp = output.join(".partial-checkpoint");
-        let _ = std::fs::remove_dir_all(&tmp);
-        std::fs::create_dir_all(&tmp)?;
-        for file in ["online.safetensors", "target.safetensors", "state.json"] {
-            std::fs::copy(from.join(file), tmp.join(file))
-                .with_context(|| format!("copying {}", from.join(file).display()))?;
-        }
-        let _ = std::fs::remove_dir_all(&to);
-        std::fs::rename(&tmp, &to)?;
-        markdown += &format!(
-            "\nThe DDQN+PER policy of seed {} ({:.0} % here) is in `{}/`: `learner drive --checkpoint {}`.\n",
-            best.id.seed,
-            best.summary.success_rate,
-            to.file_name()
-                .map_or_else(String::new, |n| n.to_string_lossy().into_owned()),
-            to.display()
-        );
-    }
-    checkpoint::write_atomic(&output.join("table2.md"), markdown.as_bytes())?;
+        date: chrono::Utc::now().format("%Y-%m-%d %H:%M UTC").to_string(),
+        wall_seconds: started.elapsed().as_secs_f64(),
+    };
+    let markdown = experiment::write::results(&config, runs, meta, &runs_dir, &output)
+        .map_err(anyhow::Error::msg)?;
     print!("{markdown}");
     println!("results: {}", output.display());
     Ok(())

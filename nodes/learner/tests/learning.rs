@@ -29,7 +29,7 @@ fn corridor_config(seed: u64) -> TrainConfig {
 }
 
 fn transport(c: &TrainConfig) -> InProc {
-    InProc::for_config(c).unwrap()
+    c.inproc().unwrap()
 }
 
 fn scratch(name: &str) -> PathBuf {
@@ -47,21 +47,16 @@ fn ddqn_with_per_learns_the_corridor() {
     );
     let dir = scratch("ddqn-per");
     let mut t = Trainer::new(config.clone()).unwrap();
-    let mut env = transport(&config);
-    t.train(std::slice::from_mut(&mut env), &dir, |_| {})
-        .unwrap();
+    let mut envs = config.inproc_envs().unwrap();
+    assert_eq!(
+        envs.len(),
+        8,
+        "the corridor file trains 8 environments at once"
+    );
+    t.train(&mut envs, &dir, |_| {}).unwrap();
     // The kept policy, on 50 held-out start/goal pairs.
     let (agent, _) = checkpoint::load_agent(&dir.join("best"), tch::Device::Cpu).unwrap();
-    let (summary, _) = eval::evaluate(
-        &agent,
-        &config,
-        std::slice::from_mut(&mut env),
-        50,
-        12345,
-        0,
-        |_| {},
-    )
-    .unwrap();
+    let (summary, _) = eval::evaluate(&agent, &config, &mut envs, 50, 12345, 0, |_| {}).unwrap();
     eprintln!("{}", summary.table());
     assert!(
         summary.success_rate >= 90.0,
@@ -127,6 +122,10 @@ fn resumed_run_matches(optimizer: Optimizer) {
     config.checkpoint_replay = true;
     config.eval_every = 0;
     config.agent.optimizer = optimizer;
+    if optimizer == Optimizer::Rmsprop {
+        // libtorch's RMSprop fixes its rate: no schedule.
+        config.agent.learning_rate_end = 0.0;
+    }
     config.agent.learning_rate = if optimizer == Optimizer::Sgd {
         1e-2
     } else {
@@ -150,7 +149,7 @@ fn resumed_run_matches(optimizer: Optimizer) {
         copy_dir(&split, &control);
         let moments = control.join("checkpoint/optimizer.safetensors");
         std::fs::remove_file(&moments).expect("the checkpoint saves optimizer.safetensors");
-        let mut t3 = checkpoint::resume(&control.join("checkpoint")).unwrap();
+        let mut t3 = Trainer::resume(&control.join("checkpoint")).unwrap();
         t3.train(&mut [transport(&config)], &control, |_| {})
             .unwrap();
         assert_ne!(
@@ -159,7 +158,7 @@ fn resumed_run_matches(optimizer: Optimizer) {
             "{optimizer:?}: a fresh optimizer state should have changed the resumed run"
         );
     }
-    let mut t2 = checkpoint::resume(&split.join("checkpoint")).unwrap();
+    let mut t2 = Trainer::resume(&split.join("checkpoint")).unwrap();
     assert_eq!(t2.episode, 12);
     t2.train(&mut [transport(&config)], &split, |_| {}).unwrap();
 
@@ -207,11 +206,11 @@ fn corrupt_checkpoints_are_refused_with_the_field_named() {
     // Adam's state: a file that is not safetensors, then a moment of the wrong shape.
     let config = corridor_config(1);
     let t = Trainer::new(config).unwrap();
-    checkpoint::save(&dir, &checkpoint::Checkpoint::capture(&t).unwrap()).unwrap();
+    checkpoint::save(&dir, &t.checkpoint().unwrap()).unwrap();
     let moments = dir.join("optimizer.safetensors");
     let saved = tch::Tensor::read_safetensors(&moments).unwrap();
     std::fs::write(&moments, b"garbage").unwrap();
-    let e = checkpoint::resume(&dir)
+    let e = Trainer::resume(&dir)
         .err()
         .expect("garbage moments")
         .to_string();
@@ -220,7 +219,7 @@ fn corrupt_checkpoints_are_refused_with_the_field_named() {
     let name = bad[0].0.clone();
     bad[0].1 = tch::Tensor::zeros([3], (tch::Kind::Float, tch::Device::Cpu));
     tch::Tensor::write_safetensors(&bad, &moments).unwrap();
-    let e = checkpoint::resume(&dir)
+    let e = Trainer::resume(&dir)
         .err()
         .expect("misshapen moments")
         .to_string();
@@ -261,6 +260,9 @@ impl learner::rollout::Driver for GoalSeeker {
 #[test]
 fn a_scripted_goal_seeker_reaches_goals_in_the_empty_room() {
     let mut config = corridor_config(0);
+    // The paper's state: the goal heading is the last feature.
+    config.observation.velocity = false;
+    config.observation.waypoint = false;
     config.world = "empty".into();
     config.reward.max_steps = 200;
     let mut env = transport(&config);
@@ -274,6 +276,7 @@ fn a_scripted_goal_seeker_reaches_goals_in_the_empty_room() {
         record_path: false,
         n_step: 1,
         gamma: config.agent.gamma,
+        free_space: None,
     };
     let mut driver = GoalSeeker {
         actions: config.actions.clone(),
@@ -306,6 +309,7 @@ fn scripted_transitions(
         record_path: false,
         n_step,
         gamma: config.agent.gamma,
+        free_space: None,
     };
     let mut running = learner::rollout::Running::start(&mut env, &spec, 0, 11, None).unwrap();
     let mut out = vec![];
@@ -325,6 +329,7 @@ fn scripted_transitions(
 fn n_step_returns_sum_discounted_rewards_and_bootstrap_from_n_ahead() {
     let mut config = corridor_config(0);
     config.reward.max_steps = 40;
+    config.observation.waypoint = false;
     // Straight ahead, a turn, straight: the episode of seed 11 in the corridor.
     let actions = [22, 22, 23, 22, 21, 22];
     let (one, r1) = scripted_transitions(&config, 1, &actions);
@@ -364,7 +369,7 @@ fn vectorised_training_is_the_same_run_for_the_same_seed_and_envs() {
     let run = |name: &str| {
         let dir = scratch(name);
         let mut t = Trainer::new(config.clone()).unwrap();
-        let mut envs = InProc::many_for_config(&config).unwrap();
+        let mut envs = config.inproc_envs().unwrap();
         assert_eq!(envs.len(), 4);
         t.train(&mut envs, &dir, |_| {}).unwrap();
         let metrics = std::fs::read_to_string(dir.join("metrics.csv")).unwrap();
@@ -417,10 +422,11 @@ fn evaluation_results_do_not_depend_on_how_many_environments_run_them() {
         |_| {},
     )
     .unwrap();
-    let mut envs = InProc::many_for_config(&TrainConfig {
+    let mut envs = TrainConfig {
         envs: 5,
         ..config.clone()
-    })
+    }
+    .inproc_envs()
     .unwrap();
     let (five, trials5) = eval::evaluate(&t.agent, &config, &mut envs, 12, 5, 2, |_| {}).unwrap();
     assert_eq!(one.table(), five.table());

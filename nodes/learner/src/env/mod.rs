@@ -3,9 +3,11 @@
 //! computes all of it from messages, so it runs unchanged on Gazebo or a real robot.
 
 pub mod action;
+pub mod geodesic;
 pub mod observation;
 pub mod reward;
 
 pub use action::ActionTable;
+pub use geodesic::{DistanceField, FreeSpace};
 pub use observation::{Observation, ObservationConfig};
-pub use reward::{Outcome, RewardConfig, StepJudge};
+pub use reward::{Outcome, ProgressMetric, RewardConfig, StepJudge};

@@ -43,6 +43,11 @@ pub struct ObservationConfig {
     pub pose: bool,
     /// Metres that scale odom-frame positions to about ±1.
     pub pose_scale: f64,
+    /// Append the heading and distance (robot frame) of a waypoint `waypoint_lookahead`
+    /// metres along the shortest path to the goal through the map's free space: what a
+    /// global planner hands a local controller. Needs the world file (as geodesic progress).
+    pub waypoint: bool,
+    pub waypoint_lookahead: f64,
 }
 
 impl Default for ObservationConfig {
@@ -57,6 +62,8 @@ impl Default for ObservationConfig {
             max_angular: 2.84,
             pose: false,
             pose_scale: 3.0,
+            waypoint: false,
+            waypoint_lookahead: 0.5,
         }
     }
 }
@@ -73,6 +80,7 @@ impl ObservationConfig {
             + 2
             + if self.velocity { 2 } else { 0 }
             + if self.pose { 6 } else { 0 }
+            + if self.waypoint { 2 } else { 0 }
     }
 
     /// # Errors
@@ -98,7 +106,8 @@ impl ObservationConfig {
         }
         positive("max_linear", self.max_linear)?;
         positive("max_angular", self.max_angular)?;
-        positive("pose_scale", self.pose_scale)
+        positive("pose_scale", self.pose_scale)?;
+        positive("waypoint_lookahead", self.waypoint_lookahead)
     }
 }
 
@@ -111,6 +120,9 @@ pub struct Observation {
     pub min_range: f64,
     /// Distance from the robot to the goal, metres.
     pub goal_distance: f64,
+    /// The distance progress is measured in: `goal_distance`, or the path distance through
+    /// free space when the rollout has a map (`reward.progress_metric: geodesic`).
+    pub progress_distance: f64,
     /// Goal bearing in the robot frame, rad in (-π, π].
     pub goal_heading: f64,
 }
@@ -126,6 +138,8 @@ pub enum ObservationError {
     BadPose,
     #[error("odometry twist is not finite")]
     BadTwist,
+    #[error("observation.waypoint needs the world's map, and none was loaded")]
+    NoMap,
 }
 
 impl Observation {
@@ -136,6 +150,21 @@ impl Observation {
         odom: &Odometry,
         goal: Point,
         config: &ObservationConfig,
+    ) -> Result<Self, ObservationError> {
+        Self::with_map(scan, odom, goal, config, None)
+    }
+
+    /// As [`Observation::new`], with the path distances to `goal` the waypoint feature and
+    /// geodesic progress need.
+    ///
+    /// # Errors
+    /// As [`Observation::new`], and [`ObservationError::NoMap`] for a waypoint without one.
+    pub fn with_map(
+        scan: &LaserScan,
+        odom: &Odometry,
+        goal: Point,
+        config: &ObservationConfig,
+        field: Option<&super::DistanceField>,
     ) -> Result<Self, ObservationError> {
         let n = scan.ranges.len();
         if n < config.sectors || config.sectors == 0 {
@@ -216,10 +245,20 @@ impl Observation {
                 clip(goal.y),
             ]);
         }
+        let progress_distance = field.map_or(goal_distance, |f| f.at([x, y]));
+        if config.waypoint {
+            let field = field.ok_or(ObservationError::NoMap)?;
+            let w = field.waypoint([x, y], config.waypoint_lookahead);
+            let (dx, dy) = (w[0] - x, w[1] - y);
+            let heading = sim_stub::kinematics::wrap_angle(dy.atan2(dx) - yaw);
+            features.push((heading / std::f64::consts::PI) as f32);
+            features.push((dx.hypot(dy) / config.waypoint_lookahead).min(1.0) as f32);
+        }
         Ok(Self {
             features,
             min_range,
             goal_distance,
+            progress_distance,
             goal_heading,
         })
     }

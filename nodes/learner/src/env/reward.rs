@@ -5,6 +5,17 @@ use serde::{Deserialize, Serialize};
 
 use super::Observation;
 
+/// What "progress toward the goal" is measured in.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum ProgressMetric {
+    /// Straight-line distance (needs nothing but odometry).
+    Euclidean,
+    /// Shortest-path distance through the world's free space (needs the world file: the
+    /// in-process simulator's, or sim_stub's of the same name).
+    Geodesic,
+}
+
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct RewardConfig {
@@ -14,6 +25,8 @@ pub struct RewardConfig {
     pub collision: f64,
     /// Reward per metre of progress toward the goal.
     pub progress: f64,
+    /// How that progress is measured.
+    pub progress_metric: ProgressMetric,
     /// Reward added every step (negative: a time penalty).
     pub step: f64,
     /// Goal reached when closer than this, metres.
@@ -35,6 +48,7 @@ impl Default for RewardConfig {
             goal: 10.0,
             collision: -10.0,
             progress: 20.0,
+            progress_metric: ProgressMetric::Euclidean,
             step: -0.02,
             goal_distance: 0.2,
             collision_distance: 0.15,
@@ -81,7 +95,11 @@ impl StepJudge {
         if after.min_range < c.collision_distance {
             return (c.collision, Outcome::Collision);
         }
-        let mut reward = c.progress * (before.goal_distance - after.goal_distance) + c.step;
+        let (from, to) = match c.progress_metric {
+            ProgressMetric::Euclidean => (before.goal_distance, after.goal_distance),
+            ProgressMetric::Geodesic => (before.progress_distance, after.progress_distance),
+        };
+        let mut reward = c.progress * (from - to) + c.step;
         if c.proximity != 0.0 && c.proximity_distance > c.collision_distance {
             let depth = (c.proximity_distance - after.min_range)
                 / (c.proximity_distance - c.collision_distance);
@@ -105,6 +123,7 @@ mod tests {
             features: vec![],
             min_range,
             goal_distance,
+            progress_distance: goal_distance,
             goal_heading: 0.0,
         }
     }

@@ -85,6 +85,9 @@ pub struct ExperimentConfig {
     pub profile: Profile,
     pub worlds: Vec<String>,
     pub methods: Vec<Method>,
+    /// The methods run on the worlds after the first (default: all of `methods`).
+    #[serde(default)]
+    pub other_world_methods: Option<Vec<Method>>,
     /// Runs per method and world, seeded `first_seed`, `first_seed + 1`, ….
     pub seeds: u32,
     #[serde(default)]

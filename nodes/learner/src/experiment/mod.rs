@@ -10,6 +10,7 @@ pub mod config;
 pub mod plots;
 pub mod report;
 pub mod stats;
+pub mod write;
 
 use std::{
     collections::VecDeque,
@@ -27,7 +28,6 @@ use crate::{
     config::TrainConfig,
     eval::{self, EvalSummary, Trial},
     train::{EpisodeMetrics, Trainer},
-    transport::InProc,
 };
 
 #[derive(Debug, thiserror::Error)]
@@ -114,9 +114,13 @@ pub struct RunResult {
 /// The grid of runs, world-major, so a partial experiment has whole worlds first.
 pub fn plan(config: &ExperimentConfig) -> Vec<RunId> {
     let mut runs = vec![];
-    for world in &config.worlds {
+    for (w, world) in config.worlds.iter().enumerate() {
+        let methods = match &config.other_world_methods {
+            Some(m) if w > 0 => m,
+            _ => &config.methods,
+        };
         for seed in config.first_seed..config.first_seed + u64::from(config.seeds) {
-            for &method in &config.methods {
+            for &method in methods {
                 runs.push(RunId {
                     world: world.clone(),
                     method,
@@ -199,7 +203,7 @@ pub fn run_one(
     let train = train_config(config, id).map_err(|e| err(&e))?;
     let ckpt = dir.join("checkpoint");
     let mut trainer = if ckpt.join("state.json").exists() {
-        let t = checkpoint::resume(&ckpt).map_err(|e| err(&e))?;
+        let t = Trainer::resume(&ckpt).map_err(|e| err(&e))?;
         if t.config != train {
             return Err(err(&format!(
                 "{} was trained with other settings than the experiment file now gives; \
@@ -212,7 +216,7 @@ pub fn run_one(
     } else {
         Trainer::new(train.clone()).map_err(|e| err(&e))?
     };
-    let mut envs = InProc::many_for_config(&train).map_err(|e| err(&e))?;
+    let mut envs = train.inproc_envs().map_err(|e| err(&e))?;
     std::fs::create_dir_all(&dir).map_err(|e| err(&e))?;
     checkpoint::write_atomic(
         &dir.join("config.yaml"),

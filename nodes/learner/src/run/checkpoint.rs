@@ -10,12 +10,7 @@ use std::path::{Path, PathBuf};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
-use crate::{
-    agent::Agent,
-    config::{ReplayKind, TrainConfig},
-    replay::{Prioritized, Storage, Uniform},
-    train::Trainer,
-};
+use crate::{agent::Agent, config::TrainConfig, replay::Storage};
 
 /// Format version of `state.json`.
 const VERSION: u32 = 1;
@@ -83,38 +78,49 @@ fn named(vs: &tch::nn::VarStore) -> Vec<(String, tch::Tensor)> {
     v
 }
 
+/// The counters and generator of a training run, as a checkpoint keeps them.
+#[derive(Clone, Debug)]
+pub struct Progress {
+    pub episode: u32,
+    pub env_steps: u64,
+    pub rng: ChaCha8Rng,
+    pub best_success: f64,
+    pub wall_time: f64,
+    pub update_credit: f64,
+}
+
 impl Checkpoint {
-    /// Snapshots a trainer.
+    /// Snapshots a run: its configuration, progress, agent and (optionally) replay.
     ///
     /// # Errors
     /// libtorch refuses to hand over the optimizer's state (never seen).
-    pub fn capture(t: &Trainer) -> Result<Self, CheckpointError> {
-        let replay = t.config.checkpoint_replay.then(|| ReplayState {
-            storage: t.replay.storage().clone(),
-            priorities: t.replay_priorities(),
-        });
+    pub fn capture(
+        config: &TrainConfig,
+        progress: Progress,
+        agent: &Agent,
+        replay: Option<ReplayState>,
+    ) -> Result<Self, CheckpointError> {
         Ok(Self {
             version: VERSION,
-            config: t.config.clone(),
-            episode: t.episode,
-            env_steps: t.env_steps,
-            updates: t.agent.updates,
-            rng: t.rng.clone(),
-            best_success: t.best_success,
-            wall_time: t.wall_time(),
-            update_credit: t.update_credit,
+            config: config.clone(),
+            episode: progress.episode,
+            env_steps: progress.env_steps,
+            updates: agent.updates,
+            rng: progress.rng,
+            best_success: progress.best_success,
+            wall_time: progress.wall_time,
+            update_credit: progress.update_credit,
             replay,
-            online: Some(named(&t.agent.online_vars)),
-            target: Some(named(&t.agent.target_vars)),
-            optimizer: t
-                .agent
+            online: Some(named(&agent.online_vars)),
+            target: Some(named(&agent.target_vars)),
+            optimizer: agent
                 .optimizer_state()
                 .map_err(|e| io(Path::new("optimizer"), e))?,
         })
     }
 }
 
-fn io(path: &Path, e: impl std::fmt::Display) -> CheckpointError {
+pub(crate) fn io(path: &Path, e: impl std::fmt::Display) -> CheckpointError {
     CheckpointError::Io {
         path: path.into(),
         reason: e.to_string(),
@@ -256,47 +262,6 @@ pub fn load_optimizer(dir: &Path, agent: &mut Agent) -> Result<(), CheckpointErr
             },
             reason: e.to_string(),
         })
-}
-
-/// A trainer that continues exactly where the checkpoint left off.
-///
-/// # Errors
-/// As [`load_state`] and [`load_weights`], and a replay state that does not fit the config.
-pub fn resume(dir: &Path) -> Result<Trainer, CheckpointError> {
-    let ckpt = load_state(dir)?;
-    let mut trainer = Trainer::new(ckpt.config.clone()).map_err(|e| io(dir, e))?;
-    load_weights(dir, &mut trainer.agent)?;
-    load_optimizer(dir, &mut trainer.agent)?;
-    trainer.agent.updates = ckpt.updates;
-    trainer.episode = ckpt.episode;
-    trainer.env_steps = ckpt.env_steps;
-    trainer.rng = ckpt.rng;
-    trainer.best_success = ckpt.best_success;
-    trainer.wall_time_before = ckpt.wall_time;
-    trainer.update_credit = ckpt.update_credit;
-    if let Some(mut state) = ckpt.replay {
-        let invalid = |reason: String| CheckpointError::Invalid {
-            path: dir.join("state.json"),
-            field: "replay".into(),
-            reason,
-        };
-        state
-            .storage
-            .validate(ckpt.config.buffer_size, ckpt.config.observation.dim())
-            .map_err(invalid)?;
-        trainer.replay = match (ckpt.config.replay, state.priorities) {
-            (ReplayKind::Uniform, _) => Box::new(Uniform::from_storage(state.storage)),
-            (ReplayKind::Per, Some((p, max))) if p.len() == state.storage.len() => Box::new(
-                Prioritized::restore(state.storage, ckpt.config.per.clone(), &p, max),
-            ),
-            (ReplayKind::Per, _) => {
-                return Err(invalid(
-                    "PER checkpoint without one priority per stored transition".into(),
-                ));
-            }
-        };
-    }
-    Ok(trainer)
 }
 
 /// The policy stored in a checkpoint, ready to act, with the configuration it was trained

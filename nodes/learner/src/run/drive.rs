@@ -49,6 +49,9 @@ pub async fn drive(
     names: &NameResolver,
     options: DriveOptions,
 ) -> Result<u32, DriveError> {
+    // Waypoint observations need the map: path distances to each new goal.
+    let free_space = config.free_space().map_err(err)?;
+    let mut field: Option<(Point, crate::env::DistanceField)> = None;
     let context = ros::context(domain).map_err(err)?;
     let mut node = ros::node(&context, names).map_err(err)?;
     let spinner = tokio::spawn(node.spinner().map_err(err)?.spin());
@@ -104,7 +107,13 @@ pub async fn drive(
                         stop(&mut stopped);
                         continue;
                     }
-                    let observation = match Observation::new(s, o, target, &config.observation) {
+                    if let Some(space) = &free_space
+                        && field.as_ref().is_none_or(|(g, _)| *g != target)
+                    {
+                        field = Some((target, space.field([target.x, target.y])));
+                    }
+                    let map = field.as_ref().map(|(_, f)| f);
+                    let observation = match Observation::with_map(s, o, target, &config.observation, map) {
                         Ok(obs) => obs,
                         Err(e) => { tracing::warn!("unusable observation: {e}"); stop(&mut stopped); continue }
                     };

@@ -190,7 +190,7 @@ impl FailureReport {
             .filter(|t| t.result.outcome != Some(Outcome::Goal))
             .cloned()
             .collect();
-        crate::experiment::plots::trials_on_map(
+        super::figures::trials_on_map(
             &dir.join("failures.png"),
             world,
             &format!(

@@ -6,7 +6,10 @@ use std::collections::VecDeque;
 
 use parry2d::{math::Pose, query::PointQuery, shape::Compound};
 
-use crate::world::{Point2, Region, WorldSpec, v};
+use super::{
+    spec::{Point2, Region, WorldSpec},
+    v,
+};
 
 /// Cell edge, metres; coarse enough to build in milliseconds, fine next to a 0.1 m robot.
 const RESOLUTION: f64 = 0.05;

@@ -12,7 +12,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::{
     agent::Agent,
-    checkpoint::{self, Checkpoint, CheckpointError},
+    checkpoint::{self, Checkpoint, CheckpointError, Progress, ReplayState},
     config::{ReplayKind, TrainConfig},
     env::{Outcome, StepJudge},
     replay::{Prioritized, ReplayBuffer, Transition, Uniform},
@@ -52,6 +52,9 @@ pub enum TrainError {
     Torch(#[from] tch::TchError),
     #[error(transparent)]
     Rollout(#[from] RolloutError),
+    /// Geodesic progress needs the world's map.
+    #[error("{0}")]
+    Map(String),
     #[error("metrics file {path}: {reason}")]
     Metrics { path: PathBuf, reason: String },
 }
@@ -115,6 +118,67 @@ impl Trainer {
             losses: vec![],
             qs: vec![],
         })
+    }
+
+    /// A trainer that continues exactly where the checkpoint left off.
+    ///
+    /// # Errors
+    /// As [`checkpoint::load_state`] and [`checkpoint::load_weights`], and a replay state that does not fit the config.
+    pub fn resume(dir: &Path) -> Result<Self, CheckpointError> {
+        let ckpt = checkpoint::load_state(dir)?;
+        let mut trainer = Self::new(ckpt.config.clone()).map_err(|e| checkpoint::io(dir, e))?;
+        checkpoint::load_weights(dir, &mut trainer.agent)?;
+        checkpoint::load_optimizer(dir, &mut trainer.agent)?;
+        trainer.agent.updates = ckpt.updates;
+        trainer.episode = ckpt.episode;
+        trainer.env_steps = ckpt.env_steps;
+        trainer.rng = ckpt.rng;
+        trainer.best_success = ckpt.best_success;
+        trainer.wall_time_before = ckpt.wall_time;
+        trainer.update_credit = ckpt.update_credit;
+        if let Some(mut state) = ckpt.replay {
+            let invalid = |reason: String| CheckpointError::Invalid {
+                path: dir.join("state.json"),
+                field: "replay".into(),
+                reason,
+            };
+            state
+                .storage
+                .validate(ckpt.config.buffer_size, ckpt.config.observation.dim())
+                .map_err(invalid)?;
+            trainer.replay = match (ckpt.config.replay, state.priorities) {
+                (ReplayKind::Uniform, _) => Box::new(Uniform::from_storage(state.storage)),
+                (ReplayKind::Per, Some((p, max))) if p.len() == state.storage.len() => Box::new(
+                    Prioritized::restore(state.storage, ckpt.config.per.clone(), &p, max),
+                ),
+                (ReplayKind::Per, _) => {
+                    return Err(invalid(
+                        "PER checkpoint without one priority per stored transition".into(),
+                    ));
+                }
+            };
+        }
+        Ok(trainer)
+    }
+
+    /// A snapshot of everything a resume needs.
+    ///
+    /// # Errors
+    /// libtorch refuses to hand over the optimizer's state (never seen).
+    pub fn checkpoint(&self) -> Result<Checkpoint, CheckpointError> {
+        let replay = self.config.checkpoint_replay.then(|| ReplayState {
+            storage: self.replay.storage().clone(),
+            priorities: self.replay_priorities(),
+        });
+        let progress = Progress {
+            episode: self.episode,
+            env_steps: self.env_steps,
+            rng: self.rng.clone(),
+            best_success: self.best_success,
+            wall_time: self.wall_time(),
+            update_credit: self.update_credit,
+        };
+        Checkpoint::capture(&self.config, progress, &self.agent, replay)
     }
 
     /// Wall-clock seconds spent training this run, across resumes.
@@ -213,6 +277,7 @@ impl Trainer {
         };
         let observation = self.config.observation.clone();
         let actions = self.config.actions.clone();
+        let free_space = self.config.free_space().map_err(TrainError::Map)?;
         let spec = EpisodeSpec {
             observation: &observation,
             actions: &actions,
@@ -220,6 +285,7 @@ impl Trainer {
             record_path: false,
             n_step: self.config.agent.n_step,
             gamma: self.config.agent.gamma,
+            free_space: free_space.as_ref(),
         };
         // Episodes in flight, one slot per environment, with ε at their start; episode
         // indices (and so seeds) are handed out in slot order.
@@ -298,14 +364,12 @@ impl Trainer {
                 on_episode(&m);
                 self.episode += 1;
                 let every = self.config.eval_every;
-                if (every > 0 && self.episode.is_multiple_of(every))
-                    || (self.finished() && every > 0)
-                {
+                if every > 0 && (self.episode.is_multiple_of(every) || self.finished()) {
                     self.validate(envs, dir)?;
                 }
                 let every = self.config.checkpoint_every;
                 if (every > 0 && self.episode.is_multiple_of(every)) || self.finished() {
-                    checkpoint::save(&dir.join("checkpoint"), &Checkpoint::capture(self)?)?;
+                    checkpoint::save(&dir.join("checkpoint"), &self.checkpoint()?)?;
                 }
                 if self.finished() || self.episode >= stop {
                     break;
@@ -432,7 +496,7 @@ impl Trainer {
             })?;
         if summary.success_rate >= self.best_success {
             self.best_success = summary.success_rate;
-            checkpoint::save(&dir.join("best"), &Checkpoint::capture(self)?)?;
+            checkpoint::save(&dir.join("best"), &self.checkpoint()?)?;
         }
         Ok(())
     }

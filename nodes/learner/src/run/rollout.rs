@@ -22,6 +22,8 @@ pub struct EpisodeSpec<'a> {
     /// n of n-step returns (1: one-step transitions) and the γ that discounts them.
     pub n_step: u32,
     pub gamma: f64,
+    /// The map for geodesic progress and the waypoint feature (None: straight lines only).
+    pub free_space: Option<&'a crate::env::FreeSpace>,
 }
 
 /// How an episode went.
@@ -52,8 +54,9 @@ fn observe(
     sensed: &Sensed,
     goal: Point,
     config: &ObservationConfig,
+    field: Option<&crate::env::DistanceField>,
 ) -> Result<Observation, TransportError> {
-    Observation::new(&sensed.scan, &sensed.odom, goal, config)
+    Observation::with_map(&sensed.scan, &sensed.odom, goal, config, field)
         .map_err(|e| TransportError::Silent(e.to_string()))
 }
 
@@ -65,6 +68,9 @@ pub enum RolloutError {
     /// The driver's learning step failed.
     #[error("learning step: {0}")]
     Learn(#[from] OptimError),
+    /// The map the observation or reward needs cannot be loaded.
+    #[error("{0}")]
+    Map(String),
 }
 
 /// Picks actions and sees what they did: a learning agent, or a frozen policy.
@@ -81,6 +87,8 @@ pub struct Running {
     pub index: u32,
     pub seed: u64,
     goal: Point,
+    /// Path distances to this goal (geodesic progress).
+    field: Option<crate::env::DistanceField>,
     observation: Observation,
     /// The latest scan and odometry (classical baselines steer on them).
     sensed: Sensed,
@@ -108,7 +116,8 @@ impl Running {
             Some(start) => start,
             None => transport.reset(seed)?,
         };
-        let observation = observe(&sensed, goal, spec.observation)?;
+        let field = spec.free_space.map(|space| space.field([goal.x, goal.y]));
+        let observation = observe(&sensed, goal, spec.observation, field.as_ref())?;
         let position = sensed.odom.pose.pose.position;
         let mut result = EpisodeResult {
             goal: Some([goal.x, goal.y]),
@@ -121,6 +130,7 @@ impl Running {
             index,
             seed,
             goal,
+            field,
             observation,
             position,
             started: sensed.odom.header.stamp.to_nanos(),
@@ -157,7 +167,7 @@ impl Running {
         emit: &mut dyn FnMut(Transition) -> Result<(), OptimError>,
     ) -> Result<Option<EpisodeResult>, RolloutError> {
         let sensed = transport.step(&spec.actions.twist(action))?;
-        let next = observe(&sensed, self.goal, spec.observation)?;
+        let next = observe(&sensed, self.goal, spec.observation, self.field.as_ref())?;
         let result = &mut self.result;
         result.steps += 1;
         let (reward, outcome) = spec.judge.judge(&self.observation, &next, result.steps);

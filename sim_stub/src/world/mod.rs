@@ -1,148 +1,26 @@
-//! World files: bounds, walls, obstacles, robot and lidar settings, start and goal
-//! regions, read from YAML, validated, and built into one parry2d compound (whose BVH
-//! serves every ray cast, distance and sweep query).
+//! A validated world: the file's spec ([`spec`]) checked against its geometry and built
+//! into one parry2d compound (whose BVH serves every distance and sweep query, and, in
+//! [`raycast`], every lidar ray), with the connectivity grid ([`occupancy`]).
 
 use std::path::Path;
 
 use parry2d::{
     math::{Pose, Vector},
-    partitioning::TraversalAction,
-    query::{PointQuery, Ray},
+    query::PointQuery,
     shape::{Compound, SharedShape},
 };
-use serde::{Deserialize, Serialize};
 
-use crate::{kinematics::DriveLimits, lidar::LidarSpec, occupancy::Occupancy};
+pub mod occupancy;
+mod raycast;
+pub mod spec;
 
-/// A point `[x, y]` in the world frame (`odom`), metres.
-pub type Point2 = [f64; 2];
+pub use occupancy::Occupancy;
+pub use spec::{
+    EpisodeSpec, LidarSpec, Obstacle, Point2, Region, RobotSpec, Wall, WorldError, WorldSpec,
+};
 
-/// An axis-aligned rectangle, metres.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct Region {
-    pub min: Point2,
-    pub max: Point2,
-}
-
-impl Region {
-    pub fn contains(&self, p: Point2) -> bool {
-        (0..2).all(|i| p[i] >= self.min[i] && p[i] <= self.max[i])
-    }
-}
-
-/// A wall: a segment or an open polyline, zero thickness.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case", deny_unknown_fields)]
-pub enum Wall {
-    Segment([Point2; 2]),
-    Polyline(Vec<Point2>),
-}
-
-/// A solid obstacle.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case", deny_unknown_fields)]
-pub enum Obstacle {
-    /// A rectangle of `size` [width, height] centred at `center`, rotated by `yaw` rad.
-    Box {
-        center: Point2,
-        size: [f64; 2],
-        #[serde(default)]
-        yaw: f64,
-    },
-    Circle {
-        center: Point2,
-        radius: f64,
-    },
-    /// A convex polygon, vertices in either order.
-    Polygon {
-        points: Vec<Point2>,
-    },
-}
-
-/// The robot disc and its drive.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct RobotSpec {
-    /// Radius of the collision disc (TurtleBot3 burger: 0.105 m).
-    pub radius: f64,
-    #[serde(flatten)]
-    pub limits: DriveLimits,
-}
-
-impl Default for RobotSpec {
-    fn default() -> Self {
-        Self {
-            radius: 0.105,
-            limits: DriveLimits::default(),
-        }
-    }
-}
-
-/// How episodes are drawn in this world.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct EpisodeSpec {
-    /// Minimum start–goal distance, metres.
-    pub min_separation: f64,
-    /// Free space required around the robot disc at the start and around the goal, metres.
-    pub clearance: f64,
-    /// Range of start headings `[min, max]`, rad (default: any heading).
-    pub start_yaw: [f64; 2],
-}
-
-impl Default for EpisodeSpec {
-    fn default() -> Self {
-        Self {
-            min_separation: 1.0,
-            clearance: 0.1,
-            start_yaw: [-std::f64::consts::PI, std::f64::consts::PI],
-        }
-    }
-}
-
-/// A world file as written (see `params/worlds/*.yaml`).
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct WorldSpec {
-    pub name: String,
-    pub bounds: Region,
-    #[serde(default, with = "serde_yaml_ng::with::singleton_map_recursive")]
-    pub walls: Vec<Wall>,
-    #[serde(default, with = "serde_yaml_ng::with::singleton_map_recursive")]
-    pub obstacles: Vec<Obstacle>,
-    #[serde(default)]
-    pub robot: RobotSpec,
-    #[serde(default)]
-    pub lidar: LidarSpec,
-    /// Where starts are drawn; the bounds when absent.
-    pub start_region: Option<Region>,
-    /// Where goals are drawn; the bounds when absent.
-    pub goal_region: Option<Region>,
-    #[serde(default)]
-    pub episode: EpisodeSpec,
-}
-
-/// A world file that cannot be used: the field and the reason.
-#[derive(Debug, thiserror::Error)]
-pub enum WorldError {
-    #[error("cannot read world file {path}: {source}")]
-    Read {
-        path: String,
-        source: std::io::Error,
-    },
-    #[error("world file {path}: `{field}`: {reason}")]
-    Parse {
-        path: String,
-        field: String,
-        reason: String,
-    },
-    #[error("world `{world}`: `{field}`: {reason}")]
-    Invalid {
-        world: String,
-        field: String,
-        reason: String,
-    },
+pub(crate) fn v(p: Point2) -> Vector {
+    Vector::new(p[0] as f32, p[1] as f32)
 }
 
 /// A validated world: its spec, the compound of every wall and obstacle, and a
@@ -163,35 +41,6 @@ impl std::fmt::Debug for World {
         f.debug_struct("World")
             .field("name", &self.spec.name)
             .finish_non_exhaustive()
-    }
-}
-
-pub(crate) fn v(p: Point2) -> Vector {
-    Vector::new(p[0] as f32, p[1] as f32)
-}
-
-impl WorldSpec {
-    /// Reads and parses a world file (no validation: see [`World::new`]).
-    ///
-    /// # Errors
-    /// Unreadable file, bad YAML, unknown keys or wrong types, naming the field.
-    pub fn from_file(path: &Path) -> Result<Self, WorldError> {
-        let text = std::fs::read_to_string(path).map_err(|source| WorldError::Read {
-            path: path.display().to_string(),
-            source,
-        })?;
-        Self::from_yaml(&text, &path.display().to_string())
-    }
-
-    /// # Errors
-    /// As [`WorldSpec::from_file`]; `origin` names the source in messages.
-    pub fn from_yaml(text: &str, origin: &str) -> Result<Self, WorldError> {
-        let de = serde_yaml_ng::Deserializer::from_str(text);
-        serde_path_to_error::deserialize(de).map_err(|e| WorldError::Parse {
-            path: origin.into(),
-            field: e.path().to_string(),
-            reason: e.into_inner().to_string(),
-        })
     }
 }
 
@@ -430,62 +279,6 @@ impl World {
     /// Distance from `p` to the nearest wall or obstacle surface (0 inside a solid).
     pub fn distance_to_obstacles(&self, p: Point2) -> f64 {
         f64::from(self.compound.distance_to_point(&Pose::IDENTITY, v(p), true))
-    }
-
-    /// Distance along the unit direction `dir` from `origin` to the first surface, if any
-    /// within `max`.
-    ///
-    /// # Performance
-    /// A depth-first walk of the compound's BVH that prunes every node whose box the ray
-    /// enters beyond the nearest hit so far (a slab test with a precomputed inverse
-    /// direction); about 1.7× faster here than parry's best-first `Compound::cast_ray`,
-    /// which keeps a priority queue per ray.
-    pub fn cast_ray(&self, origin: Point2, dir: [f32; 2], max: f32) -> Option<f32> {
-        let ray = Ray::new(v(origin), Vector::new(dir[0], dir[1]));
-        let (o, inv) = ([ray.origin.x, ray.origin.y], [1.0 / dir[0], 1.0 / dir[1]]);
-        let entry = |mins: Vector, maxs: Vector| -> f32 {
-            let (mut t0, mut t1) = (0.0f32, f32::MAX);
-            for (axis, (lo, hi)) in [(mins.x, maxs.x), (mins.y, maxs.y)].into_iter().enumerate() {
-                let (a, b) = ((lo - o[axis]) * inv[axis], (hi - o[axis]) * inv[axis]);
-                // NaN (a zero direction component with the origin on the slab) keeps the bounds.
-                t0 = t0.max(a.min(b));
-                t1 = t1.min(a.max(b));
-            }
-            if t0 <= t1 { t0 } else { f32::MAX }
-        };
-        let shapes = self.ray_compound.shapes();
-        let mut best = max;
-        let mut hit = false;
-        self.ray_compound.bvh().traverse(|node| {
-            if entry(node.mins(), node.maxs()) > best {
-                return TraversalAction::Prune;
-            }
-            if let Some(leaf) = node.leaf_data() {
-                let (pose, shape) = &shapes[leaf as usize];
-                // Walls and polygon edges sit at the identity pose: skip the ray transform.
-                let toi = if *pose == Pose::IDENTITY {
-                    shape.cast_local_ray(&ray, best, true)
-                } else {
-                    shape.cast_ray(pose, &ray, best, true)
-                };
-                if let Some(t) = toi {
-                    best = t;
-                    hit = true;
-                }
-            }
-            TraversalAction::Continue
-        });
-        hit.then_some(best)
-    }
-
-    /// The same query by testing every shape in turn: the reference for tests and benches.
-    pub fn cast_ray_brute_force(&self, origin: Point2, dir: [f32; 2], max: f32) -> Option<f32> {
-        let ray = Ray::new(v(origin), Vector::new(dir[0], dir[1]));
-        self.ray_compound
-            .shapes()
-            .iter()
-            .filter_map(|(pose, shape)| shape.cast_ray(pose, &ray, max, true))
-            .min_by(f32::total_cmp)
     }
 }
 

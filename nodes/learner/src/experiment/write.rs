@@ -1,0 +1,134 @@
+//! Everything `learner experiment` leaves in its output directory once the runs are done:
+//! the classical baseline's rows, `results.json`, `table2.md`, Fig. 3 and trajectory PNGs
+//! per world, and a copy of the best DDQN+PER policy for `learner drive`.
+
+use std::path::Path;
+
+use super::{ExperimentConfig, Method, RunId, RunResult, plots, report, train_config, world_key};
+use crate::{checkpoint, eval::EvalSummary};
+
+/// Where and how the results were made (for the table's header).
+pub struct Meta {
+    pub command: String,
+    pub revision: String,
+    pub date: String,
+    pub wall_seconds: f64,
+}
+
+/// The classical baseline on every world's evaluation pairs, with the experiment's reward
+/// rules and action table.
+///
+/// # Errors
+/// A world or its settings cannot be used.
+pub fn baselines(config: &ExperimentConfig) -> Result<Vec<EvalSummary>, String> {
+    let mut out = vec![];
+    for world in &config.worlds {
+        let id = RunId {
+            world: world.clone(),
+            method: Method::DdqnPer,
+            seed: config.first_seed,
+            variant: String::new(),
+        };
+        let train = train_config(config, &id)?;
+        let mut env = train.inproc().map_err(|e| e.to_string())?;
+        let map = env.simulator().world().clone();
+        let (summary, _) = crate::baseline::evaluate(
+            &map,
+            &train,
+            &mut env,
+            config.eval_trials,
+            config.eval_seed,
+            0,
+        )
+        .map_err(|e| e.to_string())?;
+        tracing::info!(world, success = summary.success_rate, "classical baseline");
+        out.push(summary);
+    }
+    Ok(out)
+}
+
+/// Writes every output file; returns `table2.md`'s text.
+///
+/// # Errors
+/// A file cannot be written, a figure drawn, or the best policy copied.
+pub fn results(
+    config: &ExperimentConfig,
+    runs: Vec<RunResult>,
+    meta: Meta,
+    runs_dir: &Path,
+    output: &Path,
+) -> Result<String, String> {
+    let io = |what: &Path, e: &dyn std::fmt::Display| format!("{}: {e}", what.display());
+    let baselines = if config.baseline {
+        baselines(config)?
+    } else {
+        vec![]
+    };
+    let report = report::summarize(
+        config,
+        runs,
+        meta.command,
+        meta.revision,
+        meta.date,
+        meta.wall_seconds,
+        baselines,
+    );
+    let json = output.join("results.json");
+    let text = serde_json::to_string(&report).map_err(|e| io(&json, &e))?;
+    checkpoint::write_atomic(&json, text.as_bytes()).map_err(|e| io(&json, &e))?;
+    let mut markdown = report.markdown();
+    for (i, world) in config.worlds.iter().enumerate() {
+        let key = world_key(world);
+        let fig = if i == 0 {
+            "fig3.png".to_string()
+        } else {
+            format!("fig3_{key}.png")
+        };
+        plots::learning_curves(&output.join(&fig), world, &config.methods, &report.runs)?;
+        // Trajectories of the last method listed (DDQN+PER in the shipped file), first seed.
+        let method = *config.methods.last().unwrap_or(&Method::DdqnPer);
+        if let Some(run) = report
+            .runs
+            .iter()
+            .find(|r| r.id.world == *world && r.id.method == method && r.id.variant.is_empty())
+        {
+            let traj = format!("trajectories_{key}.png");
+            plots::trajectories(&output.join(&traj), run)?;
+            markdown +=
+                &format!("\n![Fig. 3 on {key}]({fig})\n\n![trajectories on {key}]({traj})\n");
+        }
+    }
+    // The DDQN+PER policy with the best evaluation on the first world, for `learner drive`.
+    if let Some(best) = report
+        .runs
+        .iter()
+        .filter(|r| {
+            r.id.method == Method::DdqnPer
+                && r.id.variant.is_empty()
+                && Some(&r.id.world) == config.worlds.first()
+        })
+        .max_by(|a, b| a.summary.success_rate.total_cmp(&b.summary.success_rate))
+    {
+        let from = best.id.dir(runs_dir).join(&best.policy);
+        let to = output.join(format!("ddqn_per_{}", world_key(&best.id.world)));
+        let tmp = output.join(".partial-checkpoint");
+        let _ = std::fs::remove_dir_all(&tmp);
+        std::fs::create_dir_all(&tmp).map_err(|e| io(&tmp, &e))?;
+        for file in ["online.safetensors", "target.safetensors", "state.json"] {
+            std::fs::copy(from.join(file), tmp.join(file)).map_err(|e| io(&from.join(file), &e))?;
+        }
+        let _ = std::fs::remove_dir_all(&to);
+        std::fs::rename(&tmp, &to).map_err(|e| io(&to, &e))?;
+        markdown += &format!(
+            "\nThe DDQN+PER policy of seed {} ({:.0} % here) is in `{}/`: `learner drive --checkpoint {}`.\n",
+            best.id.seed,
+            best.summary.success_rate,
+            to.file_name()
+                .map_or_else(String::new, |n| n.to_string_lossy().into_owned()),
+            to.display()
+        );
+    }
+    let table = output.join("table2.md");
+    checkpoint::write_atomic(&table, markdown.as_bytes()).map_err(|e| io(&table, &e))?;
+    Ok(markdown)
+}

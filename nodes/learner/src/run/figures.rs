@@ -1,0 +1,122 @@
+//! Figures shared by reports (plotters, PNG): trials drawn on the world map, written
+//! atomically, with text in an embedded DejaVu Sans so they look the same on a machine
+//! without fonts.
+
+use std::path::Path;
+
+use plotters::prelude::*;
+
+use crate::{env::Outcome, eval::Trial};
+
+pub(crate) fn font() {
+    static ONCE: std::sync::Once = std::sync::Once::new();
+    ONCE.call_once(|| {
+        if plotters::style::register_font("sans-serif", FontStyle::Normal, dejavu::sans::regular())
+            .is_err()
+        {
+            tracing::warn!("could not register the embedded font; figures will lack text");
+        }
+    });
+}
+
+pub(crate) fn draw_err(e: impl std::fmt::Display) -> String {
+    format!("drawing: {e}")
+}
+
+/// Renders to a temporary file beside `path`, then renames it over `path`.
+pub(crate) fn atomic_png(
+    path: &Path,
+    size: (u32, u32),
+    draw: impl FnOnce(&DrawingArea<BitMapBackend, plotters::coord::Shift>) -> Result<(), String>,
+) -> Result<(), String> {
+    font();
+    let name = path
+        .file_name()
+        .map_or_else(|| "figure.png".into(), |n| n.to_string_lossy().into_owned());
+    let tmp = path.with_file_name(format!(".partial-{}-{name}", std::process::id()));
+    {
+        let root = BitMapBackend::new(&tmp, size).into_drawing_area();
+        root.fill(&WHITE).map_err(draw_err)?;
+        draw(&root)?;
+        root.present().map_err(draw_err)?;
+    }
+    std::fs::rename(&tmp, path).map_err(|e| format!("{}: {e}", path.display()))
+}
+
+/// The recorded paths of `trials` on the map of `world`, coloured by outcome.
+///
+/// # Errors
+/// The world cannot be read, or the PNG cannot be drawn or written.
+pub fn trials_on_map(
+    path: &Path,
+    world: &str,
+    caption: &str,
+    trials: &[Trial],
+) -> Result<(), String> {
+    let world = sim_stub::World::from_file(&sim_stub::world_path(world))
+        .map_err(|e| format!("world {world:?}: {e}"))?;
+    let b = &world.spec.bounds;
+    let (w, h) = (b.max[0] - b.min[0], b.max[1] - b.min[1]);
+    let px = 800.0 / w.max(h);
+    let size = ((w * px) as u32 + 80, (h * px) as u32 + 110);
+    // Cells within a cell (at least 2 cm) of a surface are drawn solid, so thin walls show.
+    let res = (w.max(h) / 300.0).max(0.005);
+    let mut cells = vec![];
+    let mut y = b.min[1];
+    while y < b.max[1] {
+        let mut x = b.min[0];
+        while x < b.max[0] {
+            if world.distance_to_obstacles([x + res / 2.0, y + res / 2.0]) < res.max(0.02) {
+                cells.push((x, y));
+            }
+            x += res;
+        }
+        y += res;
+    }
+    atomic_png(path, size, |root| {
+        let mut chart = ChartBuilder::on(root)
+            .caption(caption, ("sans-serif", 15))
+            .margin(10)
+            .x_label_area_size(30)
+            .y_label_area_size(40)
+            .build_cartesian_2d(b.min[0]..b.max[0], b.min[1]..b.max[1])
+            .map_err(draw_err)?;
+        chart
+            .configure_mesh()
+            .disable_mesh()
+            .label_style(("sans-serif", 12))
+            .draw()
+            .map_err(draw_err)?;
+        chart
+            .draw_series(cells.iter().map(|&(x, y)| {
+                Rectangle::new([(x, y), (x + res, y + res)], RGBColor(90, 90, 90).filled())
+            }))
+            .map_err(draw_err)?;
+        for t in trials.iter().filter(|t| !t.result.path.is_empty()) {
+            let c = match t.result.outcome {
+                Some(Outcome::Goal) => RGBColor(30, 150, 60),
+                Some(Outcome::Collision) => RGBColor(210, 40, 40),
+                _ => RGBColor(240, 150, 20),
+            };
+            let pts: Vec<(f64, f64)> = t.result.path.iter().map(|p| (p[0], p[1])).collect();
+            chart
+                .draw_series(LineSeries::new(pts.clone(), c.stroke_width(2)))
+                .map_err(draw_err)?;
+            if let Some(&(x, y)) = pts.first() {
+                chart
+                    .draw_series(std::iter::once(Circle::new((x, y), 5, c.filled())))
+                    .map_err(draw_err)?;
+            }
+            if let Some(g) = t.result.goal {
+                chart
+                    .draw_series(std::iter::once(Cross::new(
+                        (g[0], g[1]),
+                        7,
+                        c.stroke_width(3),
+                    )))
+                    .map_err(draw_err)?;
+            }
+        }
+        Ok(())
+    })
+}

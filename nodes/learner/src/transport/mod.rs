@@ -1,0 +1,73 @@
+//! Where observations come from and commands go: the simulator library in-process
+//! ([`inproc`]), or ROS 2 topics ([`ros2`]). Both deliver the same messages, so the episode
+//! logic is written once.
+
+use pernav_msgs::{
+    geometry_msgs::{Point, Twist},
+    nav_msgs::Odometry,
+    sensor_msgs::LaserScan,
+};
+pub mod inproc;
+pub mod ros2;
+
+pub use inproc::{InProc, InProcError};
+
+/// A transport failure the loop can report or retry.
+#[derive(Debug, thiserror::Error)]
+pub enum TransportError {
+    #[error("episode reset failed: {0}")]
+    Reset(String),
+    #[error("no observation: {0}")]
+    Silent(String),
+    /// Sim time went backwards: the simulator restarted and this episode is gone.
+    #[error("the simulator restarted mid-episode")]
+    Restarted,
+    /// The episode cannot go on as it was (realtime data went stale); run it again.
+    #[error("episode interrupted: {0}")]
+    Interrupted(String),
+    /// Another node started a new episode (a new goal on `goal_pose`): the state and goal
+    /// it starts from.
+    #[error("another node started a new episode")]
+    EpisodeChanged(Box<(Sensed, Point)>),
+}
+
+/// What one state of the robot looks like to the learner.
+#[derive(Clone, Debug)]
+pub struct Sensed {
+    pub scan: LaserScan,
+    pub odom: Odometry,
+}
+
+pub trait Transport {
+    /// Starts the episode that `episode_seed` determines; returns its first state and goal.
+    ///
+    /// # Errors
+    /// The simulator refused or did not answer.
+    fn reset(&mut self, episode_seed: u64) -> Result<(Sensed, Point), TransportError>;
+
+    /// Sends one command and returns the state one control period later.
+    ///
+    /// # Errors
+    /// No fresh observation arrived.
+    fn step(&mut self, command: &Twist) -> Result<Sensed, TransportError>;
+}
+
+impl<T: Transport + ?Sized> Transport for Box<T> {
+    fn reset(&mut self, episode_seed: u64) -> Result<(Sensed, Point), TransportError> {
+        (**self).reset(episode_seed)
+    }
+    fn step(&mut self, command: &Twist) -> Result<Sensed, TransportError> {
+        (**self).step(command)
+    }
+}
+
+/// Seed of episode `index` of a run seeded `seed` (SplitMix64, so nearby seeds differ).
+pub fn episode_seed(seed: u64, index: u64) -> u64 {
+    let mut z = seed
+        ^ index
+            .wrapping_mul(0x9e37_79b9_7f4a_7c15)
+            .wrapping_add(0x2545_f491_4f6c_dd1d);
+    z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+    z ^ (z >> 31)
+}

@@ -1,0 +1,241 @@
+//! The world file as written (`params/worlds/*.yaml`): bounds, walls, obstacles, robot,
+//! lidar and episode settings, parsed with the field named on every error. Geometric
+//! checks need the built world and live in [`super::World::new`].
+
+use std::path::Path;
+
+use serde::{Deserialize, Serialize};
+
+use crate::kinematics::DriveLimits;
+
+/// A point `[x, y]` in the world frame (`odom`), metres.
+pub type Point2 = [f64; 2];
+
+/// An axis-aligned rectangle, metres.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Region {
+    pub min: Point2,
+    pub max: Point2,
+}
+
+impl Region {
+    pub fn contains(&self, p: Point2) -> bool {
+        (0..2).all(|i| p[i] >= self.min[i] && p[i] <= self.max[i])
+    }
+}
+
+/// A wall: a segment or an open polyline, zero thickness.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case", deny_unknown_fields)]
+pub enum Wall {
+    Segment([Point2; 2]),
+    Polyline(Vec<Point2>),
+}
+
+/// A solid obstacle.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case", deny_unknown_fields)]
+pub enum Obstacle {
+    /// A rectangle of `size` [width, height] centred at `center`, rotated by `yaw` rad.
+    Box {
+        center: Point2,
+        size: [f64; 2],
+        #[serde(default)]
+        yaw: f64,
+    },
+    Circle {
+        center: Point2,
+        radius: f64,
+    },
+    /// A convex polygon, vertices in either order.
+    Polygon {
+        points: Vec<Point2>,
+    },
+}
+
+/// The robot disc and its drive.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RobotSpec {
+    /// Radius of the collision disc (TurtleBot3 burger: 0.105 m).
+    pub radius: f64,
+    #[serde(flatten)]
+    pub limits: DriveLimits,
+}
+
+impl Default for RobotSpec {
+    fn default() -> Self {
+        Self {
+            radius: 0.105,
+            limits: DriveLimits::default(),
+        }
+    }
+}
+
+/// How episodes are drawn in this world.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct EpisodeSpec {
+    /// Minimum start–goal distance, metres.
+    pub min_separation: f64,
+    /// Free space required around the robot disc at the start and around the goal, metres.
+    pub clearance: f64,
+    /// Range of start headings `[min, max]`, rad (default: any heading).
+    pub start_yaw: [f64; 2],
+}
+
+impl Default for EpisodeSpec {
+    fn default() -> Self {
+        Self {
+            min_separation: 1.0,
+            clearance: 0.1,
+            start_yaw: [-std::f64::consts::PI, std::f64::consts::PI],
+        }
+    }
+}
+
+/// A world file as written (see `params/worlds/*.yaml`).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct WorldSpec {
+    pub name: String,
+    pub bounds: Region,
+    #[serde(default, with = "serde_yaml_ng::with::singleton_map_recursive")]
+    pub walls: Vec<Wall>,
+    #[serde(default, with = "serde_yaml_ng::with::singleton_map_recursive")]
+    pub obstacles: Vec<Obstacle>,
+    #[serde(default)]
+    pub robot: RobotSpec,
+    #[serde(default)]
+    pub lidar: LidarSpec,
+    /// Where starts are drawn; the bounds when absent.
+    pub start_region: Option<Region>,
+    /// Where goals are drawn; the bounds when absent.
+    pub goal_region: Option<Region>,
+    #[serde(default)]
+    pub episode: EpisodeSpec,
+}
+
+/// A world file that cannot be used: the field and the reason.
+#[derive(Debug, thiserror::Error)]
+pub enum WorldError {
+    #[error("cannot read world file {path}: {source}")]
+    Read {
+        path: String,
+        source: std::io::Error,
+    },
+    #[error("world file {path}: `{field}`: {reason}")]
+    Parse {
+        path: String,
+        field: String,
+        reason: String,
+    },
+    #[error("world `{world}`: `{field}`: {reason}")]
+    Invalid {
+        world: String,
+        field: String,
+        reason: String,
+    },
+}
+
+/// Lidar settings (defaults: TurtleBot3 burger LDS-01).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct LidarSpec {
+    pub beams: u32,
+    /// Angle of the first beam in `base_scan`, rad.
+    pub angle_min: f64,
+    /// Angular span covered by the beams (`angle_increment × beams`), rad.
+    pub span: f64,
+    pub range_min: f64,
+    pub range_max: f64,
+    /// Standard deviation of additive Gaussian range noise, metres (0: exact).
+    pub noise_stddev: f64,
+}
+
+impl Default for LidarSpec {
+    fn default() -> Self {
+        Self {
+            beams: 360,
+            angle_min: 0.0,
+            span: std::f64::consts::TAU,
+            range_min: 0.12,
+            range_max: 3.5,
+            noise_stddev: 0.0,
+        }
+    }
+}
+
+impl LidarSpec {
+    /// # Errors
+    /// `(field, reason)` for an unusable setting.
+    pub fn validate(&self) -> Result<(), (&'static str, String)> {
+        if self.beams == 0 || self.beams > 100_000 {
+            return Err((
+                "beams",
+                format!("must be in 1..=100000, got {}", self.beams),
+            ));
+        }
+        if !(self.span.is_finite() && self.span > 0.0 && self.span <= std::f64::consts::TAU + 1e-9)
+        {
+            return Err(("span", format!("must be in (0, 2π], got {}", self.span)));
+        }
+        if !self.angle_min.is_finite() {
+            return Err(("angle_min", "must be finite".into()));
+        }
+        if !(self.range_min.is_finite() && self.range_min >= 0.0) {
+            return Err((
+                "range_min",
+                format!("must be zero or positive, got {}", self.range_min),
+            ));
+        }
+        if !(self.range_max.is_finite() && self.range_max > self.range_min) {
+            return Err((
+                "range_max",
+                format!("must be finite and above range_min, got {}", self.range_max),
+            ));
+        }
+        if !(self.noise_stddev.is_finite() && self.noise_stddev >= 0.0) {
+            return Err((
+                "noise_stddev",
+                format!("must be zero or positive, got {}", self.noise_stddev),
+            ));
+        }
+        Ok(())
+    }
+
+    pub fn angle_increment(&self) -> f64 {
+        self.span / f64::from(self.beams)
+    }
+
+    /// Angle of the last beam (what LaserScan calls angle_max).
+    pub fn angle_max(&self) -> f64 {
+        self.angle_min + self.angle_increment() * f64::from(self.beams - 1)
+    }
+}
+
+impl WorldSpec {
+    /// Reads and parses a world file (no validation: see [`World::new`]).
+    ///
+    /// # Errors
+    /// Unreadable file, bad YAML, unknown keys or wrong types, naming the field.
+    pub fn from_file(path: &Path) -> Result<Self, WorldError> {
+        let text = std::fs::read_to_string(path).map_err(|source| WorldError::Read {
+            path: path.display().to_string(),
+            source,
+        })?;
+        Self::from_yaml(&text, &path.display().to_string())
+    }
+
+    /// # Errors
+    /// As [`WorldSpec::from_file`]; `origin` names the source in messages.
+    pub fn from_yaml(text: &str, origin: &str) -> Result<Self, WorldError> {
+        let de = serde_yaml_ng::Deserializer::from_str(text);
+        serde_path_to_error::deserialize(de).map_err(|e| WorldError::Parse {
+            path: origin.into(),
+            field: e.path().to_string(),
+            reason: e.into_inner().to_string(),
+        })
+    }
+}

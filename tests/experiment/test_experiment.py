@@ -24,6 +24,10 @@ train:
   eval_every: 6
   eval_trials: 3
   reward: {max_steps: 40}
+ablations:
+  - name: one_step
+    description: "one-step returns"
+    train: {agent: {n_step: 1}}
 """
 
 
@@ -45,7 +49,17 @@ def test_experiment_writes_the_table_the_figures_and_every_raw_number(tmp_path):
         assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert not list(out.glob(".partial*")), "temporary files are renamed into place"
     report = json.loads((out / "results.json").read_text())
-    assert len(report["runs"]) == 2 * 2 * 2
+    # The grid, then the ablation: DDQN+PER on the first world, every seed.
+    assert len(report["runs"]) == 2 * 2 * 2 + 2
+    ablated = [r for r in report["runs"] if r["id"].get("variant")]
+    assert [(r["id"]["world"], r["id"]["method"], r["id"]["variant"]) for r in ablated] == \
+        [("corridor", "ddqn_per", "one_step")] * 2
+    assert (out / "runs" / "corridor" / "ddqn_per-one_step" / "seed1" / "result.json").exists()
+    assert [a["variant"] for a in report["ablations"]] == ["one_step"]
+    assert report["ablation_effects"][0]["name"] == "one_step − DDQN+PER"
+    # The classical baseline on every world's evaluation pairs.
+    assert [b["world"] for b in report["baselines"]] == ["corridor", "empty"]
+    assert all(b["trials"] == 6 for b in report["baselines"])
     assert report["revision"] and report["command"].split()[1] == "experiment"
     # Every method saw the same evaluation pairs.
     seeds = {tuple(t["seed"] for t in r["trials"]) for r in report["runs"] if r["id"]["world"] == "corridor"}
@@ -56,16 +70,19 @@ def test_experiment_writes_the_table_the_figures_and_every_raw_number(tmp_path):
         outcomes = [t["outcome"] for t in r["trials"]]
         assert r["summary"]["successes"] == outcomes.count("goal")
     rows = {(m["world"], m["method"]): m for m in report["methods"]}
+    assert all(not m["variant"] for m in report["methods"])
     assert set(rows) == {(w, m) for w in ["corridor", "empty"] for m in ["dqn", "ddqn_per"]}
     for (world, method), m in rows.items():
         per_seed = [r["summary"]["success_rate"] for r in report["runs"]
-                    if r["id"]["world"] == world and r["id"]["method"] == method]
+                    if r["id"]["world"] == world and r["id"]["method"] == method and not r["id"].get("variant")]
         assert m["success"] == per_seed
         assert abs(m["success_mean"]["value"] - sum(per_seed) / 2) < 1e-9
         assert m["success_mean"]["low"] <= m["success_mean"]["value"] <= m["success_mean"]["high"]
     table = (out / "table2.md").read_text()
     assert "| DDQN+PER |" in table and "| 99 | 13.9 | 15.31 |" in table, "beside the paper's numbers"
     assert "PER − uniform" in table and "fig3.png" in table
+    assert "## Ablations" in table and "| one_step | one-step returns |" in table
+    assert "A* + DWA" in table and "reached 95 %" in table
     assert (out / "ddqn_per_corridor" / "online.safetensors").exists()
 
     # Finished runs are skipped; a run whose result is gone is trained again.
@@ -73,7 +90,7 @@ def test_experiment_writes_the_table_the_figures_and_every_raw_number(tmp_path):
     (lost / "result.json").unlink()
     second = run(config, out)
     assert second.returncode == 0, second.stderr[-3000:]
-    assert second.stderr.count("already finished") == 7, second.stderr[-3000:]
+    assert second.stderr.count("already finished") == 9, second.stderr[-3000:]
     again = json.loads((out / "results.json").read_text())
     assert [r["summary"] for r in again["runs"]] == [r["summary"] for r in report["runs"]], \
         "the same seeds give the same results"

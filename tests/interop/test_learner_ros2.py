@@ -18,7 +18,7 @@ def sim_stub(domain, log):
 
 def train_args(out, transport, episodes, *extra):
     return [binary("learner"), "train", "--params", CORRIDOR, "--transport", transport, "--episodes", str(episodes),
-            "--seed", "3", "--output", out, "--ros-args", "-p", "learning_starts:=150", *extra]
+            "--seed", "3", "--output", out, "--ros-args", "-p", "learning_starts:=150", "-p", "envs:=1", *extra]
 
 
 def rows(path):

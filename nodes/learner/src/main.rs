@@ -437,6 +437,15 @@ fn evaluate(setup: &NodeSetup, args: EvalArgs) -> Result<()> {
         report
             .write(dir, &title, &config.world, &trials)
             .map_err(anyhow::Error::msg)?;
+        let shown = trials.len().min(12);
+        learner::run::figures::trials_on_map(
+            &dir.join("trajectories.png"),
+            &config.world,
+            &format!("{title}: the first {shown} trials (green goal, red collision, orange timeout)"),
+            &trials[..shown],
+        )
+        .map_err(anyhow::Error::msg)?;
+        println!("trajectories: {}", dir.join("trajectories.png").display());
         println!(
             "failure report: {} ({} collisions, {} timeouts; collision rule {})",
             dir.join("failures.md").display(),

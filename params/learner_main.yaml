@@ -1,0 +1,11 @@
+# The main job's settings (`scripts/run`): the tuned profile on `paper`, over ROS 2, where
+# one robot does the driving. A shorter budget than in-process (one robot steps one at a
+# time) and more frequent validation, so the kept policy is picked often.
+learner:
+  ros__parameters:
+    world: paper
+    envs: 1
+    steps: 120000
+    episodes: 0
+    eval_every: 100
+    eval_trials: 50

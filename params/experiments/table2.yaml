@@ -49,6 +49,13 @@ ablations:
   - name: constant_lr
     description: "constant learning rate 5e-4 (no decay to 5e-5)"
     train: {agent: {learning_rate_end: 0.0}}
+  # Two levers the profile does not keep, measured the same way.
+  - name: dueling
+    description: "the dueling head (not kept)"
+    train: {agent: {dueling: true}}
+  - name: steps_200k
+    description: "twice the budget: 200,000 steps (not kept: the 2-hour grid)"
+    train: {steps: 200000}
 quick:
   seeds: 2
   eval_trials: 50

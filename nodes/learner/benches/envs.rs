@@ -27,7 +27,11 @@ fn main() {
 fn table(steps: u64, learning: bool) {
     println!(
         "\n{}\n\n| envs | env steps | updates | seconds | env steps/s | vs envs = 1 |",
-        if learning { "with learning (replay ratio 0.25)" } else { "acting only (no gradient steps)" }
+        if learning {
+            "with learning (replay ratio 0.25)"
+        } else {
+            "acting only (no gradient steps)"
+        }
     );
     println!("|---|---|---|---|---|---|");
     let mut base = None;
@@ -45,7 +49,8 @@ fn table(steps: u64, learning: bool) {
             config.epsilon_start = 0.05;
             config.epsilon_end = 0.05;
         }
-        let dir = std::env::temp_dir().join(format!("pernav-bench-envs-{}-{envs}", std::process::id()));
+        let dir =
+            std::env::temp_dir().join(format!("pernav-bench-envs-{}-{envs}", std::process::id()));
         let mut trainer = Trainer::new(config.clone()).expect("trainer");
         let mut sims = config.inproc_envs().expect("paper world");
         let started = Instant::now();

@@ -441,7 +441,9 @@ fn evaluate(setup: &NodeSetup, args: EvalArgs) -> Result<()> {
         learner::run::figures::trials_on_map(
             &dir.join("trajectories.png"),
             &config.world,
-            &format!("{title}: the first {shown} trials (green goal, red collision, orange timeout)"),
+            &format!(
+                "{title}: the first {shown} trials (green goal, red collision, orange timeout)"
+            ),
             &trials[..shown],
         )
         .map_err(anyhow::Error::msg)?;

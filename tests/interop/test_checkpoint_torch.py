@@ -35,15 +35,17 @@ def test_torch_loads_the_weights_and_agrees_on_q_values(tmp_path):
         capture_output=True, text=True, timeout=300)
     assert train.returncode == 0, train.stderr
     tensors = read_safetensors(run / "checkpoint" / "online.safetensors")
+    # The tuned state: 15 sectors, goal distance and heading, velocity, waypoint.
+    dim = 15 + 2 + 2 + 2
     assert {k: list(v.shape) for k, v in tensors.items()} == {
-        "fc1.weight": [512, 17], "fc1.bias": [512], "fc2.weight": [512, 512], "fc2.bias": [512],
+        "fc1.weight": [512, dim], "fc1.bias": [512], "fc2.weight": [512, 512], "fc2.bias": [512],
         "head.weight": [25, 512], "head.bias": [25]}
 
-    net = torch.nn.Sequential(torch.nn.Linear(17, 512), torch.nn.ReLU(), torch.nn.Linear(512, 512), torch.nn.ReLU(),
+    net = torch.nn.Sequential(torch.nn.Linear(dim, 512), torch.nn.ReLU(), torch.nn.Linear(512, 512), torch.nn.ReLU(),
                               torch.nn.Linear(512, 25))
     net.load_state_dict({f"{i}.{p}": tensors[f"{name}.{p}"] for i, name in [(0, "fc1"), (2, "fc2"), (4, "head")]
                          for p in ("weight", "bias")})
-    obs = [0.1 * (i % 7) for i in range(15)] + [0.42, -0.3]
+    obs = [0.1 * (i % 7) for i in range(15)] + [0.42, -0.3, 0.5, -0.1, 0.25, 1.0]
     q = subprocess.run([binary("learner"), "q", "--checkpoint", run / "checkpoint", "--observation", ",".join(map(str, obs))],
                        capture_output=True, text=True, timeout=60)
     assert q.returncode == 0, q.stderr

@@ -372,6 +372,9 @@ fn vectorised_training_is_the_same_run_for_the_same_seed_and_envs() {
         let mut envs = config.inproc_envs().unwrap();
         assert_eq!(envs.len(), 4);
         t.train(&mut envs, &dir, |_| {}).unwrap();
+        // The step budget ran out between episode ends: the last state is still saved.
+        let saved = checkpoint::load_state(&dir.join("checkpoint")).unwrap();
+        assert_eq!(saved.env_steps, t.env_steps);
         let metrics = std::fs::read_to_string(dir.join("metrics.csv")).unwrap();
         let _ = std::fs::remove_dir_all(&dir);
         (

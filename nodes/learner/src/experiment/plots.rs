@@ -44,13 +44,14 @@ fn value_at(curve: &[f64], at: &[f64], x: f64) -> Option<f64> {
     (k > 0).then(|| curve[k - 1])
 }
 
-/// Mean over runs with a 95 % bootstrap band at `POINTS` x positions up to the shortest run:
-/// (x, mean, low, high). Each run is (curve, x of each point).
+/// Mean over runs with a 95 % bootstrap band at `POINTS` x positions up to the longest run
+/// (a finished run holds its last value): (x, mean, low, high). Each run is (curve, x of
+/// each point).
 fn band(runs: &[(Vec<f64>, Vec<f64>)]) -> Vec<(f64, f64, f64, f64)> {
     let end = runs
         .iter()
         .map(|(_, at)| at.last().copied().unwrap_or(0.0))
-        .fold(f64::INFINITY, f64::min);
+        .fold(f64::NEG_INFINITY, f64::max);
     if !end.is_finite() || end <= 0.0 {
         return vec![];
     }
@@ -159,7 +160,7 @@ pub fn learning_curves(
             let smoothing = if k < 2 {
                 format!(", {WINDOW}-episode moving average")
             } else {
-                String::new()
+                ", finished runs hold their last".to_string()
             };
             let mut chart = ChartBuilder::on(panel)
                 .caption(
@@ -253,12 +254,17 @@ mod tests {
         assert_eq!(value_at(&curve, &at, 5.0), None);
         assert_eq!(value_at(&curve, &at, 10.0), Some(1.0));
         assert_eq!(value_at(&curve, &at, 29.9), Some(2.0));
-        // Two runs of different length: the band ends with the shorter.
+        // Two runs of different length: the band runs to the longer, the shorter holding
+        // its last value (7); it starts where both have a point.
         let b = band(&[
             (curve.to_vec(), at.to_vec()),
             (vec![5.0, 7.0], vec![15.0, 25.0]),
         ]);
-        assert!((b.last().unwrap().0 - 25.0).abs() < 1e-9);
+        let last = b.last().unwrap();
+        assert!(
+            (last.0 - 30.0).abs() < 1e-9 && (last.1 - 5.0).abs() < 1e-9,
+            "{last:?}"
+        );
         assert!(b.iter().all(|p| p.0 >= 15.0));
     }
 }

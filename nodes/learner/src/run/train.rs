@@ -292,6 +292,8 @@ impl Trainer {
         let mut slots: Vec<Option<(Running, f64)>> = envs.iter().map(|_| None).collect();
         let mut next_episode = self.episode;
         let mut features = Vec::new();
+        // Whether the budget's end has had its validation and checkpoint.
+        let mut closed = self.finished();
         while !self.finished() && self.episode < stop {
             for (slot, env) in slots.iter_mut().zip(envs.iter_mut()) {
                 if slot.is_none() {
@@ -371,10 +373,19 @@ impl Trainer {
                 if (every > 0 && self.episode.is_multiple_of(every)) || self.finished() {
                     checkpoint::save(&dir.join("checkpoint"), &self.checkpoint()?)?;
                 }
+                closed = self.finished();
                 if self.finished() || self.episode >= stop {
                     break;
                 }
             }
+        }
+        // A step budget can run out between episode ends (the episodes in flight are
+        // dropped): the last policy still gets its validation and checkpoint.
+        if self.finished() && !closed {
+            if self.config.eval_every > 0 {
+                self.validate(envs, dir)?;
+            }
+            checkpoint::save(&dir.join("checkpoint"), &self.checkpoint()?)?;
         }
         Ok(())
     }

@@ -503,3 +503,75 @@ fn the_failure_report_places_an_untrained_policys_crashes() {
     assert!(dir.join("failures.png").exists());
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// Counts the steps each episode seed's simulator state receives (validation resets the
+/// same simulators the training episodes run in).
+struct Counted {
+    inner: InProc,
+    seed: u64,
+    steps: std::rc::Rc<std::cell::RefCell<std::collections::HashMap<u64, u32>>>,
+}
+
+impl learner::transport::Transport for Counted {
+    fn reset(
+        &mut self,
+        seed: u64,
+    ) -> Result<
+        (
+            learner::transport::Sensed,
+            pernav_msgs::geometry_msgs::Point,
+        ),
+        learner::transport::TransportError,
+    > {
+        self.seed = seed;
+        self.inner.reset(seed)
+    }
+    fn step(
+        &mut self,
+        command: &pernav_msgs::geometry_msgs::Twist,
+    ) -> Result<learner::transport::Sensed, learner::transport::TransportError> {
+        *self.steps.borrow_mut().entry(self.seed).or_default() += 1;
+        self.inner.step(command)
+    }
+}
+
+#[test]
+fn validation_between_episodes_does_not_teleport_the_other_environments() {
+    let mut config = corridor_config(8);
+    config.episodes = 0;
+    config.steps = 2000;
+    config.envs = 4;
+    config.eval_every = 3;
+    config.eval_trials = 2;
+    let steps = std::rc::Rc::new(std::cell::RefCell::new(std::collections::HashMap::new()));
+    let mut envs: Vec<Counted> = config
+        .inproc_envs()
+        .unwrap()
+        .into_iter()
+        .map(|inner| Counted {
+            inner,
+            seed: 0,
+            steps: steps.clone(),
+        })
+        .collect();
+    let dir = scratch("no-teleport");
+    let mut t = Trainer::new(config.clone()).unwrap();
+    t.train(&mut envs, &dir, |_| {}).unwrap();
+    let metrics = std::fs::read_to_string(dir.join("metrics.csv")).unwrap();
+    let validations = std::fs::read_to_string(dir.join("validation.csv")).unwrap();
+    let _ = std::fs::remove_dir_all(&dir);
+    assert!(validations.lines().count() > 3, "validation ran");
+    // Every logged episode ran all its steps in a simulator reset to its own seed: none
+    // went on in a simulator that validation had moved to one of its trials.
+    let steps = steps.borrow();
+    for row in metrics.lines().skip(1) {
+        let cols: Vec<&str> = row.split(',').collect();
+        let (episode, taken): (u64, u32) = (cols[0].parse().unwrap(), cols[2].parse().unwrap());
+        let seed = learner::transport::episode_seed(config.seed, episode);
+        assert!(
+            steps.get(&seed).copied().unwrap_or(0) >= taken,
+            "episode {episode}: {taken} steps logged, {:?} in its own simulator state",
+            steps.get(&seed)
+        );
+    }
+}

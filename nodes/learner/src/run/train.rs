@@ -368,6 +368,15 @@ impl Trainer {
                 let every = self.config.eval_every;
                 if every > 0 && (self.episode.is_multiple_of(every) || self.finished()) {
                     self.validate(envs, dir)?;
+                    // Validation ran its trials on these simulators: the other
+                    // environments' episodes in flight are gone, so each starts over from
+                    // its own seed (its transitions so far were real and stay).
+                    for (slot, env) in slots.iter_mut().zip(envs.iter_mut()) {
+                        if let Some((running, epsilon)) = slot.take() {
+                            let again = self.start_episode(env, &spec, running.index, None)?;
+                            *slot = Some((again, epsilon));
+                        }
+                    }
                 }
                 let every = self.config.checkpoint_every;
                 if (every > 0 && self.episode.is_multiple_of(every)) || self.finished() {

@@ -14,9 +14,7 @@ const RESOLUTION: f64 = 0.05;
 /// Where the robot centre fits, on a grid over the world's bounds.
 #[derive(Clone, Debug)]
 pub struct FreeSpace {
-    origin: [f64; 2],
-    nx: usize,
-    ny: usize,
+    shape: Shape,
     free: Vec<bool>,
 }
 
@@ -37,25 +35,29 @@ impl FreeSpace {
             }
         }
         Self {
-            origin: b.min,
-            nx,
-            ny,
+            shape: Shape {
+                origin: b.min,
+                nx,
+                ny,
+            },
             free,
         }
     }
 
     /// Path distances to `goal` from every free cell reachable from it.
     pub fn field(&self, goal: [f64; 2]) -> DistanceField {
-        let mut distance = vec![f64::INFINITY; self.nx * self.ny];
+        let shape = self.shape;
+        let mut distance = vec![f64::INFINITY; shape.nx * shape.ny];
         let mut heap = BinaryHeap::new();
         // Seed the goal's cell and its neighbours with their exact straight-line distance.
-        let (gi, gj) = self.cell_of(goal);
+        let (gi, gj) = shape.cell_of(goal);
         for dj in -1..=1 {
             for di in -1..=1 {
-                if let Some(c) = self.index(gi + di, gj + dj)
+                if let Some(c) = shape.index(gi + di, gj + dj)
                     && self.free[c]
                 {
-                    let d = self.distance_to(c, goal);
+                    let q = shape.centre(c);
+                    let d = (q[0] - goal[0]).hypot(q[1] - goal[1]);
                     distance[c] = d;
                     heap.push((Reverse(key(d)), c));
                 }
@@ -65,7 +67,7 @@ impl FreeSpace {
             if k > key(distance[c]) {
                 continue;
             }
-            let (i, j) = ((c % self.nx) as i64, (c / self.nx) as i64);
+            let (i, j) = ((c % shape.nx) as i64, (c / shape.nx) as i64);
             for (di, dj) in [
                 (-1, 0),
                 (1, 0),
@@ -76,11 +78,11 @@ impl FreeSpace {
                 (1, -1),
                 (1, 1),
             ] {
-                let Some(n) = self.index(i + di, j + dj) else {
+                let Some(n) = shape.index(i + di, j + dj) else {
                     continue;
                 };
                 // No corner cutting: a diagonal needs both side cells free.
-                let sides = [self.index(i + di, j), self.index(i, j + dj)];
+                let sides = [shape.index(i + di, j), shape.index(i, j + dj)];
                 if !self.free[n] || sides.iter().any(|s| s.is_none_or(|s| !self.free[s])) {
                     continue;
                 }
@@ -92,31 +94,10 @@ impl FreeSpace {
             }
         }
         DistanceField {
-            space: self.clone_shape(),
+            space: shape,
             distance,
             goal,
         }
-    }
-
-    fn clone_shape(&self) -> Shape {
-        Shape {
-            origin: self.origin,
-            nx: self.nx,
-            ny: self.ny,
-        }
-    }
-
-    fn cell_of(&self, p: [f64; 2]) -> (i64, i64) {
-        self.clone_shape().cell_of(p)
-    }
-
-    fn index(&self, i: i64, j: i64) -> Option<usize> {
-        self.clone_shape().index(i, j)
-    }
-
-    fn distance_to(&self, c: usize, p: [f64; 2]) -> f64 {
-        let q = self.clone_shape().centre(c);
-        (q[0] - p[0]).hypot(q[1] - p[1])
     }
 }
 

@@ -8,55 +8,40 @@ use std::{cmp::Reverse, collections::BinaryHeap};
 
 use sim_stub::World;
 
-/// Grid edge, metres.
-const RESOLUTION: f64 = 0.05;
+use super::grid::Grid;
 
 /// Where the robot centre fits, on a grid over the world's bounds.
 #[derive(Clone, Debug)]
 pub struct FreeSpace {
-    shape: Shape,
+    grid: Grid,
     free: Vec<bool>,
 }
 
 impl FreeSpace {
     pub fn new(world: &World) -> Self {
         let b = world.spec.bounds;
-        let nx = ((b.max[0] - b.min[0]) / RESOLUTION).ceil().max(1.0) as usize;
-        let ny = ((b.max[1] - b.min[1]) / RESOLUTION).ceil().max(1.0) as usize;
+        let grid = Grid::over(&b);
         let radius = world.spec.robot.radius;
-        let mut free = Vec::with_capacity(nx * ny);
-        for j in 0..ny {
-            for i in 0..nx {
-                let p = [
-                    b.min[0] + (i as f64 + 0.5) * RESOLUTION,
-                    b.min[1] + (j as f64 + 0.5) * RESOLUTION,
-                ];
-                free.push(b.contains(p) && world.distance_to_obstacles(p) > radius);
-            }
-        }
-        Self {
-            shape: Shape {
-                origin: b.min,
-                nx,
-                ny,
-            },
-            free,
-        }
+        let free = grid
+            .centres()
+            .map(|p| b.contains(p) && world.distance_to_obstacles(p) > radius)
+            .collect();
+        Self { grid, free }
     }
 
     /// Path distances to `goal` from every free cell reachable from it.
     pub fn field(&self, goal: [f64; 2]) -> DistanceField {
-        let shape = self.shape;
-        let mut distance = vec![f64::INFINITY; shape.nx * shape.ny];
+        let grid = self.grid;
+        let mut distance = vec![f64::INFINITY; grid.len()];
         let mut heap = BinaryHeap::new();
         // Seed the goal's cell and its neighbours with their exact straight-line distance.
-        let (gi, gj) = shape.cell_of(goal);
+        let (gi, gj) = grid.cell_of(goal);
         for dj in -1..=1 {
             for di in -1..=1 {
-                if let Some(c) = shape.index(gi + di, gj + dj)
+                if let Some(c) = grid.index(gi + di, gj + dj)
                     && self.free[c]
                 {
-                    let q = shape.centre(c);
+                    let q = grid.centre(c);
                     let d = (q[0] - goal[0]).hypot(q[1] - goal[1]);
                     distance[c] = d;
                     heap.push((Reverse(key(d)), c));
@@ -67,26 +52,8 @@ impl FreeSpace {
             if k > key(distance[c]) {
                 continue;
             }
-            let (i, j) = ((c % shape.nx) as i64, (c / shape.nx) as i64);
-            for (di, dj) in [
-                (-1, 0),
-                (1, 0),
-                (0, -1),
-                (0, 1),
-                (-1, -1),
-                (-1, 1),
-                (1, -1),
-                (1, 1),
-            ] {
-                let Some(n) = shape.index(i + di, j + dj) else {
-                    continue;
-                };
-                // No corner cutting: a diagonal needs both side cells free.
-                let sides = [shape.index(i + di, j), shape.index(i, j + dj)];
-                if !self.free[n] || sides.iter().any(|s| s.is_none_or(|s| !self.free[s])) {
-                    continue;
-                }
-                let d = distance[c] + RESOLUTION * ((di * di + dj * dj) as f64).sqrt();
+            for (n, length) in grid.moves(c, |n| self.free[n]) {
+                let d = distance[c] + length;
                 if d < distance[n] {
                     distance[n] = d;
                     heap.push((Reverse(key(d)), n));
@@ -94,7 +61,7 @@ impl FreeSpace {
             }
         }
         DistanceField {
-            space: shape,
+            grid,
             distance,
             goal,
         }
@@ -106,38 +73,10 @@ fn key(d: f64) -> u64 {
     d.to_bits()
 }
 
-#[derive(Clone, Copy, Debug)]
-struct Shape {
-    origin: [f64; 2],
-    nx: usize,
-    ny: usize,
-}
-
-impl Shape {
-    fn cell_of(&self, p: [f64; 2]) -> (i64, i64) {
-        (
-            ((p[0] - self.origin[0]) / RESOLUTION).floor() as i64,
-            ((p[1] - self.origin[1]) / RESOLUTION).floor() as i64,
-        )
-    }
-
-    fn index(&self, i: i64, j: i64) -> Option<usize> {
-        (i >= 0 && j >= 0 && (i as usize) < self.nx && (j as usize) < self.ny)
-            .then(|| j as usize * self.nx + i as usize)
-    }
-
-    fn centre(&self, c: usize) -> [f64; 2] {
-        [
-            self.origin[0] + ((c % self.nx) as f64 + 0.5) * RESOLUTION,
-            self.origin[1] + ((c / self.nx) as f64 + 0.5) * RESOLUTION,
-        ]
-    }
-}
-
 /// Path distance to one goal.
 #[derive(Clone, Debug)]
 pub struct DistanceField {
-    space: Shape,
+    grid: Grid,
     distance: Vec<f64>,
     goal: [f64; 2],
 }
@@ -147,14 +86,14 @@ impl DistanceField {
     /// centre) over the reached cells around `p`, so it varies smoothly between cells; the
     /// straight-line distance where none is reached (outside free space).
     pub fn at(&self, p: [f64; 2]) -> f64 {
-        let (i, j) = self.space.cell_of(p);
+        let (i, j) = self.grid.cell_of(p);
         let mut best = f64::INFINITY;
         for dj in -1..=1 {
             for di in -1..=1 {
-                if let Some(c) = self.space.index(i + di, j + dj)
+                if let Some(c) = self.grid.index(i + di, j + dj)
                     && self.distance[c].is_finite()
                 {
-                    let q = self.space.centre(c);
+                    let q = self.grid.centre(c);
                     best = best.min(self.distance[c] + (q[0] - p[0]).hypot(q[1] - p[1]));
                 }
             }
@@ -176,47 +115,43 @@ impl DistanceField {
         if self.at(p) <= lookahead {
             return self.goal;
         }
-        let (i, j) = self.space.cell_of(p);
         // Start from the best reached cell around p.
-        let mut current = None;
-        let mut best = f64::INFINITY;
-        for dj in -1..=1 {
-            for di in -1..=1 {
-                if let Some(c) = self.space.index(i + di, j + dj)
-                    && self.distance[c] < best
-                {
-                    best = self.distance[c];
-                    current = Some(c);
-                }
-            }
-        }
-        let Some(mut c) = current else {
+        let Some(mut c) = self.lowest_around(self.grid.cell_of(p), f64::INFINITY) else {
             return self.goal;
         };
         let mut travelled = {
-            let q = self.space.centre(c);
+            let q = self.grid.centre(c);
             (q[0] - p[0]).hypot(q[1] - p[1])
         };
         while travelled < lookahead {
-            let (ci, cj) = ((c % self.space.nx) as i64, (c / self.space.nx) as i64);
-            let mut next = None;
-            let mut lowest = self.distance[c];
-            for dj in -1..=1 {
-                for di in -1..=1 {
-                    if let Some(n) = self.space.index(ci + di, cj + dj)
-                        && self.distance[n] < lowest
-                    {
-                        lowest = self.distance[n];
-                        next = Some(n);
-                    }
-                }
-            }
-            let Some(n) = next else { return self.goal };
-            let (a, b) = (self.space.centre(c), self.space.centre(n));
+            let Some(n) = self.lowest_around(self.grid.coordinates(c), self.distance[c]) else {
+                return self.goal;
+            };
+            let (a, b) = (self.grid.centre(c), self.grid.centre(n));
             travelled += (a[0] - b[0]).hypot(a[1] - b[1]);
             c = n;
         }
-        self.space.centre(c)
+        self.grid.centre(c)
+    }
+}
+
+impl DistanceField {
+    /// The cell of the 3 × 3 block around `(i, j)` with the smallest distance below `below`
+    /// (the first of equals in row order).
+    fn lowest_around(&self, (i, j): (i64, i64), below: f64) -> Option<usize> {
+        let mut lowest = below;
+        let mut found = None;
+        for dj in -1..=1 {
+            for di in -1..=1 {
+                if let Some(c) = self.grid.index(i + di, j + dj)
+                    && self.distance[c] < lowest
+                {
+                    lowest = self.distance[c];
+                    found = Some(c);
+                }
+            }
+        }
+        found
     }
 }
 

@@ -4,6 +4,7 @@
 
 pub mod action;
 pub mod geodesic;
+pub mod grid;
 pub mod observation;
 pub mod reward;
 

@@ -13,14 +13,15 @@ use sim_stub::{
 
 use crate::{
     config::TrainConfig,
-    env::StepJudge,
+    env::{
+        StepJudge,
+        grid::{Grid, RESOLUTION},
+    },
     eval::{EvalSummary, Trial, summarize, trial_seed},
     rollout::{EpisodeSpec, RolloutError, Running},
     transport::{Sensed, Transport},
 };
 
-/// Grid edge, metres.
-const RESOLUTION: f64 = 0.05;
 /// Clearances (gap between robot disc and obstacle) below this cost extra, metres.
 const INFLATION: f64 = 0.25;
 /// How much a cell at zero clearance costs over free space.
@@ -34,9 +35,7 @@ const SAFETY: f64 = 0.03;
 
 /// A* over the free cells of `world`, from `start` to `goal`; `None` when unreachable.
 pub struct Planner {
-    origin: [f64; 2],
-    nx: usize,
-    ny: usize,
+    grid: Grid,
     /// Gap to the nearest obstacle per cell centre (negative: the disc does not fit).
     clearance: Vec<f64>,
 }
@@ -44,90 +43,49 @@ pub struct Planner {
 impl Planner {
     pub fn new(world: &World) -> Self {
         let b = world.spec.bounds;
-        let nx = ((b.max[0] - b.min[0]) / RESOLUTION).ceil().max(1.0) as usize;
-        let ny = ((b.max[1] - b.min[1]) / RESOLUTION).ceil().max(1.0) as usize;
+        let grid = Grid::over(&b);
         let radius = world.spec.robot.radius;
-        let mut clearance = Vec::with_capacity(nx * ny);
-        for j in 0..ny {
-            for i in 0..nx {
-                let p = [
-                    b.min[0] + (i as f64 + 0.5) * RESOLUTION,
-                    b.min[1] + (j as f64 + 0.5) * RESOLUTION,
-                ];
+        let clearance = grid
+            .centres()
+            .map(|p| {
                 let to_bounds = (p[0] - b.min[0])
                     .min(b.max[0] - p[0])
                     .min(p[1] - b.min[1])
                     .min(b.max[1] - p[1]);
-                clearance.push(world.distance_to_obstacles(p).min(to_bounds) - radius);
-            }
-        }
-        Self {
-            origin: b.min,
-            nx,
-            ny,
-            clearance,
-        }
-    }
-
-    fn cell(&self, p: [f64; 2]) -> Option<(usize, usize)> {
-        let i = ((p[0] - self.origin[0]) / RESOLUTION).floor();
-        let j = ((p[1] - self.origin[1]) / RESOLUTION).floor();
-        (i >= 0.0 && j >= 0.0 && (i as usize) < self.nx && (j as usize) < self.ny)
-            .then_some((i as usize, j as usize))
-    }
-
-    fn centre(&self, (i, j): (usize, usize)) -> [f64; 2] {
-        [
-            self.origin[0] + (i as f64 + 0.5) * RESOLUTION,
-            self.origin[1] + (j as f64 + 0.5) * RESOLUTION,
-        ]
+                world.distance_to_obstacles(p).min(to_bounds) - radius
+            })
+            .collect();
+        Self { grid, clearance }
     }
 
     /// Cell centres from start to goal (the goal itself last).
     pub fn plan(&self, start: [f64; 2], goal: [f64; 2]) -> Option<Vec<[f64; 2]>> {
-        let (from, to) = (self.cell(start)?, self.cell(goal)?);
-        let free = |c: (usize, usize)| self.clearance[c.1 * self.nx + c.0] > 0.01;
+        let grid = &self.grid;
+        let (from, to) = (grid.index_of(start)?, grid.index_of(goal)?);
+        let free = |c: usize| self.clearance[c] > 0.01;
         // Costs in tenths of millimetres: A* needs an integer (Ord) cost.
-        let cost = |c: (usize, usize), length: f64| {
-            let gap = self.clearance[c.1 * self.nx + c.0];
+        let cost = |c: usize, length: f64| {
+            let gap = self.clearance[c];
             let penalty = INFLATION_WEIGHT * ((INFLATION - gap) / INFLATION).clamp(0.0, 1.0);
             (length * (1.0 + penalty) * 1e4) as u64
         };
+        let target = grid.coordinates(to);
         let (path, _) = astar(
             &from,
-            |&(i, j)| {
-                let mut next = Vec::with_capacity(8);
-                for (di, dj) in [
-                    (-1, 0),
-                    (1, 0),
-                    (0, -1),
-                    (0, 1),
-                    (-1, -1),
-                    (-1, 1),
-                    (1, -1),
-                    (1, 1),
-                ] {
-                    let (ni, nj) = (i as i64 + di, j as i64 + dj);
-                    if ni < 0 || nj < 0 || ni >= self.nx as i64 || nj >= self.ny as i64 {
-                        continue;
-                    }
-                    let n = (ni as usize, nj as usize);
-                    // Diagonals only where both side cells are free: no corner cutting.
-                    if !free(n) || !free((ni as usize, j)) || !free((i, nj as usize)) {
-                        continue;
-                    }
-                    let length = RESOLUTION * ((di * di + dj * dj) as f64).sqrt();
-                    next.push((n, cost(n, length)));
-                }
-                next
+            |&c| {
+                grid.moves(c, free)
+                    .into_iter()
+                    .map(|(n, length)| (n, cost(n, length)))
+                    .collect::<Vec<_>>()
             },
-            |&(i, j)| {
-                let (di, dj) = (i as f64 - to.0 as f64, j as f64 - to.1 as f64);
+            |&c| {
+                let (i, j) = grid.coordinates(c);
+                let (di, dj) = ((i - target.0) as f64, (j - target.1) as f64);
                 (di.hypot(dj) * RESOLUTION * 1e4) as u64
             },
             |&c| c == to,
         )?;
-        let mut points: Vec<[f64; 2]> = path.into_iter().map(|c| self.centre(c)).collect();
+        let mut points: Vec<[f64; 2]> = path.into_iter().map(|c| grid.centre(c)).collect();
         points.push(goal);
         Some(points)
     }

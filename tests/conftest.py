@@ -5,6 +5,8 @@ PERNAV_BIN_DIR to test another build.
 """
 
 import os
+import random
+import signal
 import subprocess
 from pathlib import Path
 
@@ -12,6 +14,37 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 BIN_DIR = Path(os.environ.get("PERNAV_BIN_DIR", ROOT / "target" / "release"))
+
+
+def random_domain() -> int:
+    """A domain no parallel test uses (0 is left to real ROS graphs)."""
+    return random.SystemRandom().randint(1, 200)
+
+
+class Node:
+    """A managed child process (sim_stub, learner): stopped on exit, SIGTERM then SIGKILL."""
+
+    def __init__(self, argv, domain: int, log_path):
+        env = dict(os.environ, ROS_DOMAIN_ID=str(domain), RUST_LOG=os.environ.get("RUST_LOG", "info,rustdds=warn,ros2_client=warn"))
+        self.log_path = log_path
+        self.log = open(log_path, "w")
+        self.proc = subprocess.Popen([str(a) for a in argv], env=env, stdout=self.log, stderr=subprocess.STDOUT)
+
+    def stop(self, sig=signal.SIGTERM, timeout=5.0) -> int:
+        if self.proc.poll() is None:
+            self.proc.send_signal(sig)
+            try:
+                self.proc.wait(timeout)
+            except subprocess.TimeoutExpired:
+                self.proc.kill()
+                self.proc.wait()
+        self.log.close()
+        return self.proc.returncode
+
+    def output(self) -> str:
+        if not self.log.closed:
+            self.log.flush()
+        return open(self.log_path).read()
 
 
 def binary(name: str) -> Path:

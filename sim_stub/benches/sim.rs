@@ -22,7 +22,7 @@ fn drive(sim: &mut Simulator, k: &mut u64) {
 }
 
 fn bench(c: &mut Criterion) {
-    let world = World::from_file(&sim_stub::world_path("paper")).unwrap();
+    let world = World::load("paper").unwrap();
     let mut group = c.benchmark_group("paper_360_beams");
     let mut sim = Simulator::new(world.clone(), 1, 50.0).unwrap();
     let mut ranges = Vec::with_capacity(360);

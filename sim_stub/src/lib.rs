@@ -17,17 +17,25 @@ pub use lidar::{Lidar, LidarSpec};
 pub use sim::{NonFiniteCommand, Simulator, StepReport};
 pub use world::{World, WorldError, WorldSpec};
 
-/// Directory of the shipped world files (`params/worlds`), for tools and tests.
-pub fn worlds_dir() -> std::path::PathBuf {
-    std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../params/worlds")
-}
+/// The shipped worlds (`params/worlds/*.yaml`), compiled in so that an installed or copied
+/// binary finds them without the source tree.
+pub const SHIPPED_WORLDS: [(&str, &str); 4] = [
+    ("empty", include_str!("../../params/worlds/empty.yaml")),
+    (
+        "corridor",
+        include_str!("../../params/worlds/corridor.yaml"),
+    ),
+    ("paper", include_str!("../../params/worlds/paper.yaml")),
+    (
+        "deadzones",
+        include_str!("../../params/worlds/deadzones.yaml"),
+    ),
+];
 
-/// Resolves a world argument: a path to a YAML file, or the name of a shipped world.
-pub fn world_path(name_or_path: &str) -> std::path::PathBuf {
-    let p = std::path::Path::new(name_or_path);
-    if p.extension().is_some() || p.components().count() > 1 {
-        p.to_path_buf()
-    } else {
-        worlds_dir().join(format!("{name_or_path}.yaml"))
-    }
+/// The YAML of a shipped world, by name.
+pub fn shipped_world(name: &str) -> Option<&'static str> {
+    SHIPPED_WORLDS
+        .iter()
+        .find(|(n, _)| *n == name)
+        .map(|(_, text)| *text)
 }

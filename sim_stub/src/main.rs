@@ -62,8 +62,7 @@ fn main() -> Result<()> {
         print!("{}", serde_yaml_ng::to_string(&config)?);
         return Ok(());
     }
-    let world_path = sim_stub::world_path(&config.world);
-    let world = sim_stub::World::from_file(&world_path)
+    let world = sim_stub::World::load(&config.world)
         .with_context(|| format!("parameter `world` = {:?}", config.world))?;
     tracing::info!(world = %world.spec.name, mode = config.mode.as_str(), domain = setup.domain_id, node = %setup.names.node_fqn(), "starting");
     let runtime = tokio::runtime::Builder::new_multi_thread()

@@ -10,7 +10,7 @@ use sim_stub::{
 };
 
 fn shipped(name: &str) -> World {
-    World::from_file(&sim_stub::world_path(name)).unwrap_or_else(|e| panic!("{name}: {e}"))
+    World::load(name).unwrap_or_else(|e| panic!("{name}: {e}"))
 }
 
 #[test]
@@ -91,7 +91,7 @@ proptest! {
 
     #[test]
     fn random_driving_never_enters_an_obstacle(seed in any::<u64>(), commands in prop::collection::vec((-0.5..0.5f64, -4.0..4.0f64, 0.05..1.0f64), 1..60)) {
-        let world = World::from_file(&sim_stub::world_path("paper")).unwrap();
+        let world = World::load("paper").unwrap();
         let radius = world.spec.robot.radius;
         // 5 Hz physics: 4.4 cm per step at top speed, coarse against 0.3 m obstacles.
         let mut sim = Simulator::new(world, seed, 5.0).unwrap();

@@ -2,10 +2,7 @@
 and writers on rmw topic names, and service calls in rmw_cyclonedds' wire mapping."""
 
 import math
-import os
 import random
-import signal
-import subprocess
 import time
 
 from cyclonedds.core import Policy, Qos
@@ -15,42 +12,13 @@ from cyclonedds.sub import DataReader
 from cyclonedds.topic import Topic
 from cyclonedds.util import duration
 
+from conftest import Node, random_domain  # noqa: F401  (re-exported for the tests)
+
 RELIABLE = Qos(Policy.Reliability.Reliable(duration(seconds=1)), Policy.History.KeepLast(5))
 BEST_EFFORT = Qos(Policy.Reliability.BestEffort, Policy.History.KeepLast(5))
 LATCHED = Qos(Policy.Reliability.Reliable(duration(seconds=1)), Policy.Durability.TransientLocal,
               Policy.History.KeepLast(1))
 SERVICE = Qos(Policy.Reliability.Reliable(duration(seconds=1)), Policy.History.KeepLast(10))
-
-
-def random_domain() -> int:
-    """A domain no parallel test uses (0 is left to real ROS graphs)."""
-    return random.SystemRandom().randint(1, 200)
-
-
-class Node:
-    """A managed child process (sim_stub, learner): stopped on exit, SIGTERM then SIGKILL."""
-
-    def __init__(self, argv, domain: int, log_path):
-        env = dict(os.environ, ROS_DOMAIN_ID=str(domain), RUST_LOG=os.environ.get("RUST_LOG", "info,rustdds=warn,ros2_client=warn"))
-        self.log_path = log_path
-        self.log = open(log_path, "w")
-        self.proc = subprocess.Popen([str(a) for a in argv], env=env, stdout=self.log, stderr=subprocess.STDOUT)
-
-    def stop(self, sig=signal.SIGTERM, timeout=5.0) -> int:
-        if self.proc.poll() is None:
-            self.proc.send_signal(sig)
-            try:
-                self.proc.wait(timeout)
-            except subprocess.TimeoutExpired:
-                self.proc.kill()
-                self.proc.wait()
-        self.log.close()
-        return self.proc.returncode
-
-    def output(self) -> str:
-        if not self.log.closed:
-            self.log.flush()
-        return open(self.log_path).read()
 
 
 class Peer:

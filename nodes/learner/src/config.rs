@@ -92,6 +92,53 @@ pub struct TrainConfig {
     pub ros2: crate::transport::ros2::Ros2Config,
 }
 
+/// What a trained policy sees and does: fixed by its checkpoint.
+pub const POLICY_FIELDS: [&str; 5] = [
+    "observation",
+    "actions",
+    "control_period",
+    "agent.dueling",
+    "agent.algorithm",
+];
+
+fn lookup<'a>(value: &'a serde_yaml_ng::Value, path: &[&str]) -> Option<&'a serde_yaml_ng::Value> {
+    path.iter().try_fold(value, |v, key| v.get(*key))
+}
+
+/// The dotted path of the first leaf where `a` and `b` differ, with both values.
+fn first_difference<'a>(
+    a: Option<&'a serde_yaml_ng::Value>,
+    b: Option<&'a serde_yaml_ng::Value>,
+    at: &str,
+) -> Option<(
+    String,
+    Option<&'a serde_yaml_ng::Value>,
+    Option<&'a serde_yaml_ng::Value>,
+)> {
+    use serde_yaml_ng::Value;
+    match (a, b) {
+        (Some(Value::Mapping(x)), Some(Value::Mapping(y))) => x
+            .iter()
+            .map(|(k, v)| (k, Some(v), y.get(k)))
+            .chain(
+                y.iter()
+                    .filter(|(k, _)| !x.contains_key(*k))
+                    .map(|(k, v)| (k, None, Some(v))),
+            )
+            .find_map(|(k, va, vb)| {
+                let key = k.as_str().map_or_else(|| format!("{k:?}"), str::to_owned);
+                first_difference(va, vb, &format!("{at}.{key}"))
+            }),
+        _ if a == b => None,
+        _ => Some((at.to_owned(), a, b)),
+    }
+}
+
+fn show(v: Option<&serde_yaml_ng::Value>) -> String {
+    v.and_then(|v| serde_yaml_ng::to_string(v).ok())
+        .map_or_else(|| "nothing".into(), |s| s.trim().replace('\n', ", "))
+}
+
 impl TrainConfig {
     pub fn profile(profile: Profile) -> Self {
         let tuned = Self {
@@ -136,6 +183,9 @@ impl TrainConfig {
                 progress_metric: ProgressMetric::Geodesic,
                 proximity: -2.0,
                 proximity_distance: 0.35,
+                // The route through the wide doorway, not a slot the collision rule forbids.
+                path_inflation: 0.35,
+                path_inflation_weight: 6.0,
                 ..RewardConfig::default()
             },
             // Sector ranges over 1 m rather than 3.5 m: resolution where collisions happen;
@@ -202,16 +252,46 @@ impl TrainConfig {
         Ok(config)
     }
 
+    /// This (a checkpoint's) configuration with the user's parameters laid over it, for
+    /// `eval` and `drive`: the transport, ROS 2 names, modes and resets, the world, threads
+    /// and the episode rules are the user's to set (to evaluate against Gazebo or a robot);
+    /// what the policy sees and does stays the checkpoint's, and a different value for it is
+    /// refused naming the field.
+    ///
+    /// # Errors
+    /// An unknown or invalid parameter, or one of [`POLICY_FIELDS`] changed.
+    pub fn for_evaluation(&self, params: &pernav_node::Parameters) -> Result<Self, String> {
+        let base = serde_yaml_ng::to_value(self).map_err(|e| e.to_string())?;
+        let config: Self = params
+            .over(base.clone())
+            .deserialize()
+            .map_err(|e| e.to_string())?;
+        let given = serde_yaml_ng::to_value(&config).map_err(|e| e.to_string())?;
+        for field in POLICY_FIELDS {
+            let path: Vec<&str> = field.split('.').collect();
+            if let Some((at, trained, asked)) =
+                first_difference(lookup(&base, &path), lookup(&given, &path), field)
+            {
+                return Err(format!(
+                    "parameter `{at}`: the checkpoint's policy was trained with {}; it cannot be \
+                     evaluated with {} (train a new one instead)",
+                    show(trained),
+                    show(asked)
+                ));
+            }
+        }
+        config.validate()?;
+        Ok(config)
+    }
+
     /// The in-process simulator of the configured world, physics rate and control period.
     ///
     /// # Errors
     /// An unreadable or invalid world file, or a world with no valid episode.
     pub fn inproc(&self) -> Result<InProc, InProcError> {
-        let world = World::from_file(&sim_stub::world_path(&self.world)).map_err(|source| {
-            InProcError::World {
-                world: self.world.clone(),
-                source,
-            }
+        let world = World::load(&self.world).map_err(|source| InProcError::World {
+            world: self.world.clone(),
+            source,
         })?;
         InProc::new(world, self.physics_rate, self.control_period).map_err(|source| {
             InProcError::Episode {
@@ -239,14 +319,25 @@ impl TrainConfig {
         if !needed {
             return Ok(None);
         }
-        let world =
-            sim_stub::World::from_file(&sim_stub::world_path(&self.world)).map_err(|e| {
-                format!(
-                    "world {:?} (geodesic progress and the waypoint feature need its map): {e}",
-                    self.world
-                )
-            })?;
-        Ok(Some(crate::env::FreeSpace::new(&world)))
+        let world = sim_stub::World::load(&self.world).map_err(|e| {
+            format!(
+                "world {:?} (geodesic progress and the waypoint feature need its map): {e}",
+                self.world
+            )
+        })?;
+        Ok(Some(crate::env::FreeSpace::new(
+            &world,
+            self.path_clearance(),
+        )))
+    }
+
+    /// How the route of geodesic progress and the waypoint keeps clear of obstacles.
+    pub fn path_clearance(&self) -> crate::env::PathClearance {
+        crate::env::PathClearance {
+            blocked: self.reward.collision_distance,
+            inflation: self.reward.path_inflation,
+            weight: self.reward.path_inflation_weight,
+        }
     }
 
     /// ε after `steps` environment steps.
@@ -374,6 +465,18 @@ impl TrainConfig {
             "must be in (0, 10000] Hz",
         )?;
         check(
+            self.reward.path_inflation.is_finite()
+                && (0.0..=5.0).contains(&self.reward.path_inflation),
+            "reward.path_inflation",
+            "must be in [0, 5] metres",
+        )?;
+        check(
+            self.reward.path_inflation_weight.is_finite()
+                && (0.0..=100.0).contains(&self.reward.path_inflation_weight),
+            "reward.path_inflation_weight",
+            "must be in [0, 100]",
+        )?;
+        check(
             self.reward.max_steps > 0,
             "reward.max_steps",
             "must be positive",
@@ -431,6 +534,46 @@ mod tests {
         assert_eq!(p.observation.dim(), 17);
         p.validate().unwrap();
         TrainConfig::profile(Profile::Tuned).validate().unwrap();
+    }
+
+    #[test]
+    fn evaluation_takes_the_users_transport_but_not_a_different_policy() {
+        let trained = TrainConfig::profile(Profile::Tuned);
+        let mut params = pernav_node::Parameters::new();
+        for (name, value) in [
+            ("ros2.mode", "realtime"),
+            ("ros2.reset", "std_srvs"),
+            ("ros2.reset_service", "/reset_world"),
+            ("ros2.goals", "[[1.2, 0.6]]"),
+            // The same value the policy was trained with is no change.
+            ("control_period", "0.25"),
+        ] {
+            params.set_override(name, value).unwrap();
+        }
+        let c = trained.for_evaluation(&params).unwrap();
+        assert_eq!(c.ros2.mode, crate::transport::ros2::StepMode::Realtime);
+        assert_eq!(c.ros2.goals, vec![[1.2, 0.6]]);
+        assert_eq!(c.ros2.reset_service, "/reset_world");
+        assert_eq!(c.observation, trained.observation);
+        for (name, value, field) in [
+            ("observation.range_scale", "3.5", "observation.range_scale"),
+            ("control_period", "0.5", "control_period"),
+            ("actions.linear", "[0.1, 0.2]", "actions.linear"),
+            ("agent.dueling", "true", "agent.dueling"),
+        ] {
+            let mut params = pernav_node::Parameters::new();
+            params.set_override(name, value).unwrap();
+            let e = trained.for_evaluation(&params).unwrap_err();
+            assert!(e.contains(&format!("`{field}`")), "{name}: {e}");
+        }
+        let mut params = pernav_node::Parameters::new();
+        params.set_override("ros2.bogus", "1").unwrap();
+        assert!(
+            trained
+                .for_evaluation(&params)
+                .unwrap_err()
+                .contains("ros2.bogus")
+        );
     }
 
     #[test]

@@ -193,7 +193,11 @@ struct DriveArgs {
 }
 
 fn drive(setup: &NodeSetup, args: DriveArgs) -> Result<()> {
-    let (agent, c) = checkpoint::load_agent(&args.checkpoint, tch::Device::Cpu)?;
+    let (agent, trained) = checkpoint::load_agent(&args.checkpoint, tch::Device::Cpu)?;
+    let c = trained
+        .for_evaluation(&setup.params)
+        .map_err(anyhow::Error::msg)
+        .context("--params / -p over the checkpoint's configuration")?;
     let period = match args.rate {
         Some(r) if r.is_finite() && r > 0.0 && r <= 1000.0 => 1.0 / r,
         Some(r) => bail!("--rate {r}: must be in (0, 1000] Hz"),
@@ -406,9 +410,13 @@ fn train(setup: &NodeSetup, args: TrainArgs) -> Result<()> {
 }
 
 fn evaluate(setup: &NodeSetup, args: EvalArgs) -> Result<()> {
-    let (agent, mut config) =
+    let (agent, trained) =
         checkpoint::load_agent(&args.checkpoint, learner::q_network::default_device())
             .with_context(|| format!("reading {}", args.checkpoint.display()))?;
+    let mut config = trained
+        .for_evaluation(&setup.params)
+        .map_err(anyhow::Error::msg)
+        .context("--params / -p over the checkpoint's configuration")?;
     if let Some(w) = args.world {
         config.world = w;
     }
@@ -430,7 +438,7 @@ fn evaluate(setup: &NodeSetup, args: EvalArgs) -> Result<()> {
     )?;
     bar.finish_and_clear();
     if let Some(dir) = &args.report {
-        let world = sim_stub::World::from_file(&sim_stub::world_path(&config.world))
+        let world = sim_stub::World::load(&config.world)
             .with_context(|| format!("world {:?} (the report needs its map)", config.world))?;
         let report = learner::failures::FailureReport::new(&world, &config, &trials);
         let title = format!("{} on `{}`", args.checkpoint.display(), config.world);

@@ -473,7 +473,7 @@ fn the_failure_report_places_an_untrained_policys_crashes() {
         |_| {},
     )
     .unwrap();
-    let world = sim_stub::World::from_file(&sim_stub::world_path("paper")).unwrap();
+    let world = sim_stub::World::load("paper").unwrap();
     let report = learner::failures::FailureReport::new(&world, &config, &trials);
     assert_eq!(report.collisions, summary.collisions);
     assert_eq!(report.timeouts, summary.timeouts);

@@ -267,6 +267,12 @@ impl World {
         Self::new(WorldSpec::from_file(path)?)
     }
 
+    /// A world argument as users give it: the name of a shipped world (`paper`), else a
+    /// path to a YAML file.
+    pub fn load(name_or_path: &str) -> Result<Self, WorldError> {
+        Self::new(WorldSpec::load(name_or_path)?)
+    }
+
     /// All static geometry as one shape (BVH inside).
     pub fn compound(&self) -> &Compound {
         &self.compound

@@ -120,6 +120,8 @@ pub struct WorldSpec {
 /// A world file that cannot be used: the field and the reason.
 #[derive(Debug, thiserror::Error)]
 pub enum WorldError {
+    #[error("no shipped world {name:?} (shipped: {shipped}) and no file of that name")]
+    Unknown { name: String, shipped: String },
     #[error("cannot read world file {path}: {source}")]
     Read {
         path: String,
@@ -220,6 +222,19 @@ impl WorldSpec {
     ///
     /// # Errors
     /// Unreadable file, bad YAML, unknown keys or wrong types, naming the field.
+    /// A shipped world by name (compiled in), else the YAML file at `name_or_path`.
+    pub fn load(name_or_path: &str) -> Result<Self, WorldError> {
+        let path = Path::new(name_or_path);
+        match crate::shipped_world(name_or_path) {
+            Some(text) => Self::from_yaml(text, name_or_path),
+            None if path.extension().is_none() && !path.exists() => Err(WorldError::Unknown {
+                name: name_or_path.into(),
+                shipped: crate::SHIPPED_WORLDS.map(|(n, _)| n).join(", "),
+            }),
+            None => Self::from_file(path),
+        }
+    }
+
     pub fn from_file(path: &Path) -> Result<Self, WorldError> {
         let text = std::fs::read_to_string(path).map_err(|source| WorldError::Read {
             path: path.display().to_string(),

@@ -3,35 +3,76 @@
 //! Euclidean progress, backing away from a wall with the goal behind it costs reward; with
 //! the path distance, every step along the way round earns it. Potential-based, so the
 //! optimal policy is unchanged (Ng et al. 1999).
+//!
+//! The path is the one a Nav2 user's planner would pick: cells where the collision rule
+//! would fire are blocked, and steps close to obstacles cost more (an inflation layer), so
+//! the route and its waypoint go through the wide doorway rather than a slot the robot
+//! cannot pass without a proximity warning or a crash. The potential stays in metres: the
+//! length of that cheapest route.
 
-use std::{cmp::Reverse, collections::BinaryHeap};
+use std::{cmp::Reverse, collections::BinaryHeap, sync::Arc};
 
 use sim_stub::World;
 
 use super::grid::Grid;
 
-/// Where the robot centre fits, on a grid over the world's bounds.
+/// How the route keeps its distance from obstacles (distances from the robot centre).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct PathClearance {
+    /// Cells nearer than this to an obstacle are blocked (the learner's collision rule).
+    pub blocked: f64,
+    /// Steps nearer than this cost more (0: no inflation, the plain shortest path).
+    pub inflation: f64,
+    /// Extra cost at `blocked`, as a multiple of the step's length, falling linearly to 0
+    /// at `inflation`.
+    pub weight: f64,
+}
+
+/// Where the robot centre fits, on a grid over the world's bounds, and what each cell
+/// costs to cross.
 #[derive(Clone, Debug)]
 pub struct FreeSpace {
     grid: Grid,
     free: Vec<bool>,
+    /// Cost of a metre through each cell (1 away from obstacles).
+    weight: Arc<[f64]>,
 }
 
 impl FreeSpace {
-    pub fn new(world: &World) -> Self {
+    pub fn new(world: &World, clearance: PathClearance) -> Self {
         let b = world.spec.bounds;
         let grid = Grid::over(&b);
-        let radius = world.spec.robot.radius;
-        let free = grid
+        // The disc must fit too, whatever the collision rule says.
+        let blocked = clearance.blocked.max(world.spec.robot.radius);
+        let distances: Vec<f64> = grid
             .centres()
-            .map(|p| b.contains(p) && world.distance_to_obstacles(p) > radius)
+            .map(|p| {
+                if b.contains(p) {
+                    world.distance_to_obstacles(p)
+                } else {
+                    0.0
+                }
+            })
             .collect();
-        Self { grid, free }
+        let free = distances.iter().map(|&d| d > blocked).collect();
+        let weight: Arc<[f64]> = distances
+            .iter()
+            .map(|&d| {
+                let span = clearance.inflation - blocked;
+                if span <= 0.0 {
+                    return 1.0;
+                }
+                1.0 + clearance.weight * ((clearance.inflation - d) / span).clamp(0.0, 1.0)
+            })
+            .collect();
+        Self { grid, free, weight }
     }
 
-    /// Path distances to `goal` from every free cell reachable from it.
+    /// Route lengths to `goal` from every free cell reachable from it, along the cheapest
+    /// routes.
     pub fn field(&self, goal: [f64; 2]) -> DistanceField {
         let grid = self.grid;
+        let mut cost = vec![f64::INFINITY; grid.len()];
         let mut distance = vec![f64::INFINITY; grid.len()];
         let mut heap = BinaryHeap::new();
         // Seed the goal's cell and its neighbours with their exact straight-line distance.
@@ -44,25 +85,30 @@ impl FreeSpace {
                     let q = grid.centre(c);
                     let d = (q[0] - goal[0]).hypot(q[1] - goal[1]);
                     distance[c] = d;
-                    heap.push((Reverse(key(d)), c));
+                    cost[c] = d * self.weight[c];
+                    heap.push((Reverse(key(cost[c])), c));
                 }
             }
         }
         while let Some((Reverse(k), c)) = heap.pop() {
-            if k > key(distance[c]) {
+            if k > key(cost[c]) {
                 continue;
             }
             for (n, length) in grid.moves(c, |n| self.free[n]) {
-                let d = distance[c] + length;
-                if d < distance[n] {
-                    distance[n] = d;
-                    heap.push((Reverse(key(d)), n));
+                // The step's cost: the mean of the two cells' weights over its length.
+                let step = length * 0.5 * (self.weight[c] + self.weight[n]);
+                if cost[c] + step < cost[n] {
+                    cost[n] = cost[c] + step;
+                    distance[n] = distance[c] + length;
+                    heap.push((Reverse(key(cost[n])), n));
                 }
             }
         }
         DistanceField {
             grid,
+            cost,
             distance,
+            weight: Arc::clone(&self.weight),
             goal,
         }
     }
@@ -73,34 +119,42 @@ fn key(d: f64) -> u64 {
     d.to_bits()
 }
 
-/// Path distance to one goal.
+/// Route cost and length to one goal.
 #[derive(Clone, Debug)]
 pub struct DistanceField {
     grid: Grid,
+    /// Cost of the cheapest route from each cell (what the route minimises).
+    cost: Vec<f64>,
+    /// Length of that route, metres (the potential).
     distance: Vec<f64>,
+    weight: Arc<[f64]>,
     goal: [f64; 2],
 }
 
 impl DistanceField {
-    /// Path distance from `p`: the smallest of (cell distance + straight line from the cell
-    /// centre) over the reached cells around `p`, so it varies smoothly between cells; the
-    /// straight-line distance where none is reached (outside free space).
+    /// Route length from `p`: through the reached cell around `p` that is cheapest to get
+    /// to (its cost plus the straight line from its centre), so it varies smoothly between
+    /// cells; the straight-line distance where none is reached (outside free space).
     pub fn at(&self, p: [f64; 2]) -> f64 {
         let (i, j) = self.grid.cell_of(p);
-        let mut best = f64::INFINITY;
+        let mut best = (f64::INFINITY, f64::INFINITY);
         for dj in -1..=1 {
             for di in -1..=1 {
                 if let Some(c) = self.grid.index(i + di, j + dj)
-                    && self.distance[c].is_finite()
+                    && self.cost[c].is_finite()
                 {
                     let q = self.grid.centre(c);
-                    best = best.min(self.distance[c] + (q[0] - p[0]).hypot(q[1] - p[1]));
+                    let hop = (q[0] - p[0]).hypot(q[1] - p[1]);
+                    let cost = self.cost[c] + hop * self.weight[c];
+                    if cost < best.0 {
+                        best = (cost, self.distance[c] + hop);
+                    }
                 }
             }
         }
         let straight = (self.goal[0] - p[0]).hypot(self.goal[1] - p[1]);
-        if best.is_finite() {
-            best.max(straight)
+        if best.1.is_finite() {
+            best.1.max(straight)
         } else {
             straight
         }
@@ -108,8 +162,8 @@ impl DistanceField {
 }
 
 impl DistanceField {
-    /// The point about `lookahead` metres along the shortest path from `p` (steepest descent
-    /// over the grid), or the goal when it is nearer than that: the carrot a global planner
+    /// The point about `lookahead` metres along the cheapest route from `p` (steepest descent
+    /// of its cost over the grid), or the goal when it is nearer than that: the carrot a global planner
     /// hands a local controller.
     pub fn waypoint(&self, p: [f64; 2], lookahead: f64) -> [f64; 2] {
         if self.at(p) <= lookahead {
@@ -124,7 +178,7 @@ impl DistanceField {
             (q[0] - p[0]).hypot(q[1] - p[1])
         };
         while travelled < lookahead {
-            let Some(n) = self.lowest_around(self.grid.coordinates(c), self.distance[c]) else {
+            let Some(n) = self.lowest_around(self.grid.coordinates(c), self.cost[c]) else {
                 return self.goal;
             };
             let (a, b) = (self.grid.centre(c), self.grid.centre(n));
@@ -136,7 +190,7 @@ impl DistanceField {
 }
 
 impl DistanceField {
-    /// The cell of the 3 × 3 block around `(i, j)` with the smallest distance below `below`
+    /// The cell of the 3 × 3 block around `(i, j)` with the smallest cost below `below`
     /// (the first of equals in row order).
     fn lowest_around(&self, (i, j): (i64, i64), below: f64) -> Option<usize> {
         let mut lowest = below;
@@ -144,9 +198,9 @@ impl DistanceField {
         for dj in -1..=1 {
             for di in -1..=1 {
                 if let Some(c) = self.grid.index(i + di, j + dj)
-                    && self.distance[c] < lowest
+                    && self.cost[c] < lowest
                 {
-                    lowest = self.distance[c];
+                    lowest = self.cost[c];
                     found = Some(c);
                 }
             }
@@ -159,10 +213,17 @@ impl DistanceField {
 mod tests {
     use super::*;
 
+    /// The shortest path, blocked where the disc does not fit.
+    const PLAIN: PathClearance = PathClearance {
+        blocked: 0.0,
+        inflation: 0.0,
+        weight: 0.0,
+    };
+
     #[test]
     fn the_way_round_the_wall_is_longer_than_the_straight_line() {
-        let world = World::from_file(&sim_stub::world_path("paper")).unwrap();
-        let space = FreeSpace::new(&world);
+        let world = World::load("paper").unwrap();
+        let space = FreeSpace::new(&world, PLAIN);
         // Either side of the lower wall stub (x = 0, y from −3 to −1.6).
         let (a, b) = ([-0.5, -2.5], [0.5, -2.5]);
         let field = space.field(b);
@@ -188,5 +249,40 @@ mod tests {
             );
             last = now;
         }
+    }
+
+    #[test]
+    fn the_route_takes_the_doorway_the_robot_fits_through() {
+        // South of the tilted bar on `paper`, to the pocket east of it: the slot between the
+        // bar's end and the box below it is 0.26 m wide, too narrow for the collision rule
+        // (0.13 m either side of the centre). The plain shortest path squeezes through it;
+        // the route with clearance goes round the bar's west end.
+        let world = World::load("paper").unwrap();
+        let (from, goal) = ([1.6, -0.2], [2.4, 0.6]);
+        let clear = PathClearance {
+            blocked: 0.13,
+            inflation: 0.35,
+            weight: 6.0,
+        };
+        let plain = FreeSpace::new(&world, PLAIN).field(goal).at(from);
+        let field = FreeSpace::new(&world, clear).field(goal);
+        let routed = field.at(from);
+        assert!(plain < 1.4, "the slot: {plain}");
+        assert!(routed > plain + 1.0, "round the bar: {routed} vs {plain}");
+        // Following the carrot keeps the centre clear of the collision distance all the way.
+        let mut p = from;
+        for _ in 0..200 {
+            let w = field.waypoint(p, 0.1);
+            if w == goal {
+                break;
+            }
+            assert!(world.distance_to_obstacles(w) > 0.13, "{w:?}");
+            p = w;
+        }
+        assert_eq!(field.waypoint(p, 0.1), goal, "reached from {p:?}");
+        // The potential stays in metres: it shrinks by about the distance driven.
+        let next = field.waypoint(from, 0.5);
+        let drop = routed - field.at(next);
+        assert!((0.4..=0.6).contains(&drop), "{drop}");
     }
 }

@@ -9,6 +9,6 @@ pub mod observation;
 pub mod reward;
 
 pub use action::ActionTable;
-pub use geodesic::{DistanceField, FreeSpace};
+pub use geodesic::{DistanceField, FreeSpace, PathClearance};
 pub use observation::{Observation, ObservationConfig};
 pub use reward::{Outcome, ProgressMetric, RewardConfig, StepJudge};

@@ -40,6 +40,12 @@ pub struct RewardConfig {
     pub proximity: f64,
     /// Minimum range below which the proximity term starts, metres.
     pub proximity_distance: f64,
+    /// The route geodesic progress and the waypoint follow keeps this far from obstacles
+    /// where it can (robot centre to obstacle, metres; 0: the plain shortest path) …
+    pub path_inflation: f64,
+    /// … by costing a step at the collision distance this many times its length extra,
+    /// falling linearly to nothing at `path_inflation`.
+    pub path_inflation_weight: f64,
 }
 
 impl Default for RewardConfig {
@@ -55,6 +61,8 @@ impl Default for RewardConfig {
             max_steps: 400,
             proximity: 0.0,
             proximity_distance: 0.3,
+            path_inflation: 0.0,
+            path_inflation_weight: 0.0,
         }
     }
 }

@@ -260,7 +260,7 @@ mod tests {
 
     #[test]
     fn a_star_goes_around_the_wall_and_keeps_off_it() {
-        let world = World::from_file(&sim_stub::world_path("paper")).unwrap();
+        let world = World::load("paper").unwrap();
         let planner = Planner::new(&world);
         // West half to east half: the wall stubs at x = 0 leave the middle open.
         let path = planner.plan([-2.0, 2.5], [2.0, 2.5]).unwrap();

@@ -53,8 +53,7 @@ pub fn trials_on_map(
     caption: &str,
     trials: &[Trial],
 ) -> Result<(), String> {
-    let world = sim_stub::World::from_file(&sim_stub::world_path(world))
-        .map_err(|e| format!("world {world:?}: {e}"))?;
+    let world = sim_stub::World::load(world).map_err(|e| format!("world {world:?}: {e}"))?;
     let b = &world.spec.bounds;
     let (w, h) = (b.max[0] - b.min[0], b.max[1] - b.min[1]);
     let px = 800.0 / w.max(h);

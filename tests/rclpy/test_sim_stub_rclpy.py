@@ -3,6 +3,9 @@
 pernav_msgs). Real ROS 2 (rclpy on rmw_fastrtps_cpp) on a random domain."""
 
 import math
+import os
+import subprocess
+import sys
 import time
 
 import pytest
@@ -66,19 +69,26 @@ def test_graph_shows_both_nodes_every_topic_and_service_with_its_type(nodes, ros
     assert learner.proc.poll() is None, learner.output()[-2000:]
 
 
-def test_graph_after_namespace_and_remapping(nodes, ros):
+def test_graph_after_namespace_and_remapping(nodes, ros, tmp_path):
+    """Both nodes under /robot1, the scan remapped to `lidar` and sim_stub renamed: the
+    learner trains through the remapped names (lockstep scans flow only when it steps)."""
     domain = random_domain()
-    nodes("sim_stub", "--world", "empty", "--mode", "realtime",
-          "--ros-args", "-r", "__ns:=/robot1", "-r", "scan:=lidar", "-r", "__node:=gazebo", domain=domain)
+    nodes("sim_stub", "--world", "paper", "--mode", "lockstep",
+          "--ros-args", "-r", "__ns:=/robot1", "-r", "scan:=lidar", "-r", "__node:=gazebo", "-p", "control_period:=0.25",
+          domain=domain)
+    learner = nodes("learner", "train", "--params", ROOT / "params/learner_corridor.yaml", "--world", "paper",
+                    "--transport", "ros2", "--episodes", "1000", "--output", tmp_path / "run",
+                    "--ros-args", "-r", "__ns:=/robot1", "-r", "scan:=lidar", "-p", "envs:=1", "-p", "eval_every:=0",
+                    "-p", "ros2.reset_service:=/robot1/gazebo/reset_episode", domain=domain)
     topics = dict(SIM_TOPICS)
     topics["lidar"] = topics.pop("scan")
     services = {k.replace("sim_stub/", "gazebo/"): v for k, v in SIM_SERVICES.items()}
     r = ros(domain)
-    assert_graph(r, "/robot1", topics, services, {("gazebo", "/robot1")})
-    assert "/scan" not in r.topics() and "/robot1/scan" not in r.topics()
-    # The data flows on the remapped name.
+    assert_graph(r, "/robot1", topics, services, {("gazebo", "/robot1"), ("learner", "/robot1")})
+    assert not {"/scan", "/robot1/scan", "/odom", "/cmd_vel"} & set(r.topics())
     scans = r.collect(LaserScan, "/robot1/lidar", SENSOR)
-    assert r.spin_until(lambda: scans, 10.0)
+    assert r.spin_until(lambda: len(scans) > 20, 20.0), learner.output()[-2000:]
+    assert learner.proc.poll() is None, learner.output()[-2000:]
 
 
 def test_topics_read_with_the_qos_a_ros_user_picks(nodes, ros):
@@ -247,3 +257,17 @@ def test_reset_services_from_rclpy(nodes, ros):
                                                          goal=Point(x=2.5, y=2.5)))
     assert not refused.success and "obstacle" in refused.message and refused.episode == c.episode, refused
     assert "related_sample_identity" not in sim.output(), "rmw_fastrtps requests carry their identity"
+
+
+def test_the_readme_example_calls_reset_episode(nodes, tmp_path):
+    """examples/reset_episode.py, as the README prints it, run as a user runs it."""
+    example = ROOT / "examples/reset_episode.py"
+    assert example.read_text().strip() in (ROOT / "README.md").read_text(), "README shows the example verbatim"
+    domain = random_domain()
+    nodes("sim_stub", "--world", "paper", "--mode", "lockstep", domain=domain)
+    env = dict(os.environ, ROS_DOMAIN_ID=str(domain))
+    env.pop("_ROS_WHEELS_BOOTSTRAP_COMPLETE", None)
+    done = subprocess.run([sys.executable, example], env=env, capture_output=True, text=True, timeout=60)
+    assert done.returncode == 0, done.stderr[-2000:]
+    lines = done.stdout.splitlines()
+    assert lines[0].startswith("episode 2: start (") and lines[1] == "episode 3: success=True ", done.stdout

@@ -1,0 +1,23 @@
+"""The main job (scripts/run) as a new user sees it: a healthy run prints no warning and no
+error, from our nodes or from the DDS stack underneath."""
+
+import os
+import re
+import subprocess
+
+from conftest import ROOT, random_domain
+
+NOISE = re.compile(r"\b(WARN|ERROR)\b|panicked|related_sample_identity|Inconsistent topic")
+
+
+def test_main_job_prints_no_warning_or_error(tmp_path):
+    env = dict(os.environ, ROS_DOMAIN_ID=str(random_domain()), PERNAV_OUT=str(tmp_path / "main"),
+               PERNAV_PARAMS=str(ROOT / "tests/interop/main_job_small.yaml"))
+    env.pop("RUST_LOG", None)
+    done = subprocess.run(["bash", ROOT / "scripts/run"], env=env, capture_output=True, text=True, timeout=900)
+    out = done.stdout + done.stderr
+    assert done.returncode == 0, out[-4000:]
+    assert "| corridor | 100 |" in out, out[-2000:]
+    assert (tmp_path / "main/report/trajectories.png").exists()
+    noisy = [line for line in out.splitlines() if NOISE.search(line)]
+    assert not noisy, "\n".join(noisy[:20])

@@ -1,0 +1,108 @@
+"""The learner's side against real ROS 2: `learner drive` following goals an rclpy node
+publishes, and the learner training and evaluating against a simulator written in rclpy
+(no sim_stub code), through its std_srvs reset client, in realtime mode."""
+
+import json
+import math
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+from geometry_msgs.msg import PoseStamped, Twist
+from nav_msgs.msg import Odometry
+
+from conftest import ROOT, binary
+from rclpy_peer import LATCHED, RELIABLE, Node, nodes, random_domain, ros  # noqa: F401
+
+GAZEBO_LIKE = Path(__file__).with_name("gazebo_like.py")
+# The checkpoint's world is `empty` (a 4 m room, like the rclpy simulator's).
+REALTIME = ["-p", "ros2.mode:=realtime", "-p", "ros2.reset:=std_srvs", "-p", "ros2.reset_service:=/reset_world",
+            "-p", "ros2.goals:=[[1.2, 0.6]]"]
+
+
+@pytest.fixture(scope="module")
+def checkpoint(tmp_path_factory):
+    out = tmp_path_factory.mktemp("drive") / "run"
+    done = subprocess.run([binary("learner"), "train", "--params", ROOT / "params/learner_corridor.yaml", "--seed", "2",
+                           "--world", "empty", "--episodes", "100", "--output", out,
+                           "--ros-args", "-p", "reward.max_steps:=200"], capture_output=True, text=True, timeout=600)
+    assert done.returncode == 0, done.stderr[-3000:]
+    return out / "best"
+
+
+def gazebo_like(domain, tmp_path):
+    return Node([sys.executable, GAZEBO_LIKE, "--domain", domain], domain, tmp_path / "gazebo_like.log")
+
+
+def test_drive_follows_goals_an_rclpy_node_publishes(checkpoint, nodes, ros):
+    domain = random_domain()
+    # sim_stub's own episode goal goes elsewhere: the rclpy node is /goal_pose's only publisher.
+    sim = nodes("sim_stub", "--world", "empty", "--mode", "realtime", "--ros-args", "-r", "goal_pose:=/episode_goal",
+                domain=domain)
+    drive = nodes("learner", "drive", "--checkpoint", checkpoint, "--max-goals", "2", domain=domain)
+    r = ros(domain, name="rviz")
+    odoms = r.collect(Odometry, "/odom", RELIABLE)
+    cmds = r.collect(Twist, "/cmd_vel", RELIABLE)
+    goal_pub = r.node.create_publisher(PoseStamped, "/goal_pose", LATCHED)
+    assert r.wait_for_subscribers(goal_pub, 15.0), drive.output()[-2000:]
+    assert r.spin_until(lambda: odoms, 10.0), sim.output()[-2000:]
+    for gx, gy in [(1.0, 1.0), (-1.0, 0.5)]:
+        goal = PoseStamped()
+        goal.header.frame_id = "odom"
+        goal.pose.position.x, goal.pose.position.y = gx, gy
+        goal.pose.orientation.w = 1.0
+        sent = len(cmds)
+        goal_pub.publish(goal)
+
+        def arrived():
+            p = odoms[-1].pose.pose.position
+            stopped = len(cmds) > sent + 1 and cmds[-1].linear.x == 0.0 and cmds[-1].angular.z == 0.0
+            return math.hypot(p.x - gx, p.y - gy) < 0.3 and stopped
+
+        assert r.spin_until(arrived, 60.0), (odoms[-1].pose.pose.position, drive.output()[-2000:])
+        assert any(c.linear.x > 0 for c in cmds[sent:]), "it drove there"
+    assert r.spin_until(lambda: drive.proc.poll() is not None, 10.0)
+    assert drive.proc.returncode == 0, drive.output()[-2000:]
+    assert drive.output().count("goal reached") == 2
+
+
+def test_training_against_an_rclpy_simulator_uses_its_reset_world(nodes, ros, tmp_path):
+    domain = random_domain()
+    sim = gazebo_like(domain, tmp_path)
+    try:
+        learner = nodes("learner", "train", "--params", ROOT / "params/learner_corridor.yaml", "--world", "empty",
+                        "--transport", "ros2", "--episodes", "3", "--output", tmp_path / "run",
+                        "--ros-args", "-p", "envs:=1", "-p", "eval_every:=0", "-p", "reward.max_steps:=12",
+                        "-p", "learning_starts:=10", *REALTIME, domain=domain)
+        learner.proc.wait(timeout=120)
+        out = learner.output()
+        assert learner.proc.returncode == 0, out[-3000:]
+        assert sim.output().count("resets") >= 3, sim.output()[-2000:]
+        assert "WARN" not in out and "ERROR" not in out, out[-3000:]
+    finally:
+        sim.stop()
+
+
+def test_eval_takes_ros2_settings_from_the_command_line(checkpoint, nodes, tmp_path):
+    """What a Gazebo user runs: the checkpoint's lockstep reset_episode settings replaced by
+    -p, against a simulator that shares no code with sim_stub."""
+    domain = random_domain()
+    sim = gazebo_like(domain, tmp_path)
+    try:
+        results = tmp_path / "eval.json"
+        ev = nodes("learner", "eval", "--checkpoint", checkpoint, "--transport", "ros2", "--trials", "2",
+                   "--output", results, "--ros-args", *REALTIME, "-p", "reward.max_steps:=40", domain=domain)
+        ev.proc.wait(timeout=120)
+        assert ev.proc.returncode == 0, ev.output()[-3000:]
+        trials = json.loads(results.read_text())["trials"]
+        assert len(trials) == 2
+        assert all(t["goal"] == [1.2, 0.6] for t in trials), trials
+        assert sim.output().count("resets") >= 2, sim.output()[-2000:]
+        assert "reset_episode" not in ev.output()
+    finally:
+        sim.stop()
+    # What the policy sees stays the checkpoint's.
+    done = subprocess.run([binary("learner"), "eval", "--checkpoint", checkpoint, "--trials", "1",
+                           "--ros-args", "-p", "control_period:=0.5"], capture_output=True, text=True, timeout=60)
+    assert done.returncode != 0 and "control_period" in done.stderr, done.stderr[-2000:]

@@ -5,8 +5,8 @@
 # budget in environment steps and is evaluated on the same 100 seeded start/goal pairs
 # (an evaluation seed used nowhere else: not for tuning, not for validation).
 #
-#   learner experiment --config params/experiments/table2.yaml           # ≈ 65 min on 2 cores
-#   learner experiment --config params/experiments/table2.yaml --quick   # ≈ 6 min
+#   learner experiment --config params/experiments/table2.yaml           # ≈ 70 min on 2 cores
+#   learner experiment --config params/experiments/table2.yaml --quick   # ≈ 4 min
 #
 # `train` is laid over the `tuned` profile; each entry is one of the learner's parameters.
 # Everything that differs from Table I is a deviation, with the reason in the README.
@@ -31,6 +31,9 @@ train:
   eval_every: 100
   eval_trials: 50
 ablations:
+  - name: no_inflation
+    description: "route without the inflation cost (only cells the collision rule forbids blocked)"
+    train: {reward: {path_inflation: 0.0}}
   - name: no_waypoint
     description: "no path waypoint in the state (goal distance and heading only)"
     train: {observation: {waypoint: false}}
@@ -54,7 +57,7 @@ ablations:
     description: "the dueling head (not kept)"
     train: {agent: {dueling: true}}
   - name: steps_200k
-    description: "twice the budget: 200,000 steps (not kept: the 2-hour grid)"
+    description: "twice the budget: 200,000 steps (not kept: no gain)"
     train: {steps: 200000}
 quick:
   seeds: 2

@@ -120,7 +120,7 @@ def test_realtime_training_waits_out_stale_sensors(tmp_path):
     """ros2.mode realtime against a free-running sim_stub: a fixed control rate, the newest
     scan and odometry. The simulator killed mid-episode makes the learner stop the robot and
     wait (it never steps on stale data); a new simulator (sim time from 0) restarts the episode.
-    (SIGSTOP would be the gentler freeze, but rustdds's event loop dies on the EINTR it causes.)"""
+    (Pauses with SIGSTOP/SIGCONT are test_pauses.py's.)"""
     domain = random_domain()
     realtime = [binary("sim_stub"), "--world", "corridor", "--mode", "realtime", "--domain-id", domain]
     sim = Node(realtime, domain, tmp_path / "sim.log")

@@ -1,6 +1,7 @@
 """sim_stub against an independent peer (PyPI cyclonedds), on a random ROS_DOMAIN_ID."""
 
 import math
+import shutil
 import signal
 import subprocess
 import time
@@ -185,3 +186,22 @@ def test_shipped_params_file_and_overrides_resolve():
                            "--ros-args", "-p", "seed:=7", "-p", "world:=corridor"], capture_output=True, text=True, timeout=30)
     assert done.returncode == 0, done.stderr
     assert "mode: lockstep" in done.stdout and "seed: 7" in done.stdout and "world: corridor" in done.stdout
+
+
+def test_a_copied_binary_finds_the_shipped_worlds(tmp_path):
+    """The worlds are compiled in: a sim_stub copied away from the source tree still loads
+    `paper`, and an unknown name lists the shipped ones."""
+    copy = tmp_path / "bin" / "sim_stub"
+    copy.parent.mkdir()
+    shutil.copy2(binary("sim_stub"), copy)
+    domain = random_domain()
+    node = Node([copy, "--world", "paper", "--mode", "lockstep", "--domain-id", domain], domain, tmp_path / "copy.log")
+    try:
+        end = time.monotonic() + 10
+        while "ready" not in node.output() and node.proc.poll() is None and time.monotonic() < end:
+            time.sleep(0.05)
+        assert "ready" in node.output() and "world=paper" in node.output(), node.output()
+    finally:
+        assert node.stop() == 0
+    done = subprocess.run([copy, "--world", "atlantis"], capture_output=True, text=True, timeout=30, cwd=tmp_path)
+    assert done.returncode != 0 and "atlantis" in done.stderr and "paper" in done.stderr, done.stderr

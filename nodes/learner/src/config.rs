@@ -147,7 +147,7 @@ impl TrainConfig {
             seed: 0,
             // The budget is in environment steps; 16 simulators share it.
             episodes: 0,
-            steps: 200_000,
+            steps: 100_000,
             envs: 16,
             replay: ReplayKind::Per,
             buffer_size: 100_000,

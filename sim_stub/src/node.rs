@@ -199,6 +199,7 @@ pub async fn run(setup: NodeSetup, config: SimConfig, mut world: World) -> Resul
     info!(episode = sim.episode().index, "ready");
 
     let mut stages = StageCounters::default();
+    let mut drops = pernav_node::Drops::new("sim_stub input");
     // The streams borrow the subscription and servers: keep them in this block so all
     // can be dropped in order afterwards.
     {
@@ -222,8 +223,10 @@ pub async fn run(setup: NodeSetup, config: SimConfig, mut world: World) -> Resul
                 command = commands.next() => match command {
                     Some(Ok((twist, _))) => {
                         let velocity = Velocity { linear: twist.linear.x, angular: twist.angular.z };
-                        if let Err(e) = sim.set_command(velocity) {
-                            warn!("{e}");
+                        // A non-finite command stops the robot (counted, logged at a bounded
+                        // rate); a huge finite one is clamped to the drive limits.
+                        if sim.set_command(velocity).is_err() {
+                            drops.note("cmd_vel: non-finite (robot stopped)");
                         }
                         if !realtime {
                             let t = std::time::Instant::now();
@@ -233,7 +236,7 @@ pub async fn run(setup: NodeSetup, config: SimConfig, mut world: World) -> Resul
                             stages.record(stepped, t.elapsed() - stepped);
                         }
                     }
-                    Some(Err(e)) => warn!("bad /cmd_vel sample: {e:?}"),
+                    Some(Err(_)) => drops.note("cmd_vel: undecodable sample"),
                     None => break,
                 },
                 _ = physics.tick(), if realtime => {
@@ -279,6 +282,7 @@ pub async fn run(setup: NodeSetup, config: SimConfig, mut world: World) -> Resul
             }
         }
     }
+    drops.flush();
     info!("shutting down");
     stages.report();
     // Stop the robot in the world we leave, then dispose every DDS entity so peers see the

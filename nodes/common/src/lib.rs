@@ -2,12 +2,14 @@
 //! ros2-client leaves to us, name resolution with remapping and namespaces, the DDS
 //! domain, and logging.
 
+pub mod drops;
 pub mod names;
 pub mod params;
 pub mod ros;
 pub mod ros_args;
 pub mod setup;
 
+pub use drops::Drops;
 pub use names::NameResolver;
 pub use params::{ParamError, Parameters};
 pub use ros_args::{RosArgs, RosArgsError};

@@ -306,6 +306,7 @@ fn connect(
                     &setup.names,
                     config.ros2.clone(),
                     config.control_period,
+                    config.observation.sectors,
                 )
                 .context("connecting over ROS 2")?,
             )]

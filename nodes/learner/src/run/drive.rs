@@ -77,6 +77,8 @@ pub async fn drive(
         let mut scan: Option<(LaserScan, Instant)> = None;
         let mut odom: Option<(Odometry, Instant)> = None;
         let mut goal = options.goal;
+        // The same input rules as training (transport::guard).
+        let mut guard = crate::transport::guard::InputGuard::new(config.observation.sectors);
         let mut reached = 0u32;
         let mut stopped = true;
         let stop = |stopped: &mut bool| {
@@ -88,8 +90,16 @@ pub async fn drive(
         loop {
             tokio::select! {
                 _ = &mut shutdown => break,
-                Some(Ok((s, _))) = scan_stream.next() => scan = Some((s, Instant::now())),
-                Some(Ok((o, _))) = odom_stream.next() => odom = Some((o, Instant::now())),
+                Some(Ok((s, _))) = scan_stream.next() => {
+                    if let Some(s) = guard.scan(s) {
+                        scan = Some((s, Instant::now()));
+                    }
+                }
+                Some(Ok((o, _))) = odom_stream.next() => {
+                    if let Some(o) = guard.odom(o) {
+                        odom = Some((o, Instant::now()));
+                    }
+                }
                 Some(Ok((g, _))) = goal_stream.next() => {
                     if options.goal.is_none() && g.pose.position.x.is_finite() && g.pose.position.y.is_finite() {
                         tracing::info!(x = g.pose.position.x, y = g.pose.position.y, "new goal");
@@ -135,6 +145,7 @@ pub async fn drive(
         }
         // Always leave the robot at rest.
         let _ = cmd.publish(Twist::default());
+        guard.drops.flush();
         tokio::time::sleep(Duration::from_millis(50)).await;
         reached
     };

@@ -78,6 +78,8 @@ pub struct Trainer {
     // Per-episode accumulators.
     losses: Vec<f64>,
     qs: Vec<f64>,
+    /// Transitions refused by the replay guard (non-finite values).
+    pub drops: pernav_node::Drops,
 }
 
 impl Trainer {
@@ -117,6 +119,7 @@ impl Trainer {
             clock: std::time::Instant::now(),
             losses: vec![],
             qs: vec![],
+            drops: pernav_node::Drops::new("learner replay"),
         })
     }
 
@@ -316,8 +319,14 @@ impl Trainer {
                     continue;
                 };
                 let replay = &mut self.replay;
+                let drops = &mut self.drops;
                 let mut emit = |t: Transition| {
-                    replay.push(t);
+                    // Observations are built from checked messages; this is the last line.
+                    if t.is_finite() {
+                        replay.push(t);
+                    } else {
+                        drops.note("transition: non-finite value");
+                    }
                     Ok(())
                 };
                 match running.step(env, &spec, action, &mut emit) {

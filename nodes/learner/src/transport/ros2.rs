@@ -124,7 +124,11 @@ pub struct Ros2 {
     newest_scan: Option<LaserScan>,
     newest_odom: Option<Odometry>,
     /// Command-to-observation latency of every step, reported when the transport closes.
-    latencies: Vec<Duration>,
+    /// Command-to-observation latency, microseconds (a fixed-size histogram: a long run
+    /// must not grow a list of every step).
+    latencies: hdrhistogram::Histogram<u64>,
+    /// What arrives on `/scan` and `/odom` passes this first (drops counted and logged).
+    guard: std::cell::RefCell<super::guard::InputGuard>,
     /// The current episode's goal; a different one on `goal_pose`, stamped after our
     /// reset, means another node started an episode.
     goal: Point,
@@ -143,12 +147,13 @@ impl Drop for Ros2 {
         if self.config.mode == StepMode::Realtime {
             let _ = self.cmd.publish(Twist::default());
         }
-        if self.latencies.is_empty() {
+        self.guard.get_mut().drops.flush();
+        let h = &self.latencies;
+        if h.is_empty() {
             return;
         }
-        self.latencies.sort();
-        let pct = |p: f64| self.latencies[((self.latencies.len() - 1) as f64 * p) as usize];
-        tracing::info!(steps = self.latencies.len(), p50 = ?pct(0.5), p99 = ?pct(0.99), "command-to-scan latency over ROS 2");
+        let pct = |q: f64| Duration::from_micros(h.value_at_quantile(q));
+        tracing::info!(steps = h.len(), p50 = ?pct(0.5), p99 = ?pct(0.99), "command-to-scan latency over ROS 2");
     }
 }
 
@@ -161,11 +166,13 @@ impl Ros2 {
     ///
     /// # Errors
     /// DDS entities cannot be created or a name is invalid.
+    /// `min_beams`: the fewest beams a usable scan has (the observation's sectors).
     pub fn new(
         domain: u16,
         names: &NameResolver,
         config: Ros2Config,
         control_period: f64,
+        min_beams: usize,
     ) -> Result<Self, TransportError> {
         // One worker keeps ros2-client's spinner (graph, discovery info) running while the
         // learner computes between calls.
@@ -235,7 +242,10 @@ impl Ros2 {
             newest_scan: None,
             newest_odom: None,
             runtime,
-            latencies: Vec::new(),
+            // 1 µs to 1 h at 3 significant digits: a few tens of kB, whatever the run length.
+            latencies: hdrhistogram::Histogram::new_with_bounds(1, 3_600_000_000, 3)
+                .expect("valid histogram bounds"),
+            guard: std::cell::RefCell::new(super::guard::InputGuard::new(min_beams)),
             goal: Point::default(),
             reset_stamp: i64::MIN,
             latest_goal: None,
@@ -252,12 +262,16 @@ impl Ros2 {
         let mut scan: Option<LaserScan> = None;
         loop {
             while let Ok(Some((o, _))) = self.odoms.take() {
-                if fresh(&o) {
+                if let Some(o) = self.guard.borrow_mut().odom(o)
+                    && fresh(&o)
+                {
                     odom = Some(o);
                 }
             }
             while let Ok(Some((s, _))) = self.scans.take() {
-                scan = Some(s);
+                if let Some(s) = self.guard.borrow_mut().scan(s) {
+                    scan = Some(s);
+                }
             }
             if let (Some(o), Some(s)) = (&odom, &scan)
                 && (s.header.stamp == o.header.stamp
@@ -271,10 +285,13 @@ impl Ros2 {
             }
             let left = deadline.checked_duration_since(Instant::now())?;
             if let Some((s, o)) = self.wait_for_data(left) {
-                if let Some(s) = s {
+                if let Some(s) = s.and_then(|s| self.guard.borrow_mut().scan(s)) {
                     scan = Some(s);
                 }
-                if let Some(o) = o.filter(|o| fresh(o)) {
+                if let Some(o) = o
+                    .and_then(|o| self.guard.borrow_mut().odom(o))
+                    .filter(|o| fresh(o))
+                {
                     odom = Some(o);
                 }
             }
@@ -330,6 +347,13 @@ impl Ros2 {
                 Ok(Ok(Some(response))) => {
                     if !response.success {
                         return Err(TransportError::Reset(response.message));
+                    }
+                    let (p, g) = (response.start.position, response.goal);
+                    if ![p.x, p.y, g.x, g.y].iter().all(|v| v.is_finite()) {
+                        return Err(TransportError::Reset(format!(
+                            "{} answered a non-finite start or goal",
+                            self.config.reset_service
+                        )));
                     }
                     return Ok(Some((response.start.position, response.goal)));
                 }
@@ -426,7 +450,8 @@ impl Ros2 {
                     );
                 }
                 self.last_stamp = stamp;
-                self.latencies.push(sent.elapsed());
+                self.latencies
+                    .saturating_record(sent.elapsed().as_micros().try_into().unwrap_or(u64::MAX));
                 return Ok(s);
             }
             if attempt % 5 == 0 {
@@ -442,11 +467,39 @@ impl Ros2 {
 
     /// Keeps the newest scan and odometry the readers hold.
     fn drain_newest(&mut self) {
+        let guard = self.guard.get_mut();
+        let (last_scan, last_odom) = (self.last_scan_stamp, self.last_stamp);
+        // The newest arrival, unless it is older than a fresh sample already held (another
+        // publisher's stale data must not push out the simulator's fresh one); a stamp more
+        // than JUMP ahead of the last step's is dropped as a jump.
+        let keep =
+            |held: Option<i64>, new: i64, last: i64| held.is_none_or(|h| new >= h || h <= last);
+        let jumped = |new: i64, last: i64| last != i64::MIN && new > last.saturating_add(JUMP);
         while let Ok(Some((s, _))) = self.scans.take() {
-            self.newest_scan = Some(s);
+            let Some(s) = guard.scan(s) else { continue };
+            let t = nanos(s.header.stamp);
+            if jumped(t, last_scan) {
+                guard.drops.note("scan: stamp jumped ahead");
+            } else if keep(
+                self.newest_scan.as_ref().map(|h| nanos(h.header.stamp)),
+                t,
+                last_scan,
+            ) {
+                self.newest_scan = Some(s);
+            }
         }
         while let Ok(Some((o, _))) = self.odoms.take() {
-            self.newest_odom = Some(o);
+            let Some(o) = guard.odom(o) else { continue };
+            let t = nanos(o.header.stamp);
+            if jumped(t, last_odom) {
+                guard.drops.note("odom: stamp jumped ahead");
+            } else if keep(
+                self.newest_odom.as_ref().map(|h| nanos(h.header.stamp)),
+                t,
+                last_odom,
+            ) {
+                self.newest_odom = Some(o);
+            }
         }
     }
 
@@ -474,7 +527,9 @@ impl Ros2 {
             self.drain_newest();
             if let (Some(s), Some(o)) = (&self.newest_scan, &self.newest_odom) {
                 let (ts, to) = (nanos(s.header.stamp), nanos(o.header.stamp));
-                if restarted(ts, last_scan) || restarted(to, last_odom) {
+                // Both clocks went back: a new simulator. (One topic alone going back is
+                // another publisher's stale data, not a restart.)
+                if restarted(ts, last_scan) && restarted(to, last_odom) {
                     self.last_stamp = i64::MIN;
                     self.last_scan_stamp = i64::MIN;
                     return Err(TransportError::Restarted);
@@ -495,7 +550,9 @@ impl Ros2 {
                     };
                     self.last_stamp = to;
                     self.last_scan_stamp = ts;
-                    self.latencies.push(sent.elapsed());
+                    self.latencies.saturating_record(
+                        sent.elapsed().as_micros().try_into().unwrap_or(u64::MAX),
+                    );
                     if sent.elapsed() > period * 3 / 2 {
                         tracing::warn!(
                             "step took {} ms for a {} ms control period; sensors are slower than the control rate",
@@ -538,6 +595,9 @@ impl Ros2 {
 }
 
 /// Whether two stamps are at most `seconds` apart.
+/// Realtime: a stamp this far past the last step's is a jump, not the next sample, ns.
+const JUMP: i64 = 10_000_000_000;
+
 fn within(a: Time, b: Time, seconds: f64) -> bool {
     ((nanos(a) - nanos(b)).abs() as f64) <= seconds * 1e9
 }

@@ -29,6 +29,16 @@ pub struct Transition {
     pub steps: u32,
 }
 
+impl Transition {
+    /// Every number finite: the only transitions a replay buffer may hold (one NaN in a
+    /// minibatch makes the loss, then every weight, NaN).
+    pub fn is_finite(&self) -> bool {
+        self.reward.is_finite()
+            && self.observation.iter().all(|v| v.is_finite())
+            && self.next_observation.iter().all(|v| v.is_finite())
+    }
+}
+
 /// A sampled minibatch: flat row-major arrays ready to become tensors.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct Batch {

@@ -5,7 +5,9 @@ a resumed epoll_wait returns; patches/rustdds fixes that.)"""
 
 import os
 import signal
+import sys
 import time
+from pathlib import Path
 
 import pytest
 
@@ -62,4 +64,34 @@ def test_training_goes_on_through_pauses_of_either_node(mode, tmp_path):
             assert "poll failed" not in log and "Failed in waiting of poll" not in log, log[-2000:]
     finally:
         learner.stop()
+        sim.stop()
+
+
+def test_a_stalled_reliable_subscriber_stalls_nobody(tmp_path):
+    """A process with reliable readers on /scan and /odom that stops reading (here: stopped
+    with SIGSTOP): lockstep training still runs to the end."""
+    domain = random_domain()
+    sim = Node([binary("sim_stub"), "--world", "corridor", "--mode", "lockstep", "--domain-id", domain,
+                "--ros-args", "-p", "control_period:=0.25"], domain, tmp_path / "sim.log")
+    stalled = Node([sys.executable, Path(__file__).with_name("subscribers.py"), domain, 1, "--stall"], domain,
+                   tmp_path / "stalled.log")
+    out = tmp_path / "run"
+    learner = None
+    try:
+        end = time.monotonic() + 30
+        while "ready" not in stalled.output() and time.monotonic() < end:
+            time.sleep(0.05)
+        assert "ready" in stalled.output(), stalled.output()
+        os.kill(stalled.proc.pid, signal.SIGSTOP)
+        learner = Node([binary("learner"), "train", "--params", CORRIDOR, "--transport", "ros2", "--episodes", "60",
+                        "--seed", "3", "--output", out, "--ros-args", "-p", "learning_starts:=50", "-p", "envs:=1",
+                        "-p", "eval_every:=0"], domain, tmp_path / "learner.log")
+        learner.proc.wait(timeout=180)
+        assert learner.proc.returncode == 0, learner.output()[-3000:]
+        assert len(rows(out / "metrics.csv")) == 61
+    finally:
+        os.kill(stalled.proc.pid, signal.SIGCONT)
+        stalled.stop(signal.SIGKILL)
+        if learner:
+            learner.stop()
         sim.stop()

@@ -1,0 +1,43 @@
+"""Extra subscribers to /scan and /odom, as other nodes on a lab network would be: N DDS
+participants (PyPI cyclonedds), each with a reliable reader on rt/scan and rt/odom. They
+read everything, or, with --stall, never read at all (a stalled process: the same as
+SIGSTOP, which the caller may also send).
+
+    python subscribers.py DOMAIN N [--stall]
+"""
+
+import sys
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # conftest, for peer
+
+from cyclonedds.domain import DomainParticipant  # noqa: E402
+from cyclonedds.sub import DataReader  # noqa: E402
+from cyclonedds.topic import Topic  # noqa: E402
+
+from peer import RELIABLE  # noqa: E402
+from ros_types import LaserScan, Odometry  # noqa: E402
+
+
+def main():
+    domain, n = int(sys.argv[1]), int(sys.argv[2])
+    stall = "--stall" in sys.argv
+    readers = []
+    for _ in range(n):
+        dp = DomainParticipant(domain)
+        readers.append(DataReader(dp, Topic(dp, "rt/scan", LaserScan), qos=RELIABLE))
+        readers.append(DataReader(dp, Topic(dp, "rt/odom", Odometry), qos=RELIABLE))
+    end = time.monotonic() + 20
+    while time.monotonic() < end and not all(r.get_matched_publications() for r in readers):
+        time.sleep(0.05)
+    print("ready", flush=True)
+    while True:
+        if not stall:
+            for r in readers:
+                r.take(N=100)
+        time.sleep(0.001 if not stall else 1.0)
+
+
+if __name__ == "__main__":
+    main()

@@ -66,9 +66,14 @@ def test_drive_stops_the_robot_when_the_sensors_go_silent(checkpoint, tmp_path):
         moving = wait_for(cmds, 20.0, lambda c: c.linear.x > 0)
         assert moving is not None, drive.output()[-3000:]
         sim.stop(signal.SIGKILL)
-        stop = wait_for(cmds, 3.0, lambda c: c.linear.x == 0.0 and c.angular.z == 0.0)
-        assert stop is not None, "a zero Twist within 0.5 s of silence (plus a tick)"
-        assert "silent" in drive.output()
+        # (Not just "a zero Twist arrives": the policy's own action table has (0, 0).)
+        end = time.monotonic() + 3.0
+        while "silent" not in drive.output() and time.monotonic() < end:
+            time.sleep(0.02)
+        assert "silent" in drive.output(), "silence noticed within 0.5 s (plus a tick)"
+        time.sleep(0.3)
+        sent = cmds.take(N=10000)
+        assert sent and (sent[-1].linear.x, sent[-1].angular.z) == (0.0, 0.0), "the last command is a stop"
         assert drive.stop(signal.SIGTERM) == 0
     finally:
         drive.stop()

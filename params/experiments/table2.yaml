@@ -5,8 +5,8 @@
 # budget in environment steps and is evaluated on the same 100 seeded start/goal pairs
 # (an evaluation seed used nowhere else: not for tuning, not for validation).
 #
-#   learner experiment --config params/experiments/table2.yaml           # ≈ 70 min on 2 cores
-#   learner experiment --config params/experiments/table2.yaml --quick   # ≈ 4 min
+#   learner experiment --config params/experiments/table2.yaml           # ≈ 72 min on 2 cores
+#   learner experiment --config params/experiments/table2.yaml --quick   # ≈ 3.5 min
 #
 # `train` is laid over the `tuned` profile; each entry is one of the learner's parameters.
 # Everything that differs from Table I is a deviation, with the reason in the README.

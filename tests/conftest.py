@@ -54,6 +54,18 @@ def binary(name: str) -> Path:
     return path
 
 
+@pytest.fixture(scope="module")
+def drive_checkpoint(tmp_path_factory):
+    """A policy for the `learner drive` tests: the corridor settings trained on the open
+    `empty` room (goals in every direction)."""
+    out = tmp_path_factory.mktemp("drive") / "run"
+    done = subprocess.run([binary("learner"), "train", "--params", ROOT / "params/learner_corridor.yaml", "--seed", "2",
+                           "--world", "empty", "--episodes", "100", "--output", out,
+                           "--ros-args", "-p", "reward.max_steps:=200"], capture_output=True, text=True, timeout=600)
+    assert done.returncode == 0, done.stderr[-3000:]
+    return out / "best"
+
+
 @pytest.fixture(scope="session")
 def cdr_tool():
     """Runs `pernav_cdr MODE TYPE` on `text` and returns its stdout."""

@@ -2,28 +2,14 @@
 
 import math
 import signal
-import subprocess
 import time
 
-import pytest
-
-from conftest import ROOT, binary
+from conftest import binary
 from peer import LATCHED, Node, Peer, random_domain, wait_for
 from ros_types import Odometry, PoseStamped, Twist
 
 
-@pytest.fixture(scope="module")
-def checkpoint(tmp_path_factory):
-    out = tmp_path_factory.mktemp("drive") / "run"
-    # The corridor settings on the open `empty` room: goals in every direction.
-    done = subprocess.run([binary("learner"), "train", "--params", ROOT / "params/learner_corridor.yaml", "--seed", "2",
-                           "--world", "empty", "--episodes", "100", "--output", out,
-                           "--ros-args", "-p", "reward.max_steps:=200"], capture_output=True, text=True, timeout=600)
-    assert done.returncode == 0, done.stderr[-3000:]
-    return out / "best"
-
-
-def test_drive_brings_the_robot_to_the_goal_and_stops(checkpoint, tmp_path):
+def test_drive_brings_the_robot_to_the_goal_and_stops(drive_checkpoint, tmp_path):
     domain = random_domain()
     sim = Node([binary("sim_stub"), "--world", "empty", "--mode", "realtime", "--domain-id", domain], domain,
                tmp_path / "sim.log")
@@ -31,7 +17,7 @@ def test_drive_brings_the_robot_to_the_goal_and_stops(checkpoint, tmp_path):
     goals = peer.reader("rt/goal_pose", PoseStamped, LATCHED)
     odoms = peer.reader("rt/odom", Odometry)
     cmds = peer.reader("rt/cmd_vel", Twist)
-    drive = Node([binary("learner"), "drive", "--checkpoint", checkpoint, "--max-goals", "1"], domain, tmp_path / "drive.log")
+    drive = Node([binary("learner"), "drive", "--checkpoint", drive_checkpoint, "--max-goals", "1"], domain, tmp_path / "drive.log")
     try:
         goal = wait_for(goals, 10.0)
         assert goal is not None, sim.output()
@@ -53,14 +39,14 @@ def test_drive_brings_the_robot_to_the_goal_and_stops(checkpoint, tmp_path):
         sim.stop()
 
 
-def test_drive_stops_the_robot_when_the_sensors_go_silent(checkpoint, tmp_path):
+def test_drive_stops_the_robot_when_the_sensors_go_silent(drive_checkpoint, tmp_path):
     domain = random_domain()
     sim = Node([binary("sim_stub"), "--world", "empty", "--mode", "realtime", "--domain-id", domain], domain,
                tmp_path / "sim.log")
     peer = Peer(domain)
     cmds = peer.reader("rt/cmd_vel", Twist)
     # A goal in the far corner keeps it driving until the simulator dies.
-    drive = Node([binary("learner"), "drive", "--checkpoint", checkpoint, "--goal=-1.8,-1.8"], domain,
+    drive = Node([binary("learner"), "drive", "--checkpoint", drive_checkpoint, "--goal=-1.8,-1.8"], domain,
                  tmp_path / "drive.log")
     try:
         moving = wait_for(cmds, 20.0, lambda c: c.linear.x > 0)

@@ -8,7 +8,6 @@ import subprocess
 import sys
 from pathlib import Path
 
-import pytest
 from geometry_msgs.msg import PoseStamped, Twist
 from nav_msgs.msg import Odometry
 
@@ -21,26 +20,16 @@ REALTIME = ["-p", "ros2.mode:=realtime", "-p", "ros2.reset:=std_srvs", "-p", "ro
             "-p", "ros2.goals:=[[1.2, 0.6]]"]
 
 
-@pytest.fixture(scope="module")
-def checkpoint(tmp_path_factory):
-    out = tmp_path_factory.mktemp("drive") / "run"
-    done = subprocess.run([binary("learner"), "train", "--params", ROOT / "params/learner_corridor.yaml", "--seed", "2",
-                           "--world", "empty", "--episodes", "100", "--output", out,
-                           "--ros-args", "-p", "reward.max_steps:=200"], capture_output=True, text=True, timeout=600)
-    assert done.returncode == 0, done.stderr[-3000:]
-    return out / "best"
-
-
 def gazebo_like(domain, tmp_path):
     return Node([sys.executable, GAZEBO_LIKE, "--domain", domain], domain, tmp_path / "gazebo_like.log")
 
 
-def test_drive_follows_goals_an_rclpy_node_publishes(checkpoint, nodes, ros):
+def test_drive_follows_goals_an_rclpy_node_publishes(drive_checkpoint, nodes, ros):
     domain = random_domain()
     # sim_stub's own episode goal goes elsewhere: the rclpy node is /goal_pose's only publisher.
     sim = nodes("sim_stub", "--world", "empty", "--mode", "realtime", "--ros-args", "-r", "goal_pose:=/episode_goal",
                 domain=domain)
-    drive = nodes("learner", "drive", "--checkpoint", checkpoint, "--max-goals", "2", domain=domain)
+    drive = nodes("learner", "drive", "--checkpoint", drive_checkpoint, "--max-goals", "2", domain=domain)
     r = ros(domain, name="rviz")
     odoms = r.collect(Odometry, "/odom", RELIABLE)
     cmds = r.collect(Twist, "/cmd_vel", RELIABLE)
@@ -84,14 +73,14 @@ def test_training_against_an_rclpy_simulator_uses_its_reset_world(nodes, ros, tm
         sim.stop()
 
 
-def test_eval_takes_ros2_settings_from_the_command_line(checkpoint, nodes, tmp_path):
+def test_eval_takes_ros2_settings_from_the_command_line(drive_checkpoint, nodes, tmp_path):
     """What a Gazebo user runs: the checkpoint's lockstep reset_episode settings replaced by
     -p, against a simulator that shares no code with sim_stub."""
     domain = random_domain()
     sim = gazebo_like(domain, tmp_path)
     try:
         results = tmp_path / "eval.json"
-        ev = nodes("learner", "eval", "--checkpoint", checkpoint, "--transport", "ros2", "--trials", "2",
+        ev = nodes("learner", "eval", "--checkpoint", drive_checkpoint, "--transport", "ros2", "--trials", "2",
                    "--output", results, "--ros-args", *REALTIME, "-p", "reward.max_steps:=40", domain=domain)
         ev.proc.wait(timeout=120)
         assert ev.proc.returncode == 0, ev.output()[-3000:]
@@ -103,6 +92,6 @@ def test_eval_takes_ros2_settings_from_the_command_line(checkpoint, nodes, tmp_p
     finally:
         sim.stop()
     # What the policy sees stays the checkpoint's.
-    done = subprocess.run([binary("learner"), "eval", "--checkpoint", checkpoint, "--trials", "1",
+    done = subprocess.run([binary("learner"), "eval", "--checkpoint", drive_checkpoint, "--trials", "1",
                            "--ros-args", "-p", "control_period:=0.5"], capture_output=True, text=True, timeout=60)
     assert done.returncode != 0 and "control_period" in done.stderr, done.stderr[-2000:]

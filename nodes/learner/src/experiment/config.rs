@@ -262,7 +262,10 @@ mod tests {
     fn parse(text: &str) -> Result<ExperimentConfig, String> {
         let dir = std::env::temp_dir().join(format!("pernav-exp-{}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();
-        let path = dir.join(format!("{}.yaml", text.len()));
+        // A file per call: tests run in parallel, and texts of one length are common.
+        static CALLS: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
+        let n = CALLS.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+        let path = dir.join(format!("{n}.yaml"));
         std::fs::write(&path, text).unwrap();
         let r = ExperimentConfig::from_file(&path);
         let _ = std::fs::remove_file(&path);

@@ -3,7 +3,7 @@ participants (PyPI cyclonedds), each with a reliable reader on rt/scan and rt/od
 read everything, or, with --stall, never read at all (a stalled process: the same as
 SIGSTOP, which the caller may also send).
 
-    python subscribers.py DOMAIN N [--stall]
+    python subscribers.py DOMAIN N [--stall] [--best-effort]
 """
 
 import sys
@@ -16,18 +16,19 @@ from cyclonedds.domain import DomainParticipant  # noqa: E402
 from cyclonedds.sub import DataReader  # noqa: E402
 from cyclonedds.topic import Topic  # noqa: E402
 
-from peer import RELIABLE  # noqa: E402
+from peer import BEST_EFFORT, RELIABLE  # noqa: E402
 from ros_types import LaserScan, Odometry  # noqa: E402
 
 
 def main():
     domain, n = int(sys.argv[1]), int(sys.argv[2])
     stall = "--stall" in sys.argv
+    qos = BEST_EFFORT if "--best-effort" in sys.argv else RELIABLE
     readers = []
     for _ in range(n):
         dp = DomainParticipant(domain)
-        readers.append(DataReader(dp, Topic(dp, "rt/scan", LaserScan), qos=RELIABLE))
-        readers.append(DataReader(dp, Topic(dp, "rt/odom", Odometry), qos=RELIABLE))
+        readers.append(DataReader(dp, Topic(dp, "rt/scan", LaserScan), qos=qos))
+        readers.append(DataReader(dp, Topic(dp, "rt/odom", Odometry), qos=qos))
     end = time.monotonic() + 20
     while time.monotonic() < end and not all(r.get_matched_publications() for r in readers):
         time.sleep(0.05)

@@ -72,8 +72,10 @@ async fn measure(
 
     // Until the sim is discovered: send zero commands until a scan comes back.
     let mut last = -1i64;
+    let mut discovery_commands = 0;
     let deadline = Instant::now() + Duration::from_secs(20);
     while last < 0 {
+        discovery_commands += 1;
         anyhow::ensure!(Instant::now() < deadline, "sim_stub not discovered");
         let _ = cmd.publish(Twist::default());
         if let Ok(Some(Ok((scan, _)))) =
@@ -90,7 +92,13 @@ async fn measure(
             .map_err(|e| anyhow::anyhow!("{e:?}"))?;
         loop {
             let (scan, _) = tokio::time::timeout(Duration::from_secs(2), stream.next())
-                .await?
+                .await
+                .map_err(|_| {
+                    anyhow::anyhow!(
+                        "no scan within 2 s of command {k} (after {} discovery commands)",
+                        discovery_commands
+                    )
+                })?
                 .ok_or_else(|| anyhow::anyhow!("scan stream ended"))?
                 .map_err(|e| anyhow::anyhow!("{e:?}"))?;
             let stamp = scan.header.stamp.to_nanos();

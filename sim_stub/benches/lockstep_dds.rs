@@ -20,6 +20,10 @@ fn main() -> anyhow::Result<()> {
         .skip(1)
         .find_map(|a| a.parse().ok())
         .unwrap_or(5000);
+    // Quiet unless RUST_LOG asks (e.g. RUST_LOG=rustdds=debug to trace a stall).
+    if std::env::var_os("RUST_LOG").is_some() {
+        pernav_node::init_logging(None);
+    }
     if std::env::args().any(|a| a == "--attach") {
         let domain = pernav_node::domain_id(None)?;
         return tokio::runtime::Runtime::new()?.block_on(run(domain, steps));

@@ -635,6 +635,7 @@ impl Reader {
 
     // Feed to fragment assembler ...
     let writer_seq_num = datafrag.writer_sn; // for borrow checker
+    debug!("DATAFRAG_TRACE reader={:?} writer={:?} sn={:?} start={:?} n={}", self.my_guid, writer_guid, writer_seq_num, datafrag.fragment_starting_num, datafrag.fragments_in_submessage);
     let completed_dds_data = self
       .fragment_assembler_mutable(writer_guid, datafrag.fragment_size)
       .new_datafrag(datafrag, datafrag_flags);

@@ -95,3 +95,35 @@ def test_a_stalled_reliable_subscriber_stalls_nobody(tmp_path):
         if learner:
             learner.stop()
         sim.stop()
+
+
+def test_extra_subscribers_never_stall_the_lockstep_loop(tmp_path):
+    """Ten more participants reading /scan and /odom: every lockstep step still gets its
+    scan at once. (rustdds 0.15.1 let fragments of samples it already had start
+    reassemblies that never completed, until the assembler evicted the one it needed: the
+    loop stalled until a re-send. patches/rustdds fixes it.)"""
+    domain = random_domain()
+    sim = Node([binary("sim_stub"), "--world", "corridor", "--mode", "lockstep", "--domain-id", domain,
+                "--ros-args", "-p", "control_period:=0.25"], domain, tmp_path / "sim.log")
+    readers = Node([sys.executable, Path(__file__).with_name("subscribers.py"), domain, 10], domain,
+                   tmp_path / "readers.log")
+    out = tmp_path / "run"
+    learner = None
+    try:
+        end = time.monotonic() + 30
+        while "ready" not in readers.output() and time.monotonic() < end:
+            time.sleep(0.05)
+        assert "ready" in readers.output(), readers.output()
+        # A long step timeout: a lost observation would show as a re-send warning.
+        learner = Node([binary("learner"), "train", "--params", CORRIDOR, "--transport", "ros2", "--episodes", "80",
+                        "--seed", "3", "--output", out, "--ros-args", "-p", "learning_starts:=50", "-p", "envs:=1",
+                        "-p", "eval_every:=0", "-p", "ros2.step_timeout:=3.0"], domain, tmp_path / "learner.log")
+        learner.proc.wait(timeout=300)
+        log = learner.output()
+        assert learner.proc.returncode == 0, log[-3000:]
+        assert "re-sending" not in log, [line for line in log.splitlines() if "re-sending" in line][:5]
+    finally:
+        readers.stop(signal.SIGKILL)
+        if learner:
+            learner.stop()
+        sim.stop()

@@ -633,9 +633,19 @@ impl Reader {
       write_options_b = write_options_b.related_sample_identity(related_sample_identity);
     }
 
+    // A fragment of a sample we already have (a repair meant for another reader, a
+    // duplicate) must not start a reassembly: it would never complete, and enough such
+    // buffers make the assembler evict the one reassembly that matters (a livelock).
+    if self
+      .matched_writer(writer_guid)
+      .is_some_and(|wp| wp.should_ignore_change(datafrag.writer_sn))
+    {
+      trace!("handle_datafrag_msg already have seq={seq_num:?}");
+      return;
+    }
+
     // Feed to fragment assembler ...
     let writer_seq_num = datafrag.writer_sn; // for borrow checker
-    debug!("DATAFRAG_TRACE reader={:?} writer={:?} sn={:?} start={:?} n={}", self.my_guid, writer_guid, writer_seq_num, datafrag.fragment_starting_num, datafrag.fragments_in_submessage);
     let completed_dds_data = self
       .fragment_assembler_mutable(writer_guid, datafrag.fragment_size)
       .new_datafrag(datafrag, datafrag_flags);

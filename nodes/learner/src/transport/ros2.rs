@@ -613,8 +613,12 @@ impl Transport for Ros2 {
             let _ = self.cmd.publish(Twist::default());
         }
         loop {
-            // Goals and states published before this reset belong to earlier episodes.
+            // Goals and states published before this reset belong to earlier episodes
+            // (and, after a restart, to another simulator: their stamps must not outrank
+            // the new one's in `drain_newest`).
             self.take_goals();
+            self.newest_scan = None;
+            self.newest_odom = None;
             let given = self.call_reset(episode_seed)?;
             let (goal, at_start): (Point, StartTest) = match given {
                 Some((start, goal)) => {

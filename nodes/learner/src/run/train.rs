@@ -405,6 +405,8 @@ impl Trainer {
             }
             checkpoint::save(&dir.join("checkpoint"), &self.checkpoint()?)?;
         }
+        // Counts noted since the last log line are said once more at the end.
+        self.drops.flush();
         Ok(())
     }
 

@@ -123,9 +123,8 @@ pub struct Ros2 {
     /// Realtime: the newest samples seen (kept across steps; the readers only hold new ones).
     newest_scan: Option<LaserScan>,
     newest_odom: Option<Odometry>,
-    /// Command-to-observation latency of every step, reported when the transport closes.
-    /// Command-to-observation latency, microseconds (a fixed-size histogram: a long run
-    /// must not grow a list of every step).
+    /// Command-to-observation latency, microseconds, reported when the transport closes (a
+    /// fixed-size histogram: a long run must not grow a list of every step).
     latencies: hdrhistogram::Histogram<u64>,
     /// What arrives on `/scan` and `/odom` passes this first (drops counted and logged).
     guard: std::cell::RefCell<super::guard::InputGuard>,
@@ -164,9 +163,10 @@ fn create<E: std::fmt::Debug>(what: &str) -> impl Fn(E) -> TransportError + '_ {
 impl Ros2 {
     /// Connects on `domain` with the learner's names (remaps and namespace applied).
     ///
+    /// `min_beams`: the fewest beams a usable scan has (the observation's sectors).
+    ///
     /// # Errors
     /// DDS entities cannot be created or a name is invalid.
-    /// `min_beams`: the fewest beams a usable scan has (the observation's sectors).
     pub fn new(
         domain: u16,
         names: &NameResolver,
@@ -450,8 +450,7 @@ impl Ros2 {
                     );
                 }
                 self.last_stamp = stamp;
-                self.latencies
-                    .saturating_record(sent.elapsed().as_micros().try_into().unwrap_or(u64::MAX));
+                self.record_latency(sent);
                 return Ok(s);
             }
             if attempt % 5 == 0 {
@@ -463,6 +462,11 @@ impl Ros2 {
             }
         }
         unreachable!("the loop above only exits by returning")
+    }
+
+    fn record_latency(&mut self, sent: Instant) {
+        let micros = sent.elapsed().as_micros().try_into().unwrap_or(u64::MAX);
+        self.latencies.saturating_record(micros);
     }
 
     /// Keeps the newest scan and odometry the readers hold.
@@ -550,9 +554,7 @@ impl Ros2 {
                     };
                     self.last_stamp = to;
                     self.last_scan_stamp = ts;
-                    self.latencies.saturating_record(
-                        sent.elapsed().as_micros().try_into().unwrap_or(u64::MAX),
-                    );
+                    self.record_latency(sent);
                     if sent.elapsed() > period * 3 / 2 {
                         tracing::warn!(
                             "step took {} ms for a {} ms control period; sensors are slower than the control rate",
@@ -594,10 +596,10 @@ impl Ros2 {
     }
 }
 
-/// Whether two stamps are at most `seconds` apart.
 /// Realtime: a stamp this far past the last step's is a jump, not the next sample, ns.
 const JUMP: i64 = 10_000_000_000;
 
+/// Whether two stamps are at most `seconds` apart.
 fn within(a: Time, b: Time, seconds: f64) -> bool {
     ((nanos(a) - nanos(b)).abs() as f64) <= seconds * 1e9
 }

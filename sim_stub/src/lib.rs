@@ -2,6 +2,7 @@
 //! differential-drive robot and a lidar. The node and the learner's in-process transport
 //! both drive [`Simulator`] directly.
 
+pub mod config;
 pub mod episode;
 pub mod kinematics;
 pub mod lidar;

@@ -2,14 +2,13 @@
 //! [`sim_stub::Simulator`]: context → node → spinner → topics and services → one loop
 //! raced against SIGINT/SIGTERM).
 
-mod config;
 mod node;
 
 use anyhow::{Context as _, Result};
 use clap::Parser;
 use pernav_node::{CommonArgs, NodeSetup, split_args};
 
-use crate::config::{Mode, SimConfig};
+use sim_stub::config::{Mode, SimConfig};
 
 /// Headless 2-D world with a differential-drive robot and a lidar, served over ROS 2.
 ///

@@ -26,7 +26,7 @@ use sim_stub::{
 };
 use tracing::{info, warn};
 
-use crate::config::{Mode, SimConfig};
+use sim_stub::config::{Mode, SimConfig};
 
 /// Per-stage time of lockstep steps (sim vs DDS publishing), reported at exit.
 #[derive(Default)]

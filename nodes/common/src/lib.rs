@@ -7,6 +7,7 @@ pub mod names;
 pub mod params;
 pub mod ros;
 pub mod ros_args;
+pub mod security;
 pub mod setup;
 
 pub use drops::Drops;

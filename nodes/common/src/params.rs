@@ -31,6 +31,35 @@ pub enum ParamError {
     Invalid { field: String, reason: String },
 }
 
+/// Dotted parameter names nest at most this deep: names are applied recursively, and
+/// `a.a.a…` from a hostile file or `-p` must be an error, not a stack overflow.
+pub const MAX_NAME_DEPTH: usize = 32;
+
+/// Refuses a name with an empty part, and a name that with the keys of its (mapping)
+/// value nests deeper than [`MAX_NAME_DEPTH`].
+fn check_name(name: &str, value: &Value) -> Result<(), String> {
+    fn depth(value: &Value) -> usize {
+        match value {
+            Value::Mapping(m) => m
+                .iter()
+                .filter_map(|(k, v)| Some(k.as_str()?.split('.').count() + depth(v)))
+                .max()
+                .unwrap_or(0),
+            _ => 0,
+        }
+    }
+    if name.split('.').any(str::is_empty) {
+        let shown: String = name.chars().take(80).collect();
+        return Err(format!("parameter name `{shown}` has an empty part"));
+    }
+    if name.split('.').count() + depth(value) > MAX_NAME_DEPTH {
+        return Err(format!(
+            "parameter names nest deeper than {MAX_NAME_DEPTH} levels"
+        ));
+    }
+    Ok(())
+}
+
 /// A node's parameters as a nested YAML mapping (dotted names are nested keys).
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct Parameters {
@@ -52,7 +81,15 @@ impl Parameters {
             path: path.into(),
             source,
         })?;
-        let doc: Value = serde_yaml_ng::from_str(&text).map_err(|source| ParamError::Yaml {
+        self.merge_str(&text, path, node_fqn)
+    }
+
+    /// [`Parameters::merge_file`] on text already read; `path` names it in errors.
+    ///
+    /// # Errors
+    /// As [`Parameters::merge_file`], but for reading.
+    pub fn merge_str(&mut self, text: &str, path: &Path, node_fqn: &str) -> Result<(), ParamError> {
+        let doc: Value = serde_yaml_ng::from_str(text).map_err(|source| ParamError::Yaml {
             path: path.into(),
             source,
         })?;
@@ -92,6 +129,7 @@ impl Parameters {
                 let name = name
                     .as_str()
                     .ok_or_else(|| layout(format!("parameter name {name:?} is not a string")))?;
+                check_name(name, value).map_err(|reason| layout(format!("`{key}`: {reason}")))?;
                 set_path(&mut self.values, name, value.clone());
             }
         }
@@ -105,9 +143,14 @@ impl Parameters {
     /// A value that is not YAML.
     pub fn set_override(&mut self, name: &str, value: &str) -> Result<(), ParamError> {
         let parsed: Value = serde_yaml_ng::from_str(value).map_err(|e| ParamError::Override {
-            name: name.into(),
-            value: value.into(),
+            name: name.chars().take(80).collect(),
+            value: value.chars().take(80).collect(),
             reason: e.to_string(),
+        })?;
+        check_name(name, &parsed).map_err(|reason| ParamError::Override {
+            name: name.chars().take(80).collect(),
+            value: value.chars().take(80).collect(),
+            reason,
         })?;
         set_path(&mut self.values, name, parsed);
         Ok(())
@@ -244,6 +287,32 @@ mod tests {
                 lidar: Lidar { beams: 360 }
             }
         );
+    }
+
+    #[test]
+    fn names_nested_past_the_limit_are_errors_not_stack_overflows() {
+        let deep = vec!["a"; 100_000].join(".");
+        let mut p = Parameters::new();
+        let e = p.set_override(&deep, "1").unwrap_err().to_string();
+        assert!(e.contains("deeper than 32"), "{e}");
+        // YAML keys stop at 1024 characters; nesting through a mapping value is still counted.
+        let nested = vec!["a"; 300].join(".");
+        let e = p
+            .set_override("agent", &format!("{{{nested}: 1}}"))
+            .unwrap_err();
+        assert!(e.to_string().contains("deeper than 32"), "{e}");
+        let e = p.set_override("a..b", "1").unwrap_err().to_string();
+        assert!(e.contains("empty part"), "{e}");
+        let text = format!("learner:\n  ros__parameters:\n    {deep}: 1\n");
+        let e = p
+            .merge_str(&text, Path::new("deep.yaml"), "/learner")
+            .unwrap_err();
+        assert!(e.to_string().contains("deep.yaml"), "{e}");
+        // The limit leaves real names alone.
+        p.set_override("agent.gamma", "0.9").unwrap();
+        p.set_override("observation", "{range: {scale: 3.5}}")
+            .unwrap();
+        assert_eq!(p.get("observation.range.scale"), Some(&Value::from(3.5)));
     }
 
     #[test]

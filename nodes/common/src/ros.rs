@@ -58,10 +58,18 @@ pub enum RosError {
 /// # Errors
 /// The participant cannot be created (e.g. no free ports).
 pub fn context(domain: u16) -> Result<Context, RosError> {
-    Context::with_options(ContextOptions::new().domain_id(domain)).map_err(|e| RosError::Context {
-        domain,
-        reason: format!("{e:?}"),
-    })
+    let error = |reason: String| RosError::Context { domain, reason };
+    #[cfg_attr(not(feature = "security"), allow(unused_mut))]
+    let mut options = ContextOptions::new().domain_id(domain);
+    #[cfg_attr(not(feature = "security"), allow(unused_variables))]
+    if let Some(enclave) = crate::security::from_env().map_err(|e| error(e.to_string()))? {
+        // SROS2 keys are not encrypted: the password is not used.
+        #[cfg(feature = "security")]
+        {
+            options = options.enable_security(enclave, String::new());
+        }
+    }
+    Context::with_options(options).map_err(|e| error(format!("{e:?}")))
 }
 
 /// The node named by `names`, visible in `ros2 node list`.

@@ -13,7 +13,7 @@ pub enum RosArgsError {
     #[error("{flag} {value:?}: expected `name:=value`")]
     NotAssignment { flag: String, value: String },
     #[error(
-        "unknown ROS argument {0:?} (supported: -r/--remap, -p/--param, --params-file, --log-level)"
+        "unknown ROS argument {0:?} (supported: -r/--remap, -p/--param, --params-file, --log-level, -e/--enclave)"
     )]
     Unknown(String),
     #[error("argument is not valid UTF-8: {0:?}")]
@@ -31,6 +31,8 @@ pub struct RosArgs {
     pub params_files: Vec<PathBuf>,
     /// `--log-level LEVEL`.
     pub log_level: Option<String>,
+    /// `-e/--enclave ENCLAVE` (DDS Security, see [`crate::security`]).
+    pub enclave: Option<String>,
 }
 
 impl RosArgs {
@@ -64,6 +66,7 @@ impl RosArgs {
                     "-p" | "--param" => ros.params.push(assignment(&arg, value(&arg)?)?),
                     "--params-file" => ros.params_files.push(value(&arg)?.into()),
                     "--log-level" => ros.log_level = Some(value(&arg)?),
+                    "-e" | "--enclave" => ros.enclave = Some(value(&arg)?),
                     _ => return Err(RosArgsError::Unknown(arg)),
                 }
             }

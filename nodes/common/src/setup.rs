@@ -71,6 +71,9 @@ impl NodeSetup {
             params.set_override(name, value)?;
         }
         let domain_id = domain_id(common.domain_id)?;
+        if let Some(enclave) = &ros_args.enclave {
+            crate::security::set_enclave_arg(enclave);
+        }
         Ok(Self {
             names,
             params,

@@ -860,11 +860,12 @@ impl Node {
   pub fn status_receiver(&self) -> Option<Receiver<NodeEvent>> {
     if self.have_spinner() {
       let (status_event_sender, status_event_receiver) = async_channel::bounded(8);
-      self
-        .status_event_senders
-        .lock()
-        .unwrap()
-        .push(status_event_sender);
+      let mut senders = self.status_event_senders.lock().unwrap();
+      // Senders whose receivers are gone were only pruned when the next event was sent,
+      // so with no discovery events (a steady graph) every wait_for_service() added two
+      // for good: memory grew with each service call.
+      senders.retain(|s| !s.is_closed());
+      senders.push(status_event_sender);
       Some(status_event_receiver)
     } else {
       None

@@ -44,6 +44,11 @@ impl std::fmt::Debug for World {
     }
 }
 
+/// The largest world, in m²: 100 m × 100 m is 4 M cells of the 5 cm occupancy grid that
+/// sim_stub and the learner each build; a hostile file must not make them allocate without
+/// end.
+pub const MAX_AREA: f64 = 10_000.0;
+
 impl World {
     /// Validates `spec` and builds its geometry.
     ///
@@ -63,6 +68,16 @@ impl World {
             return Err(invalid(
                 "bounds".into(),
                 "min must be finite and below max in x and y".into(),
+            ));
+        }
+        let area = (b.max[0] - b.min[0]) * (b.max[1] - b.min[1]);
+        if area > MAX_AREA {
+            return Err(invalid(
+                "bounds".into(),
+                format!(
+                    "cover {area:.0} m², more than {MAX_AREA} m² (the occupancy grids are \
+                     built at 5 cm)"
+                ),
             ));
         }
         let inside = |p: Point2| finite(p) && b.contains(p);
@@ -329,6 +344,15 @@ mod tests {
         assert!(e.contains("obstacles[0].radius"), "{e}");
         let e = error("robot: {radius: 0}\n");
         assert!(e.contains("robot.radius"), "{e}");
+    }
+
+    #[test]
+    fn a_world_too_large_to_grid_is_refused() {
+        let text = "name: t\nbounds: {min: [-1e9, -1e9], max: [1e9, 1e9]}\n";
+        let e = World::new(WorldSpec::from_yaml(text, "t.yaml").unwrap())
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("bounds") && e.contains("10000 m²"), "{e}");
     }
 
     #[test]

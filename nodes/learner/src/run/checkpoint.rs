@@ -190,7 +190,15 @@ pub fn load_state(dir: &Path) -> Result<Checkpoint, CheckpointError> {
     let dir = existing(dir);
     let path = dir.join("state.json");
     let text = std::fs::read(&path).map_err(|e| io(&path, e))?;
-    let mut de = serde_json::Deserializer::from_slice(&text);
+    parse_state(&text, path)
+}
+
+/// [`load_state`] on bytes already read; `path` names them in errors.
+///
+/// # Errors
+/// As [`load_state`], but for reading.
+pub fn parse_state(text: &[u8], path: PathBuf) -> Result<Checkpoint, CheckpointError> {
+    let mut de = serde_json::Deserializer::from_slice(text);
     let ckpt: Checkpoint =
         serde_path_to_error::deserialize(&mut de).map_err(|e| CheckpointError::Invalid {
             path: path.clone(),

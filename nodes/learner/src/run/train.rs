@@ -20,6 +20,44 @@ use crate::{
     transport::{Sensed, Transport, TransportError, episode_seed},
 };
 
+/// The replay buffer a checkpoint saved, checked against its config before anything is
+/// trained on it.
+///
+/// # Errors
+/// Storage that does not fit (see [`crate::replay::Storage::validate`]), or PER without one
+/// positive, finite priority per stored transition.
+pub fn restore_replay(
+    mut state: ReplayState,
+    config: &TrainConfig,
+) -> Result<Box<dyn ReplayBuffer>, String> {
+    state.storage.validate(
+        config.buffer_size,
+        config.observation.dim(),
+        config.actions.len(),
+    )?;
+    Ok(match (config.replay, state.priorities) {
+        (ReplayKind::Uniform, _) => Box::new(Uniform::from_storage(state.storage)),
+        (ReplayKind::Per, Some((p, max))) => {
+            if p.len() != state.storage.len() {
+                return Err("PER checkpoint without one priority per stored transition".into());
+            }
+            let positive = |x: f64| x.is_finite() && x > 0.0;
+            if !(p.iter().all(|x| positive(*x)) && positive(max)) {
+                return Err("PER priorities must be positive and finite".into());
+            }
+            Box::new(Prioritized::restore(
+                state.storage,
+                config.per.clone(),
+                &p,
+                max,
+            ))
+        }
+        (ReplayKind::Per, None) => {
+            return Err("PER checkpoint without one priority per stored transition".into());
+        }
+    })
+}
+
 /// One row of `metrics.csv`.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct EpisodeMetrics {
@@ -139,27 +177,13 @@ impl Trainer {
         trainer.best_success = ckpt.best_success;
         trainer.wall_time_before = ckpt.wall_time;
         trainer.update_credit = ckpt.update_credit;
-        if let Some(mut state) = ckpt.replay {
-            let invalid = |reason: String| CheckpointError::Invalid {
-                path: dir.join("state.json"),
-                field: "replay".into(),
-                reason,
-            };
-            state
-                .storage
-                .validate(ckpt.config.buffer_size, ckpt.config.observation.dim())
-                .map_err(invalid)?;
-            trainer.replay = match (ckpt.config.replay, state.priorities) {
-                (ReplayKind::Uniform, _) => Box::new(Uniform::from_storage(state.storage)),
-                (ReplayKind::Per, Some((p, max))) if p.len() == state.storage.len() => Box::new(
-                    Prioritized::restore(state.storage, ckpt.config.per.clone(), &p, max),
-                ),
-                (ReplayKind::Per, _) => {
-                    return Err(invalid(
-                        "PER checkpoint without one priority per stored transition".into(),
-                    ));
-                }
-            };
+        if let Some(state) = ckpt.replay {
+            trainer.replay =
+                restore_replay(state, &ckpt.config).map_err(|reason| CheckpointError::Invalid {
+                    path: dir.join("state.json"),
+                    field: "replay".into(),
+                    reason,
+                })?;
         }
         Ok(trainer)
     }

@@ -52,12 +52,51 @@ impl Storage {
         self.obs_dim
     }
 
-    /// Checks a deserialized storage against the expected shape (filling in the n-step
-    /// column of an older checkpoint).
+    /// Checks a deserialized storage against the expected shape and content (filling in
+    /// the n-step column of an older checkpoint): a checkpoint is external input, and what
+    /// it holds is trained on, so it must pass what [`Transition::is_finite`] and the action
+    /// table would have let into the buffer.
     ///
     /// # Errors
-    /// Array lengths that disagree with capacity and observation size.
-    pub fn validate(&mut self, capacity: usize, obs_dim: usize) -> Result<(), String> {
+    /// Array lengths that disagree with capacity and observation size, a non-finite stored
+    /// value, an action outside `0..n_actions`, or a step count below 1.
+    pub fn validate(
+        &mut self,
+        capacity: usize,
+        obs_dim: usize,
+        n_actions: usize,
+    ) -> Result<(), String> {
+        self.validate_shape(capacity, obs_dim)?;
+        let rows = 0..self.len * obs_dim;
+        let finite = |v: &[f32]| v.iter().all(|x| x.is_finite());
+        if !finite(&self.observations[rows.clone()]) || !finite(&self.next_observations[rows]) {
+            return Err("a stored observation is not finite".into());
+        }
+        if !finite(&self.rewards[..self.len]) {
+            return Err("a stored reward is not finite".into());
+        }
+        if let Some(a) = self.actions[..self.len]
+            .iter()
+            .find(|a| !(0..n_actions as i64).contains(a))
+        {
+            return Err(format!("stored action {a} is outside 0..{n_actions}"));
+        }
+        if !self.terminals[..self.len]
+            .iter()
+            .all(|t| *t == 0.0 || *t == 1.0)
+        {
+            return Err("a stored terminal flag is neither 0 nor 1".into());
+        }
+        if !self.steps[..self.len]
+            .iter()
+            .all(|s| s.is_finite() && *s >= 1.0)
+        {
+            return Err("a stored step count is below 1 or not finite".into());
+        }
+        Ok(())
+    }
+
+    fn validate_shape(&mut self, capacity: usize, obs_dim: usize) -> Result<(), String> {
         if self.steps.is_empty() {
             self.steps = vec![1.0; self.capacity];
         }
@@ -65,6 +104,7 @@ impl Storage {
             && self.obs_dim == obs_dim
             && self.len <= capacity
             && self.cursor < capacity
+            && (self.len == capacity || self.cursor == self.len)
             && self.observations.len() == capacity * obs_dim
             && self.next_observations.len() == capacity * obs_dim
             && self.actions.len() == capacity

@@ -1,5 +1,6 @@
 """Lockstep steps/s over DDS with extra peers on /scan and /odom: none, ten subscriber
-participants that read everything, and one that stalls (SIGSTOPped after matching). The
+participants that read everything (polling every 1 ms, or every 10 ms as a 100 Hz rclpy
+timer would, which leaves the two cores to the nodes), and one that stalls (SIGSTOPped after matching). The
 client is the ros2-client bench (`cargo bench -p sim_stub --bench lockstep_dds --attach`).
 A benchmark, not a test:
 
@@ -21,7 +22,7 @@ sys.path.insert(0, str(HERE.parent))
 from conftest import ROOT, Node, binary, random_domain  # noqa: E402
 
 
-def run(steps, subscribers, stall):
+def run(steps, subscribers, stall, poll_ms=1):
     domain = random_domain()
     logs = Path(tempfile.mkdtemp())
     sim = Node([binary("sim_stub"), "--world", "paper", "--mode", "lockstep", "--domain-id", domain], domain,
@@ -29,7 +30,8 @@ def run(steps, subscribers, stall):
     peers = None
     try:
         if subscribers:
-            args = [sys.executable, HERE / "subscribers.py", domain, subscribers] + (["--stall"] if stall else [])
+            args = [sys.executable, HERE / "subscribers.py", domain, subscribers, "--poll-ms", poll_ms] + \
+                (["--stall"] if stall else [])
             peers = Node(args, domain, logs / "peers.log")
             end = time.monotonic() + 30
             while "ready" not in peers.output() and time.monotonic() < end:
@@ -55,9 +57,10 @@ def main():
     steps = int(sys.argv[1]) if len(sys.argv) > 1 else 5000
     rounds = int(sys.argv[2]) if len(sys.argv) > 2 else 2
     for _ in range(rounds):
-        for name, n, stall in [("no extra peers", 0, False), ("10 subscribers reading", 10, False),
-                               ("1 stalled reliable subscriber", 1, True)]:
-            rate, p50, p99 = run(steps, n, stall)
+        for name, n, stall, poll in [("no extra peers", 0, False, 1), ("10 subscribers reading", 10, False, 1),
+                                     ("10 subscribers polling at 100 Hz", 10, False, 10),
+                                     ("1 stalled reliable subscriber", 1, True, 1)]:
+            rate, p50, p99 = run(steps, n, stall, poll)
             print(f"{name:32s} {rate:>6} steps/s  p50 {p50}  p99 {p99}", flush=True)
 
 

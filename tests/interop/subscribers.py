@@ -3,7 +3,11 @@ participants (PyPI cyclonedds), each with a reliable reader on rt/scan and rt/od
 read everything, or, with --stall, never read at all (a stalled process: the same as
 SIGSTOP, which the caller may also send).
 
-    python subscribers.py DOMAIN N [--stall] [--best-effort]
+    python subscribers.py DOMAIN N [--stall] [--best-effort] [--poll-ms MS]
+
+They poll every MS milliseconds (default 1: every sample read at once, at the price of a
+busy Python process; 10 is a typical rclpy spin on a 100 Hz timer, and leaves the cores to
+the nodes under test).
 """
 
 import sys
@@ -24,6 +28,7 @@ def main():
     domain, n = int(sys.argv[1]), int(sys.argv[2])
     stall = "--stall" in sys.argv
     qos = BEST_EFFORT if "--best-effort" in sys.argv else RELIABLE
+    poll = float(sys.argv[sys.argv.index("--poll-ms") + 1]) / 1000 if "--poll-ms" in sys.argv else 0.001
     readers = []
     for _ in range(n):
         dp = DomainParticipant(domain)
@@ -37,7 +42,7 @@ def main():
         if not stall:
             for r in readers:
                 r.take(N=100)
-        time.sleep(0.001 if not stall else 1.0)
+        time.sleep(poll if not stall else 1.0)
 
 
 if __name__ == "__main__":

@@ -15,6 +15,12 @@ use learner::{
 };
 use pernav_node::{CommonArgs, NodeSetup, split_args};
 
+/// mimalloc rather than glibc's malloc: over DDS, glibc's heap swung between 270 and
+/// 660 MB resident with a live heap of about 110 MB (README, "Soak"), where mimalloc
+/// returns what is freed.
+#[global_allocator]
+static GLOBAL: mimalloc::MiMalloc = mimalloc::MiMalloc;
+
 /// DQN / DDQN with uniform or prioritized replay, over ROS 2 or in-process.
 #[derive(Debug, Parser)]
 #[command(

@@ -8,6 +8,7 @@ import os
 import random
 import signal
 import subprocess
+import time
 from pathlib import Path
 
 import pytest
@@ -45,6 +46,13 @@ class Node:
         if not self.log.closed:
             self.log.flush()
         return open(self.log_path).read()
+
+    def wait_for_output(self, text: str, timeout: float, poll: float = 0.05) -> bool:
+        """Whether `text` appears in the log within `timeout` seconds."""
+        end = time.monotonic() + timeout
+        while text not in self.output() and time.monotonic() < end:
+            time.sleep(poll)
+        return text in self.output()
 
 
 def binary(name: str) -> Path:

@@ -13,7 +13,6 @@ import signal
 import subprocess
 import sys
 import tempfile
-import time
 from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
@@ -33,9 +32,7 @@ def run(steps, subscribers, stall, poll_ms=1):
             args = [sys.executable, HERE / "subscribers.py", domain, subscribers, "--poll-ms", poll_ms] + \
                 (["--stall"] if stall else [])
             peers = Node(args, domain, logs / "peers.log")
-            end = time.monotonic() + 30
-            while "ready" not in peers.output() and time.monotonic() < end:
-                time.sleep(0.05)
+            peers.wait_for_output("ready", 30)
             if stall:
                 os.kill(peers.proc.pid, signal.SIGSTOP)
         env = dict(os.environ, ROS_DOMAIN_ID=str(domain), RUST_LOG="error")

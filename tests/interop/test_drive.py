@@ -53,10 +53,7 @@ def test_drive_stops_the_robot_when_the_sensors_go_silent(drive_checkpoint, tmp_
         assert moving is not None, drive.output()[-3000:]
         sim.stop(signal.SIGKILL)
         # (Not just "a zero Twist arrives": the policy's own action table has (0, 0).)
-        end = time.monotonic() + 3.0
-        while "silent" not in drive.output() and time.monotonic() < end:
-            time.sleep(0.02)
-        assert "silent" in drive.output(), "silence noticed within 0.5 s (plus a tick)"
+        assert drive.wait_for_output("silent", 3.0, poll=0.02), "silence noticed within 0.5 s (plus a tick)"
         time.sleep(0.3)
         sent = cmds.take(N=10000)
         assert sent and (sent[-1].linear.x, sent[-1].angular.z) == (0.0, 0.0), "the last command is a stop"

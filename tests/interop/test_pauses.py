@@ -78,10 +78,7 @@ def test_a_stalled_reliable_subscriber_stalls_nobody(tmp_path):
     out = tmp_path / "run"
     learner = None
     try:
-        end = time.monotonic() + 30
-        while "ready" not in stalled.output() and time.monotonic() < end:
-            time.sleep(0.05)
-        assert "ready" in stalled.output(), stalled.output()
+        assert stalled.wait_for_output("ready", 30), stalled.output()
         os.kill(stalled.proc.pid, signal.SIGSTOP)
         learner = Node([binary("learner"), "train", "--params", CORRIDOR, "--transport", "ros2", "--episodes", "60",
                         "--seed", "3", "--output", out, "--ros-args", "-p", "learning_starts:=50", "-p", "envs:=1",
@@ -110,10 +107,7 @@ def test_extra_subscribers_never_stall_the_lockstep_loop(tmp_path):
     out = tmp_path / "run"
     learner = None
     try:
-        end = time.monotonic() + 30
-        while "ready" not in readers.output() and time.monotonic() < end:
-            time.sleep(0.05)
-        assert "ready" in readers.output(), readers.output()
+        assert readers.wait_for_output("ready", 30), readers.output()
         # A long step timeout: a lost observation would show as a re-send warning.
         learner = Node([binary("learner"), "train", "--params", CORRIDOR, "--transport", "ros2", "--episodes", "80",
                         "--seed", "3", "--output", out, "--ros-args", "-p", "learning_starts:=50", "-p", "envs:=1",

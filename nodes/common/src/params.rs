@@ -35,6 +35,12 @@ pub enum ParamError {
 /// `a.a.a…` from a hostile file or `-p` must be an error, not a stack overflow.
 pub const MAX_NAME_DEPTH: usize = 32;
 
+/// At most the first 80 characters of a name or value, for error messages: a hostile one
+/// may be megabytes long.
+fn shown(text: &str) -> String {
+    text.chars().take(80).collect()
+}
+
 /// Refuses a name with an empty part, and a name that with the keys of its (mapping)
 /// value nests deeper than [`MAX_NAME_DEPTH`].
 fn check_name(name: &str, value: &Value) -> Result<(), String> {
@@ -49,8 +55,10 @@ fn check_name(name: &str, value: &Value) -> Result<(), String> {
         }
     }
     if name.split('.').any(str::is_empty) {
-        let shown: String = name.chars().take(80).collect();
-        return Err(format!("parameter name `{shown}` has an empty part"));
+        return Err(format!(
+            "parameter name `{}` has an empty part",
+            shown(name)
+        ));
     }
     if name.split('.').count() + depth(value) > MAX_NAME_DEPTH {
         return Err(format!(
@@ -143,13 +151,13 @@ impl Parameters {
     /// A value that is not YAML.
     pub fn set_override(&mut self, name: &str, value: &str) -> Result<(), ParamError> {
         let parsed: Value = serde_yaml_ng::from_str(value).map_err(|e| ParamError::Override {
-            name: name.chars().take(80).collect(),
-            value: value.chars().take(80).collect(),
+            name: shown(name),
+            value: shown(value),
             reason: e.to_string(),
         })?;
         check_name(name, &parsed).map_err(|reason| ParamError::Override {
-            name: name.chars().take(80).collect(),
-            value: value.chars().take(80).collect(),
+            name: shown(name),
+            value: shown(value),
             reason,
         })?;
         set_path(&mut self.values, name, parsed);

@@ -37,10 +37,7 @@ pub fn restore_replay(
     )?;
     Ok(match (config.replay, state.priorities) {
         (ReplayKind::Uniform, _) => Box::new(Uniform::from_storage(state.storage)),
-        (ReplayKind::Per, Some((p, max))) => {
-            if p.len() != state.storage.len() {
-                return Err("PER checkpoint without one priority per stored transition".into());
-            }
+        (ReplayKind::Per, Some((p, max))) if p.len() == state.storage.len() => {
             let positive = |x: f64| x.is_finite() && x > 0.0;
             if !(p.iter().all(|x| positive(*x)) && positive(max)) {
                 return Err("PER priorities must be positive and finite".into());
@@ -52,7 +49,7 @@ pub fn restore_replay(
                 max,
             ))
         }
-        (ReplayKind::Per, None) => {
+        (ReplayKind::Per, _) => {
             return Err("PER checkpoint without one priority per stored transition".into());
         }
     })

@@ -128,8 +128,12 @@ def test_a_use_sim_time_node_follows_clock(nodes, ros):
         before = len(odoms)
         cmd.publish(Twist())
         assert r.spin_until(lambda: len(odoms) > before, 5.0)
-    r.spin_until(lambda: clocks and stamp(clocks[-1].clock) >= 2.9, 5.0)
-    now = r.node.get_clock().now().nanoseconds * 1e-9
+    assert r.spin_until(lambda: clocks and stamp(clocks[-1].clock) >= 2.9, 5.0)
+    # rclpy's time source has its own /clock subscription, which may hear the
+    # last tick a moment after ours does: wait for it to catch up, not race it.
+    node_time = lambda: r.node.get_clock().now().nanoseconds * 1e-9  # noqa: E731
+    r.spin_until(lambda: abs(node_time() - stamp(clocks[-1].clock)) < 1e-6, 5.0)
+    now = node_time()
     assert r.node.get_clock().ros_time_is_active
     assert now == pytest.approx(stamp(clocks[-1].clock), abs=1e-6), "the node's time is sim time"
     assert now < 10.0, "not wall-clock time"

@@ -48,7 +48,13 @@ pub struct SimConfig {
     pub lidar_noise_stddev: Option<f64>,
     /// Accepted for launch-file compatibility; the sim always stamps with sim time.
     pub use_sim_time: bool,
+    /// Independent copies of the world, robot i under the prefix `/robot_i` (1: today's
+    /// names, no prefix).
+    pub robots: u32,
 }
+
+/// The most robots one sim_stub serves (each is a Simulator and 8 DDS endpoints).
+pub const MAX_ROBOTS: u32 = 256;
 
 impl Default for SimConfig {
     fn default() -> Self {
@@ -66,6 +72,7 @@ impl Default for SimConfig {
             scan_frame: "base_scan".into(),
             lidar_noise_stddev: None,
             use_sim_time: false,
+            robots: 1,
         }
     }
 }
@@ -111,6 +118,12 @@ impl SimConfig {
                     reason: "must not be empty".into(),
                 });
             }
+        }
+        if !(1..=MAX_ROBOTS).contains(&self.robots) {
+            return Err(ConfigError {
+                field: "robots",
+                reason: format!("must be in [1, {MAX_ROBOTS}], got {}", self.robots),
+            });
         }
         if let Some(s) = self.lidar_noise_stddev
             && !(s.is_finite() && s >= 0.0)

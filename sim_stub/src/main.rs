@@ -19,7 +19,7 @@ use sim_stub::config::{Mode, SimConfig};
     version,
     after_help = "ROS arguments: --ros-args [-r from:=to] [-r __ns:=/ns] [-r __node:=name] [-p name:=value] [--params-file FILE]\n\
                   Parameters (under `sim_stub: ros__parameters:`): world, mode, seed, physics_rate, scan_rate,\n\
-                  odom_rate, control_period, service_mapping, odom_frame, base_frame, scan_frame, lidar_noise_stddev."
+                  odom_rate, control_period, robots, service_mapping, odom_frame, base_frame, scan_frame, lidar_noise_stddev."
 )]
 struct Cli {
     #[command(flatten)]
@@ -33,6 +33,9 @@ struct Cli {
     /// Seed of the episode stream and lidar noise.
     #[arg(long)]
     seed: Option<u64>,
+    /// Robots served, each in its own copy of the world under `/robot_i` (default 1: no prefix).
+    #[arg(long)]
+    robots: Option<u32>,
     /// Print the resolved configuration and exit.
     #[arg(long)]
     print_config: bool,
@@ -54,6 +57,9 @@ fn main() -> Result<()> {
     }
     if let Some(seed) = cli.seed {
         setup.params.set_override("seed", &seed.to_string())?;
+    }
+    if let Some(robots) = cli.robots {
+        setup.params.set_override("robots", &robots.to_string())?;
     }
     let config: SimConfig = setup.params.deserialize()?;
     config.validate()?;

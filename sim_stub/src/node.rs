@@ -12,14 +12,14 @@ use pernav_msgs::{
     pernav_msgs::{ResetEpisode, ResetEpisodeRequest, ResetEpisodeResponse},
     rosgraph_msgs::Clock,
     sensor_msgs::LaserScan,
-    std_srvs::{Empty, EmptyResponse},
+    std_srvs::{Empty, EmptyRequest, EmptyResponse},
 };
 use pernav_node::{
-    NodeSetup,
+    NameResolver, NodeSetup,
     names::to_ros2_name,
     ros::{self, CLOCK, COMMAND, LATCHED, SENSOR_PUBLISHER, SERVICE},
 };
-use ros2_client::{Node, Publisher};
+use ros2_client::{Node, Publisher, Server, Subscription, service::RmwRequestId};
 use sim_stub::{
     Pose2, Simulator, Velocity, World,
     messages::{self, Frames},
@@ -59,7 +59,8 @@ impl StageCounters {
 struct Outputs {
     scan: Publisher<LaserScan>,
     odom: Publisher<Odometry>,
-    clock: Publisher<Clock>,
+    /// Only with one robot: robots in lockstep each keep a sim time of their own.
+    clock: Option<Publisher<Clock>>,
     goal: Publisher<PoseStamped>,
     frames: Frames,
     scan_time: f32,
@@ -67,9 +68,11 @@ struct Outputs {
 
 impl Outputs {
     fn clock(&self, sim: &Simulator) {
-        if let Err(e) = self.clock.publish(Clock {
-            clock: messages::stamp(sim),
-        }) {
+        if let Some(clock) = &self.clock
+            && let Err(e) = clock.publish(Clock {
+                clock: messages::stamp(sim),
+            })
+        {
             warn!("publishing /clock: {e:?}");
         }
     }
@@ -103,11 +106,11 @@ impl Outputs {
 
 fn server<S: RosService>(
     node: &mut Node,
-    setup: &NodeSetup,
+    names: &NameResolver,
     mapping: ros2_client::ServiceMapping,
     name: &str,
 ) -> Result<ros2_client::Server<S::Request, S::Response>> {
-    let resolved = setup.names.resolve(name)?;
+    let resolved = names.resolve(name)?;
     node.create_server::<S::Request, S::Response>(
         mapping,
         &to_ros2_name(&resolved)?,
@@ -161,11 +164,113 @@ fn reset_episode(sim: &mut Simulator, request: &ResetEpisodeRequest) -> ResetEpi
     }
 }
 
+/// One served robot's topics and services (its world is the Simulator of the same index).
+struct Robot {
+    out: Outputs,
+    commands: Subscription<Twist>,
+    reset_world: Server<EmptyRequest, EmptyResponse>,
+    reset_simulation: Server<EmptyRequest, EmptyResponse>,
+    reset_episode: Server<ResetEpisodeRequest, ResetEpisodeResponse>,
+}
+
+/// What arrived for robot `.0`.
+enum Event {
+    /// A command, or `None` for an undecodable sample.
+    Command(usize, Option<Twist>),
+    ResetWorld(usize, RmwRequestId),
+    ResetSimulation(usize, RmwRequestId),
+    ResetEpisode(usize, RmwRequestId, ResetEpisodeRequest),
+}
+
+impl Robot {
+    fn new(
+        node: &mut Node,
+        names: &NameResolver,
+        config: &SimConfig,
+        mapping: ros2_client::ServiceMapping,
+        with_clock: bool,
+    ) -> Result<Self> {
+        let out = Outputs {
+            scan: ros::publisher(node, names, "scan", SENSOR_PUBLISHER)?,
+            odom: ros::publisher(node, names, "odom", SENSOR_PUBLISHER)?,
+            clock: if with_clock {
+                Some(ros::publisher(node, names, "/clock", CLOCK)?)
+            } else {
+                None
+            },
+            goal: ros::publisher(node, names, "goal_pose", LATCHED)?,
+            frames: Frames {
+                odom: config.odom_frame.clone(),
+                base: config.base_frame.clone(),
+                scan: config.scan_frame.clone(),
+            },
+            scan_time: match config.mode {
+                Mode::Realtime => (1.0 / config.scan_rate) as f32,
+                Mode::Lockstep => config.control_period as f32,
+            },
+        };
+        Ok(Self {
+            out,
+            commands: ros::subscription::<Twist>(node, names, "cmd_vel", COMMAND)?,
+            reset_world: server::<Empty>(node, names, mapping, "reset_world")?,
+            reset_simulation: server::<Empty>(node, names, mapping, "reset_simulation")?,
+            reset_episode: server::<ResetEpisode>(node, names, mapping, "~/reset_episode")?,
+        })
+    }
+
+    /// Everything that arrives for robot `i`, as one stream.
+    fn events(&self, i: usize) -> impl futures::Stream<Item = Event> + '_ {
+        let commands = self
+            .commands
+            .async_stream()
+            .map(move |c| Event::Command(i, c.ok().map(|(twist, _)| twist)));
+        let world = self
+            .reset_world
+            .receive_request_stream()
+            .filter_map(move |r| async move { r.ok().map(|(id, _)| Event::ResetWorld(i, id)) });
+        let simulation =
+            self.reset_simulation
+                .receive_request_stream()
+                .filter_map(
+                    move |r| async move { r.ok().map(|(id, _)| Event::ResetSimulation(i, id)) },
+                );
+        let episode = self
+            .reset_episode
+            .receive_request_stream()
+            .filter_map(move |r| async move {
+                r.ok()
+                    .map(|(id, request)| Event::ResetEpisode(i, id, request))
+            });
+        futures::stream::select(
+            futures::stream::select(commands, world),
+            futures::stream::select(simulation, episode),
+        )
+    }
+}
+
+/// Robot `i`'s names: the node's own for a single robot, else under `/robot_i`.
+fn robot_names(names: &NameResolver, robots: u32, i: usize) -> Result<NameResolver> {
+    if robots == 1 {
+        Ok(names.clone())
+    } else {
+        Ok(names.under(&format!("/robot_{i}"))?)
+    }
+}
+
 pub async fn run(setup: NodeSetup, config: SimConfig, mut world: World) -> Result<()> {
     if let Some(s) = config.lidar_noise_stddev {
         world.spec.lidar.noise_stddev = s;
     }
-    let mut sim = Simulator::new(world, config.seed, config.physics_rate)
+    // Robot i's episode stream and lidar noise are seeded `seed + i`.
+    let mut sims = (0..u64::from(config.robots))
+        .map(|i| {
+            Simulator::new(
+                world.clone(),
+                config.seed.wrapping_add(i),
+                config.physics_rate,
+            )
+        })
+        .collect::<Result<Vec<_>, _>>()
         .context("world has no valid episode")?;
     let mapping = ros::service_mapping(&config.service_mapping)?;
 
@@ -173,41 +278,34 @@ pub async fn run(setup: NodeSetup, config: SimConfig, mut world: World) -> Resul
     let mut node = ros::node(&context, &setup.names)?;
     let spinner = tokio::spawn(node.spinner().map_err(|e| anyhow::anyhow!("{e:?}"))?.spin());
 
-    let names = &setup.names;
-    let out = Outputs {
-        scan: ros::publisher(&mut node, names, "scan", SENSOR_PUBLISHER)?,
-        odom: ros::publisher(&mut node, names, "odom", SENSOR_PUBLISHER)?,
-        clock: ros::publisher(&mut node, names, "/clock", CLOCK)?,
-        goal: ros::publisher(&mut node, names, "goal_pose", LATCHED)?,
-        frames: Frames {
-            odom: config.odom_frame.clone(),
-            base: config.base_frame.clone(),
-            scan: config.scan_frame.clone(),
-        },
-        scan_time: match config.mode {
-            Mode::Realtime => (1.0 / config.scan_rate) as f32,
-            Mode::Lockstep => config.control_period as f32,
-        },
-    };
-    let cmd_sub = ros::subscription::<Twist>(&mut node, names, "cmd_vel", COMMAND)?;
-    let reset_world_srv = server::<Empty>(&mut node, &setup, mapping, "reset_world")?;
-    let reset_sim_srv = server::<Empty>(&mut node, &setup, mapping, "reset_simulation")?;
-    let reset_episode_srv = server::<ResetEpisode>(&mut node, &setup, mapping, "~/reset_episode")?;
-
-    out.goal(&sim);
-    out.all(&mut sim);
-    info!(episode = sim.episode().index, "ready");
+    let robots = (0..sims.len())
+        .map(|i| {
+            let names = robot_names(&setup.names, config.robots, i)?;
+            Robot::new(&mut node, &names, &config, mapping, config.robots == 1)
+        })
+        .collect::<Result<Vec<_>>>()?;
+    for (robot, sim) in robots.iter().zip(sims.iter_mut()) {
+        robot.out.goal(sim);
+        robot.out.all(sim);
+    }
+    info!(
+        episode = sims[0].episode().index,
+        robots = robots.len(),
+        "ready"
+    );
 
     let mut stages = StageCounters::default();
     let mut drops = pernav_node::Drops::new("sim_stub input");
-    // The streams borrow the subscription and servers: keep them in this block so all
+    // The streams borrow the subscriptions and servers: keep them in this block so all
     // can be dropped in order afterwards.
     {
-        let commands = cmd_sub.async_stream();
-        let world_requests = reset_world_srv.receive_request_stream();
-        let sim_requests = reset_sim_srv.receive_request_stream();
-        let episode_requests = reset_episode_srv.receive_request_stream();
-        pin_mut!(commands, world_requests, sim_requests, episode_requests);
+        let events = futures::stream::select_all(
+            robots
+                .iter()
+                .enumerate()
+                .map(|(i, r)| Box::pin(r.events(i))),
+        );
+        pin_mut!(events);
         let shutdown = ros::shutdown_signal().fuse();
         pin_mut!(shutdown);
 
@@ -215,13 +313,14 @@ pub async fn run(setup: NodeSetup, config: SimConfig, mut world: World) -> Resul
         let mut physics = tokio::time::interval(physics_period);
         physics.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
         let realtime = config.mode == Mode::Realtime;
-        let (mut next_scan, mut next_odom) = (0.0f64, 0.0f64);
+        let (mut next_scan, mut next_odom) = (vec![0.0f64; sims.len()], vec![0.0f64; sims.len()]);
 
         loop {
             tokio::select! {
                 _ = &mut shutdown => break,
-                command = commands.next() => match command {
-                    Some(Ok((twist, _))) => {
+                event = events.next() => match event {
+                    Some(Event::Command(i, Some(twist))) => {
+                        let (sim, out) = (&mut sims[i], &robots[i].out);
                         let velocity = Velocity { linear: twist.linear.x, angular: twist.angular.z };
                         // A non-finite command stops the robot (counted, logged at a bounded
                         // rate); a huge finite one is clamped to the drive limits.
@@ -232,69 +331,69 @@ pub async fn run(setup: NodeSetup, config: SimConfig, mut world: World) -> Resul
                             let t = std::time::Instant::now();
                             sim.step(config.control_period);
                             let stepped = t.elapsed();
-                            out.all(&mut sim);
+                            out.all(sim);
                             stages.record(stepped, t.elapsed() - stepped);
                         }
                     }
-                    Some(Err(_)) => drops.note("cmd_vel: undecodable sample"),
+                    Some(Event::Command(_, None)) => drops.note("cmd_vel: undecodable sample"),
+                    Some(Event::ResetWorld(i, id)) => {
+                        sims[i].reset_world();
+                        robots[i].out.all(&mut sims[i]);
+                        if let Err(e) = robots[i].reset_world.async_send_response(id, EmptyResponse::default()).await {
+                            warn!("reset_world reply: {e:?}");
+                        }
+                    }
+                    Some(Event::ResetSimulation(i, id)) => {
+                        sims[i].reset_simulation();
+                        (next_scan[i], next_odom[i]) = (0.0, 0.0);
+                        robots[i].out.all(&mut sims[i]);
+                        if let Err(e) = robots[i].reset_simulation.async_send_response(id, EmptyResponse::default()).await {
+                            warn!("reset_simulation reply: {e:?}");
+                        }
+                    }
+                    Some(Event::ResetEpisode(i, id, request)) => {
+                        let (sim, robot) = (&mut sims[i], &robots[i]);
+                        let response = reset_episode(sim, &request);
+                        if response.success {
+                            robot.out.goal(sim);
+                            robot.out.all(sim);
+                            info!(robot = i, episode = response.episode, "new episode");
+                        } else {
+                            warn!(robot = i, "reset_episode refused: {}", response.message);
+                        }
+                        if let Err(e) = robot.reset_episode.async_send_response(id, response).await {
+                            warn!("reset_episode reply: {e:?}");
+                        }
+                    }
                     None => break,
                 },
                 _ = physics.tick(), if realtime => {
-                    sim.step(physics_period.as_secs_f64());
-                    out.clock(&sim);
-                    if sim.time() + 1e-9 >= next_odom {
-                        out.odom(&sim);
-                        next_odom = sim.time() + 1.0 / config.odom_rate;
-                    }
-                    if sim.time() + 1e-9 >= next_scan {
-                        out.scan(&mut sim);
-                        next_scan = sim.time() + 1.0 / config.scan_rate;
+                    for (i, (sim, robot)) in sims.iter_mut().zip(&robots).enumerate() {
+                        let out = &robot.out;
+                        sim.step(physics_period.as_secs_f64());
+                        out.clock(sim);
+                        if sim.time() + 1e-9 >= next_odom[i] {
+                            out.odom(sim);
+                            next_odom[i] = sim.time() + 1.0 / config.odom_rate;
+                        }
+                        if sim.time() + 1e-9 >= next_scan[i] {
+                            out.scan(sim);
+                            next_scan[i] = sim.time() + 1.0 / config.scan_rate;
+                        }
                     }
                 }
-                request = world_requests.next() => if let Some(Ok((id, _))) = request {
-                    sim.reset_world();
-                    out.all(&mut sim);
-                    if let Err(e) = reset_world_srv.async_send_response(id, EmptyResponse::default()).await {
-                        warn!("reset_world reply: {e:?}");
-                    }
-                },
-                request = sim_requests.next() => if let Some(Ok((id, _))) = request {
-                    sim.reset_simulation();
-                    (next_scan, next_odom) = (0.0, 0.0);
-                    out.all(&mut sim);
-                    if let Err(e) = reset_sim_srv.async_send_response(id, EmptyResponse::default()).await {
-                        warn!("reset_simulation reply: {e:?}");
-                    }
-                },
-                request = episode_requests.next() => if let Some(Ok((id, request))) = request {
-                    let response = reset_episode(&mut sim, &request);
-                    if response.success {
-                        out.goal(&sim);
-                        out.all(&mut sim);
-                        info!(episode = response.episode, "new episode");
-                    } else {
-                        warn!("reset_episode refused: {}", response.message);
-                    }
-                    if let Err(e) = reset_episode_srv.async_send_response(id, response).await {
-                        warn!("reset_episode reply: {e:?}");
-                    }
-                },
             }
         }
     }
     drops.flush();
     info!("shutting down");
     stages.report();
-    // Stop the robot in the world we leave, then dispose every DDS entity so peers see the
+    // Stop the robots in the worlds we leave, then dispose every DDS entity so peers see the
     // participant go rather than waiting for its lease to expire.
-    let _ = sim.set_command(Velocity::default());
-    drop((
-        out,
-        cmd_sub,
-        reset_world_srv,
-        reset_sim_srv,
-        reset_episode_srv,
-    ));
+    for sim in &mut sims {
+        let _ = sim.set_command(Velocity::default());
+    }
+    drop(robots);
     // Dropping the node tells the spinner to stop; its readers must go before the context.
     drop(node);
     let _ = tokio::time::timeout(Duration::from_secs(1), spinner).await;

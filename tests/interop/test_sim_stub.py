@@ -166,6 +166,8 @@ def test_sigterm_exits_cleanly(sim):
     (["--ros-args", "-p", "service_mapping:=zenoh"], "service_mapping"),
     (["--world", "/nonexistent/world.yaml"], "world"),
     (["--domain-id", "999"], "domain"),
+    (["--robots", "0"], "robots"),
+    (["--ros-args", "-p", "robots:=100000"], "robots"),
 ])
 def test_bad_parameters_are_refused_with_the_field_named(args, needle):
     done = subprocess.run([binary("sim_stub"), *map(str, args)], capture_output=True, text=True, timeout=30)
@@ -205,3 +207,46 @@ def test_a_copied_binary_finds_the_shipped_worlds(tmp_path):
         assert node.stop() == 0
     done = subprocess.run([copy, "--world", "atlantis"], capture_output=True, text=True, timeout=30, cwd=tmp_path)
     assert done.returncode != 0 and "atlantis" in done.stderr and "paper" in done.stderr, done.stderr
+
+
+def test_many_robots_each_under_its_own_prefix_step_on_their_own_commands(sim):
+    _, peer, node = sim("--mode", "lockstep", "--robots", "3", "--ros-args", "-p", "service_mapping:=cyclone")
+    odoms = [peer.reader(f"rt/robot_{i}/odom", Odometry) for i in range(3)]
+    scans = [peer.reader(f"rt/robot_{i}/scan", LaserScan) for i in range(3)]
+    cmds = [peer.writer(f"rt/robot_{i}/cmd_vel", Twist) for i in range(3)]
+    unprefixed = peer.reader("rt/odom", Odometry)
+    resets = [ServiceClient(peer, f"robot_{i}/sim_stub/reset_episode", ResetEpisodeRequest, ResetEpisodeResponse)
+              for i in range(3)]
+    assert all(wait_for_match(c) for c in cmds) and all(r.ready() for r in resets), node.output()
+    # Robot 1 steps; robots 0 and 2 hear nothing new (lockstep: only their own commands
+    # step them).
+    start = [step(c, o, -1.0, 0.0, 0.0) for c, o in zip(cmds, odoms)]
+    for s in scans:
+        assert wait_for(s, 5.0) is not None
+    o = start[1]
+    for _ in range(8):
+        o = step(cmds[1], odoms[1], stamp(o.header.stamp), 0.2, 0.0)
+    assert stamp(o.header.stamp) == pytest.approx(stamp(start[1].header.stamp) + 0.8, abs=1e-6)
+    assert math.hypot(o.pose.pose.position.x - start[1].pose.pose.position.x,
+                      o.pose.pose.position.y - start[1].pose.pose.position.y) > 0.05
+    for i in (0, 2):
+        assert not odoms[i].take(N=10), f"robot {i} did not step"
+    # Each robot's reset service starts that robot's episode only.
+    r = resets[2].call(random=True, use_seed=True, seed=5)
+    assert r is not None and r.success, node.output()
+    at = wait_for(odoms[2], 5.0, lambda m: abs(m.pose.pose.position.x - r.start.position.x) < 1e-9)
+    assert at is not None, "robot 2's odometry shows its new start"
+    assert not odoms[0].take(N=10) and not odoms[1].take(N=10)
+    # The same seed gives the same episode on another robot: every copy is the same world.
+    r0 = resets[0].call(random=True, use_seed=True, seed=5)
+    assert (r0.start.position.x, r0.goal.x) == (pytest.approx(r.start.position.x), pytest.approx(r.goal.x))
+    # With several robots nothing is published under the unprefixed names.
+    assert not unprefixed.take(N=1)
+
+
+def test_one_robot_keeps_the_unprefixed_names(sim):
+    _, peer, node = sim("--mode", "lockstep", "--robots", "1")
+    odoms = peer.reader("rt/odom", Odometry)
+    cmd = peer.writer("rt/cmd_vel", Twist)
+    assert wait_for_match(cmd), node.output()
+    assert step(cmd, odoms, -1.0, 0.0, 0.0) is not None

@@ -15,6 +15,9 @@ pub struct NameResolver {
     namespace: String,
     node_name: String,
     remaps: Vec<(String, String)>,
+    /// Put in front of every resolved name: one robot of several served or driven by one
+    /// node (`/robot_3`), as if that robot had a node of its own in that namespace.
+    prefix: String,
 }
 
 impl NameResolver {
@@ -48,6 +51,29 @@ impl NameResolver {
             namespace,
             node_name: node_name.into(),
             remaps,
+            prefix: String::new(),
+        })
+    }
+
+    /// The same resolver with `prefix` (an absolute namespace such as `/robot_3`) put in
+    /// front of every name it resolves, after remapping: `scan` → `/robot_3/scan`,
+    /// `~/reset_episode` → `/robot_3/sim_stub/reset_episode`. The node's own name is
+    /// unchanged.
+    ///
+    /// # Errors
+    /// A prefix that is not an absolute namespace.
+    pub fn under(&self, prefix: &str) -> Result<Self, NameError> {
+        let prefix = prefix.trim_end_matches('/');
+        if !prefix.starts_with('/') {
+            return Err(NameError {
+                name: prefix.into(),
+                reason: "a robot prefix is an absolute namespace",
+            });
+        }
+        check(prefix, false)?;
+        Ok(Self {
+            prefix: format!("{}{prefix}", self.prefix),
+            ..self.clone()
         })
     }
 
@@ -78,10 +104,10 @@ impl NameResolver {
         let expanded = self.expand(name)?;
         for (from, to) in &self.remaps {
             if self.expand(from)? == expanded {
-                return self.expand(to);
+                return Ok(format!("{}{}", self.prefix, self.expand(to)?));
             }
         }
-        Ok(expanded)
+        Ok(format!("{}{expanded}", self.prefix))
     }
 
     fn expand(&self, name: &str) -> Result<String, NameError> {
@@ -177,6 +203,26 @@ mod tests {
         let r = NameResolver::new("/", "learner", &remaps).unwrap();
         assert_eq!(r.resolve("/scan").unwrap(), "/front/scan");
         assert_eq!(r.resolve("odom").unwrap(), "/odom");
+    }
+
+    #[test]
+    fn a_robot_prefix_goes_in_front_of_every_resolved_name() {
+        let remaps = vec![("scan".to_string(), "front/scan".to_string())];
+        let r = NameResolver::new("/", "sim_stub", &remaps).unwrap();
+        let robot = r.under("/robot_3").unwrap();
+        assert_eq!(robot.resolve("scan").unwrap(), "/robot_3/front/scan");
+        assert_eq!(robot.resolve("odom").unwrap(), "/robot_3/odom");
+        assert_eq!(
+            robot.resolve("~/reset_episode").unwrap(),
+            "/robot_3/sim_stub/reset_episode"
+        );
+        assert_eq!(
+            robot.resolve("/reset_world").unwrap(),
+            "/robot_3/reset_world"
+        );
+        assert_eq!(robot.node_fqn(), "/sim_stub", "the node keeps its name");
+        assert!(r.under("robot_3").is_err(), "relative prefix");
+        assert!(r.under("/3robot").is_err(), "token starting with a digit");
     }
 
     #[test]

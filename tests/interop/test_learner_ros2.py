@@ -205,3 +205,29 @@ def test_std_srvs_resets_take_goals_from_the_parameter(tmp_path):
     finally:
         learner.stop()
         sim.stop()
+
+
+def test_n_robots_over_dds_train_exactly_as_n_in_process_environments(tmp_path):
+    domain = random_domain()
+    sim = Node([binary("sim_stub"), "--world", "corridor", "--mode", "lockstep", "--robots", "4", "--domain-id", domain,
+                "--ros-args", "-p", "control_period:=0.25"], domain, tmp_path / "sim.log")
+    try:
+        over_dds = subprocess.run(train_args(tmp_path / "ros2", "ros2", 24, "-p", "eval_every:=12", "-p", "ros2.robots:=4"),
+                                  env={"ROS_DOMAIN_ID": str(domain)}, capture_output=True, text=True, timeout=300)
+        assert over_dds.returncode == 0, over_dds.stderr[-3000:]
+    finally:
+        assert sim.stop() == 0, sim.output()
+    inproc = subprocess.run(train_args(tmp_path / "inproc", "inproc", 24, "-p", "eval_every:=12", "-p", "envs:=4"),
+                            capture_output=True, text=True, timeout=300)
+    assert inproc.returncode == 0, inproc.stderr[-3000:]
+    # Every robot was driven: each of the four served a reset.
+    log = sim.output()
+    for i in range(4):
+        assert f"robot={i}" in log, log[-3000:]
+    a, b = rows(tmp_path / "ros2" / "metrics.csv"), rows(tmp_path / "inproc" / "metrics.csv")
+    assert len(a) == 25
+    # Four robots over DDS are four in-process environments: the same episodes on the same
+    # slots, the same batched actions, the same learning curve, to the last digit.
+    assert a == b
+    assert without_wall_time(tmp_path / "ros2" / "validation.csv") == \
+        without_wall_time(tmp_path / "inproc" / "validation.csv")

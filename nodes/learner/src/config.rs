@@ -370,6 +370,11 @@ impl TrainConfig {
             "must be in 1..=1024",
         )?;
         check(
+            (1..=256).contains(&self.ros2.robots),
+            "ros2.robots",
+            "must be in 1..=256",
+        )?;
+        check(
             self.buffer_size >= self.batch_size && self.buffer_size <= 50_000_000,
             "buffer_size",
             "must be at least batch_size and at most 5e7",
@@ -588,6 +593,9 @@ mod tests {
         c.ros2.step_timeout = 0.0;
         assert!(c.validate().unwrap_err().contains("ros2.step_timeout"));
         c.ros2.step_timeout = 1.0;
+        c.ros2.robots = 0;
+        assert!(c.validate().unwrap_err().contains("ros2.robots"));
+        c.ros2.robots = 1;
         c.validate().unwrap();
     }
 }

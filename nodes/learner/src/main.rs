@@ -139,6 +139,10 @@ struct TrainArgs {
     /// In-process environments stepped together.
     #[arg(long)]
     envs: Option<u32>,
+    /// Robots driven together over ROS 2 (`ros2.robots`; several: `/robot_i/...`, as
+    /// `sim_stub --robots N` serves them).
+    #[arg(long)]
+    robots: Option<u32>,
     #[arg(long)]
     seed: Option<u64>,
     /// Run directory.
@@ -287,7 +291,7 @@ fn progress_bar(len: u64, what: &str) -> indicatif::ProgressBar {
     }
 }
 
-/// `config.envs` in-process simulators, or the one ROS 2 robot.
+/// `config.envs` in-process simulators, or `config.ros2.robots` robots over ROS 2.
 fn connect(
     setup: &NodeSetup,
     config: &TrainConfig,
@@ -303,19 +307,21 @@ fn connect(
             if config.envs > 1 {
                 tracing::info!(
                     envs = config.envs,
-                    "the ros2 transport drives one robot; `envs` applies in-process only"
+                    robots = config.ros2.robots,
+                    "over ROS 2 `ros2.robots` robots are driven; `envs` applies in-process only"
                 );
             }
-            vec![Box::new(
-                Ros2::new(
-                    setup.domain_id,
-                    &setup.names,
-                    config.ros2.clone(),
-                    config.control_period,
-                    config.observation.sectors,
-                )
-                .context("connecting over ROS 2")?,
-            )]
+            Ros2::fleet(
+                setup.domain_id,
+                &setup.names,
+                config.ros2.clone(),
+                config.control_period,
+                config.observation.sectors,
+            )
+            .context("connecting over ROS 2")?
+            .into_iter()
+            .map(|robot| Box::new(robot) as Box<dyn Transport>)
+            .collect()
         }
     })
 }
@@ -347,6 +353,7 @@ fn train(setup: &NodeSetup, args: TrainArgs) -> Result<()> {
         set("episodes", args.episodes.map(|v| v.to_string()))?;
         set("steps", args.steps.map(|v| v.to_string()))?;
         set("envs", args.envs.map(|v| v.to_string()))?;
+        set("ros2.robots", args.robots.map(|v| v.to_string()))?;
         set("seed", args.seed.map(|v| v.to_string()))?;
         let config = TrainConfig::from_params(args.profile, &params).map_err(anyhow::Error::msg)?;
         if args.print_config {

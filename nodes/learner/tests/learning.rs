@@ -526,12 +526,17 @@ impl learner::transport::Transport for Counted {
         self.seed = seed;
         self.inner.reset(seed)
     }
-    fn step(
+    fn send(
         &mut self,
         command: &pernav_msgs::geometry_msgs::Twist,
-    ) -> Result<learner::transport::Sensed, learner::transport::TransportError> {
+    ) -> Result<(), learner::transport::TransportError> {
         *self.steps.borrow_mut().entry(self.seed).or_default() += 1;
-        self.inner.step(command)
+        self.inner.send(command)
+    }
+    fn receive(
+        &mut self,
+    ) -> Result<learner::transport::Sensed, learner::transport::TransportError> {
+        self.inner.receive()
     }
 }
 

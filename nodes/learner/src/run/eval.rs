@@ -101,12 +101,18 @@ pub fn evaluate<T: Transport>(
             features.extend_from_slice(running.features());
         }
         let mut actions = agent.greedy_batch(&features).into_iter();
+        // Every command on its way first, then every answer (overlapping round trips).
+        for (slot, env) in slots.iter_mut().zip(envs.iter_mut()) {
+            if let Some(running) = slot.as_mut() {
+                let action = actions.next().unwrap_or(0);
+                running.send(env, &spec(running.index), action)?;
+            }
+        }
         for (slot, env) in slots.iter_mut().zip(envs.iter_mut()) {
             let Some(running) = slot.as_mut() else {
                 continue;
             };
-            let action = actions.next().unwrap_or(0);
-            if let Some(result) = running.step(env, &spec(running.index), action, &mut ignore)? {
+            if let Some(result) = running.finish(env, &spec(running.index), &mut ignore)? {
                 let trial = Trial {
                     index: running.index,
                     seed: running.seed,

@@ -97,6 +97,8 @@ pub struct Running {
     result: EpisodeResult,
     /// (s, a, r) not yet long enough for an n-step transition, oldest first.
     pending: VecDeque<(Vec<f32>, i64, f64)>,
+    /// The action sent and not yet answered.
+    sent: Option<i64>,
 }
 
 impl Running {
@@ -137,6 +139,7 @@ impl Running {
             sensed,
             result,
             pending: VecDeque::new(),
+            sent: None,
         })
     }
 
@@ -166,7 +169,43 @@ impl Running {
         action: i64,
         emit: &mut dyn FnMut(Transition) -> Result<(), OptimError>,
     ) -> Result<Option<EpisodeResult>, RolloutError> {
-        let sensed = transport.step(&spec.actions.twist(action))?;
+        self.send(transport, spec, action)?;
+        self.finish(transport, spec, emit)
+    }
+
+    /// Sends `action`; [`Running::finish`] completes the step. N environments send first
+    /// and finish after, so their round trips overlap.
+    ///
+    /// # Errors
+    /// The transport could not send.
+    pub fn send(
+        &mut self,
+        transport: &mut dyn Transport,
+        spec: &EpisodeSpec,
+        action: i64,
+    ) -> Result<(), RolloutError> {
+        transport.send(&spec.actions.twist(action))?;
+        self.sent = Some(action);
+        Ok(())
+    }
+
+    /// Receives what the sent action did, judges the step and hands finished transitions
+    /// to `emit`; returns the result when the episode ended.
+    ///
+    /// # Errors
+    /// Nothing was sent, the transport failed or gave an unusable observation, or `emit`
+    /// failed.
+    pub fn finish(
+        &mut self,
+        transport: &mut dyn Transport,
+        spec: &EpisodeSpec,
+        emit: &mut dyn FnMut(Transition) -> Result<(), OptimError>,
+    ) -> Result<Option<EpisodeResult>, RolloutError> {
+        let action = self
+            .sent
+            .take()
+            .ok_or_else(|| TransportError::Silent("finish without an action sent".into()))?;
+        let sensed = transport.receive()?;
         let next = observe(&sensed, self.goal, spec.observation, self.field.as_ref())?;
         let result = &mut self.result;
         result.steps += 1;

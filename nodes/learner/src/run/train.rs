@@ -334,8 +334,21 @@ impl Trainer {
             }
             let epsilon = self.config.epsilon(self.env_steps);
             let chosen = self.agent.act_batch(&features, epsilon, &mut self.rng);
+            // Every command on its way first, then every answer: N robots over DDS step in
+            // one round trip's time, not N.
+            let mut chosen = chosen.into_iter();
+            let sent: Vec<Result<(), RolloutError>> = slots
+                .iter_mut()
+                .zip(envs.iter_mut())
+                .map(|(slot, env)| match slot.as_mut() {
+                    Some((running, _)) => {
+                        running.send(env, &spec, chosen.next().unwrap_or_default())
+                    }
+                    None => Ok(()),
+                })
+                .collect();
             let mut ended = vec![];
-            for ((slot, env), action) in slots.iter_mut().zip(envs.iter_mut()).zip(chosen) {
+            for ((slot, env), sent) in slots.iter_mut().zip(envs.iter_mut()).zip(sent) {
                 let Some((running, _)) = slot.as_mut() else {
                     continue;
                 };
@@ -350,7 +363,7 @@ impl Trainer {
                     }
                     Ok(())
                 };
-                match running.step(env, &spec, action, &mut emit) {
+                match sent.and_then(|()| running.finish(env, &spec, &mut emit)) {
                     Ok(step) => {
                         self.env_steps += 1;
                         if self.env_steps >= self.config.learning_starts {

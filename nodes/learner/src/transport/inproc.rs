@@ -28,6 +28,8 @@ pub struct InProc {
     sim: Simulator,
     frames: Frames,
     control_period: f64,
+    /// Sent and not yet stepped.
+    pending: Option<Twist>,
 }
 
 impl InProc {
@@ -42,6 +44,7 @@ impl InProc {
             sim: Simulator::new(world, 0, physics_rate)?,
             frames: Frames::default(),
             control_period,
+            pending: None,
         })
     }
 
@@ -73,7 +76,16 @@ impl Transport for InProc {
         ))
     }
 
-    fn step(&mut self, command: &Twist) -> Result<Sensed, TransportError> {
+    fn send(&mut self, command: &Twist) -> Result<(), TransportError> {
+        self.pending = Some(*command);
+        Ok(())
+    }
+
+    fn receive(&mut self) -> Result<Sensed, TransportError> {
+        let command = self
+            .pending
+            .take()
+            .ok_or_else(|| TransportError::Silent("receive without a command sent".into()))?;
         // Non-finite commands cannot come from the action table; the sim would stop the robot.
         let _ = self.sim.set_command(Velocity {
             linear: command.linear.x,

@@ -46,19 +46,38 @@ pub trait Transport {
     /// The simulator refused or did not answer.
     fn reset(&mut self, episode_seed: u64) -> Result<(Sensed, Point), TransportError>;
 
+    /// Sends one command; [`Transport::receive`] returns what it did. Apart, so that N
+    /// robots' commands can all be on their way before the first answer is awaited.
+    ///
+    /// # Errors
+    /// The command cannot be sent.
+    fn send(&mut self, command: &Twist) -> Result<(), TransportError>;
+
+    /// The state one control period after the command last sent.
+    ///
+    /// # Errors
+    /// No fresh observation arrived, or no command was sent.
+    fn receive(&mut self) -> Result<Sensed, TransportError>;
+
     /// Sends one command and returns the state one control period later.
     ///
     /// # Errors
-    /// No fresh observation arrived.
-    fn step(&mut self, command: &Twist) -> Result<Sensed, TransportError>;
+    /// As [`Transport::send`] and [`Transport::receive`].
+    fn step(&mut self, command: &Twist) -> Result<Sensed, TransportError> {
+        self.send(command)?;
+        self.receive()
+    }
 }
 
 impl<T: Transport + ?Sized> Transport for Box<T> {
     fn reset(&mut self, episode_seed: u64) -> Result<(Sensed, Point), TransportError> {
         (**self).reset(episode_seed)
     }
-    fn step(&mut self, command: &Twist) -> Result<Sensed, TransportError> {
-        (**self).step(command)
+    fn send(&mut self, command: &Twist) -> Result<(), TransportError> {
+        (**self).send(command)
+    }
+    fn receive(&mut self) -> Result<Sensed, TransportError> {
+        (**self).receive()
     }
 }
 

@@ -73,6 +73,9 @@ pub struct Ros2Config {
     pub step_timeout: f64,
     /// Seconds to wait for the simulator (discovery, service replies) before warning again.
     pub wait_warn_every: f64,
+    /// Robots driven at once (1: the unprefixed names; N: robot i's names under `/robot_i`,
+    /// as `sim_stub --robots N` serves them), stepped together like in-process `envs`.
+    pub robots: u32,
 }
 
 impl Default for Ros2Config {
@@ -87,6 +90,7 @@ impl Default for Ros2Config {
             service_mapping: "enhanced".into(),
             step_timeout: 1.0,
             wait_warn_every: 5.0,
+            robots: 1,
         }
     }
 }
@@ -100,18 +104,93 @@ enum Resetter {
     Empty(Client<EmptyRequest, EmptyResponse>),
 }
 
-pub struct Ros2 {
-    // Drop order (fields drop top to bottom): entities, the node (which tells its spinner
-    // to stop), the runtime (ending the spinner and its readers), then the context.
+/// One robot's topics and reset client.
+struct Endpoints {
     cmd: Publisher<Twist>,
     scans: Subscription<LaserScan>,
     odoms: Subscription<Odometry>,
     goals: Subscription<PoseStamped>,
     reset: Resetter,
+    reset_service: String,
+}
+
+impl Endpoints {
+    fn new(
+        node: &mut ros2_client::Node,
+        names: &NameResolver,
+        config: &Ros2Config,
+    ) -> Result<Self, TransportError> {
+        // Realtime readers take the sensor-data profile a robot's drivers publish with.
+        let sensor_qos = match config.mode {
+            StepMode::Lockstep => RELIABLE_SUBSCRIBER,
+            StepMode::Realtime => SENSOR_SUBSCRIBER,
+        };
+        let scans = ros::subscription(node, names, "scan", sensor_qos).map_err(create("scan"))?;
+        let odoms =
+            ros::subscription(node, names, "odom", RELIABLE_SUBSCRIBER).map_err(create("odom"))?;
+        let goals =
+            ros::subscription(node, names, "goal_pose", LATCHED).map_err(create("goal_pose"))?;
+        let cmd = ros::publisher(node, names, "cmd_vel", COMMAND).map_err(create("cmd_vel"))?;
+        let mapping =
+            ros::service_mapping(&config.service_mapping).map_err(create("service mapping"))?;
+        let reset_service = names
+            .resolve(&config.reset_service)
+            .map_err(create("reset service name"))?;
+        let service = to_ros2_name(&reset_service).map_err(create("reset service name"))?;
+        fn client<S: RosService>(
+            node: &mut ros2_client::Node,
+            mapping: ros2_client::ServiceMapping,
+            service: &ros2_client::Name,
+        ) -> Result<Client<S::Request, S::Response>, TransportError> {
+            node.create_client::<S::Request, S::Response>(
+                mapping,
+                service,
+                &S::type_name(),
+                SERVICE,
+                SERVICE,
+            )
+            .map_err(create("reset client"))
+        }
+        let reset = match config.reset {
+            ResetKind::ResetEpisode => {
+                Resetter::Episode(client::<ResetEpisode>(node, mapping, &service)?)
+            }
+            ResetKind::StdSrvs => Resetter::Empty(client::<Empty>(node, mapping, &service)?),
+        };
+        Ok(Self {
+            cmd,
+            scans,
+            odoms,
+            goals,
+            reset,
+            reset_service,
+        })
+    }
+}
+
+/// The participant every robot of one learner shares.
+struct Shared {
+    // Drop order (fields drop top to bottom): the node (which tells its spinner to stop),
+    // the runtime (ending the spinner and its readers), then the context.
     node: ros2_client::Node,
     runtime: tokio::runtime::Runtime,
     _context: ros2_client::Context,
+}
+
+/// One robot over ROS 2.
+pub struct Ros2 {
+    // Drop order: this robot's entities, then (with the last robot) the shared node.
+    cmd: Publisher<Twist>,
+    scans: Subscription<LaserScan>,
+    odoms: Subscription<Odometry>,
+    goals: Subscription<PoseStamped>,
+    reset: Resetter,
+    /// The reset service's resolved name (for messages).
+    reset_service: String,
+    shared: std::rc::Rc<Shared>,
     config: Ros2Config,
+    /// The command sent and not yet answered, with when it went (lockstep re-sends it).
+    pending: Option<(Twist, Instant)>,
     /// Stamp of the last observation handed out (nanoseconds of sim time).
     last_stamp: i64,
     /// Realtime: stamp of the last scan handed out.
@@ -161,7 +240,8 @@ fn create<E: std::fmt::Debug>(what: &str) -> impl Fn(E) -> TransportError + '_ {
 }
 
 impl Ros2 {
-    /// Connects on `domain` with the learner's names (remaps and namespace applied).
+    /// Connects on `domain` with the learner's names (remaps and namespace applied): one
+    /// robot, whatever `config.robots` says.
     ///
     /// `min_beams`: the fewest beams a usable scan has (the observation's sectors).
     ///
@@ -174,6 +254,27 @@ impl Ros2 {
         control_period: f64,
         min_beams: usize,
     ) -> Result<Self, TransportError> {
+        let config = Ros2Config {
+            robots: 1,
+            ..config
+        };
+        let mut fleet = Self::fleet(domain, names, config, control_period, min_beams)?;
+        Ok(fleet.remove(0))
+    }
+
+    /// `config.robots` robots on one participant: robot i's names under `/robot_i` when
+    /// there are several. Step them with [`Transport::send`] to all, then
+    /// [`Transport::receive`] from all, so their round trips overlap.
+    ///
+    /// # Errors
+    /// DDS entities cannot be created or a name is invalid.
+    pub fn fleet(
+        domain: u16,
+        names: &NameResolver,
+        config: Ros2Config,
+        control_period: f64,
+        min_beams: usize,
+    ) -> Result<Vec<Self>, TransportError> {
         // One worker keeps ros2-client's spinner (graph, discovery info) running while the
         // learner computes between calls.
         let runtime = tokio::runtime::Builder::new_multi_thread()
@@ -185,72 +286,50 @@ impl Ros2 {
         let mut node = ros::node(&context, names).map_err(create("node"))?;
         let spinner = node.spinner().map_err(create("spinner"))?;
         runtime.spawn(spinner.spin());
-        // Realtime readers take the sensor-data profile a robot's drivers publish with.
-        let sensor_qos = match config.mode {
-            StepMode::Lockstep => RELIABLE_SUBSCRIBER,
-            StepMode::Realtime => SENSOR_SUBSCRIBER,
-        };
-        let scans =
-            ros::subscription(&mut node, names, "scan", sensor_qos).map_err(create("scan"))?;
-        let odoms = ros::subscription(&mut node, names, "odom", RELIABLE_SUBSCRIBER)
-            .map_err(create("odom"))?;
-        let goals = ros::subscription(&mut node, names, "goal_pose", LATCHED)
-            .map_err(create("goal_pose"))?;
-        let cmd =
-            ros::publisher(&mut node, names, "cmd_vel", COMMAND).map_err(create("cmd_vel"))?;
-        let mapping =
-            ros::service_mapping(&config.service_mapping).map_err(create("service mapping"))?;
-        let service = to_ros2_name(
-            &names
-                .resolve(&config.reset_service)
-                .map_err(create("reset service name"))?,
-        )
-        .map_err(create("reset service name"))?;
-        fn client<S: RosService>(
-            node: &mut ros2_client::Node,
-            mapping: ros2_client::ServiceMapping,
-            service: &ros2_client::Name,
-        ) -> Result<Client<S::Request, S::Response>, TransportError> {
-            node.create_client::<S::Request, S::Response>(
-                mapping,
-                service,
-                &S::type_name(),
-                SERVICE,
-                SERVICE,
-            )
-            .map_err(create("reset client"))
+        let mut robots = vec![];
+        for i in 0..config.robots.max(1) {
+            let names = if config.robots <= 1 {
+                names.clone()
+            } else {
+                names
+                    .under(&format!("/robot_{i}"))
+                    .map_err(create("robot prefix"))?
+            };
+            robots.push(Endpoints::new(&mut node, &names, &config)?);
         }
-        let reset = match config.reset {
-            ResetKind::ResetEpisode => {
-                Resetter::Episode(client::<ResetEpisode>(&mut node, mapping, &service)?)
-            }
-            ResetKind::StdSrvs => Resetter::Empty(client::<Empty>(&mut node, mapping, &service)?),
-        };
-        Ok(Self {
-            cmd,
-            scans,
-            odoms,
-            goals,
-            reset,
+        let shared = std::rc::Rc::new(Shared {
             node,
-            _context: context,
-            config,
-            last_stamp: i64::MIN,
-            last_scan_stamp: i64::MIN,
-            control_period,
-            next_tick: Instant::now(),
-            newest_scan: None,
-            newest_odom: None,
             runtime,
-            // 1 µs to 1 h at 3 significant digits: a few tens of kB, whatever the run length.
-            latencies: hdrhistogram::Histogram::new_with_bounds(1, 3_600_000_000, 3)
-                .expect("valid histogram bounds"),
-            guard: std::cell::RefCell::new(super::guard::InputGuard::new(min_beams)),
-            goal: Point::default(),
-            reset_stamp: i64::MIN,
-            latest_goal: None,
-            episodes: 0,
-        })
+            _context: context,
+        });
+        Ok(robots
+            .into_iter()
+            .map(|e| Self {
+                cmd: e.cmd,
+                scans: e.scans,
+                odoms: e.odoms,
+                goals: e.goals,
+                reset: e.reset,
+                reset_service: e.reset_service,
+                shared: shared.clone(),
+                config: config.clone(),
+                pending: None,
+                last_stamp: i64::MIN,
+                last_scan_stamp: i64::MIN,
+                control_period,
+                next_tick: Instant::now(),
+                newest_scan: None,
+                newest_odom: None,
+                // 1 µs to 1 h at 3 significant digits: a few tens of kB, whatever the run length.
+                latencies: hdrhistogram::Histogram::new_with_bounds(1, 3_600_000_000, 3)
+                    .expect("valid histogram bounds"),
+                guard: std::cell::RefCell::new(super::guard::InputGuard::new(min_beams)),
+                goal: Point::default(),
+                reset_stamp: i64::MIN,
+                latest_goal: None,
+                episodes: 0,
+            })
+            .collect())
     }
 
     /// The newest scan and odometry of one stamp, the odometry satisfying `fresh`, within
@@ -300,7 +379,8 @@ impl Ros2 {
 
     /// Blocks until a scan or an odometry sample arrives (at most `left`, and 20 ms).
     fn wait_for_data(&self, left: Duration) -> Option<(Option<LaserScan>, Option<Odometry>)> {
-        self.runtime
+        self.shared
+            .runtime
             .block_on(async {
                 tokio::time::timeout(left.min(Duration::from_millis(20)), async {
                     tokio::select! {
@@ -319,11 +399,11 @@ impl Ros2 {
     fn call_reset(&self, episode_seed: u64) -> Result<Option<(Point, Point)>, TransportError> {
         let warn_every = Duration::from_secs_f64(self.config.wait_warn_every);
         loop {
-            let reply = self.runtime.block_on(async {
+            let reply = self.shared.runtime.block_on(async {
                 tokio::time::timeout(warn_every, async {
                     match &self.reset {
                         Resetter::Episode(client) => {
-                            client.wait_for_service(&self.node).await;
+                            client.wait_for_service(&self.shared.node).await;
                             let request = ResetEpisodeRequest {
                                 random: true,
                                 use_seed: true,
@@ -333,7 +413,7 @@ impl Ros2 {
                             client.async_call_service(request).await.map(Some)
                         }
                         Resetter::Empty(client) => {
-                            client.wait_for_service(&self.node).await;
+                            client.wait_for_service(&self.shared.node).await;
                             client
                                 .async_call_service(EmptyRequest::default())
                                 .await
@@ -352,7 +432,7 @@ impl Ros2 {
                     if ![p.x, p.y, g.x, g.y].iter().all(|v| v.is_finite()) {
                         return Err(TransportError::Reset(format!(
                             "{} answered a non-finite start or goal",
-                            self.config.reset_service
+                            self.reset_service
                         )));
                     }
                     return Ok(Some((response.start.position, response.goal)));
@@ -360,7 +440,7 @@ impl Ros2 {
                 Ok(Ok(None)) => return Ok(None),
                 Ok(Err(e)) => tracing::warn!("reset call failed ({e:?}); retrying"),
                 Err(_) => {
-                    tracing::warn!(service = %self.config.reset_service, "simulator not answering; waiting")
+                    tracing::warn!(service = %self.reset_service, "simulator not answering; waiting")
                 }
             }
         }
@@ -422,13 +502,22 @@ impl Ros2 {
         Ok(s)
     }
 
-    fn step_lockstep(&mut self, command: &Twist) -> Result<Sensed, TransportError> {
+    /// The command `send` left for `receive`.
+    fn take_pending(&mut self) -> Result<(Twist, Instant), TransportError> {
+        self.pending
+            .take()
+            .ok_or_else(|| TransportError::Silent("receive without a command sent".into()))
+    }
+
+    fn receive_lockstep(&mut self) -> Result<Sensed, TransportError> {
+        let (command, sent) = self.take_pending()?;
         let timeout = Duration::from_secs_f64(self.config.step_timeout);
         let last = self.last_stamp;
         let period = (self.control_period * 1e9) as i64;
-        let sent = Instant::now();
         for attempt in 0.. {
-            if let Err(e) = self.cmd.publish(*command) {
+            if attempt > 0
+                && let Err(e) = self.cmd.publish(command)
+            {
                 tracing::warn!("publishing cmd_vel: {e:?}");
             }
             // Fresh: stamped after the last observation. More than one period later means the
@@ -456,6 +545,7 @@ impl Ros2 {
             if attempt % 5 == 0 {
                 tracing::warn!(
                     attempt,
+                    service = %self.reset_service,
                     "no observation within {:.1} s of a command; re-sending",
                     timeout.as_secs_f64()
                 );
@@ -507,9 +597,9 @@ impl Ros2 {
         }
     }
 
-    fn step_realtime(&mut self, command: &Twist) -> Result<Sensed, TransportError> {
+    /// Realtime: the command holds from now until the next tick of the control rate.
+    fn send_realtime(&mut self, command: &Twist) {
         let period = Duration::from_secs_f64(self.control_period);
-        let timeout = Duration::from_secs_f64(self.config.step_timeout);
         if let Err(e) = self.cmd.publish(*command) {
             tracing::warn!("publishing cmd_vel: {e:?}");
         }
@@ -519,6 +609,13 @@ impl Ros2 {
         if self.next_tick < sent {
             self.next_tick = sent + period;
         }
+        self.pending = Some((*command, sent));
+    }
+
+    fn receive_realtime(&mut self) -> Result<Sensed, TransportError> {
+        let (_, sent) = self.take_pending()?;
+        let period = Duration::from_secs_f64(self.control_period);
+        let timeout = Duration::from_secs_f64(self.config.step_timeout);
         std::thread::sleep(self.next_tick.saturating_duration_since(Instant::now()));
         let (last_odom, last_scan) = (self.last_stamp, self.last_scan_stamp);
         let skew = self.config.max_skew;
@@ -672,10 +769,23 @@ impl Transport for Ros2 {
         }
     }
 
-    fn step(&mut self, command: &Twist) -> Result<Sensed, TransportError> {
+    fn send(&mut self, command: &Twist) -> Result<(), TransportError> {
+        match self.config.mode {
+            StepMode::Lockstep => {
+                if let Err(e) = self.cmd.publish(*command) {
+                    tracing::warn!("publishing cmd_vel: {e:?}");
+                }
+                self.pending = Some((*command, Instant::now()));
+            }
+            StepMode::Realtime => self.send_realtime(command),
+        }
+        Ok(())
+    }
+
+    fn receive(&mut self) -> Result<Sensed, TransportError> {
         let sensed = match self.config.mode {
-            StepMode::Lockstep => self.step_lockstep(command)?,
-            StepMode::Realtime => self.step_realtime(command)?,
+            StepMode::Lockstep => self.receive_lockstep()?,
+            StepMode::Realtime => self.receive_realtime()?,
         };
         self.check_goal(sensed)
     }

@@ -3,7 +3,7 @@
 <package format="3">
   <name>pernav_msgs</name>
   <version>0.1.0</version>
-  <description>Interfaces of pernav's sim_stub and learner (ResetEpisode service).</description>
+  <description>Interfaces of pernav's sim_stub and learner: the ResetEpisode service, and the Ape-X actors' TransitionBatch and Weights messages.</description>
   <maintainer email="pernav@example.org">pernav developers</maintainer>
   <license>Apache-2.0</license>
 
@@ -11,6 +11,7 @@
   <buildtool_depend>rosidl_default_generators</buildtool_depend>
 
   <depend>geometry_msgs</depend>
+  <depend>std_msgs</depend>
 
   <exec_depend>rosidl_default_runtime</exec_depend>
   <member_of_group>rosidl_interface_packages</member_of_group>

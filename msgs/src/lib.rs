@@ -95,6 +95,8 @@ macro_rules! for_each_message_type {
         $m!($crate::std_srvs::EmptyResponse);
         $m!($crate::pernav_msgs::ResetEpisodeRequest);
         $m!($crate::pernav_msgs::ResetEpisodeResponse);
+        $m!($crate::pernav_msgs::TransitionBatch);
+        $m!($crate::pernav_msgs::Weights);
     };
 }
 

@@ -1,5 +1,5 @@
-//! `pernav_msgs`: our own interfaces. The `.srv` files under `msgs/srv/` are the source of
-//! truth; a test checks these structs against them field for field.
+//! `pernav_msgs`: our own interfaces. The `.srv` and `.msg` files under `msgs/` are the
+//! source of truth; a test checks these structs against them field for field.
 
 use serde::{Deserialize, Serialize};
 
@@ -7,6 +7,7 @@ use crate::{
     RosService,
     geometry_msgs::{Point, Pose},
     ros_message,
+    std_msgs::Header,
 };
 
 /// The text of `srv/ResetEpisode.srv`, as a ROS 2 tool would read it.
@@ -45,3 +46,42 @@ impl RosService for ResetEpisode {
     type Response = ResetEpisodeResponse;
     const ROS_TYPE: &'static str = "pernav_msgs/srv/ResetEpisode";
 }
+
+/// The text of `msg/TransitionBatch.msg`.
+pub const TRANSITION_BATCH_MSG: &str = include_str!("../msg/TransitionBatch.msg");
+/// The text of `msg/Weights.msg`.
+pub const WEIGHTS_MSG: &str = include_str!("../msg/Weights.msg");
+
+/// `pernav_msgs/msg/TransitionBatch`: an Ape-X actor's transitions (see the .msg file).
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct TransitionBatch {
+    pub header: Header,
+    pub actor: String,
+    pub weights_version: u32,
+    pub env_steps: u32,
+    pub observation_dim: u32,
+    pub observations: Vec<f32>,
+    pub actions: Vec<i32>,
+    pub rewards: Vec<f32>,
+    pub steps: Vec<u8>,
+    pub next_observations: Vec<f32>,
+    pub terminals: Vec<bool>,
+    pub priorities: Vec<f32>,
+    pub episode_returns: Vec<f32>,
+    pub episode_steps: Vec<u32>,
+    pub episode_outcomes: Vec<u8>,
+}
+ros_message!(TransitionBatch, "pernav_msgs/msg/TransitionBatch");
+
+/// `pernav_msgs/msg/Weights`: the learner's Q-network for the actors (see the .msg file).
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Weights {
+    pub header: Header,
+    pub version: u32,
+    pub updates: u64,
+    pub names: Vec<String>,
+    pub ranks: Vec<u8>,
+    pub shapes: Vec<i64>,
+    pub values: Vec<f32>,
+}
+ros_message!(Weights, "pernav_msgs/msg/Weights");

@@ -1,10 +1,13 @@
-//! The Rust ResetEpisode types and `srv/ResetEpisode.srv` cannot drift: serde-reflection
+//! The Rust types of our interfaces and their `.srv`/`.msg` files cannot drift: serde-reflection
 //! reads the Rust fields, a small parser reads the .srv, and both must list the same
 //! names and ROS types in the same order.
 
 use pernav_msgs::{
     RosMessage,
-    pernav_msgs::{RESET_EPISODE_SRV, ResetEpisodeRequest, ResetEpisodeResponse},
+    pernav_msgs::{
+        RESET_EPISODE_SRV, ResetEpisodeRequest, ResetEpisodeResponse, TRANSITION_BATCH_MSG,
+        TransitionBatch, WEIGHTS_MSG, Weights,
+    },
 };
 use serde_reflection::{ContainerFormat, Format, Named, Tracer, TracerConfig};
 
@@ -38,6 +41,7 @@ fn ros_type(format: &Format) -> String {
         Format::F32 => "float32".into(),
         Format::F64 => "float64".into(),
         Format::Str => "string".into(),
+        Format::Seq(inner) => format!("{}[]", ros_type(inner)),
         Format::TypeName(name) => {
             let mut full = None;
             macro_rules! find {
@@ -82,4 +86,13 @@ fn reset_episode_rust_types_match_the_srv_file() {
         rust_fields::<ResetEpisodeResponse>(),
         parse_fields(response)
     );
+}
+
+#[test]
+fn ape_x_message_rust_types_match_the_msg_files() {
+    assert_eq!(
+        rust_fields::<TransitionBatch>(),
+        parse_fields(TRANSITION_BATCH_MSG)
+    );
+    assert_eq!(rust_fields::<Weights>(), parse_fields(WEIGHTS_MSG));
 }

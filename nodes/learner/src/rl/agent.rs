@@ -142,6 +142,9 @@ impl Default for AgentConfig {
     }
 }
 
+/// One named tensor of θ: (name, shape, values in row-major order).
+pub type Parameter = (String, Vec<i64>, Vec<f32>);
+
 /// What one gradient step reports.
 #[derive(Clone, Debug, PartialEq)]
 pub struct TrainStats {
@@ -284,6 +287,37 @@ impl Agent {
     /// # Errors
     /// libtorch refuses the optimizer step (never seen).
     pub fn train(&mut self, batch: &Batch) -> Result<TrainStats, OptimError> {
+        let (observations, actions, weights, target) = self.inputs(batch);
+        let q = self
+            .online
+            .forward(&observations)
+            .gather(1, &actions, false)
+            .squeeze_dim(1); // [B]
+        let td = &target - &q; // [B]
+        let elementwise = match self.config.loss {
+            Loss::Mse => q.mse_loss(&target, Reduction::None),
+            Loss::Huber => q.huber_loss(&target, Reduction::None, 1.0),
+        };
+        // IS weights (all 1 for uniform replay) correct PER's sampling bias, eq. 7.
+        let loss = (elementwise * &weights).mean(Kind::Float);
+        self.optimizer.zero_grad()?;
+        loss.backward();
+        self.optimizer.step(self.config.grad_clip_norm)?;
+        self.updates += 1;
+        self.follow_target();
+
+        let td_errors =
+            Vec::<f32>::try_from(&td.detach().to_device(Device::Cpu)).unwrap_or_default();
+        Ok(TrainStats {
+            loss: loss.double_value(&[]),
+            mean_q: q.mean(Kind::Float).double_value(&[]),
+            td_errors,
+        })
+    }
+
+    /// A batch as tensors: s `[B, D]`, a `[B, 1]`, IS weights `[B]`, and the TD target y
+    /// `[B]` (no gradient).
+    fn inputs(&self, batch: &Batch) -> (Tensor, Tensor, Tensor, Tensor) {
         let b = batch.len() as i64;
         let to =
             |v: &[f32], shape: &[i64]| Tensor::from_slice(v).to_device(self.device).view(shape);
@@ -318,31 +352,89 @@ impl Agent {
                 &next_q_target,
             )
         }); // [B]
-        let q = self
-            .online
-            .forward(&observations)
-            .gather(1, &actions, false)
-            .squeeze_dim(1); // [B]
-        let td = &target - &q; // [B]
-        let elementwise = match self.config.loss {
-            Loss::Mse => q.mse_loss(&target, Reduction::None),
-            Loss::Huber => q.huber_loss(&target, Reduction::None, 1.0),
-        };
-        // IS weights (all 1 for uniform replay) correct PER's sampling bias, eq. 7.
-        let loss = (elementwise * &weights).mean(Kind::Float);
-        self.optimizer.zero_grad()?;
-        loss.backward();
-        self.optimizer.step(self.config.grad_clip_norm)?;
-        self.updates += 1;
-        self.follow_target();
+        (observations, actions, weights, target)
+    }
 
-        let td_errors =
-            Vec::<f32>::try_from(&td.detach().to_device(Device::Cpu)).unwrap_or_default();
-        Ok(TrainStats {
-            loss: loss.double_value(&[]),
-            mean_q: q.mean(Kind::Float).double_value(&[]),
-            td_errors,
+    /// δ per row of `batch` under the current θ and θ⁻, without training: an Ape-X
+    /// actor's initial priorities, computed where the data is.
+    pub fn td_errors(&self, batch: &Batch) -> Vec<f32> {
+        if batch.is_empty() {
+            return vec![];
+        }
+        tch::no_grad(|| {
+            let (observations, actions, _, target) = self.inputs(batch);
+            let q = self
+                .online
+                .forward(&observations)
+                .gather(1, &actions, false)
+                .squeeze_dim(1);
+            Vec::<f32>::try_from(&(target - q).to_device(Device::Cpu)).unwrap_or_default()
         })
+    }
+
+    /// θ by name, in name order: (name, shape, values).
+    pub fn parameters(&self) -> Vec<Parameter> {
+        let mut named: Vec<_> = self.online_vars.variables().into_iter().collect();
+        named.sort_by(|a, b| a.0.cmp(&b.0));
+        named
+            .into_iter()
+            .map(|(name, t)| {
+                let values = Vec::<f32>::try_from(
+                    &t.detach()
+                        .to_device(Device::Cpu)
+                        .to_kind(Kind::Float)
+                        .view([-1]),
+                )
+                .unwrap_or_default();
+                (name, t.size(), values)
+            })
+            .collect()
+    }
+
+    /// Sets θ and θ⁻ to `parameters` (an actor's copy of the learner's network).
+    ///
+    /// # Errors
+    /// A parameter missing, unknown or of another shape, by name; nothing is changed then.
+    pub fn load_parameters(&mut self, parameters: &[Parameter]) -> Result<(), String> {
+        let online = self.online_vars.variables();
+        if parameters.len() != online.len() {
+            return Err(format!(
+                "{} parameters, the network has {}",
+                parameters.len(),
+                online.len()
+            ));
+        }
+        for (name, shape, values) in parameters {
+            let Some(t) = online.get(name) else {
+                return Err(format!("unknown parameter {name:?}"));
+            };
+            let elements: i64 = shape.iter().product();
+            if t.size() != *shape || usize::try_from(elements).ok() != Some(values.len()) {
+                return Err(format!(
+                    "parameter {name:?}: shape {shape:?} with {} values, the network's is {:?}",
+                    values.len(),
+                    t.size()
+                ));
+            }
+            if !values.iter().all(|v| v.is_finite()) {
+                return Err(format!("parameter {name:?}: non-finite values"));
+            }
+        }
+        tch::no_grad(|| {
+            let target = self.target_vars.variables();
+            for (name, shape, values) in parameters {
+                let v = Tensor::from_slice(values)
+                    .view(shape.as_slice())
+                    .to_device(self.device);
+                if let Some(mut t) = online.get(name).map(Tensor::shallow_clone) {
+                    t.copy_(&v);
+                }
+                if let Some(mut t) = target.get(name).map(Tensor::shallow_clone) {
+                    t.copy_(&v);
+                }
+            }
+        });
+        Ok(())
     }
 
     /// The optimizer's state for a checkpoint (empty for plain SGD, which has none).
@@ -526,5 +618,55 @@ mod tests {
             last.loss
         );
         assert_eq!(last.td_errors.len(), 2);
+    }
+
+    fn two_rows() -> Batch {
+        Batch {
+            indices: vec![0, 1],
+            observations: vec![0.1, 0.2, 0.3, 0.4, -0.1, 0.0, 0.5, 0.2],
+            actions: vec![2, 0],
+            rewards: vec![1.0, -1.0],
+            next_observations: vec![0.3, 0.1, 0.0, 0.2, 0.0, 0.0, 0.1, 0.0],
+            terminals: vec![0.0, 1.0],
+            steps: vec![3.0, 1.0],
+            weights: vec![1.0, 1.0],
+        }
+    }
+
+    #[test]
+    fn an_actors_td_errors_are_the_ones_a_train_step_would_report() {
+        let batch = two_rows();
+        let agent = Agent::new(AgentConfig::default(), 4, 3, Device::Cpu, 5).unwrap();
+        let mut same = Agent::new(AgentConfig::default(), 4, 3, Device::Cpu, 5).unwrap();
+        let actor = agent.td_errors(&batch);
+        let learner = same.train(&batch).unwrap().td_errors;
+        assert_eq!(actor.len(), 2);
+        for (a, l) in actor.iter().zip(&learner) {
+            assert!((a - l).abs() < 1e-6, "{actor:?} vs {learner:?}");
+        }
+        assert_ne!(actor[0], 0.0);
+    }
+
+    #[test]
+    fn parameters_carry_the_network_to_another_agent_and_bad_ones_change_nothing() {
+        let learner = Agent::new(AgentConfig::default(), 4, 3, Device::Cpu, 1).unwrap();
+        let mut actor = Agent::new(AgentConfig::default(), 4, 3, Device::Cpu, 2).unwrap();
+        let s = [0.1f32, -0.2, 0.3, 0.0];
+        assert_ne!(learner.q_values(&s), actor.q_values(&s));
+        let mut params = learner.parameters();
+        let names: Vec<_> = params.iter().map(|p| p.0.clone()).collect();
+        let mut sorted = names.clone();
+        sorted.sort();
+        assert_eq!(names, sorted, "name order");
+        let before = actor.q_values(&s);
+        params[0].2.pop();
+        let err = actor.load_parameters(&params).unwrap_err();
+        assert!(err.contains(&params[0].0), "{err}");
+        assert_eq!(actor.q_values(&s), before, "a refused load changes nothing");
+        let params = learner.parameters();
+        actor.load_parameters(&params).unwrap();
+        assert_eq!(learner.q_values(&s), actor.q_values(&s));
+        // θ⁻ too: the actor's priorities use both.
+        assert_eq!(learner.td_errors(&two_rows()), actor.td_errors(&two_rows()));
     }
 }

@@ -7,6 +7,7 @@ use pernav_msgs::{
     nav_msgs::Odometry,
     sensor_msgs::LaserScan,
 };
+pub mod apex;
 pub mod guard;
 pub mod inproc;
 pub mod ros2;

@@ -1,0 +1,10 @@
+#![no_main]
+//! Arbitrary bytes into the pernav_msgs::Weights decoder: errors are fine, panics are bugs.
+use libfuzzer_sys::fuzz_target;
+use pernav_msgs::cdr;
+
+fuzz_target!(|data: &[u8]| {
+    if let Ok(m) = cdr::decode::<pernav_msgs::pernav_msgs::Weights>(data) {
+        cdr::encode(&m).expect("a decoded message encodes again");
+    }
+});

@@ -1,0 +1,12 @@
+# The learner's Q-network for Ape-X actors (transient local: a late actor gets the newest).
+std_msgs/Header header
+# Increases with every publication; actors tag their transitions with it.
+uint32 version
+# Gradient steps the learner had taken.
+uint64 updates
+# The network's parameters in libtorch's variable order: `names[i]` has shape
+# `shapes[offsets..]` (`ranks[i]` dimensions) and its values come next in `values`.
+string[] names
+uint8[] ranks
+int64[] shapes
+float32[] values

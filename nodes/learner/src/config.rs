@@ -27,6 +27,9 @@ pub enum TransportKind {
     Inproc,
     /// Over DDS to sim_stub or any ROS 2 simulator or robot.
     Ros2,
+    /// Training only: transitions from `learner actor` processes over DDS (Ape-X); the
+    /// learner validates in-process.
+    Actors,
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
@@ -90,6 +93,9 @@ pub struct TrainConfig {
     pub threads: i32,
     /// The ROS 2 transport's names and timeouts.
     pub ros2: crate::transport::ros2::Ros2Config,
+    /// Ape-X: topics, batch size, weights rate, actors' ε.
+    #[serde(default)]
+    pub apex: crate::transport::apex::ApexConfig,
 }
 
 /// What a trained policy sees and does: fixed by its checkpoint.
@@ -205,6 +211,7 @@ impl TrainConfig {
             eval_trials: 50,
             threads: 2,
             ros2: Default::default(),
+            apex: Default::default(),
         };
         match profile {
             Profile::Tuned => tuned,
@@ -374,6 +381,49 @@ impl TrainConfig {
             "ros2.robots",
             "must be in 1..=256",
         )?;
+        check(
+            self.ros2.first_robot.is_none_or(|f| f < 65_536),
+            "ros2.first_robot",
+            "must be below 65536",
+        )?;
+        let a = &self.apex;
+        check(
+            (1..=4096).contains(&a.batch),
+            "apex.batch",
+            "must be in 1..=4096",
+        )?;
+        check(
+            a.weights_every >= 1,
+            "apex.weights_every",
+            "must be at least 1",
+        )?;
+        check(
+            (1..=1024).contains(&a.actors),
+            "apex.actors",
+            "must be in 1..=1024",
+        )?;
+        check(
+            a.epsilon_base > 0.0 && a.epsilon_base <= 1.0,
+            "apex.epsilon_base",
+            "must be in (0, 1]",
+        )?;
+        check(
+            a.epsilon_alpha.is_finite() && a.epsilon_alpha >= 0.0,
+            "apex.epsilon_alpha",
+            "must be finite and not negative",
+        )?;
+        for (field, topic) in [
+            ("apex.transitions_topic", &a.transitions_topic),
+            ("apex.weights_topic", &a.weights_topic),
+        ] {
+            check(
+                pernav_node::NameResolver::new("/", "learner", &[])
+                    .and_then(|r| r.resolve(topic))
+                    .is_ok(),
+                field,
+                "must be a valid ROS 2 topic name",
+            )?;
+        }
         check(
             self.buffer_size >= self.batch_size && self.buffer_size <= 50_000_000,
             "buffer_size",
@@ -596,6 +646,11 @@ mod tests {
         c.ros2.robots = 0;
         assert!(c.validate().unwrap_err().contains("ros2.robots"));
         c.ros2.robots = 1;
+        c.apex.batch = 0;
+        assert!(c.validate().unwrap_err().contains("apex.batch"));
+        c.apex.batch = 64;
+        c.apex.weights_topic = "2bad//name".into();
+        assert!(c.validate().unwrap_err().contains("apex.weights_topic"));
         c.validate().unwrap();
     }
 }

@@ -48,6 +48,84 @@ enum Command {
     Experiment(ExperimentArgs),
     /// The classical baseline (A* + dynamic-window follower) on the same trials as `eval`.
     Baseline(BaselineArgs),
+    /// An Ape-X actor: drive robots over ROS 2 with the learner's newest weights and send
+    /// the transitions to `learner train --transport actors`.
+    Actor(ActorArgs),
+}
+
+#[derive(Debug, Args)]
+struct ActorArgs {
+    /// Base settings, as for `train` (observation, actions, reward, n-step: the learner's).
+    #[arg(long, value_enum, default_value = "tuned")]
+    profile: Profile,
+    /// This actor's index in 0..apex.actors (its ε and its episode stream).
+    #[arg(long, default_value_t = 0)]
+    index: u32,
+    /// Actors in the run (`apex.actors`; for the ε schedule).
+    #[arg(long)]
+    actors: Option<u32>,
+    /// Robots this actor drives (`ros2.robots`).
+    #[arg(long)]
+    robots: Option<u32>,
+    /// Its first robot's index: robots `/robot_<first>` … (`ros2.first_robot`).
+    #[arg(long)]
+    first_robot: Option<u32>,
+    #[arg(long)]
+    world: Option<String>,
+    #[arg(long)]
+    seed: Option<u64>,
+    /// Stop after this many environment steps (0: run until SIGINT/SIGTERM).
+    #[arg(long, default_value_t = 0)]
+    max_steps: u64,
+}
+
+fn actor(setup: &NodeSetup, args: ActorArgs) -> Result<()> {
+    let mut params = setup.params.clone();
+    let mut set = |name: &str, value: Option<String>| -> Result<()> {
+        if let Some(v) = value {
+            params.set_override(name, &v)?;
+        }
+        Ok(())
+    };
+    set(
+        "world",
+        args.world
+            .map(|v| serde_yaml_ng::to_string(&v).unwrap_or_default()),
+    )?;
+    set("seed", args.seed.map(|v| v.to_string()))?;
+    set("apex.actors", args.actors.map(|v| v.to_string()))?;
+    set("ros2.robots", args.robots.map(|v| v.to_string()))?;
+    set("ros2.first_robot", args.first_robot.map(|v| v.to_string()))?;
+    let config = TrainConfig::from_params(args.profile, &params).map_err(anyhow::Error::msg)?;
+    if args.index >= config.apex.actors {
+        anyhow::bail!(
+            "--index {} must be below apex.actors ({})",
+            args.index,
+            config.apex.actors
+        );
+    }
+    tch::set_num_threads(config.threads);
+    let mut robots = Ros2::fleet(
+        setup.domain_id,
+        &setup.names,
+        config.ros2.clone(),
+        config.control_period,
+        config.observation.sectors,
+    )
+    .context("connecting to the robots over ROS 2")?;
+    let link =
+        learner::transport::apex::ActorLink::new(setup.domain_id, &setup.names, &config.apex)
+            .context("connecting to the learner over ROS 2")?;
+    let stop = link.stop_on_signal();
+    learner::run::actor::run_actor(
+        &config,
+        args.index,
+        &mut robots,
+        &link,
+        &stop,
+        args.max_steps,
+    )?;
+    Ok(())
 }
 
 #[derive(Debug, Args)]
@@ -323,6 +401,9 @@ fn connect(
             .map(|robot| Box::new(robot) as Box<dyn Transport>)
             .collect()
         }
+        TransportKind::Actors => anyhow::bail!(
+            "transport `actors` is for `learner train` (transitions from `learner actor` processes); use inproc or ros2"
+        ),
     })
 }
 
@@ -370,7 +451,16 @@ fn train(setup: &NodeSetup, args: TrainArgs) -> Result<()> {
         serde_yaml_ng::to_string(&config)?.as_bytes(),
     )?;
     tracing::info!("configuration:\n{}", serde_yaml_ng::to_string(&config)?);
-    let mut envs = connect(setup, &config, config.transport)?;
+    // Ape-X: the actors bring the transitions; the learner validates in-process.
+    let (mut envs, link) = if config.transport == TransportKind::Actors {
+        let envs = connect(setup, &config, TransportKind::Inproc)?;
+        let link =
+            learner::transport::apex::LearnerLink::new(setup.domain_id, &setup.names, &config.apex)
+                .context("listening for actors over ROS 2")?;
+        (envs, Some(link))
+    } else {
+        (connect(setup, &config, config.transport)?, None)
+    };
     // The bar runs over the budget that binds: environment steps if set, else episodes.
     let by_steps = config.steps > 0;
     let bar = progress_bar(
@@ -389,7 +479,7 @@ fn train(setup: &NodeSetup, args: TrainArgs) -> Result<()> {
     let started = std::time::Instant::now();
     let mut recent = std::collections::VecDeque::new();
     let mut finished = trainer.episode;
-    trainer.train(&mut envs, &args.output, |m| {
+    let on_episode = |m: &learner::train::EpisodeMetrics| {
         recent.push_back(m.outcome == learner::env::Outcome::Goal);
         if recent.len() > 50 {
             recent.pop_front();
@@ -411,7 +501,11 @@ fn train(setup: &NodeSetup, args: TrainArgs) -> Result<()> {
         if finished % 25 == 0 || finished == config.episodes {
             tracing::info!(episode = m.episode, outcome = ?m.outcome, ret = format!("{:.1}", m.episode_return), success_last_50 = format!("{rate:.0}%"), epsilon = format!("{:.2}", m.epsilon), steps = m.env_steps, "train");
         }
-    })?;
+    };
+    match link {
+        Some(link) => trainer.train_from_actors(&link, &mut envs, &args.output, on_episode)?,
+        None => trainer.train(&mut envs, &args.output, on_episode)?,
+    }
     bar.finish_and_clear();
     tracing::info!(
         seconds = started.elapsed().as_secs_f64(),
@@ -584,6 +678,7 @@ fn main() -> Result<()> {
         Command::Baseline(args) => baseline(&setup, args),
         Command::Q(args) => q_values(args),
         Command::Drive(args) => drive(&setup, args),
+        Command::Actor(args) => actor(&setup, args),
         Command::Experiment(args) => experiment(args),
     }
 }

@@ -2,6 +2,7 @@
 //! environments at a time), train, evaluate, drive a robot, save and restore checkpoints,
 //! run the classical baseline and write failure reports.
 
+pub mod actor;
 pub mod baseline;
 pub mod checkpoint;
 pub mod drive;

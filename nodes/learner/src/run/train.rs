@@ -17,7 +17,11 @@ use crate::{
     env::{Outcome, StepJudge},
     replay::{Prioritized, ReplayBuffer, Transition, Uniform},
     rollout::{EpisodeResult, EpisodeSpec, RolloutError, Running},
-    transport::{Sensed, Transport, TransportError, episode_seed},
+    transport::{
+        Sensed, Transport, TransportError,
+        apex::{self, LearnerLink},
+        episode_seed,
+    },
 };
 
 /// The replay buffer a checkpoint saved, checked against its config before anything is
@@ -272,29 +276,11 @@ impl Trainer {
         stop: u32,
         mut on_episode: impl FnMut(&EpisodeMetrics),
     ) -> Result<(), TrainError> {
-        std::fs::create_dir_all(dir).map_err(|e| TrainError::Metrics {
-            path: dir.into(),
-            reason: e.to_string(),
-        })?;
-        let path = dir.join("metrics.csv");
+        let (mut writer, path) = self.open_metrics(dir)?;
         let metrics_err = |e: &dyn std::fmt::Display| TrainError::Metrics {
             path: path.clone(),
             reason: e.to_string(),
         };
-        let fresh = self.episode == 0 || !path.exists();
-        if self.episode > 0 && path.exists() {
-            truncate_metrics(&path, self.episode).map_err(|e| metrics_err(&e))?;
-        }
-        let file = std::fs::OpenOptions::new()
-            .create(true)
-            .append(!fresh)
-            .write(true)
-            .truncate(fresh)
-            .open(&path)
-            .map_err(|e| metrics_err(&e))?;
-        let mut writer = csv::WriterBuilder::new()
-            .has_headers(fresh)
-            .from_writer(file);
 
         let judge = StepJudge {
             config: self.config.reward.clone(),
@@ -444,6 +430,175 @@ impl Trainer {
         Ok(())
     }
 
+    /// Ape-X's learner (Horgan et al. 2018): transitions come from `learner actor`
+    /// processes over `link`, with the priorities they computed; `replay_ratio` gradient
+    /// steps per environment step they report; the weights go out every
+    /// `apex.weights_every` updates. Episodes are the actors'; validation and checkpoints
+    /// run as in [`Trainer::train`], validation on `envs` (in-process).
+    ///
+    /// # Errors
+    /// Checkpoint, metrics-file or validation failures.
+    pub fn train_from_actors<T: Transport>(
+        &mut self,
+        link: &LearnerLink,
+        envs: &mut [T],
+        dir: &Path,
+        mut on_episode: impl FnMut(&EpisodeMetrics),
+    ) -> Result<(), TrainError> {
+        let (mut writer, path) = self.open_metrics(dir)?;
+        let metrics_err = |e: &dyn std::fmt::Display| TrainError::Metrics {
+            path: path.clone(),
+            reason: e.to_string(),
+        };
+        let (obs_dim, n_actions) = (self.config.observation.dim(), self.config.actions.len());
+        let every = self.config.apex.weights_every.max(1);
+        // Versions go on from a resumed run's updates, so actors see them increase.
+        let mut version = (self.agent.updates / every) as u32 + 1;
+        let mut published = self.agent.updates;
+        let publish = |agent: &Agent, version: u32| {
+            let mut w = apex::weights_message(agent.parameters(), version, agent.updates);
+            w.header.stamp = apex::wall_now();
+            if let Err(e) = link.publish_weights(w) {
+                tracing::warn!("{e}");
+            }
+        };
+        publish(&self.agent, version);
+        let mut ages = hdrhistogram::Histogram::<u64>::new(3).expect("valid histogram");
+        let mut last_report = std::time::Instant::now();
+        let was_finished = self.finished();
+        // Until the budget is in and every gradient step it buys is taken; at most
+        // `weights_every` steps between two looks at the actors, so they get fresh
+        // weights while the learner catches up.
+        while !self.finished()
+            || (self.update_credit >= 1.0 && self.replay.len() >= self.config.batch_size)
+        {
+            let wait = if self.update_credit >= 1.0 { 0 } else { 50 };
+            let batches = if self.finished() {
+                vec![]
+            } else {
+                link.poll(std::time::Duration::from_millis(wait))
+            };
+            for b in batches {
+                if self.finished() {
+                    break;
+                }
+                let pairs = match apex::unpack(&b, obs_dim, n_actions) {
+                    Ok(pairs) => pairs,
+                    Err(e) => {
+                        tracing::debug!(actor = %b.actor, "{e}");
+                        self.drops.note("TransitionBatch refused");
+                        continue;
+                    }
+                };
+                for (t, p) in pairs {
+                    self.replay.push_prioritized(t, p);
+                }
+                // Credit only for steps past `learning_starts`, as in `train`.
+                let before = self.env_steps;
+                self.env_steps += u64::from(b.env_steps);
+                let counted =
+                    self.env_steps - before.max(self.config.learning_starts).min(self.env_steps);
+                self.update_credit += self.config.replay_ratio * counted as f64;
+                // Stale weights are still used (Ape-X); their age is logged.
+                ages.saturating_record(u64::from(version.saturating_sub(b.weights_version)));
+                let epsilon = b
+                    .actor
+                    .strip_prefix("actor_")
+                    .and_then(|i| i.parse().ok())
+                    .map_or(f64::NAN, |i| self.config.apex.epsilon(i));
+                for ((ret, steps), outcome) in b
+                    .episode_returns
+                    .iter()
+                    .zip(&b.episode_steps)
+                    .zip(&b.episode_outcomes)
+                {
+                    let result = EpisodeResult {
+                        outcome: Some(match outcome {
+                            0 => Outcome::Goal,
+                            1 => Outcome::Collision,
+                            _ => Outcome::Timeout,
+                        }),
+                        steps: *steps,
+                        episode_return: f64::from(*ret),
+                        ..EpisodeResult::default()
+                    };
+                    let m = self.metrics(self.episode, epsilon, &result);
+                    writer.serialize(&m).map_err(|e| metrics_err(&e))?;
+                    writer.flush().map_err(|e| metrics_err(&e))?;
+                    on_episode(&m);
+                    self.episode += 1;
+                    let every = self.config.eval_every;
+                    if every > 0 && self.episode.is_multiple_of(every) {
+                        self.validate(envs, dir)?;
+                    }
+                    let every = self.config.checkpoint_every;
+                    if every > 0 && self.episode.is_multiple_of(every) {
+                        checkpoint::save(&dir.join("checkpoint"), &self.checkpoint()?)?;
+                    }
+                }
+            }
+            self.learn_at_most(every)?;
+            if self.agent.updates >= published + every {
+                version += 1;
+                published = self.agent.updates;
+                publish(&self.agent, version);
+            }
+            if last_report.elapsed() > std::time::Duration::from_secs(10) {
+                last_report = std::time::Instant::now();
+                tracing::info!(
+                    actors = link.actors_present(),
+                    env_steps = self.env_steps,
+                    updates = self.agent.updates,
+                    weights_version = version,
+                    stale_p50 = ages.value_at_quantile(0.5),
+                    stale_max = ages.max(),
+                    "learner: transitions' weights age in versions"
+                );
+                ages.reset();
+            }
+        }
+        if !was_finished {
+            if self.config.eval_every > 0 {
+                self.validate(envs, dir)?;
+            }
+            checkpoint::save(&dir.join("checkpoint"), &self.checkpoint()?)?;
+        }
+        publish(&self.agent, version + 1);
+        self.drops.flush();
+        Ok(())
+    }
+
+    /// `dir/metrics.csv`, continued after a resume (rows past the checkpoint dropped).
+    fn open_metrics(
+        &self,
+        dir: &Path,
+    ) -> Result<(csv::Writer<std::fs::File>, PathBuf), TrainError> {
+        std::fs::create_dir_all(dir).map_err(|e| TrainError::Metrics {
+            path: dir.into(),
+            reason: e.to_string(),
+        })?;
+        let path = dir.join("metrics.csv");
+        let metrics_err = |e: &dyn std::fmt::Display| TrainError::Metrics {
+            path: path.clone(),
+            reason: e.to_string(),
+        };
+        let fresh = self.episode == 0 || !path.exists();
+        if self.episode > 0 && path.exists() {
+            truncate_metrics(&path, self.episode).map_err(|e| metrics_err(&e))?;
+        }
+        let file = std::fs::OpenOptions::new()
+            .create(true)
+            .append(!fresh)
+            .write(true)
+            .truncate(fresh)
+            .open(&path)
+            .map_err(|e| metrics_err(&e))?;
+        let writer = csv::WriterBuilder::new()
+            .has_headers(fresh)
+            .from_writer(file);
+        Ok((writer, path))
+    }
+
     /// Starts episode `index` in one environment, retrying while the simulator restarts
     /// or another node changes the episode under it.
     fn start_episode<T: Transport>(
@@ -467,13 +622,20 @@ impl Trainer {
 
     /// The gradient steps owed: `replay_ratio` per environment step after `learning_starts`.
     fn learn(&mut self) -> Result<(), TrainError> {
+        self.learn_at_most(u64::MAX)
+    }
+
+    /// As [`Trainer::learn`], at most `max` gradient steps (the rest stays owed).
+    fn learn_at_most(&mut self, max: u64) -> Result<(), TrainError> {
         let c = &self.config;
         if self.replay.len() < c.batch_size {
             return Ok(());
         }
         let progress = self.progress();
         self.agent.set_progress(progress);
-        while self.update_credit >= 1.0 {
+        let mut taken = 0;
+        while self.update_credit >= 1.0 && taken < max {
+            taken += 1;
             self.update_credit -= 1.0;
             let batch = self.replay.sample(c.batch_size, progress, &mut self.rng);
             let stats = self.agent.train(&batch).map_err(RolloutError::from)?;

@@ -64,6 +64,14 @@ impl ApexConfig {
     }
 }
 
+/// Wall-clock now, for the header stamps of Ape-X messages.
+pub fn wall_now() -> pernav_msgs::builtin_interfaces::Time {
+    let since = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .unwrap_or_default();
+    pernav_msgs::builtin_interfaces::Time::from_nanos(since.as_nanos() as i64)
+}
+
 /// Transitions a learner keeps in its reader before it takes them (one poll's worth).
 const TRANSITION_DEPTH: usize = 256;
 
@@ -140,28 +148,25 @@ impl ActorLink {
             .map_err(|e| TransportError::Silent(format!("publishing transitions: {e:?}")))
     }
 
-    /// The newest weights that arrived since the last call, if any.
-    pub fn newest_weights(&self) -> Option<Weights> {
+    /// The newest weights that arrived since the last call, if any, with their
+    /// publisher (a restarted learner is another one).
+    pub fn newest_weights(&self) -> Option<(Weights, String)> {
         let mut newest = None;
-        while let Ok(Some((w, _))) = self.weights.take() {
-            newest = Some(w);
+        while let Ok(Some((w, info))) = self.weights.take() {
+            newest = Some((w, format!("{:?}", info.publisher_gid())));
         }
         newest
     }
 
-    /// Waits up to `timeout` for weights (an actor's first, from a learner that may not be
-    /// up yet).
-    pub fn wait_for_weights(&self, timeout: Duration) -> Option<Weights> {
-        self.participant
-            .runtime
-            .block_on(async {
-                tokio::time::timeout(timeout, self.weights.async_take())
-                    .await
-                    .ok()
-                    .and_then(Result::ok)
-                    .map(|(w, _)| w)
-            })
-            .map(|w| self.newest_weights().unwrap_or(w))
+    /// Set once SIGINT or SIGTERM arrives: the actor finishes its step and exits.
+    pub fn stop_on_signal(&self) -> std::sync::Arc<std::sync::atomic::AtomicBool> {
+        let flag = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+        let set = flag.clone();
+        self.participant.runtime.spawn(async move {
+            ros::shutdown_signal().await;
+            set.store(true, std::sync::atomic::Ordering::Relaxed);
+        });
+        flag
     }
 
     /// Whether a learner reads our transitions.

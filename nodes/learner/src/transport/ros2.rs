@@ -76,6 +76,10 @@ pub struct Ros2Config {
     /// Robots driven at once (1: the unprefixed names; N: robot i's names under `/robot_i`,
     /// as `sim_stub --robots N` serves them), stepped together like in-process `envs`.
     pub robots: u32,
+    /// The first robot's index when this learner or actor drives only some of the robots
+    /// a simulator serves: robots `/robot_<first_robot>` … (unset: `/robot_0` …, or the
+    /// unprefixed names for one robot).
+    pub first_robot: Option<u32>,
 }
 
 impl Default for Ros2Config {
@@ -91,6 +95,7 @@ impl Default for Ros2Config {
             step_timeout: 1.0,
             wait_warn_every: 5.0,
             robots: 1,
+            first_robot: None,
         }
     }
 }
@@ -288,12 +293,11 @@ impl Ros2 {
         runtime.spawn(spinner.spin());
         let mut robots = vec![];
         for i in 0..config.robots.max(1) {
-            let names = if config.robots <= 1 {
-                names.clone()
-            } else {
-                names
-                    .under(&format!("/robot_{i}"))
-                    .map_err(create("robot prefix"))?
+            let names = match config.first_robot {
+                None if config.robots <= 1 => names.clone(),
+                first => names
+                    .under(&format!("/robot_{}", first.unwrap_or(0) + i))
+                    .map_err(create("robot prefix"))?,
             };
             robots.push(Endpoints::new(&mut node, &names, &config)?);
         }

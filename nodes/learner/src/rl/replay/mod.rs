@@ -67,6 +67,12 @@ impl Batch {
 /// What the agent needs from a replay memory.
 pub trait ReplayBuffer: Send {
     fn push(&mut self, transition: Transition);
+    /// Stores a transition whose |δ| is already known (an Ape-X actor computed it);
+    /// uniform replay ignores it.
+    fn push_prioritized(&mut self, transition: Transition, td_error: f32) {
+        let _ = td_error;
+        self.push(transition);
+    }
     fn len(&self) -> usize;
     fn is_empty(&self) -> bool {
         self.len() == 0

@@ -100,6 +100,11 @@ impl ReplayBuffer for Prioritized {
             .set(slot, self.max_priority.powf(self.config.alpha));
     }
 
+    fn push_prioritized(&mut self, transition: Transition, td_error: f32) {
+        let slot = self.storage.push(&transition);
+        self.update_priorities(&[slot], &[td_error]);
+    }
+
     fn len(&self) -> usize {
         self.storage.len()
     }

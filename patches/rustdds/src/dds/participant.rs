@@ -77,6 +77,7 @@ pub struct DomainParticipantBuilder {
                                        * and multicast setup */
 
   same_host_loopback: bool, // prefer loopback for same-host peers + localhost SPDP discovery peers
+  static_peers: Vec<IpAddr>, // hosts that get unicast SPDP announcements (no multicast needed)
 
   socket_receive_buffer_size: usize,
   socket_send_buffer_size: usize,
@@ -93,6 +94,7 @@ impl DomainParticipantBuilder {
       domain_id,
       only_networks: None,
       same_host_loopback: true,
+      static_peers: Vec::new(),
       socket_receive_buffer_size: Self::DEFAULT_SOCKET_RECEIVE_BUFFER_SIZE,
       socket_send_buffer_size: Self::DEFAULT_SOCKET_SEND_BUFFER_SIZE,
       #[cfg(feature = "security")]
@@ -126,6 +128,18 @@ impl DomainParticipantBuilder {
   /// `src/rtps/loopback_same_host_design.md`.
   pub fn same_host_loopback(mut self, enabled: bool) -> Self {
     self.same_host_loopback = enabled;
+    self
+  }
+
+  /// Hosts to announce this participant to by unicast SPDP, at the well-known
+  /// discovery ports of the first participant slots of the domain, besides the
+  /// usual multicast announcement: discovery across networks where multicast
+  /// does not reach (other subnets, VPNs, many clouds). What ROS 2's
+  /// `ROS_STATIC_PEERS` and Cyclone DDS's `Peers` configure. A peer learns our
+  /// unicast locators from the announcement, so the hosts need only list each
+  /// other.
+  pub fn static_peers(mut self, peers: impl IntoIterator<Item = impl Into<IpAddr>>) -> Self {
+    self.static_peers = peers.into_iter().map(Into::into).collect();
     self
   }
 
@@ -344,6 +358,7 @@ impl DomainParticipantBuilder {
       self.socket_send_buffer_size,
       self.only_networks,
       self.same_host_loopback,
+      self.static_peers,
       dp_waker,
       discovery_sample_sender,
     )?;
@@ -977,6 +992,7 @@ impl DomainParticipantDisc {
     socket_send_buffer_size: usize,
     only_networks: Option<Vec<IpAddr>>,
     same_host_loopback: bool,
+    static_peers: Vec<IpAddr>,
     dp_waker: LoopWaker,
     discovery_sample_sender: ReadySender<mio1::Token>,
   ) -> CreateResult<Self> {
@@ -994,6 +1010,7 @@ impl DomainParticipantDisc {
       socket_send_buffer_size,
       only_networks,
       same_host_loopback,
+      static_peers,
       dp_waker,
       discovery_sample_sender,
     )?;
@@ -1236,6 +1253,7 @@ impl DomainParticipantInner {
     socket_send_buffer_size: usize,
     only_networks: Option<Vec<IpAddr>>,
     same_host_loopback: bool,
+    static_peers: Vec<IpAddr>,
     dp_waker: LoopWaker,
     discovery_sample_sender: ReadySender<mio1::Token>,
   ) -> CreateResult<Self> {
@@ -1412,6 +1430,7 @@ impl DomainParticipantInner {
           only_networks_for_ev_loop,
           socket_send_buffer_size,
           same_host_loopback,
+          static_peers,
           reader_ready_rx,
           writer_ready_rx,
           dp_waker,

@@ -61,8 +61,7 @@ pub enum RosError {
 /// a host that does not resolve.
 pub fn context(domain: u16) -> Result<Context, RosError> {
     let error = |reason: String| RosError::Context { domain, reason };
-    let peers =
-        static_peers(std::env::var("ROS_STATIC_PEERS").ok().as_deref()).map_err(|e| error(e))?;
+    let peers = static_peers(std::env::var("ROS_STATIC_PEERS").ok().as_deref()).map_err(&error)?;
     #[cfg_attr(not(feature = "security"), allow(unused_mut))]
     let mut builder = rustdds::DomainParticipantBuilder::new(domain).static_peers(peers);
     #[cfg_attr(not(feature = "security"), allow(unused_variables))]

@@ -103,3 +103,15 @@ def test_running_actors_find_a_learner_restarted_with_resume(tmp_path):
     # Both actors switched to the new learner's weights.
     for a in nodes[1:3]:
         assert "weights from another learner" in a.output(), a.output()[-2000:]
+
+
+def test_a_learner_without_actors_waits_and_logs_no_error(tmp_path):
+    domain = random_domain()
+    train = learner(domain, tmp_path, tmp_path / "run")
+    try:
+        # Its status line comes every 10 s: it waits for actors and says how many it has.
+        assert train.wait_for_output("actors=0", 20), train.output()[-2000:]
+        assert train.proc.poll() is None, "it waits for actors rather than exiting"
+    finally:
+        train.stop()
+    assert "ERROR" not in train.output(), train.output()[-2000:]

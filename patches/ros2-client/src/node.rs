@@ -943,10 +943,9 @@ impl Node {
       .unwrap()
       .get(&subscription_guid)
       .map(BTreeSet::len)
-      .unwrap_or_else(|| {
-        error!("get_publisher_count: Subscriber {subscription_guid:?} not known to node.");
-        0
-      })
+      // No entry yet: nothing matched so far (entries appear with the first
+      // match), which is a count of 0, not an error.
+      .unwrap_or(0)
   }
 
   pub(crate) fn get_subscription_count(&self, publisher_guid: GUID) -> usize {
@@ -956,10 +955,9 @@ impl Node {
       .unwrap()
       .get(&publisher_guid)
       .map(BTreeSet::len)
-      .unwrap_or_else(|| {
-        error!("get_subscription_count: Publisher {publisher_guid:?} not known to node.");
-        0
-      })
+      // No entry yet: nothing matched so far (entries appear with the first
+      // match), which is a count of 0, not an error.
+      .unwrap_or(0)
   }
 
   /// Number of publishers currently discovered on `topic` (a fully-qualified

@@ -1,0 +1,43 @@
+"""The Ape-X messages as a ROS 2 user sees them: rclpy, with pernav_msgs built by colcon,
+reads the learner's Weights (transient local) and an actor's TransitionBatch, and the
+graph names both topics with their types. Real ROS 2 (rclpy on rmw_fastrtps_cpp)."""
+
+from pernav_msgs.msg import TransitionBatch, Weights
+
+from conftest import ROOT
+from rclpy_peer import LATCHED, RELIABLE, nodes, random_domain, ros  # noqa: F401
+
+CORRIDOR = ROOT / "params/learner_corridor.yaml"
+
+
+def test_rclpy_reads_the_weights_and_the_transitions(nodes, ros, tmp_path):
+    domain = random_domain()
+    nodes("sim_stub", "--world", "corridor", "--mode", "lockstep", "--robots", "2", "--ros-args", "-p",
+          "control_period:=0.25", domain=domain)
+    learner = nodes("learner", "train", "--params", CORRIDOR, "--transport", "actors", "--output", tmp_path / "run",
+                    domain=domain)
+    actor = nodes("learner", "actor", "--params", CORRIDOR, "--robots", "2", domain=domain)
+    r = ros(domain)
+    weights = r.collect(Weights, "/pernav/weights", LATCHED)
+    batches = r.collect(TransitionBatch, "/pernav/transitions", RELIABLE)
+    assert r.spin_until(lambda: weights and batches, 30.0), learner.output()[-2000:] + actor.output()[-2000:]
+    w = weights[-1]
+    assert w.version >= 1 and len(w.names) == len(w.ranks) > 0
+    assert sum(w.ranks) == len(w.shapes)
+    sizes, at = [], 0
+    for rank in w.ranks:
+        n = 1
+        for d in w.shapes[at:at + rank]:
+            n *= d
+        sizes.append(n)
+        at += rank
+    assert sum(sizes) == len(w.values), "every parameter's values are there"
+    b = batches[-1]
+    n = len(b.actions)
+    assert n >= 1 and b.actor == "actor_0"
+    assert len(b.observations) == len(b.next_observations) == n * b.observation_dim
+    assert len(b.rewards) == len(b.priorities) == len(b.terminals) == len(b.steps) == n
+    assert all(p >= 0 for p in b.priorities)
+    topics = r.topics()
+    assert topics.get("/pernav/weights") == ["pernav_msgs/msg/Weights"], topics
+    assert topics.get("/pernav/transitions") == ["pernav_msgs/msg/TransitionBatch"], topics

@@ -79,6 +79,7 @@ pub struct Weights {
     pub header: Header,
     pub version: u32,
     pub updates: u64,
+    pub backlog: u64,
     pub names: Vec<String>,
     pub ranks: Vec<u8>,
     pub shapes: Vec<i64>,

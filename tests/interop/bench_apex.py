@@ -21,7 +21,7 @@ sys.path.insert(0, str(HERE.parent))
 from conftest import Node, binary, random_domain  # noqa: E402
 
 DONE = re.compile(r"training done seconds=([\d.]+) env_steps=(\d+) updates=(\d+)")
-AGE = re.compile(r"stale_p50=(\d+) stale_max=(\d+)")
+AGE = re.compile(r"learner done.*stale_p50=(\d+) stale_p99=\d+ stale_max=(\d+)")
 COMMON = ["--world", "paper", "--ros-args", "-p", "threads:=1", "-p", "eval_every:=100", "-p", "eval_trials:=50"]
 
 

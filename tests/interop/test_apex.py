@@ -96,10 +96,10 @@ def test_running_actors_find_a_learner_restarted_with_resume(tmp_path):
             n.stop()
     log = second.output()
     assert "resumed" in log and "training done" in log, log[-3000:]
-    # The running actors fed the new learner: it reached its budget with their steps.
-    assert re.search(r"actors=2", log), log[-3000:]
+    # The running actors fed the new learner: from where it resumed to its budget.
+    resumed_at = int(re.search(r"resumed episode=\d+ env_steps=(\d+)", log).group(1))
     steps = int(re.search(r"training done seconds=[\d.]+ env_steps=(\d+)", log).group(1))
-    assert steps >= 12000
+    assert resumed_at < 12000 <= steps, log[-3000:]
     # Both actors switched to the new learner's weights.
     for a in nodes[1:3]:
         assert "weights from another learner" in a.output(), a.output()[-2000:]

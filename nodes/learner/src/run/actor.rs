@@ -30,6 +30,8 @@ pub struct ActorStats {
     /// Weights versions loaded.
     pub weights_loaded: u64,
     pub weights_version: u32,
+    /// Time spent waiting for the learner to catch up (flow control).
+    pub paused: std::time::Duration,
 }
 
 /// Why an actor stopped.
@@ -127,8 +129,26 @@ pub fn run_actor<T: Transport>(
     let mut warned_no_learner = false;
     // The publisher of the weights in use.
     let mut learner: Option<String> = None;
+    let mut backlog = 0u64;
+    let max_backlog = config.apex.max_backlog;
     while !stop.load(Ordering::Relaxed) && (max_steps == 0 || stats.env_steps < max_steps) {
-        if let Some((w, publisher)) = link.newest_weights() {
+        // Flow control: while the learner owes too many gradient steps, wait for weights
+        // that say it caught up (at most 2 s: it may be gone, and the next one will want data).
+        let paused = std::time::Instant::now();
+        let mut newest = link.newest_weights();
+        while max_backlog > 0
+            && newest.as_ref().map_or(backlog, |(w, _)| w.backlog) > max_backlog
+            && paused.elapsed() < std::time::Duration::from_secs(2)
+            && !stop.load(Ordering::Relaxed)
+        {
+            std::thread::sleep(std::time::Duration::from_millis(5));
+            if let Some(w) = link.newest_weights() {
+                newest = Some(w);
+            }
+        }
+        stats.paused += paused.elapsed();
+        if let Some((w, publisher)) = newest {
+            backlog = w.backlog;
             match apex::weights_parameters(&w)
                 .map_err(|e| e.to_string())
                 .and_then(|p| agent.load_parameters(&p))
@@ -243,6 +263,7 @@ pub fn run_actor<T: Transport>(
         episodes = stats.episodes,
         batches = stats.batches,
         weights_version = stats.weights_version,
+        paused_s = stats.paused.as_secs_f64(),
         "actor done"
     );
     Ok(stats)

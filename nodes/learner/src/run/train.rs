@@ -455,15 +455,17 @@ impl Trainer {
         // Versions go on from a resumed run's updates, so actors see them increase.
         let mut version = (self.agent.updates / every) as u32 + 1;
         let mut published = self.agent.updates;
-        let publish = |agent: &Agent, version: u32| {
+        let publish = |agent: &Agent, version: u32, owed: f64| {
             let mut w = apex::weights_message(agent.parameters(), version, agent.updates);
             w.header.stamp = apex::wall_now();
+            w.backlog = owed.max(0.0) as u64;
             if let Err(e) = link.publish_weights(w) {
                 tracing::warn!("{e}");
             }
         };
-        publish(&self.agent, version);
+        publish(&self.agent, version, self.update_credit);
         let mut ages = hdrhistogram::Histogram::<u64>::new(3).expect("valid histogram");
+        let mut all_ages = ages.clone();
         let mut last_report = std::time::Instant::now();
         let was_finished = self.finished();
         // Until the budget is in and every gradient step it buys is taken; at most
@@ -500,7 +502,9 @@ impl Trainer {
                     self.env_steps - before.max(self.config.learning_starts).min(self.env_steps);
                 self.update_credit += self.config.replay_ratio * counted as f64;
                 // Stale weights are still used (Ape-X); their age is logged.
-                ages.saturating_record(u64::from(version.saturating_sub(b.weights_version)));
+                let age = u64::from(version.saturating_sub(b.weights_version));
+                ages.saturating_record(age);
+                all_ages.saturating_record(age);
                 let epsilon = b
                     .actor
                     .strip_prefix("actor_")
@@ -541,7 +545,7 @@ impl Trainer {
             if self.agent.updates >= published + every {
                 version += 1;
                 published = self.agent.updates;
-                publish(&self.agent, version);
+                publish(&self.agent, version, self.update_credit);
             }
             if last_report.elapsed() > std::time::Duration::from_secs(10) {
                 last_report = std::time::Instant::now();
@@ -563,7 +567,16 @@ impl Trainer {
             }
             checkpoint::save(&dir.join("checkpoint"), &self.checkpoint()?)?;
         }
-        publish(&self.agent, version + 1);
+        publish(&self.agent, version + 1, 0.0);
+        tracing::info!(
+            env_steps = self.env_steps,
+            updates = self.agent.updates,
+            weights_version = version + 1,
+            stale_p50 = all_ages.value_at_quantile(0.5),
+            stale_p99 = all_ages.value_at_quantile(0.99),
+            stale_max = all_ages.max(),
+            "learner done: transitions' weights age in versions over the run"
+        );
         self.drops.flush();
         Ok(())
     }

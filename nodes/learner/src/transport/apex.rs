@@ -29,6 +29,10 @@ pub struct ApexConfig {
     pub batch: u32,
     /// Gradient steps between two Weights publications.
     pub weights_every: u64,
+    /// Actors pause while the learner owes more gradient steps than this for the data it
+    /// has (0: never): on a shared machine they would otherwise take its CPU and fill the
+    /// buffer with data of old policies. At least twice `weights_every`.
+    pub max_backlog: u64,
     /// Actors in the run (for ε_i = base^(1 + alpha · i / (N − 1))).
     pub actors: u32,
     pub epsilon_base: f64,
@@ -42,6 +46,7 @@ impl Default for ApexConfig {
             weights_topic: "pernav/weights".into(),
             batch: 64,
             weights_every: 100,
+            max_backlog: 400,
             actors: 1,
             // The Ape-X paper's values.
             epsilon_base: 0.4,

@@ -651,6 +651,10 @@ mod tests {
         c.apex.batch = 64;
         c.apex.weights_topic = "2bad//name".into();
         assert!(c.validate().unwrap_err().contains("apex.weights_topic"));
+        c.apex.weights_topic = "pernav/weights".into();
+        c.apex.max_backlog = c.apex.weights_every;
+        assert!(c.validate().unwrap_err().contains("apex.max_backlog"));
+        c.apex.max_backlog = 0;
         c.validate().unwrap();
     }
 }

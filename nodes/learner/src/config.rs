@@ -397,6 +397,13 @@ impl TrainConfig {
             "apex.weights_every",
             "must be at least 1",
         )?;
+        // Below twice the publication interval an actor could wait for a backlog figure
+        // the learner never publishes (it publishes every `weights_every` updates).
+        check(
+            a.max_backlog == 0 || a.max_backlog >= 2 * a.weights_every,
+            "apex.max_backlog",
+            "must be 0 (never pause) or at least twice apex.weights_every",
+        )?;
         check(
             (1..=1024).contains(&a.actors),
             "apex.actors",

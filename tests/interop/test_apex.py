@@ -48,13 +48,16 @@ def test_actors_feed_a_learner_that_learns_through_a_late_actor_and_a_dead_one(t
         nodes.append(first)
         train = learner(domain, tmp_path, out)
         nodes.append(train)
-        assert wait_until(lambda: len(rows(out / "metrics.csv")) > 60, 120), train.output()[-3000:]
+        # Past 100 gradient steps the learner has published a second version of its weights
+        # (metrics.csv's 10th column is the updates so far).
+        assert wait_until(lambda: len(rows(out / "metrics.csv")) > 1
+                          and int(rows(out / "metrics.csv")[-1].split(",")[9]) >= 150, 120), train.output()[-3000:]
         # A late actor gets the current weights at once (transient local), not version 1.
         late = actor(domain, tmp_path, 1, 2)
         nodes.append(late)
         assert late.wait_for_output("first weights from the learner", 20), late.output()[-2000:]
         version = int(re.search(r"first weights from the learner actor=actor_1 version=(\d+)", late.output()).group(1))
-        assert version > 1, late.output()[-2000:]
+        assert version > 1, late.output()[-2000:] + train.output()[-3000:]
         # The first actor dies; the late one carries the run to its end.
         time.sleep(2)
         first.stop(signal.SIGKILL)

@@ -26,9 +26,19 @@ SAMPLES_PER_TYPE = 40
 
 
 class Yaml12Loader(yaml.SafeLoader):
-    """PyYAML speaks YAML 1.1, where `1e26` (no dot) is a string; serde_yaml_ng writes YAML 1.2."""
+    """PyYAML speaks YAML 1.1, where `1e26` (no dot) is a string and `4_`, `1:20`, `yes` and
+    `off` are numbers or booleans; serde_yaml_ng writes YAML 1.2 and leaves those unquoted."""
 
 
+# YAML 1.1's int, float and bool resolvers out, the 1.2 core schema's in.
+Yaml12Loader.yaml_implicit_resolvers = {
+    first: [(tag, rx) for tag, rx in resolvers
+            if tag not in ("tag:yaml.org,2002:int", "tag:yaml.org,2002:float", "tag:yaml.org,2002:bool")]
+    for first, resolvers in yaml.SafeLoader.yaml_implicit_resolvers.items()
+}
+Yaml12Loader.add_implicit_resolver(
+    "tag:yaml.org,2002:bool", re.compile(r"^(true|True|TRUE|false|False|FALSE)$"), list("tTfF"))
+Yaml12Loader.add_implicit_resolver("tag:yaml.org,2002:int", re.compile(r"^[-+]?[0-9]+$"), list("-+0123456789"))
 Yaml12Loader.add_implicit_resolver(
     "tag:yaml.org,2002:float",
     re.compile(r"^[-+]?(\.[0-9]+|[0-9]+(\.[0-9]*)?)([eE][-+]?[0-9]+)?$|^[-+]?\.(inf|Inf|INF)$|^\.(nan|NaN|NAN)$"),
@@ -66,6 +76,9 @@ def make_typestore(store):
     types = {}
     types.update(get_types_from_msg(request, "pernav_msgs/msg/ResetEpisode_Request"))
     types.update(get_types_from_msg(response, "pernav_msgs/msg/ResetEpisode_Response"))
+    for name in ("TransitionBatch", "Weights"):
+        text = (ROOT / "msgs" / "msg" / f"{name}.msg").read_text()
+        types.update(get_types_from_msg(text, f"pernav_msgs/msg/{name}"))
     # What rosidl generates for an empty .srv half, and what rosbags has for std_msgs/Empty.
     empty = "uint8 structure_needs_at_least_one_member"
     types.update(get_types_from_msg(empty, "std_srvs/msg/Empty_Request"))

@@ -131,11 +131,17 @@ pub fn run_actor<T: Transport>(
     let mut learner: Option<String> = None;
     let mut backlog = 0u64;
     let max_backlog = config.apex.max_backlog;
+    // A learner already running: start from its current weights, not from the older ones
+    // its history may send first. None: act with our own until some arrive.
+    let mut first = link.current_weights(
+        std::time::Duration::from_secs(2),
+        std::time::Duration::from_millis(300),
+    );
     while !stop.load(Ordering::Relaxed) && (max_steps == 0 || stats.env_steps < max_steps) {
         // Flow control: while the learner owes too many gradient steps, wait for weights
         // that say it caught up (at most 2 s: it may be gone, and the next one will want data).
         let paused = std::time::Instant::now();
-        let mut newest = link.newest_weights();
+        let mut newest = first.take().or_else(|| link.newest_weights());
         while max_backlog > 0
             && newest.as_ref().map_or(backlog, |(w, _)| w.backlog) > max_backlog
             && paused.elapsed() < std::time::Duration::from_secs(2)

@@ -163,6 +163,32 @@ impl ActorLink {
         newest
     }
 
+    /// The learner's current weights for a starting actor: waits up to `timeout` for the
+    /// first, then `settle` more for the rest of what the learner's history sends a late
+    /// joiner (samples not yet acknowledged by every reader come too, oldest first), and
+    /// returns the newest.
+    pub fn current_weights(
+        &self,
+        timeout: Duration,
+        settle: Duration,
+    ) -> Option<(Weights, String)> {
+        let deadline = std::time::Instant::now() + timeout;
+        let mut newest = None;
+        while newest.is_none() && std::time::Instant::now() < deadline {
+            newest = self.newest_weights();
+            std::thread::sleep(Duration::from_millis(10));
+        }
+        newest.as_ref()?;
+        let until = std::time::Instant::now() + settle;
+        while std::time::Instant::now() < until {
+            if let Some(w) = self.newest_weights() {
+                newest = Some(w);
+            }
+            std::thread::sleep(Duration::from_millis(10));
+        }
+        newest
+    }
+
     /// Set once SIGINT or SIGTERM arrives: the actor finishes its step and exits.
     pub fn stop_on_signal(&self) -> std::sync::Arc<std::sync::atomic::AtomicBool> {
         let flag = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));

@@ -14,7 +14,11 @@ def test_rclpy_reads_the_weights_and_the_transitions(nodes, ros, tmp_path):
     domain = random_domain()
     nodes("sim_stub", "--world", "corridor", "--mode", "lockstep", "--robots", "2", "--ros-args", "-p",
           "control_period:=0.25", domain=domain)
+    # A budget the test outlives, and weights that stay the same for a while: a 1.1 MB
+    # sample replaced every 100 updates (a quarter second) can be gone before a Fast DDS
+    # reader has all its fragments.
     learner = nodes("learner", "train", "--params", CORRIDOR, "--transport", "actors", "--output", tmp_path / "run",
+                    "--ros-args", "-p", "steps:=10000000", "-p", "apex.weights_every:=2000", "-p", "apex.max_backlog:=0",
                     domain=domain)
     actor = nodes("learner", "actor", "--params", CORRIDOR, "--robots", "2", domain=domain)
     r = ros(domain)

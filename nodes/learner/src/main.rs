@@ -13,7 +13,7 @@ use learner::{
     transport::Transport,
     transport::ros2::Ros2,
 };
-use pernav_node::{CommonArgs, NodeSetup, split_args};
+use pernav_node::{CommonArgs, NodeSetup, Parameters, split_args};
 
 /// mimalloc rather than glibc's malloc: over DDS, glibc's heap swung between 270 and
 /// 660 MB resident with a live heap of about 110 MB (README, "Soak"), where mimalloc
@@ -79,14 +79,17 @@ struct ActorArgs {
     max_steps: u64,
 }
 
+/// A CLI flag, when given, overrides the parameter of that name (flags beat files and `-p`).
+fn set_if_given(params: &mut Parameters, name: &str, value: Option<String>) -> Result<()> {
+    if let Some(v) = value {
+        params.set_override(name, &v)?;
+    }
+    Ok(())
+}
+
 fn actor(setup: &NodeSetup, args: ActorArgs) -> Result<()> {
     let mut params = setup.params.clone();
-    let mut set = |name: &str, value: Option<String>| -> Result<()> {
-        if let Some(v) = value {
-            params.set_override(name, &v)?;
-        }
-        Ok(())
-    };
+    let mut set = |name: &str, value: Option<String>| set_if_given(&mut params, name, value);
     set(
         "world",
         args.world
@@ -416,12 +419,7 @@ fn train(setup: &NodeSetup, args: TrainArgs) -> Result<()> {
         t
     } else {
         let mut params = setup.params.clone();
-        let mut set = |name: &str, value: Option<String>| -> Result<()> {
-            if let Some(v) = value {
-                params.set_override(name, &v)?;
-            }
-            Ok(())
-        };
+        let mut set = |name: &str, value: Option<String>| set_if_given(&mut params, name, value);
         let yaml = |v: &dyn erased::Yaml| v.yaml();
         set("transport", args.transport.map(|v| yaml(&v)))?;
         set(

@@ -253,12 +253,12 @@ pub fn run_actor<T: Transport>(
                 batch.episode_steps.push(steps);
                 batch.episode_outcomes.push(outcome);
             }
-            if !link.learner_present() && !warned_no_learner {
+            // Warn once each time the learner goes missing.
+            let present = link.learner_present();
+            if !present && !warned_no_learner {
                 tracing::warn!(actor = %name, "no learner reads the transitions yet; sending anyway");
-                warned_no_learner = true;
-            } else if link.learner_present() {
-                warned_no_learner = false;
             }
+            warned_no_learner = !present;
             link.publish(batch)?;
             stats.batches += 1;
         }

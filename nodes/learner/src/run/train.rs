@@ -98,6 +98,23 @@ pub enum TrainError {
     Metrics { path: PathBuf, reason: String },
 }
 
+/// `metrics.csv` open for appending: one row per finished episode, flushed at once.
+struct MetricsLog {
+    writer: csv::Writer<std::fs::File>,
+    path: PathBuf,
+}
+
+impl MetricsLog {
+    fn write(&mut self, m: &EpisodeMetrics) -> Result<(), TrainError> {
+        let err = |e: &dyn std::fmt::Display| TrainError::Metrics {
+            path: self.path.clone(),
+            reason: e.to_string(),
+        };
+        self.writer.serialize(m).map_err(|e| err(&e))?;
+        self.writer.flush().map_err(|e| err(&e))
+    }
+}
+
 /// The learning state the loop owns; all of it goes into a checkpoint.
 pub struct Trainer {
     pub config: TrainConfig,
@@ -276,11 +293,7 @@ impl Trainer {
         stop: u32,
         mut on_episode: impl FnMut(&EpisodeMetrics),
     ) -> Result<(), TrainError> {
-        let (mut writer, path) = self.open_metrics(dir)?;
-        let metrics_err = |e: &dyn std::fmt::Display| TrainError::Metrics {
-            path: path.clone(),
-            reason: e.to_string(),
-        };
+        let mut metrics = self.open_metrics(dir)?;
 
         let judge = StepJudge {
             config: self.config.reward.clone(),
@@ -390,8 +403,7 @@ impl Trainer {
             self.learn()?;
             for (index, epsilon, result) in ended {
                 let m = self.metrics(index, epsilon, &result);
-                writer.serialize(&m).map_err(|e| metrics_err(&e))?;
-                writer.flush().map_err(|e| metrics_err(&e))?;
+                metrics.write(&m)?;
                 on_episode(&m);
                 self.episode += 1;
                 let every = self.config.eval_every;
@@ -445,11 +457,7 @@ impl Trainer {
         dir: &Path,
         mut on_episode: impl FnMut(&EpisodeMetrics),
     ) -> Result<(), TrainError> {
-        let (mut writer, path) = self.open_metrics(dir)?;
-        let metrics_err = |e: &dyn std::fmt::Display| TrainError::Metrics {
-            path: path.clone(),
-            reason: e.to_string(),
-        };
+        let mut metrics = self.open_metrics(dir)?;
         let (obs_dim, n_actions) = (self.config.observation.dim(), self.config.actions.len());
         let every = self.config.apex.weights_every.max(1);
         // Versions go on from a resumed run's updates, so actors see them increase.
@@ -527,8 +535,7 @@ impl Trainer {
                         ..EpisodeResult::default()
                     };
                     let m = self.metrics(self.episode, epsilon, &result);
-                    writer.serialize(&m).map_err(|e| metrics_err(&e))?;
-                    writer.flush().map_err(|e| metrics_err(&e))?;
+                    metrics.write(&m)?;
                     on_episode(&m);
                     self.episode += 1;
                     let every = self.config.eval_every;
@@ -582,10 +589,7 @@ impl Trainer {
     }
 
     /// `dir/metrics.csv`, continued after a resume (rows past the checkpoint dropped).
-    fn open_metrics(
-        &self,
-        dir: &Path,
-    ) -> Result<(csv::Writer<std::fs::File>, PathBuf), TrainError> {
+    fn open_metrics(&self, dir: &Path) -> Result<MetricsLog, TrainError> {
         std::fs::create_dir_all(dir).map_err(|e| TrainError::Metrics {
             path: dir.into(),
             reason: e.to_string(),
@@ -609,7 +613,7 @@ impl Trainer {
         let writer = csv::WriterBuilder::new()
             .has_headers(fresh)
             .from_writer(file);
-        Ok((writer, path))
+        Ok(MetricsLog { writer, path })
     }
 
     /// Starts episode `index` in one environment, retrying while the simulator restarts

@@ -17,6 +17,7 @@ use ros2_client::{
 };
 use serde::{Deserialize, Serialize};
 
+use super::ros2::{Participant, create};
 use crate::{agent::Parameter, replay::Transition, transport::TransportError};
 
 /// Names and rates of the Ape-X topics (`apex.*` parameters).
@@ -86,36 +87,6 @@ const TRANSITIONS: QosProfile = QosProfile::publisher_default()
     .history(History::KeepLast {
         depth: TRANSITION_DEPTH,
     });
-
-fn create<E: std::fmt::Debug>(what: &str) -> impl Fn(E) -> TransportError + '_ {
-    move |e| TransportError::Reset(format!("creating {what}: {e:?}"))
-}
-
-/// A participant of its own (drop order: entities before the node, the node before the
-/// runtime, the runtime before the context).
-struct Participant {
-    node: ros2_client::Node,
-    runtime: tokio::runtime::Runtime,
-    _context: ros2_client::Context,
-}
-
-impl Participant {
-    fn new(domain: u16, names: &NameResolver) -> Result<Self, TransportError> {
-        let runtime = tokio::runtime::Builder::new_multi_thread()
-            .worker_threads(1)
-            .enable_all()
-            .build()
-            .map_err(create("runtime"))?;
-        let context = ros::context(domain).map_err(create("context"))?;
-        let mut node = ros::node(&context, names).map_err(create("node"))?;
-        runtime.spawn(node.spinner().map_err(create("spinner"))?.spin());
-        Ok(Self {
-            node,
-            runtime,
-            _context: context,
-        })
-    }
-}
 
 /// The actor's end: transitions out, weights in.
 pub struct ActorLink {

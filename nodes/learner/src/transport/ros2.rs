@@ -173,26 +173,41 @@ impl Endpoints {
     }
 }
 
-/// The participant every robot of one learner shares.
-struct Shared {
+/// A DDS participant with its node and the runtime that spins it: shared by every robot
+/// one learner drives, and owned by each Ape-X link.
+pub(super) struct Participant {
     // Drop order (fields drop top to bottom): the node (which tells its spinner to stop),
     // the runtime (ending the spinner and its readers), then the context.
-    node: ros2_client::Node,
-    runtime: tokio::runtime::Runtime,
+    pub(super) node: ros2_client::Node,
+    pub(super) runtime: tokio::runtime::Runtime,
     _context: ros2_client::Context,
+}
+
+impl Participant {
+    pub(super) fn new(domain: u16, names: &NameResolver) -> Result<Self, TransportError> {
+        // One worker keeps ros2-client's spinner (graph, discovery info) running while the
+        // learner computes between calls.
+        let runtime = tokio::runtime::Builder::new_multi_thread()
+            .worker_threads(1)
+            .enable_all()
+            .build()
+            .map_err(create("runtime"))?;
+        let context = ros::context(domain).map_err(create("context"))?;
+        let mut node = ros::node(&context, names).map_err(create("node"))?;
+        runtime.spawn(node.spinner().map_err(create("spinner"))?.spin());
+        Ok(Self {
+            node,
+            runtime,
+            _context: context,
+        })
+    }
 }
 
 /// One robot over ROS 2.
 pub struct Ros2 {
-    // Drop order: this robot's entities, then (with the last robot) the shared node.
-    cmd: Publisher<Twist>,
-    scans: Subscription<LaserScan>,
-    odoms: Subscription<Odometry>,
-    goals: Subscription<PoseStamped>,
-    reset: Resetter,
-    /// The reset service's resolved name (for messages).
-    reset_service: String,
-    shared: std::rc::Rc<Shared>,
+    // Drop order: this robot's entities, then (with the last robot) the shared participant.
+    io: Endpoints,
+    shared: std::rc::Rc<Participant>,
     config: Ros2Config,
     /// The command sent and not yet answered, with when it went (lockstep re-sends it).
     pending: Option<(Twist, Instant)>,
@@ -228,7 +243,7 @@ impl Drop for Ros2 {
         // Never leave a robot driving on the last command. (In lockstep a command is a
         // step request, and the simulator holds still between them anyway.)
         if self.config.mode == StepMode::Realtime {
-            let _ = self.cmd.publish(Twist::default());
+            let _ = self.io.cmd.publish(Twist::default());
         }
         self.guard.get_mut().drops.flush();
         let h = &self.latencies;
@@ -240,7 +255,7 @@ impl Drop for Ros2 {
     }
 }
 
-fn create<E: std::fmt::Debug>(what: &str) -> impl Fn(E) -> TransportError + '_ {
+pub(super) fn create<E: std::fmt::Debug>(what: &str) -> impl Fn(E) -> TransportError + '_ {
     move |e| TransportError::Reset(format!("creating {what}: {e:?}"))
 }
 
@@ -280,17 +295,7 @@ impl Ros2 {
         control_period: f64,
         min_beams: usize,
     ) -> Result<Vec<Self>, TransportError> {
-        // One worker keeps ros2-client's spinner (graph, discovery info) running while the
-        // learner computes between calls.
-        let runtime = tokio::runtime::Builder::new_multi_thread()
-            .worker_threads(1)
-            .enable_all()
-            .build()
-            .map_err(create("runtime"))?;
-        let context = ros::context(domain).map_err(create("context"))?;
-        let mut node = ros::node(&context, names).map_err(create("node"))?;
-        let spinner = node.spinner().map_err(create("spinner"))?;
-        runtime.spawn(spinner.spin());
+        let mut participant = Participant::new(domain, names)?;
         let mut robots = vec![];
         for i in 0..config.robots.max(1) {
             let names = match config.first_robot {
@@ -299,22 +304,13 @@ impl Ros2 {
                     .under(&format!("/robot_{}", first.unwrap_or(0) + i))
                     .map_err(create("robot prefix"))?,
             };
-            robots.push(Endpoints::new(&mut node, &names, &config)?);
+            robots.push(Endpoints::new(&mut participant.node, &names, &config)?);
         }
-        let shared = std::rc::Rc::new(Shared {
-            node,
-            runtime,
-            _context: context,
-        });
+        let shared = std::rc::Rc::new(participant);
         Ok(robots
             .into_iter()
-            .map(|e| Self {
-                cmd: e.cmd,
-                scans: e.scans,
-                odoms: e.odoms,
-                goals: e.goals,
-                reset: e.reset,
-                reset_service: e.reset_service,
+            .map(|io| Self {
+                io,
                 shared: shared.clone(),
                 config: config.clone(),
                 pending: None,
@@ -344,14 +340,14 @@ impl Ros2 {
         let mut odom: Option<Odometry> = None;
         let mut scan: Option<LaserScan> = None;
         loop {
-            while let Ok(Some((o, _))) = self.odoms.take() {
+            while let Ok(Some((o, _))) = self.io.odoms.take() {
                 if let Some(o) = self.guard.borrow_mut().odom(o)
                     && fresh(&o)
                 {
                     odom = Some(o);
                 }
             }
-            while let Ok(Some((s, _))) = self.scans.take() {
+            while let Ok(Some((s, _))) = self.io.scans.take() {
                 if let Some(s) = self.guard.borrow_mut().scan(s) {
                     scan = Some(s);
                 }
@@ -388,8 +384,8 @@ impl Ros2 {
             .block_on(async {
                 tokio::time::timeout(left.min(Duration::from_millis(20)), async {
                     tokio::select! {
-                        s = self.scans.async_take() => s.ok().map(|(s, _)| (Some(s), None)),
-                        o = self.odoms.async_take() => o.ok().map(|(o, _)| (None, Some(o))),
+                        s = self.io.scans.async_take() => s.ok().map(|(s, _)| (Some(s), None)),
+                        o = self.io.odoms.async_take() => o.ok().map(|(o, _)| (None, Some(o))),
                     }
                 })
                 .await
@@ -405,7 +401,7 @@ impl Ros2 {
         loop {
             let reply = self.shared.runtime.block_on(async {
                 tokio::time::timeout(warn_every, async {
-                    match &self.reset {
+                    match &self.io.reset {
                         Resetter::Episode(client) => {
                             client.wait_for_service(&self.shared.node).await;
                             let request = ResetEpisodeRequest {
@@ -436,7 +432,7 @@ impl Ros2 {
                     if ![p.x, p.y, g.x, g.y].iter().all(|v| v.is_finite()) {
                         return Err(TransportError::Reset(format!(
                             "{} answered a non-finite start or goal",
-                            self.reset_service
+                            self.io.reset_service
                         )));
                     }
                     return Ok(Some((response.start.position, response.goal)));
@@ -444,7 +440,7 @@ impl Ros2 {
                 Ok(Ok(None)) => return Ok(None),
                 Ok(Err(e)) => tracing::warn!("reset call failed ({e:?}); retrying"),
                 Err(_) => {
-                    tracing::warn!(service = %self.reset_service, "simulator not answering; waiting")
+                    tracing::warn!(service = %self.io.reset_service, "simulator not answering; waiting")
                 }
             }
         }
@@ -454,7 +450,7 @@ impl Ros2 {
     /// kept as `latest_goal`.
     fn take_goals(&mut self) -> Vec<PoseStamped> {
         let mut goals = vec![];
-        while let Ok(Some((g, _))) = self.goals.take() {
+        while let Ok(Some((g, _))) = self.io.goals.take() {
             let p = g.pose.position;
             if p.x.is_finite() && p.y.is_finite() {
                 self.latest_goal = Some(p);
@@ -520,7 +516,7 @@ impl Ros2 {
         let period = (self.control_period * 1e9) as i64;
         for attempt in 0.. {
             if attempt > 0
-                && let Err(e) = self.cmd.publish(command)
+                && let Err(e) = self.io.cmd.publish(command)
             {
                 tracing::warn!("publishing cmd_vel: {e:?}");
             }
@@ -549,7 +545,7 @@ impl Ros2 {
             if attempt % 5 == 0 {
                 tracing::warn!(
                     attempt,
-                    service = %self.reset_service,
+                    service = %self.io.reset_service,
                     "no observation within {:.1} s of a command; re-sending",
                     timeout.as_secs_f64()
                 );
@@ -573,7 +569,7 @@ impl Ros2 {
         let keep =
             |held: Option<i64>, new: i64, last: i64| held.is_none_or(|h| new >= h || h <= last);
         let jumped = |new: i64, last: i64| last != i64::MIN && new > last.saturating_add(JUMP);
-        while let Ok(Some((s, _))) = self.scans.take() {
+        while let Ok(Some((s, _))) = self.io.scans.take() {
             let Some(s) = guard.scan(s) else { continue };
             let t = nanos(s.header.stamp);
             if jumped(t, last_scan) {
@@ -586,7 +582,7 @@ impl Ros2 {
                 self.newest_scan = Some(s);
             }
         }
-        while let Ok(Some((o, _))) = self.odoms.take() {
+        while let Ok(Some((o, _))) = self.io.odoms.take() {
             let Some(o) = guard.odom(o) else { continue };
             let t = nanos(o.header.stamp);
             if jumped(t, last_odom) {
@@ -604,7 +600,7 @@ impl Ros2 {
     /// Realtime: the command holds from now until the next tick of the control rate.
     fn send_realtime(&mut self, command: &Twist) {
         let period = Duration::from_secs_f64(self.control_period);
-        if let Err(e) = self.cmd.publish(*command) {
+        if let Err(e) = self.io.cmd.publish(*command) {
             tracing::warn!("publishing cmd_vel: {e:?}");
         }
         let sent = Instant::now();
@@ -669,7 +665,7 @@ impl Ros2 {
             }
             if !stopped && waiting.elapsed() > timeout {
                 // Blind: stop the robot rather than let the last command run on.
-                let _ = self.cmd.publish(Twist::default());
+                let _ = self.io.cmd.publish(Twist::default());
                 stopped = true;
                 warned = Instant::now();
                 let at = |t: Option<Time>| t.map_or(f64::NAN, |t| nanos(t) as f64 * 1e-9);
@@ -713,7 +709,7 @@ impl Transport for Ros2 {
     fn reset(&mut self, episode_seed: u64) -> Result<(Sensed, Point), TransportError> {
         // Nothing moves the robot while the episode changes.
         if self.config.mode == StepMode::Realtime {
-            let _ = self.cmd.publish(Twist::default());
+            let _ = self.io.cmd.publish(Twist::default());
         }
         loop {
             // Goals and states published before this reset belong to earlier episodes
@@ -742,8 +738,8 @@ impl Transport for Ros2 {
                         std::thread::sleep(Duration::from_secs_f64(self.config.reset_settle));
                         self.newest_scan = None;
                         self.newest_odom = None;
-                        while let Ok(Some(_)) = self.scans.take() {}
-                        while let Ok(Some(_)) = self.odoms.take() {}
+                        while let Ok(Some(_)) = self.io.scans.take() {}
+                        while let Ok(Some(_)) = self.io.odoms.take() {}
                     }
                     (self.next_goal(), Box::new(|_: &Odometry| true))
                 }
@@ -754,7 +750,7 @@ impl Transport for Ros2 {
             let timeout = Duration::from_secs_f64(self.config.step_timeout);
             let mut sensed = self.sense(timeout, &*at_start);
             if sensed.is_none() {
-                let _ = self.cmd.publish(Twist::default());
+                let _ = self.io.cmd.publish(Twist::default());
                 sensed = self.sense(timeout, &*at_start);
             }
             match sensed {
@@ -776,7 +772,7 @@ impl Transport for Ros2 {
     fn send(&mut self, command: &Twist) -> Result<(), TransportError> {
         match self.config.mode {
             StepMode::Lockstep => {
-                if let Err(e) = self.cmd.publish(*command) {
+                if let Err(e) = self.io.cmd.publish(*command) {
                     tracing::warn!("publishing cmd_vel: {e:?}");
                 }
                 self.pending = Some((*command, Instant::now()));

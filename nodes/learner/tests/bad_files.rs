@@ -170,7 +170,8 @@ fn checkpoint_case(v: &Value) {
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0);
     if !replay.is_empty() {
         let batch = replay.sample(replay.len().min(8), 0.5, &mut rng);
-        assert!(batch.actions.iter().all(|a| (0..25).contains(a)));
+        let n_actions = ckpt.config.actions.len() as i64;
+        assert!(batch.actions.iter().all(|a| (0..n_actions).contains(a)));
         assert!(batch.rewards.iter().all(|r| r.is_finite()));
     }
 }

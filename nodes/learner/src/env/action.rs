@@ -1,4 +1,5 @@
-//! The paper's 25 discrete actions: 5 linear × 5 angular speeds (action = 5·i + j).
+//! The paper's 25 discrete actions: 5 linear × 5 angular speeds (action = 5·i + j), with
+//! or without the standstill command (0, 0).
 
 use pernav_msgs::geometry_msgs::Twist;
 use serde::{Deserialize, Serialize};
@@ -10,6 +11,10 @@ pub struct ActionTable {
     pub linear: Vec<f64>,
     /// Yaw rates, rad/s.
     pub angular: Vec<f64>,
+    /// Keep the command (0, 0) if the lists make it. Standing still repeats the observation
+    /// exactly, so a greedy policy that once prefers it stands there until the timeout;
+    /// its value trails the best action's by only (1 − γ)·V, which approximation error hides.
+    pub stop: bool,
 }
 
 impl Default for ActionTable {
@@ -17,13 +22,22 @@ impl Default for ActionTable {
         Self {
             linear: vec![0.0, 0.055, 0.11, 0.165, 0.22],
             angular: vec![-1.5, -0.75, 0.0, 0.75, 1.5],
+            stop: true,
         }
     }
 }
 
 impl ActionTable {
     pub fn len(&self) -> usize {
-        self.linear.len() * self.angular.len()
+        self.commands().count()
+    }
+
+    /// Every (linear, angular) pair in row-major order, the standstill left out unless `stop`.
+    fn commands(&self) -> impl Iterator<Item = (f64, f64)> + '_ {
+        self.linear
+            .iter()
+            .flat_map(|&v| self.angular.iter().map(move |&w| (v, w)))
+            .filter(|&(v, w)| self.stop || v != 0.0 || w != 0.0)
     }
 
     pub fn is_empty(&self) -> bool {
@@ -32,9 +46,11 @@ impl ActionTable {
 
     /// The command for `action` (panics on an index outside the table: callers own it).
     pub fn twist(&self, action: i64) -> Twist {
-        let a = action as usize;
-        let (i, j) = (a / self.angular.len(), a % self.angular.len());
-        Twist::planar(self.linear[i], self.angular[j])
+        let (v, w) = usize::try_from(action)
+            .ok()
+            .and_then(|a| self.commands().nth(a))
+            .expect("action outside the table");
+        Twist::planar(v, w)
     }
 
     /// # Errors
@@ -49,6 +65,9 @@ impl ActionTable {
                     "`{name}` must be a non-empty list of finite speeds"
                 ));
             }
+        }
+        if self.is_empty() {
+            return Err("`actions.stop` is false and (0, 0) is the only command".into());
         }
         Ok(())
     }
@@ -65,5 +84,24 @@ mod tests {
         assert_eq!(t.twist(0), Twist::planar(0.0, -1.5));
         assert_eq!(t.twist(12), Twist::planar(0.11, 0.0));
         assert_eq!(t.twist(24), Twist::planar(0.22, 1.5));
+    }
+
+    #[test]
+    fn without_the_standstill_the_later_actions_move_up_one() {
+        let t = ActionTable {
+            stop: false,
+            ..ActionTable::default()
+        };
+        assert_eq!(t.len(), 24);
+        assert_eq!(t.twist(1), Twist::planar(0.0, -0.75));
+        assert_eq!(t.twist(2), Twist::planar(0.0, 0.75));
+        assert_eq!(t.twist(23), Twist::planar(0.22, 1.5));
+        assert!((0..24).all(|a| t.twist(a) != Twist::planar(0.0, 0.0)));
+        let only_stop = ActionTable {
+            linear: vec![0.0],
+            angular: vec![0.0],
+            stop: false,
+        };
+        assert!(only_stop.validate().unwrap_err().contains("actions.stop"));
     }
 }

@@ -8,7 +8,7 @@ use sim_stub::World;
 
 use crate::{
     agent::{AgentConfig, Loss, TargetUpdate},
-    env::{ActionTable, ObservationConfig, ProgressMetric, RewardConfig},
+    env::{ActionTable, ObservationConfig, ProgressMetric, RewardConfig, ShieldConfig},
     replay::PrioritizedConfig,
     transport::{InProc, InProcError},
 };
@@ -75,6 +75,9 @@ pub struct TrainConfig {
     pub reward: RewardConfig,
     pub observation: ObservationConfig,
     pub actions: ActionTable,
+    /// The safety shield under the policy (off in both profiles unless set).
+    #[serde(default)]
+    pub shield: ShieldConfig,
     /// Sim time per action, seconds.
     pub control_period: f64,
     /// Physics rate of the in-process simulator, Hz.
@@ -203,6 +206,7 @@ impl TrainConfig {
                 ..ObservationConfig::default()
             },
             actions: ActionTable::default(),
+            shield: ShieldConfig::default(),
             control_period: 0.25,
             physics_rate: 50.0,
             checkpoint_every: 100,
@@ -544,6 +548,7 @@ impl TrainConfig {
             "must be positive",
         )?;
         self.observation.validate()?;
+        self.shield.validate()?;
         let r = &self.ros2;
         for (name, v) in [
             ("ros2.step_timeout", r.step_timeout),

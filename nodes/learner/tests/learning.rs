@@ -504,6 +504,38 @@ fn the_failure_report_places_an_untrained_policys_crashes() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
+#[test]
+fn the_shield_keeps_an_untrained_policy_off_the_obstacles() {
+    let mut config = corridor_config(1);
+    config.world = "paper".into();
+    config.reward.max_steps = 120;
+    config.actions.linear = vec![0.055, 0.11, 0.165, 0.22];
+    let t = Trainer::new(config.clone()).unwrap();
+    let crashes = |config: &TrainConfig| {
+        let (summary, _) = eval::evaluate(
+            &t.agent,
+            config,
+            &mut [transport(config), transport(config)],
+            40,
+            5,
+            0,
+            |_| {},
+        )
+        .unwrap();
+        summary.collisions
+    };
+    let unshielded = crashes(&config);
+    config.shield.greedy = true;
+    let shielded = crashes(&config);
+    // Random weights drive a fixed arc into something in most trials; the shield turns
+    // away from what the scan shows ahead.
+    assert!(unshielded >= 20, "unshielded collisions {unshielded} of 40");
+    assert!(
+        shielded * 4 <= unshielded,
+        "shielded {shielded} against unshielded {unshielded} of 40"
+    );
+}
+
 /// Counts the steps each episode seed's simulator state receives (validation resets the
 /// same simulators the training episodes run in).
 struct Counted {

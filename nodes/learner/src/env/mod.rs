@@ -7,8 +7,10 @@ pub mod geodesic;
 pub mod grid;
 pub mod observation;
 pub mod reward;
+pub mod shield;
 
 pub use action::ActionTable;
 pub use geodesic::{DistanceField, FreeSpace, PathClearance};
 pub use observation::{Observation, ObservationConfig};
 pub use reward::{Outcome, ProgressMetric, RewardConfig, StepJudge};
+pub use shield::ShieldConfig;

@@ -184,6 +184,16 @@ fn argmax(q: &[f32]) -> i64 {
         .map_or(0, |(i, _)| i as i64)
 }
 
+/// Index of the largest value among those `allowed` marks (all of them if it marks none).
+fn argmax_within(q: &[f32], allowed: &[bool]) -> i64 {
+    q.iter()
+        .zip(allowed)
+        .enumerate()
+        .filter(|(_, (_, ok))| **ok)
+        .max_by(|a, b| a.1.0.total_cmp(b.1.0))
+        .map_or_else(|| argmax(q), |(i, _)| i as i64)
+}
+
 pub struct Agent {
     pub config: AgentConfig,
     pub device: Device,
@@ -506,18 +516,60 @@ impl Agent {
     /// ε-greedy per row with one forward pass: row i draws its coin (and random action)
     /// from `rng` in row order, so a run is the same for the same seed and batch size.
     pub fn act_batch(&self, observations: &[f32], epsilon: f64, rng: &mut dyn RngCore) -> Vec<i64> {
+        self.act_batch_within(observations, epsilon, rng, None)
+    }
+
+    /// [`Agent::act_batch`] with row i choosing only among the actions `allowed[i]` marks
+    /// (a shield's mask; at least one per row), greedy and random choices alike.
+    pub fn act_batch_within(
+        &self,
+        observations: &[f32],
+        epsilon: f64,
+        rng: &mut dyn RngCore,
+        allowed: Option<&[Vec<bool>]>,
+    ) -> Vec<i64> {
         let n = observations.len() / self.obs_dim.max(1) as usize;
         let explore: Vec<Option<i64>> = (0..n)
-            .map(|_| (rng.random::<f64>() < epsilon).then(|| rng.random_range(0..self.n_actions)))
+            .map(|i| {
+                (rng.random::<f64>() < epsilon).then(|| match allowed.and_then(|m| m.get(i)) {
+                    Some(mask) => {
+                        let ok: Vec<i64> = (0..self.n_actions)
+                            .filter(|&a| mask.get(a as usize).copied().unwrap_or(false))
+                            .collect();
+                        if ok.is_empty() {
+                            rng.random_range(0..self.n_actions)
+                        } else {
+                            ok[rng.random_range(0..ok.len())]
+                        }
+                    }
+                    None => rng.random_range(0..self.n_actions),
+                })
+            })
             .collect();
         if explore.iter().all(Option::is_some) {
             return explore.into_iter().flatten().collect();
         }
-        let greedy = self.greedy_batch(observations);
+        let greedy = self.greedy_batch_within(observations, allowed);
         explore
             .into_iter()
             .zip(greedy)
             .map(|(random, best)| random.unwrap_or(best))
+            .collect()
+    }
+
+    /// The greedy action of each row among those `allowed` marks (all when `None`).
+    pub fn greedy_batch_within(
+        &self,
+        observations: &[f32],
+        allowed: Option<&[Vec<bool>]>,
+    ) -> Vec<i64> {
+        let Some(masks) = allowed else {
+            return self.greedy_batch(observations);
+        };
+        self.q_values_batch(observations)
+            .iter()
+            .zip(masks)
+            .map(|(q, mask)| argmax_within(q, mask))
             .collect()
     }
 
@@ -544,6 +596,13 @@ impl Agent {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_masked_argmax_skips_the_masked_best() {
+        assert_eq!(argmax_within(&[1.0, 5.0, 3.0], &[true, false, true]), 2);
+        assert_eq!(argmax_within(&[1.0, 5.0, 3.0], &[true, true, true]), 1);
+        assert_eq!(argmax_within(&[1.0, 5.0, 3.0], &[false, false, false]), 1);
+    }
 
     #[test]
     fn dqn_and_ddqn_targets_match_hand_computation() {
@@ -645,6 +704,35 @@ mod tests {
             assert!((a - l).abs() < 1e-6, "{actor:?} vs {learner:?}");
         }
         assert_ne!(actor[0], 0.0);
+    }
+
+    #[test]
+    fn masked_actions_are_never_chosen_greedily_or_at_random() {
+        use rand::SeedableRng;
+        let agent = Agent::new(AgentConfig::default(), 4, 3, Device::Cpu, 3).unwrap();
+        let rows: Vec<f32> = (0..40).map(|k| (k as f32 * 0.37).sin()).collect();
+        let masks: Vec<Vec<bool>> = (0..10)
+            .map(|i| vec![i % 2 == 0, true, i % 3 != 0])
+            .collect();
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(4);
+        for epsilon in [0.0, 0.5, 1.0] {
+            for _ in 0..20 {
+                let chosen = agent.act_batch_within(&rows, epsilon, &mut rng, Some(&masks));
+                for (a, mask) in chosen.iter().zip(&masks) {
+                    assert!(
+                        mask[*a as usize],
+                        "ε {epsilon}: action {a} is masked in {mask:?}"
+                    );
+                }
+            }
+        }
+        // Unmasked, the same rows and seed choose exactly what `act_batch` chooses.
+        let mut a = rand_chacha::ChaCha8Rng::seed_from_u64(9);
+        let mut b = rand_chacha::ChaCha8Rng::seed_from_u64(9);
+        assert_eq!(
+            agent.act_batch(&rows, 0.3, &mut a),
+            agent.act_batch_within(&rows, 0.3, &mut b, None)
+        );
     }
 
     #[test]

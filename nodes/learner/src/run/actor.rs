@@ -192,7 +192,22 @@ pub fn run_actor<T: Transport>(
         for running in slots.iter().flatten() {
             features.extend_from_slice(running.features());
         }
-        let mut actions = agent.act_batch(&features, epsilon, &mut rng).into_iter();
+        let allowed: Option<Vec<Vec<bool>>> = config.shield.active(true).then(|| {
+            slots
+                .iter()
+                .flatten()
+                .map(|running| {
+                    config.shield.safe(
+                        &config.actions,
+                        &running.sensed().scan,
+                        config.reward.collision_distance,
+                    )
+                })
+                .collect()
+        });
+        let mut actions = agent
+            .act_batch_within(&features, epsilon, &mut rng, allowed.as_deref())
+            .into_iter();
         let sent: Vec<Result<(), RolloutError>> = slots
             .iter_mut()
             .zip(envs.iter_mut())

@@ -1,6 +1,6 @@
 //! The classical baseline a Nav2 user compares against: A* on the world's grid, inflated by
 //! a clearance cost, followed by a dynamic-window controller that picks, among the learner's
-//! own 25 actions, the one whose predicted arc stays clear of the current scan and ends
+//! own actions, the one whose predicted arc stays clear of the current scan and ends
 //! nearest a carrot on the path. Same pairs, same collision and goal rules, same summary as
 //! the learned policies, so it tells which pairs are solvable at all.
 
@@ -188,13 +188,18 @@ impl<'a> Follower<'a> {
             let heading = sim_stub::kinematics::wrap_angle(
                 (carrot[1] - here.y).atan2(carrot[0] - here.x) - here.yaw,
             );
-            let spin = actions
-                .angular
-                .iter()
-                .enumerate()
-                .max_by(|a, b| (a.1 * heading.signum()).total_cmp(&(b.1 * heading.signum())))
-                .map_or(0, |(j, _)| j);
-            return spin as i64; // linear index 0 (standing) × angular j
+            // The slowest forward speed, turning hardest toward the carrot.
+            let key = |a: i64| {
+                let t = actions.twist(a);
+                (-t.linear.x.abs(), t.angular.z * heading.signum())
+            };
+            return (0..actions.len() as i64)
+                .max_by(|&a, &b| {
+                    key(a)
+                        .partial_cmp(&key(b))
+                        .unwrap_or(std::cmp::Ordering::Equal)
+                })
+                .unwrap_or(0);
         }
         best.1
     }

@@ -137,7 +137,8 @@ pub async fn drive(
                         }
                         continue;
                     }
-                    let action = agent.greedy(&observation.features);
+                    let allowed = config.shield.active(false).then(|| vec![config.shield.safe(&config.actions, s, config.reward.collision_distance)]);
+                    let action = agent.greedy_batch_within(&observation.features, allowed.as_deref())[0];
                     let _ = cmd.publish(config.actions.twist(action));
                     stopped = false;
                 }

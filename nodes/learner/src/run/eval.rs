@@ -100,7 +100,22 @@ pub fn evaluate<T: Transport>(
         for running in slots.iter().flatten() {
             features.extend_from_slice(running.features());
         }
-        let mut actions = agent.greedy_batch(&features).into_iter();
+        let allowed: Option<Vec<Vec<bool>>> = config.shield.active(false).then(|| {
+            slots
+                .iter()
+                .flatten()
+                .map(|running| {
+                    config.shield.safe(
+                        &config.actions,
+                        &running.sensed().scan,
+                        config.reward.collision_distance,
+                    )
+                })
+                .collect()
+        });
+        let mut actions = agent
+            .greedy_batch_within(&features, allowed.as_deref())
+            .into_iter();
         // Every command on its way first, then every answer (overlapping round trips).
         for (slot, env) in slots.iter_mut().zip(envs.iter_mut()) {
             if let Some(running) = slot.as_mut() {

@@ -332,7 +332,25 @@ impl Trainer {
                 features.extend_from_slice(running.features());
             }
             let epsilon = self.config.epsilon(self.env_steps);
-            let chosen = self.agent.act_batch(&features, epsilon, &mut self.rng);
+            let allowed: Option<Vec<Vec<bool>>> = self.config.shield.active(true).then(|| {
+                slots
+                    .iter()
+                    .flatten()
+                    .map(|(running, _)| {
+                        (self.config.shield).safe(
+                            &self.config.actions,
+                            &running.sensed().scan,
+                            self.config.reward.collision_distance,
+                        )
+                    })
+                    .collect()
+            });
+            let chosen = (self.agent).act_batch_within(
+                &features,
+                epsilon,
+                &mut self.rng,
+                allowed.as_deref(),
+            );
             // Every command on its way first, then every answer: N robots over DDS step in
             // one round trip's time, not N.
             let mut chosen = chosen.into_iter();

@@ -1,0 +1,193 @@
+//! A safety shield over the policy's choice, as Nav2's collision monitor sits under its
+//! controller: every action's arc is predicted for a short horizon against the current scan,
+//! and the policy's best action among those that keep clear is taken. It uses the scan
+//! alone (no map), so it runs on a real robot as it does here.
+
+use pernav_msgs::sensor_msgs::LaserScan;
+use serde::{Deserialize, Serialize};
+use sim_stub::kinematics::{Pose2, Velocity, integrate};
+
+use super::ActionTable;
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ShieldConfig {
+    /// Mask the greedy choice (validation, evaluation, `drive`).
+    pub greedy: bool,
+    /// Mask training's actions too (the learner's and actors' environments: the greedy
+    /// choice and the ε draws alike, which come from the safe actions only).
+    pub training: bool,
+    /// How long each action's arc is predicted, seconds (the command held constant, as a
+    /// dynamic-window controller predicts it; the robot's acceleration limits reach any
+    /// table speed within a tenth of that).
+    pub horizon: f64,
+    /// An action is unsafe when its predicted centre comes within the collision rule's
+    /// distance plus this margin of a scan point, metres.
+    pub margin: f64,
+}
+
+impl Default for ShieldConfig {
+    fn default() -> Self {
+        Self {
+            greedy: false,
+            training: false,
+            horizon: 0.5,
+            margin: 0.07,
+        }
+    }
+}
+
+/// Predicted positions per second of horizon: a 0.22 m/s arc is sampled every 2.2 cm.
+const SAMPLES_PER_SECOND: f64 = 10.0;
+
+impl ShieldConfig {
+    /// Whether the shield masks this kind of stepping.
+    pub fn active(&self, training: bool) -> bool {
+        if training { self.training } else { self.greedy }
+    }
+
+    /// # Errors
+    /// A non-positive or non-finite horizon or clearance, naming the field.
+    pub fn validate(&self) -> Result<(), String> {
+        if !(self.horizon.is_finite() && self.horizon > 0.0 && self.horizon <= 10.0) {
+            return Err(format!(
+                "`shield.horizon` must be in (0, 10] s, got {}",
+                self.horizon
+            ));
+        }
+        if !(self.margin.is_finite() && (0.0..=5.0).contains(&self.margin)) {
+            return Err(format!(
+                "`shield.margin` must be in [0, 5] m, got {}",
+                self.margin
+            ));
+        }
+        Ok(())
+    }
+
+    /// Per action: does its arc keep every predicted centre `collision_distance + margin`
+    /// away from the scan?
+    pub fn safe(
+        &self,
+        actions: &ActionTable,
+        scan: &LaserScan,
+        collision_distance: f64,
+    ) -> Vec<bool> {
+        let clearance = collision_distance + self.margin;
+        let gaps = self.gaps(actions, scan, clearance);
+        if gaps.iter().all(|&g| g < clearance) {
+            // Nothing keeps clear: allow only the action that stays farthest from the scan.
+            let best = gaps.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+            return gaps.iter().map(|&g| g >= best).collect();
+        }
+        gaps.iter().map(|&g| g >= clearance).collect()
+    }
+
+    /// Per action, the smallest distance from a predicted centre to a scan point (robot
+    /// frame: the lidar sits at the centre, facing +x).
+    fn gaps(&self, actions: &ActionTable, scan: &LaserScan, clearance: f64) -> Vec<f64> {
+        let top_speed = actions.linear.iter().fold(0.0_f64, |m, v| m.max(v.abs()));
+        let reach = top_speed * self.horizon + clearance;
+        let points: Vec<[f64; 2]> = scan
+            .ranges
+            .iter()
+            .enumerate()
+            .filter(|(_, r)| r.is_finite() && f64::from(**r) <= reach)
+            .map(|(k, &r)| {
+                let angle = f64::from(scan.angle_min) + k as f64 * f64::from(scan.angle_increment);
+                [f64::from(r) * angle.cos(), f64::from(r) * angle.sin()]
+            })
+            .collect();
+        let samples = (self.horizon * SAMPLES_PER_SECOND).ceil().max(1.0) as u32;
+        let dt = self.horizon / f64::from(samples);
+        (0..actions.len() as i64)
+            .map(|a| {
+                let twist = actions.twist(a);
+                let velocity = Velocity {
+                    linear: twist.linear.x,
+                    angular: twist.angular.z,
+                };
+                let mut pose = Pose2::default();
+                let mut gap = f64::INFINITY;
+                for _ in 0..samples {
+                    pose = integrate(pose, velocity, dt);
+                    for p in &points {
+                        gap = gap.min((p[0] - pose.x).hypot(p[1] - pose.y));
+                    }
+                }
+                gap
+            })
+            .collect()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// 360 rays, all at `far` but a wall `ahead` metres in front (±20°).
+    fn scan(ahead: f32, far: f32) -> LaserScan {
+        let n = 360;
+        let increment = std::f32::consts::TAU / n as f32;
+        LaserScan {
+            angle_min: -std::f32::consts::PI,
+            angle_increment: increment,
+            range_max: 3.5,
+            ranges: (0..n)
+                .map(|k| {
+                    let angle = -std::f32::consts::PI + k as f32 * increment;
+                    if angle.abs() < 20f32.to_radians() {
+                        ahead / angle.cos()
+                    } else {
+                        far
+                    }
+                })
+                .collect(),
+            ..LaserScan::default()
+        }
+    }
+
+    #[test]
+    fn a_wall_ahead_masks_driving_into_it_and_keeps_turning() {
+        let shield = ShieldConfig {
+            greedy: true,
+            ..ShieldConfig::default()
+        };
+        let actions = ActionTable::default();
+        // 0.2 m ahead: full speed straight on comes within 0.09 m of it in 0.5 s.
+        let safe = shield.safe(&actions, &scan(0.2, 3.0), 0.13);
+        let straight_fast = 4 * 5 + 2;
+        assert!(!safe[straight_fast]);
+        assert!(safe[2], "standing still is safe");
+        assert!(safe[0] && safe[4], "turning in place is safe");
+        // Open space: everything is safe.
+        assert!(
+            shield
+                .safe(&actions, &scan(3.0, 3.0), 0.13)
+                .iter()
+                .all(|&s| s)
+        );
+    }
+
+    #[test]
+    fn with_nothing_safe_only_the_farthest_arc_is_allowed() {
+        let shield = ShieldConfig::default();
+        let actions = ActionTable::default();
+        let safe = shield.safe(&actions, &scan(0.1, 0.1), 0.13);
+        assert!(safe.iter().filter(|&&s| s).count() >= 1);
+        assert!(!safe[4 * 5 + 2]);
+    }
+
+    #[test]
+    fn bad_settings_are_refused_by_name() {
+        let bad = ShieldConfig {
+            horizon: -1.0,
+            ..ShieldConfig::default()
+        };
+        assert!(bad.validate().unwrap_err().contains("shield.horizon"));
+        let bad = ShieldConfig {
+            margin: f64::NAN,
+            ..ShieldConfig::default()
+        };
+        assert!(bad.validate().unwrap_err().contains("shield.margin"));
+    }
+}

@@ -5,7 +5,7 @@
 # budget in environment steps and is evaluated on the same 100 seeded start/goal pairs
 # (an evaluation seed used nowhere else: not for tuning, not for validation).
 #
-#   learner experiment --config params/experiments/table2.yaml           # ≈ 72 min on 2 cores
+#   learner experiment --config params/experiments/table2.yaml           # ≈ 80 min on 2 cores
 #   learner experiment --config params/experiments/table2.yaml --quick   # ≈ 3.5 min
 #
 # `train` is laid over the `tuned` profile; each entry is one of the learner's parameters.
@@ -52,13 +52,15 @@ ablations:
   - name: constant_lr
     description: "constant learning rate 5e-4 (no decay to 5e-5)"
     train: {agent: {learning_rate_end: 0.0}}
-  # Two levers the profile does not keep, measured the same way.
-  - name: dueling
-    description: "the dueling head (not kept)"
-    train: {agent: {dueling: true}}
-  - name: steps_200k
-    description: "twice the budget: 200,000 steps (not kept: no gain)"
-    train: {steps: 200000}
+  - name: no_shield
+    description: "no safety shield (forward actions kept)"
+    train: {shield: {greedy: false, training: false}}
+  - name: shield_greedy_only
+    description: "the shield on greedy actions only, not on training's"
+    train: {shield: {training: false}}
+  - name: standstill
+    description: "the paper's 25 actions, standstill (0, 0) and turning in place included"
+    train: {actions: {linear: [0.0, 0.055, 0.11, 0.165, 0.22]}}
 quick:
   seeds: 2
   eval_trials: 50

@@ -75,7 +75,7 @@ pub struct TrainConfig {
     pub reward: RewardConfig,
     pub observation: ObservationConfig,
     pub actions: ActionTable,
-    /// The safety shield under the policy (off in both profiles unless set).
+    /// The safety shield under the policy (`tuned`: on; `paper`: off).
     #[serde(default)]
     pub shield: ShieldConfig,
     /// Sim time per action, seconds.
@@ -205,8 +205,18 @@ impl TrainConfig {
                 waypoint: true,
                 ..ObservationConfig::default()
             },
-            actions: ActionTable::default(),
-            shield: ShieldConfig::default(),
+            // Forward speeds only: standing still repeats the observation, so a greedy
+            // policy that once prefers it stands until the timeout (the failure reports).
+            actions: ActionTable {
+                linear: vec![0.055, 0.11, 0.165, 0.22],
+                ..ActionTable::default()
+            },
+            // The scan-based shield under the policy, in training as in evaluation.
+            shield: ShieldConfig {
+                greedy: true,
+                training: true,
+                ..ShieldConfig::default()
+            },
             control_period: 0.25,
             physics_rate: 50.0,
             checkpoint_every: 100,
@@ -247,6 +257,9 @@ impl TrainConfig {
                 },
                 learning_starts: 64,
                 replay_ratio: 1.0,
+                // The paper's 25 actions, nothing under the policy.
+                actions: ActionTable::default(),
+                shield: ShieldConfig::default(),
                 ..tuned
             },
         }

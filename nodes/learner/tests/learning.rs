@@ -330,7 +330,8 @@ fn n_step_returns_sum_discounted_rewards_and_bootstrap_from_n_ahead() {
     let mut config = corridor_config(0);
     config.reward.max_steps = 40;
     config.observation.waypoint = false;
-    // Straight ahead, a turn, straight: the episode of seed 11 in the corridor.
+    // Straight ahead, a turn, straight (the paper's 25 actions): the episode of seed 11.
+    config.actions = learner::env::ActionTable::default();
     let actions = [22, 22, 23, 22, 21, 22];
     let (one, r1) = scripted_transitions(&config, 1, &actions);
     let (three, r3) = scripted_transitions(&config, 3, &actions);
@@ -510,6 +511,7 @@ fn the_shield_keeps_an_untrained_policy_off_the_obstacles() {
     config.world = "paper".into();
     config.reward.max_steps = 120;
     config.actions.linear = vec![0.055, 0.11, 0.165, 0.22];
+    config.shield.greedy = false;
     let t = Trainer::new(config.clone()).unwrap();
     let crashes = |config: &TrainConfig| {
         let (summary, _) = eval::evaluate(

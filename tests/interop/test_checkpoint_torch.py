@@ -35,14 +35,15 @@ def test_torch_loads_the_weights_and_agrees_on_q_values(tmp_path):
         capture_output=True, text=True, timeout=300)
     assert train.returncode == 0, train.stderr
     tensors = read_safetensors(run / "checkpoint" / "online.safetensors")
-    # The tuned state: 15 sectors, goal distance and heading, velocity, waypoint.
-    dim = 15 + 2 + 2 + 2
+    # The tuned state: 15 sectors, goal distance and heading, velocity, waypoint; the tuned
+    # actions: 4 forward speeds × 5 turn rates.
+    dim, actions = 15 + 2 + 2 + 2, 4 * 5
     assert {k: list(v.shape) for k, v in tensors.items()} == {
         "fc1.weight": [512, dim], "fc1.bias": [512], "fc2.weight": [512, 512], "fc2.bias": [512],
-        "head.weight": [25, 512], "head.bias": [25]}
+        "head.weight": [actions, 512], "head.bias": [actions]}
 
     net = torch.nn.Sequential(torch.nn.Linear(dim, 512), torch.nn.ReLU(), torch.nn.Linear(512, 512), torch.nn.ReLU(),
-                              torch.nn.Linear(512, 25))
+                              torch.nn.Linear(512, actions))
     net.load_state_dict({f"{i}.{p}": tensors[f"{name}.{p}"] for i, name in [(0, "fc1"), (2, "fc2"), (4, "head")]
                          for p in ("weight", "bias")})
     obs = [0.1 * (i % 7) for i in range(15)] + [0.42, -0.3, 0.5, -0.1, 0.25, 1.0]

@@ -24,6 +24,9 @@ train:
   threads: 1
   eval_every: 100
   eval_trials: 50
+  # The `tuned` profile as it stood before session 8: the paper's 25 actions, no shield.
+  actions: {linear: [0.0, 0.055, 0.11, 0.165, 0.22]}
+  shield: {greedy: false, training: false}
 ablations:
   - name: forward_shield
     description: "20 forward actions, the shield on greedy actions (validation and evaluation)"

@@ -286,6 +286,28 @@ mod tests {
     }
 
     #[test]
+    fn every_shipped_experiment_resolves_every_run() {
+        let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../params/experiments");
+        let files = std::fs::read_dir(dir.join("tuning"))
+            .unwrap()
+            .map(|e| e.unwrap().path())
+            .chain([dir.join("table2.yaml")]);
+        for path in files {
+            let c = ExperimentConfig::from_file(&path).unwrap();
+            for id in crate::experiment::plan(&c) {
+                let t = crate::experiment::train_config(&c, &id)
+                    .unwrap_or_else(|e| panic!("{}: {id:?}: {e}", path.display()));
+                // The tuning probes ran against the profile before session 8: their base
+                // rows say so themselves, so they still mean what they meant.
+                if path.parent().is_some_and(|p| p.ends_with("tuning")) && id.variant.is_empty() {
+                    assert_eq!(t.actions.len(), 25, "{}", path.display());
+                    assert!(!t.shield.greedy && !t.shield.training, "{}", path.display());
+                }
+            }
+        }
+    }
+
+    #[test]
     fn quick_lays_its_values_over() {
         let c = parse(GOOD).unwrap().quick();
         assert_eq!((c.seeds, c.name.as_str()), (1, "t-quick"));

@@ -5,7 +5,7 @@
 # budget in environment steps and is evaluated on the same 100 seeded start/goal pairs
 # (an evaluation seed used nowhere else: not for tuning, not for validation).
 #
-#   learner experiment --config params/experiments/table2.yaml           # ≈ 80 min on 2 cores
+#   learner experiment --config params/experiments/table2.yaml           # ≈ 60 min on 2 cores
 #   learner experiment --config params/experiments/table2.yaml --quick   # ≈ 3.5 min
 #
 # `train` is laid over the `tuned` profile; each entry is one of the learner's parameters.
@@ -61,6 +61,16 @@ ablations:
   - name: standstill
     description: "the paper's 25 actions, standstill (0, 0) and turning in place included"
     train: {actions: {linear: [0.0, 0.055, 0.11, 0.165, 0.22]}}
+  # Refinements the profile does not keep, measured the same way.
+  - name: dueling
+    description: "the dueling head (not kept)"
+    train: {agent: {dueling: true}}
+  - name: polyak
+    description: "Polyak target updates, τ 0.005, instead of a hard copy every 250 (not kept)"
+    train: {agent: {target_update: polyak, tau: 0.005}}
+  - name: batch_128
+    description: "batch 128 instead of 64 (not kept)"
+    train: {batch_size: 128}
 quick:
   seeds: 2
   eval_trials: 50

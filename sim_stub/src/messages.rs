@@ -30,7 +30,7 @@ impl Default for Frames {
 }
 
 pub fn stamp(sim: &Simulator) -> Time {
-    Time::from_secs_f64(sim.time())
+    Time::from_nanos(sim.time_ns())
 }
 
 /// A LaserScan of the current pose; `ranges` is scratch reused between calls.

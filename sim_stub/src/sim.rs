@@ -46,7 +46,9 @@ pub struct Simulator {
     pose: Pose2,
     velocity: Velocity,
     command: Velocity,
-    time: f64,
+    /// Sim time in whole nanoseconds: a float sum of substeps drifts, so the same step would
+    /// get a stamp 1 ns apart depending on how long the simulator had run.
+    time_ns: i64,
     physics_dt: f64,
     episode: Episode,
     episode_rng: ChaCha8Rng,
@@ -74,7 +76,7 @@ impl Simulator {
             pose: start,
             velocity: Velocity::default(),
             command: Velocity::default(),
-            time: 0.0,
+            time_ns: 0,
             physics_dt: 1.0 / physics_rate.max(1e-3),
             episode: Episode {
                 index: 1,
@@ -102,7 +104,12 @@ impl Simulator {
     }
     /// Sim time, seconds since start (or since the last `reset_simulation`).
     pub fn time(&self) -> f64 {
-        self.time
+        self.time_ns as f64 * 1e-9
+    }
+
+    /// Sim time, nanoseconds since start (what message stamps carry).
+    pub fn time_ns(&self) -> i64 {
+        self.time_ns
     }
     pub fn episode(&self) -> Episode {
         self.episode
@@ -149,7 +156,7 @@ impl Simulator {
     fn substep(&mut self, dt: f64) -> bool {
         let limits = &self.world.spec.robot.limits;
         self.velocity = limits.accelerate(self.velocity, self.command, dt);
-        self.time += dt;
+        self.time_ns += (dt * 1e9).round() as i64;
         let pieces = ((self.velocity.angular * dt).abs() / MAX_TURN_PER_SWEEP)
             .ceil()
             .max(1.0) as u32;
@@ -316,6 +323,6 @@ impl Simulator {
     /// `reset_simulation`: as `reset_world`, and sim time back to 0.
     pub fn reset_simulation(&mut self) {
         self.reset_world();
-        self.time = 0.0;
+        self.time_ns = 0;
     }
 }

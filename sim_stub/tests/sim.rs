@@ -318,3 +318,17 @@ fn scan_ranges_follow_rep_117() {
             .all(|r| r.is_infinite() || (0.12..=3.5).contains(r))
     );
 }
+
+#[test]
+fn sim_time_is_whole_steps_however_long_the_simulator_has_run() {
+    // 0.25 s steps at 50 Hz physics: 12 substeps of 20 ms and one of 10 ms. A float sum
+    // drifts by a nanosecond now and then; the stamps must not, or the same episode's
+    // duration differs between a run and its resumed copy.
+    let mut sim = Simulator::new(shipped("empty"), 3, 50.0).unwrap();
+    for n in 1..=20_000_i64 {
+        sim.step(0.25);
+        assert_eq!(sim.time_ns(), n * 250_000_000, "after {n} steps");
+    }
+    sim.reset_simulation();
+    assert_eq!(sim.time_ns(), 0);
+}

@@ -4,6 +4,7 @@
 
 use serde::{Deserialize, Serialize};
 
+use pernav_msgs::sensor_msgs::LaserScan;
 use sim_stub::World;
 
 use crate::{
@@ -306,6 +307,21 @@ impl TrainConfig {
         }
         config.validate()?;
         Ok(config)
+    }
+
+    /// The shield's mask for each robot's scan, if the shield masks this kind of stepping
+    /// (`training`: the learner's and actors' steps; else greedy ones).
+    pub fn shield_masks<'a>(
+        &self,
+        training: bool,
+        scans: impl IntoIterator<Item = &'a LaserScan>,
+    ) -> Option<Vec<Vec<bool>>> {
+        self.shield.active(training).then(|| {
+            scans
+                .into_iter()
+                .map(|scan| (self.shield).safe(&self.actions, scan, self.reward.collision_distance))
+                .collect()
+        })
     }
 
     /// The in-process simulator of the configured world, physics rate and control period.

@@ -192,19 +192,7 @@ pub fn run_actor<T: Transport>(
         for running in slots.iter().flatten() {
             features.extend_from_slice(running.features());
         }
-        let allowed: Option<Vec<Vec<bool>>> = config.shield.active(true).then(|| {
-            slots
-                .iter()
-                .flatten()
-                .map(|running| {
-                    config.shield.safe(
-                        &config.actions,
-                        &running.sensed().scan,
-                        config.reward.collision_distance,
-                    )
-                })
-                .collect()
-        });
+        let allowed = config.shield_masks(true, slots.iter().flatten().map(|r| &r.sensed().scan));
         let mut actions = agent
             .act_batch_within(&features, epsilon, &mut rng, allowed.as_deref())
             .into_iter();

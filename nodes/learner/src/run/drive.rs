@@ -137,7 +137,7 @@ pub async fn drive(
                         }
                         continue;
                     }
-                    let allowed = config.shield.active(false).then(|| vec![config.shield.safe(&config.actions, s, config.reward.collision_distance)]);
+                    let allowed = config.shield_masks(false, [s]);
                     let action = agent.greedy_batch_within(&observation.features, allowed.as_deref())[0];
                     let _ = cmd.publish(config.actions.twist(action));
                     stopped = false;

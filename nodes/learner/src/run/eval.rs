@@ -100,19 +100,7 @@ pub fn evaluate<T: Transport>(
         for running in slots.iter().flatten() {
             features.extend_from_slice(running.features());
         }
-        let allowed: Option<Vec<Vec<bool>>> = config.shield.active(false).then(|| {
-            slots
-                .iter()
-                .flatten()
-                .map(|running| {
-                    config.shield.safe(
-                        &config.actions,
-                        &running.sensed().scan,
-                        config.reward.collision_distance,
-                    )
-                })
-                .collect()
-        });
+        let allowed = config.shield_masks(false, slots.iter().flatten().map(|r| &r.sensed().scan));
         let mut actions = agent
             .greedy_batch_within(&features, allowed.as_deref())
             .into_iter();

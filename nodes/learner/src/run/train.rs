@@ -332,19 +332,8 @@ impl Trainer {
                 features.extend_from_slice(running.features());
             }
             let epsilon = self.config.epsilon(self.env_steps);
-            let allowed: Option<Vec<Vec<bool>>> = self.config.shield.active(true).then(|| {
-                slots
-                    .iter()
-                    .flatten()
-                    .map(|(running, _)| {
-                        (self.config.shield).safe(
-                            &self.config.actions,
-                            &running.sensed().scan,
-                            self.config.reward.collision_distance,
-                        )
-                    })
-                    .collect()
-            });
+            let scans = slots.iter().flatten().map(|(r, _)| &r.sensed().scan);
+            let allowed = self.config.shield_masks(true, scans);
             let chosen = (self.agent).act_batch_within(
                 &features,
                 epsilon,

@@ -14,17 +14,19 @@ def test_rclpy_reads_the_weights_and_the_transitions(nodes, ros, tmp_path):
     domain = random_domain()
     nodes("sim_stub", "--world", "corridor", "--mode", "lockstep", "--robots", "2", "--ros-args", "-p",
           "control_period:=0.25", domain=domain)
-    # A budget the test outlives, and weights that stay the same for a while: a 1.1 MB
-    # sample replaced every 100 updates (a quarter second) can be gone before a Fast DDS
-    # reader has all its fragments.
+    # A budget the test outlives, and weights that stay put: a 1.1 MB sample replaced
+    # while a Fast DDS reader still asks for missing fragments is never completed (rustdds
+    # 0.15 answers those requests with an error, not a GAP; Kilted's reader missed every
+    # version replaced each 5 s in one CI run). So the first version is the only one.
     learner = nodes("learner", "train", "--params", CORRIDOR, "--transport", "actors", "--output", tmp_path / "run",
-                    "--ros-args", "-p", "steps:=10000000", "-p", "apex.weights_every:=2000", "-p", "apex.max_backlog:=0",
-                    domain=domain)
+                    "--ros-args", "-p", "steps:=10000000", "-p", "apex.weights_every:=100000000", "-p",
+                    "apex.max_backlog:=0", domain=domain)
     actor = nodes("learner", "actor", "--params", CORRIDOR, "--robots", "2", domain=domain)
     r = ros(domain)
     weights = r.collect(Weights, "/pernav/weights", LATCHED)
     batches = r.collect(TransitionBatch, "/pernav/transitions", RELIABLE)
-    assert r.spin_until(lambda: weights and batches, 30.0), learner.output()[-2000:] + actor.output()[-2000:]
+    assert r.spin_until(lambda: weights and batches, 30.0), \
+        f"{len(weights)} Weights, {len(batches)} TransitionBatches\n" + learner.output()[-2000:] + actor.output()[-2000:]
     w = weights[-1]
     assert w.version >= 1 and len(w.names) == len(w.ranks) > 0
     assert sum(w.ranks) == len(w.shapes)

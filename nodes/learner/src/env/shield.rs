@@ -47,7 +47,7 @@ impl ShieldConfig {
     }
 
     /// # Errors
-    /// A non-positive or non-finite horizon or clearance, naming the field.
+    /// A horizon outside (0, 10] s or a margin outside [0, 5] m, naming the field.
     pub fn validate(&self) -> Result<(), String> {
         if !(self.horizon.is_finite() && self.horizon > 0.0 && self.horizon <= 10.0) {
             return Err(format!(
@@ -83,7 +83,9 @@ impl ShieldConfig {
     }
 
     /// Per action, the smallest distance from a predicted centre to a scan point (robot
-    /// frame: the lidar sits at the centre, facing +x).
+    /// frame: the lidar sits at the centre, facing +x). Non-finite ranges carry no point:
+    /// +inf is nothing in range, and −inf (below range_min) is inside the collision rule's
+    /// distance already, which ends the episode.
     fn gaps(&self, actions: &ActionTable, scan: &LaserScan, clearance: f64) -> Vec<f64> {
         let top_speed = actions.linear.iter().fold(0.0_f64, |m, v| m.max(v.abs()));
         let reach = top_speed * self.horizon + clearance;

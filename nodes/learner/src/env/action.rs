@@ -32,8 +32,9 @@ impl ActionTable {
         self.commands().count()
     }
 
-    /// Every (linear, angular) pair in row-major order, the standstill left out unless `stop`.
-    fn commands(&self) -> impl Iterator<Item = (f64, f64)> + '_ {
+    /// Every (linear, angular) pair in action order (row-major, the standstill left out
+    /// unless `stop`): walking the table without looking each action up.
+    pub fn commands(&self) -> impl Iterator<Item = (f64, f64)> + '_ {
         self.linear
             .iter()
             .flat_map(|&v| self.angular.iter().map(move |&w| (v, w)))

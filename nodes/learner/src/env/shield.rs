@@ -100,26 +100,35 @@ impl ShieldConfig {
             })
             .collect();
         let samples = (self.horizon * SAMPLES_PER_SECOND).ceil().max(1.0) as u32;
-        let dt = self.horizon / f64::from(samples);
-        (0..actions.len() as i64)
-            .map(|a| {
-                let twist = actions.twist(a);
-                let velocity = Velocity {
-                    linear: twist.linear.x,
-                    angular: twist.angular.z,
-                };
-                let mut pose = Pose2::default();
-                let mut gap = f64::INFINITY;
-                for _ in 0..samples {
-                    pose = integrate(pose, velocity, dt);
-                    for p in &points {
-                        gap = gap.min((p[0] - pose.x).hypot(p[1] - pose.y));
-                    }
-                }
-                gap
-            })
+        actions
+            .commands()
+            .map(|command| predict_arc(Pose2::default(), command, self.horizon, samples, &points).0)
             .collect()
     }
+}
+
+/// The command `(v, ω)` held for `horizon` seconds from `start`, sampled `samples` times
+/// along the way: the closest any sampled centre comes to `points`, and where it ends.
+/// The prediction a dynamic-window controller makes, shared by the shield and the
+/// classical baseline.
+pub fn predict_arc(
+    start: Pose2,
+    (linear, angular): (f64, f64),
+    horizon: f64,
+    samples: u32,
+    points: &[[f64; 2]],
+) -> (f64, Pose2) {
+    let velocity = Velocity { linear, angular };
+    let dt = horizon / f64::from(samples);
+    let mut pose = start;
+    let mut closest = f64::INFINITY;
+    for _ in 0..samples {
+        pose = integrate(pose, velocity, dt);
+        for p in points {
+            closest = closest.min((p[0] - pose.x).hypot(p[1] - pose.y));
+        }
+    }
+    (closest, pose)
 }
 
 #[cfg(test)]

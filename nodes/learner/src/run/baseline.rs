@@ -6,16 +6,14 @@
 
 use pathfinding::directed::astar::astar;
 use pernav_msgs::geometry_msgs::Point;
-use sim_stub::{
-    World,
-    kinematics::{Pose2, Velocity, integrate},
-};
+use sim_stub::{World, kinematics::Pose2};
 
 use crate::{
     config::TrainConfig,
     env::{
         StepJudge,
         grid::{Grid, RESOLUTION},
+        shield::predict_arc,
     },
     eval::{EvalSummary, Trial, summarize, trial_seed},
     rollout::{EpisodeSpec, RolloutError, Running},
@@ -155,23 +153,10 @@ impl<'a> Follower<'a> {
             })
             .collect();
         let actions = &self.config.actions;
-        let steps = 6;
-        let dt = HORIZON / f64::from(steps);
         let mut best = (f64::INFINITY, 0);
-        for a in 0..actions.len() as i64 {
-            let twist = actions.twist(a);
-            let velocity = Velocity {
-                linear: twist.linear.x,
-                angular: twist.angular.z,
-            };
-            let mut p = here;
-            let mut min_gap = f64::INFINITY;
-            for _ in 0..steps {
-                p = integrate(p, velocity, dt);
-                for q in &points {
-                    min_gap = min_gap.min((q[0] - p.x).hypot(q[1] - p.y) - self.radius);
-                }
-            }
+        for (a, command) in actions.commands().enumerate() {
+            let (closest, p) = predict_arc(here, command, HORIZON, 6, &points);
+            let min_gap = closest - self.radius;
             if min_gap < SAFETY {
                 continue;
             }
@@ -180,7 +165,7 @@ impl<'a> Follower<'a> {
                 sim_stub::kinematics::wrap_angle((carrot[1] - p.y).atan2(carrot[0] - p.x) - p.yaw);
             let cost = to_carrot + 0.1 * heading.abs() - 0.02 * min_gap.min(0.3);
             if cost < best.0 {
-                best = (cost, a);
+                best = (cost, a as i64);
             }
         }
         if best.0.is_infinite() {
@@ -189,17 +174,16 @@ impl<'a> Follower<'a> {
                 (carrot[1] - here.y).atan2(carrot[0] - here.x) - here.yaw,
             );
             // The slowest forward speed, turning hardest toward the carrot.
-            let key = |a: i64| {
-                let t = actions.twist(a);
-                (-t.linear.x.abs(), t.angular.z * heading.signum())
-            };
-            return (0..actions.len() as i64)
-                .max_by(|&a, &b| {
+            let key = |&(v, w): &(f64, f64)| (-v.abs(), w * heading.signum());
+            return actions
+                .commands()
+                .enumerate()
+                .max_by(|(_, a), (_, b)| {
                     key(a)
                         .partial_cmp(&key(b))
                         .unwrap_or(std::cmp::Ordering::Equal)
                 })
-                .unwrap_or(0);
+                .map_or(0, |(a, _)| a as i64);
         }
         best.1
     }

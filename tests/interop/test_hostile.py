@@ -8,7 +8,7 @@ import threading
 import time
 
 from conftest import ROOT, Node, binary, random_domain
-from peer import BEST_EFFORT, Peer, ServiceClient, wait_for, wait_for_match
+from peer import BEST_EFFORT, Peer, ServiceClient, stamp, wait_for, wait_for_match
 from ros_types import (Header, LaserScan, Odometry, Point, Pose, Quaternion, ResetEpisodeRequest, ResetEpisodeResponse,
                        Time, Twist, Vector3)
 
@@ -49,10 +49,14 @@ def test_sim_stub_takes_hostile_commands_and_requests(tmp_path):
         cmd = peer.writer("rt/cmd_vel", Twist)
         reset = ServiceClient(peer, "sim_stub/reset_episode", ResetEpisodeRequest, ResetEpisodeResponse)
         assert wait_for_match(cmd) and reset.ready(), sim.output()
+        # The answer to each command is the odometry stamped after the last one (not the
+        # next to arrive: the start state, published once at start-up, may come first).
+        now = 0.0
         for v, w in [(NAN, 0.0), (0.1, INF), (-INF, NAN), (1e300, -1e300), (0.2, 0.5)] * 20:
             cmd.write(Twist(linear=Vector3(x=v), angular=Vector3(z=w)))
-            o = wait_for(odoms, 5.0)
+            o = wait_for(odoms, 5.0, lambda m, after=now: stamp(m.header.stamp) > after + 1e-6)
             assert o is not None, "still stepping after a hostile command"
+            now = stamp(o.header.stamp)
             t = o.twist.twist
             assert all(math.isfinite(x) for x in (o.pose.pose.position.x, o.pose.pose.position.y, t.linear.x,
                                                   t.angular.z))

@@ -67,7 +67,11 @@ def test_scan_odom_and_clock_follow_the_contract(sim):
 
 
 def step(cmd_writer, odoms, last_stamp, v, w):
-    """Lockstep: one command, then the odometry stamped after it."""
+    """Lockstep: one command, then the odometry stamped after `last_stamp`, the sim time of
+    the state the command was sent in (0.0 for a fresh simulator). Never "the next
+    odometry": sim_stub publishes its start state once when it comes up, and a reader that
+    matched before that publication receives it (about half the time, depending on how
+    discovery races the node's start), so it is no answer to any command."""
     cmd_writer.write(Twist(linear=Vector3(x=v), angular=Vector3(z=w)))
     o = wait_for(odoms, 5.0, lambda m: stamp(m.header.stamp) > last_stamp + 1e-6)
     assert o is not None, "no odometry after a command in lockstep mode"
@@ -80,7 +84,7 @@ def test_cmd_vel_moves_odometry_as_the_kinematics_predict(sim):
     cmd = peer.writer("rt/cmd_vel", Twist)
     assert wait_for_match(cmd), node.output()
     # Lockstep publishes only after a command or a reset: a zero command gives the start state.
-    first = step(cmd, odoms, -1.0, 0.0, 0.0)
+    first = step(cmd, odoms, 0.0, 0.0, 0.0)
     # Spin up (acceleration limits), then 20 steps of 0.1 s at constant (v, w).
     v, w = 0.15, 0.4
     o = first
@@ -109,7 +113,7 @@ def test_reset_services_in_cyclone_mapping(sim):
     reset_world = ServiceClient(peer, "reset_world", EmptyRequest, EmptyResponse)
     reset_episode = ServiceClient(peer, "sim_stub/reset_episode", ResetEpisodeRequest, ResetEpisodeResponse)
     assert wait_for_match(cmd) and reset_world.ready() and reset_episode.ready(), node.output()
-    start = step(cmd, odoms, -1.0, 0.0, 0.0)
+    start = step(cmd, odoms, 0.0, 0.0, 0.0)
     first_goal = wait_for(goals, 10.0)
     assert first_goal is not None, "goal_pose is transient local: a late reader gets it"
     o = start
@@ -141,7 +145,7 @@ def test_reset_services_in_cyclone_mapping(sim):
     bad = reset_episode.call(random=False, start=Pose(position=Point(x=0.6, y=-0.6)), goal=Point(x=2.5, y=2.5))
     assert bad is not None and not bad.success and "obstacle" in bad.message, bad
     assert bad.episode == r2.episode
-    o = step(cmd, odoms, -1.0, 0.0, 0.0)
+    o = step(cmd, odoms, stamp(at.header.stamp), 0.0, 0.0)
     assert o.pose.pose.position.x == pytest.approx(r2.start.position.x, abs=1e-9)
     # A given, valid episode is taken as is.
     ok = reset_episode.call(random=False, start=Pose(position=Point(x=-2.5, y=2.5), orientation=Quaternion(z=0.0, w=1.0)),
@@ -220,7 +224,7 @@ def test_many_robots_each_under_its_own_prefix_step_on_their_own_commands(sim):
     assert all(wait_for_match(c) for c in cmds) and all(r.ready() for r in resets), node.output()
     # Robot 1 steps; robots 0 and 2 hear nothing new (lockstep: only their own commands
     # step them).
-    start = [step(c, o, -1.0, 0.0, 0.0) for c, o in zip(cmds, odoms)]
+    start = [step(c, o, 0.0, 0.0, 0.0) for c, o in zip(cmds, odoms)]
     for s in scans:
         assert wait_for(s, 5.0) is not None
     o = start[1]
@@ -249,4 +253,4 @@ def test_one_robot_keeps_the_unprefixed_names(sim):
     odoms = peer.reader("rt/odom", Odometry)
     cmd = peer.writer("rt/cmd_vel", Twist)
     assert wait_for_match(cmd), node.output()
-    assert step(cmd, odoms, -1.0, 0.0, 0.0) is not None
+    assert step(cmd, odoms, 0.0, 0.0, 0.0) is not None

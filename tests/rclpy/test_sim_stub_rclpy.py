@@ -139,6 +139,16 @@ def test_a_use_sim_time_node_follows_clock(nodes, ros):
     assert now < 10.0, "not wall-clock time"
 
 
+def answer(r, odoms, after):
+    """The odometry that answers a lockstep command sent in the state of sim time `after`:
+    the first one stamped later (0.0 for a fresh simulator). Not the next one to arrive:
+    sim_stub publishes its start state once when it comes up, and a subscription that
+    matched before that publication receives it, so it answers no command."""
+    later = lambda: [o for o in odoms if stamp(o.header.stamp) > after + 1e-6]  # noqa: E731
+    assert r.spin_until(later, 5.0), "no odometry after a lockstep command"
+    return later()[0]
+
+
 def test_cmd_vel_from_rclpy_in_lockstep(nodes, ros):
     domain = random_domain()
     nodes("sim_stub", "--world", "empty", "--mode", "lockstep", domain=domain)
@@ -147,18 +157,16 @@ def test_cmd_vel_from_rclpy_in_lockstep(nodes, ros):
     cmd = r.node.create_publisher(Twist, "/cmd_vel", 1)
     assert r.wait_for_subscribers(cmd)
 
-    def step(v, w):
-        before = len(odoms)
+    def step(v, w, after):
         msg = Twist()
         msg.linear.x, msg.angular.z = v, w
         cmd.publish(msg)
-        assert r.spin_until(lambda: len(odoms) > before, 5.0), "no odometry after a lockstep command"
-        return odoms[-1]
+        return answer(r, odoms, after)
 
-    first = step(0.0, 0.0)
+    first = step(0.0, 0.0, 0.0)
     o = first
     for _ in range(30):
-        o = step(0.2, 0.0)
+        o = step(0.2, 0.0, stamp(o.header.stamp))
     # One command, one control period (0.1 s) of sim time.
     assert stamp(o.header.stamp) - stamp(first.header.stamp) == pytest.approx(3.0, abs=1e-6)
     heading = yaw(first.pose.pose.orientation)
@@ -201,14 +209,16 @@ def test_reset_services_from_rclpy(nodes, ros):
     reset_episode = r.node.create_client(ResetEpisode, "/sim_stub/reset_episode")
     assert r.wait_for_subscribers(cmd), sim.output()[-2000:]
 
+    now = [0.0]
+
     def drive(n, v=0.2, w=0.5):
         for _ in range(n):
-            before = len(odoms)
             msg = Twist()
             msg.linear.x, msg.angular.z = v, w
             cmd.publish(msg)
-            assert r.spin_until(lambda: len(odoms) > before, 5.0)
-        return odoms[-1]
+            o = answer(r, odoms, now[0])
+            now[0] = stamp(o.header.stamp)
+        return o
 
     # Lockstep publishes after a command: a zero one shows the start.
     first = drive(1, 0.0, 0.0)
@@ -231,6 +241,7 @@ def test_reset_services_from_rclpy(nodes, ros):
     r.call(reset_simulation, Empty.Request())
     assert r.spin_until(lambda: len(odoms) > before, 5.0)
     assert stamp(odoms[-1].header.stamp) == pytest.approx(0.0, abs=1e-9)
+    now[0] = 0.0
     assert odoms[-1].pose.pose.position.x == pytest.approx(start[0], abs=1e-9)
     r.spin_until(lambda: clocks and stamp(clocks[-1].clock) == 0.0, 2.0)
     assert stamp(clocks[-1].clock) == pytest.approx(0.0, abs=1e-9)

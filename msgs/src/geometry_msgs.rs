@@ -151,6 +151,23 @@ impl Default for TwistWithCovariance {
     }
 }
 
+/// `geometry_msgs/msg/Transform`: the child frame's origin and orientation in the parent.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Transform {
+    pub translation: Vector3,
+    pub rotation: Quaternion,
+}
+ros_message!(Transform, "geometry_msgs/msg/Transform");
+
+/// `geometry_msgs/msg/TransformStamped`: `header.frame_id` is the parent frame.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct TransformStamped {
+    pub header: Header,
+    pub child_frame_id: String,
+    pub transform: Transform,
+}
+ros_message!(TransformStamped, "geometry_msgs/msg/TransformStamped");
+
 #[cfg(test)]
 mod tests {
     use super::*;

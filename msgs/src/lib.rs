@@ -14,6 +14,7 @@ pub mod rosgraph_msgs;
 pub mod sensor_msgs;
 pub mod std_msgs;
 pub mod std_srvs;
+pub mod tf2_msgs;
 
 pub use ros2_client::Message;
 use ros2_client::{MessageTypeName, ServiceTypeName};
@@ -88,8 +89,14 @@ macro_rules! for_each_message_type {
         $m!($crate::geometry_msgs::PoseWithCovariance);
         $m!($crate::geometry_msgs::Twist);
         $m!($crate::geometry_msgs::TwistWithCovariance);
+        $m!($crate::geometry_msgs::Transform);
+        $m!($crate::geometry_msgs::TransformStamped);
         $m!($crate::sensor_msgs::LaserScan);
         $m!($crate::nav_msgs::Odometry);
+        $m!($crate::nav_msgs::MapMetaData);
+        $m!($crate::nav_msgs::OccupancyGrid);
+        $m!($crate::nav_msgs::Path);
+        $m!($crate::tf2_msgs::TFMessage);
         $m!($crate::rosgraph_msgs::Clock);
         $m!($crate::std_srvs::EmptyRequest);
         $m!($crate::std_srvs::EmptyResponse);

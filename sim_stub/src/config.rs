@@ -41,6 +41,8 @@ pub struct SimConfig {
     pub control_period: f64,
     /// Service wire mapping: `enhanced` (rmw_fastrtps, ROS 2 default) or `cyclone`.
     pub service_mapping: String,
+    /// The fixed frame of `/map` and the root of the TF tree (REP 105).
+    pub map_frame: String,
     pub odom_frame: String,
     pub base_frame: String,
     pub scan_frame: String,
@@ -67,6 +69,7 @@ impl Default for SimConfig {
             odom_rate: 30.0,
             control_period: 0.1,
             service_mapping: "enhanced".into(),
+            map_frame: "map".into(),
             odom_frame: "odom".into(),
             base_frame: "base_footprint".into(),
             scan_frame: "base_scan".into(),
@@ -108,6 +111,7 @@ impl SimConfig {
             reason: e.to_string(),
         })?;
         for (field, frame) in [
+            ("map_frame", &self.map_frame),
             ("odom_frame", &self.odom_frame),
             ("base_frame", &self.base_frame),
             ("scan_frame", &self.scan_frame),

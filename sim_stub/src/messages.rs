@@ -3,17 +3,22 @@
 
 use pernav_msgs::{
     builtin_interfaces::Time,
-    geometry_msgs::{Point, Pose, PoseStamped, PoseWithCovariance, Twist, TwistWithCovariance},
+    geometry_msgs::{
+        Point, Pose, PoseStamped, PoseWithCovariance, Quaternion, Transform, TransformStamped,
+        Twist, TwistWithCovariance, Vector3,
+    },
     nav_msgs::Odometry,
     sensor_msgs::LaserScan,
     std_msgs::Header,
+    tf2_msgs::TFMessage,
 };
 
 use crate::{Simulator, kinematics::Pose2};
 
-/// Frame ids of the published messages.
+/// Frame ids of the published messages (REP 105: map → odom → base_footprint → base_scan).
 #[derive(Clone, Debug)]
 pub struct Frames {
+    pub map: String,
     pub odom: String,
     pub base: String,
     pub scan: String,
@@ -22,6 +27,7 @@ pub struct Frames {
 impl Default for Frames {
     fn default() -> Self {
         Self {
+            map: "map".into(),
             odom: "odom".into(),
             base: "base_footprint".into(),
             scan: "base_scan".into(),
@@ -86,5 +92,52 @@ pub fn goal(sim: &Simulator, frames: &Frames) -> PoseStamped {
             },
             ..Pose::default()
         },
+    }
+}
+
+/// `parent` → `child` as a planar transform.
+pub fn transform(stamp: Time, parent: &str, child: &str, p: Pose2) -> TransformStamped {
+    let (s, c) = (0.5 * p.yaw).sin_cos();
+    TransformStamped {
+        header: Header::new(stamp, parent),
+        child_frame_id: child.into(),
+        transform: Transform {
+            translation: Vector3 {
+                x: p.x,
+                y: p.y,
+                z: 0.0,
+            },
+            rotation: Quaternion {
+                x: 0.0,
+                y: 0.0,
+                z: s,
+                w: c,
+            },
+        },
+    }
+}
+
+/// What `/tf_static` carries: map → odom, the identity (the simulator's odometry is
+/// ground truth, so no localisation corrects it).
+pub fn tf_static(frames: &Frames) -> TFMessage {
+    TFMessage {
+        transforms: vec![transform(
+            Time::default(),
+            &frames.map,
+            &frames.odom,
+            Pose2::default(),
+        )],
+    }
+}
+
+/// What `/tf` carries at each step: odom → base_footprint (the robot's pose) and
+/// base_footprint → base_scan (the lidar sits on the robot's centre).
+pub fn tf(sim: &Simulator, frames: &Frames) -> TFMessage {
+    let stamp = stamp(sim);
+    TFMessage {
+        transforms: vec![
+            transform(stamp, &frames.odom, &frames.base, sim.pose()),
+            transform(stamp, &frames.base, &frames.scan, Pose2::default()),
+        ],
     }
 }

@@ -8,21 +8,23 @@ use pernav_msgs::{
     RosService,
     geometry_msgs::PoseStamped,
     geometry_msgs::{Pose, Twist},
-    nav_msgs::Odometry,
+    nav_msgs::{OccupancyGrid, Odometry},
     pernav_msgs::{ResetEpisode, ResetEpisodeRequest, ResetEpisodeResponse},
     rosgraph_msgs::Clock,
     sensor_msgs::LaserScan,
     std_srvs::{Empty, EmptyRequest, EmptyResponse},
+    tf2_msgs::TFMessage,
 };
 use pernav_node::{
     NameResolver, NodeSetup,
     names::to_ros2_name,
-    ros::{self, CLOCK, COMMAND, LATCHED, SENSOR_PUBLISHER, SERVICE},
+    ros::{self, CLOCK, COMMAND, LATCHED, MAP, SENSOR_PUBLISHER, SERVICE, TF},
 };
 use ros2_client::{Node, Publisher, Server, Subscription, service::RmwRequestId};
 use sim_stub::{
     Pose2, Simulator, Velocity, World,
     messages::{self, Frames},
+    world::OccupancyMap,
 };
 use tracing::{info, warn};
 
@@ -62,6 +64,9 @@ struct Outputs {
     /// Only with one robot: robots in lockstep each keep a sim time of their own.
     clock: Option<Publisher<Clock>>,
     goal: Publisher<PoseStamped>,
+    map: Publisher<OccupancyGrid>,
+    tf: Publisher<TFMessage>,
+    tf_static: Publisher<TFMessage>,
     frames: Frames,
     scan_time: f32,
 }
@@ -76,9 +81,24 @@ impl Outputs {
             warn!("publishing /clock: {e:?}");
         }
     }
+    /// Odometry and the TF of the same stamp.
     fn odom(&self, sim: &Simulator) {
         if let Err(e) = self.odom.publish(messages::odometry(sim, &self.frames)) {
             warn!("publishing odometry: {e:?}");
+        }
+        if let Err(e) = self.tf.publish(messages::tf(sim, &self.frames)) {
+            warn!("publishing /tf: {e:?}");
+        }
+    }
+    /// The world's map and the static frames (transient local: late joiners get both).
+    fn map(&self, sim: &Simulator) {
+        let mut map = OccupancyMap::of_world(sim.world(), sim_stub::world::map::RESOLUTION);
+        map.frame_id = self.frames.map.clone();
+        if let Err(e) = self.map.publish(map.to_msg(messages::stamp(sim))) {
+            warn!("publishing /map: {e:?}");
+        }
+        if let Err(e) = self.tf_static.publish(messages::tf_static(&self.frames)) {
+            warn!("publishing /tf_static: {e:?}");
         }
     }
     fn scan(&self, sim: &mut Simulator) {
@@ -199,7 +219,11 @@ impl Robot {
                 None
             },
             goal: ros::publisher(node, names, "goal_pose", LATCHED)?,
+            map: ros::publisher(node, names, "map", MAP)?,
+            tf: ros::publisher(node, names, "tf", TF)?,
+            tf_static: ros::publisher(node, names, "tf_static", MAP)?,
             frames: Frames {
+                map: config.map_frame.clone(),
                 odom: config.odom_frame.clone(),
                 base: config.base_frame.clone(),
                 scan: config.scan_frame.clone(),
@@ -285,6 +309,7 @@ pub async fn run(setup: NodeSetup, config: SimConfig, mut world: World) -> Resul
         })
         .collect::<Result<Vec<_>>>()?;
     for (robot, sim) in robots.iter().zip(sims.iter_mut()) {
+        robot.out.map(sim);
         robot.out.goal(sim);
         robot.out.all(sim);
     }

@@ -231,3 +231,38 @@ def test_n_robots_over_dds_train_exactly_as_n_in_process_environments(tmp_path):
     assert a == b
     assert without_wall_time(tmp_path / "ros2" / "validation.csv") == \
         without_wall_time(tmp_path / "inproc" / "validation.csv")
+
+
+def test_training_on_the_map_topic_over_dds_equals_in_process_on_the_rasterised_world(tmp_path):
+    """route.source: map plans on sim_stub's /map over DDS and on the same rasterised grid
+    in-process: the same waypoints and progress, so the same episodes to the last digit."""
+    domain = random_domain()
+    sim = sim_stub(domain, tmp_path / "sim.log")
+    on_map = ("-p", "route.source:=map", "-p", "eval_every:=10")
+    try:
+        over_dds = subprocess.run(train_args(tmp_path / "ros2", "ros2", 20, *on_map),
+                                  env={"ROS_DOMAIN_ID": str(domain)}, capture_output=True, text=True, timeout=300)
+        assert over_dds.returncode == 0, over_dds.stderr[-3000:]
+    finally:
+        assert sim.stop() == 0, sim.output()
+    assert "new map" in over_dds.stdout + over_dds.stderr, "the route came from /map"
+    inproc = subprocess.run(train_args(tmp_path / "inproc", "inproc", 20, *on_map),
+                            capture_output=True, text=True, timeout=300)
+    assert inproc.returncode == 0, inproc.stderr[-3000:]
+    a, b = rows(tmp_path / "ros2" / "metrics.csv"), rows(tmp_path / "inproc" / "metrics.csv")
+    assert len(a) == 21 and a == b
+    assert without_wall_time(tmp_path / "ros2" / "validation.csv") == \
+        without_wall_time(tmp_path / "inproc" / "validation.csv")
+
+
+def test_without_a_map_the_learner_waits_and_says_so(tmp_path):
+    domain = random_domain()
+    sim = sim_stub(domain, tmp_path / "sim.log")
+    learner = Node(train_args(tmp_path / "out", "ros2", 5, "-p", "route.source:=map", "-p", "route.wait_warn_every:=0.5",
+                              "-r", "map:=no_map_here"), domain, tmp_path / "learner.log")
+    try:
+        assert learner.wait_for_output("waiting for a map to plan the route on", 20.0), learner.output()[-3000:]
+        assert learner.proc.poll() is None, "it waits rather than fails"
+    finally:
+        learner.stop()
+        sim.stop()

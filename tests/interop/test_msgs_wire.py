@@ -30,10 +30,12 @@ class Yaml12Loader(yaml.SafeLoader):
     `off` are numbers or booleans; serde_yaml_ng writes YAML 1.2 and leaves those unquoted."""
 
 
-# YAML 1.1's int, float and bool resolvers out, the 1.2 core schema's in.
+# YAML 1.1's int, float and bool resolvers out, and its `=` (the "value" key, which 1.2
+# has not: serde_yaml_ng writes the string "=" bare), the 1.2 core schema's in.
 Yaml12Loader.yaml_implicit_resolvers = {
     first: [(tag, rx) for tag, rx in resolvers
-            if tag not in ("tag:yaml.org,2002:int", "tag:yaml.org,2002:float", "tag:yaml.org,2002:bool")]
+            if tag not in ("tag:yaml.org,2002:int", "tag:yaml.org,2002:float", "tag:yaml.org,2002:bool",
+                           "tag:yaml.org,2002:value")]
     for first, resolvers in yaml.SafeLoader.yaml_implicit_resolvers.items()
 }
 Yaml12Loader.add_implicit_resolver(

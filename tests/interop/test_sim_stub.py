@@ -11,7 +11,7 @@ import pytest
 from conftest import ROOT, binary
 from peer import BEST_EFFORT, LATCHED, Node, Peer, ServiceClient, random_domain, stamp, wait_for, wait_for_match, yaw
 from ros_types import Clock, EmptyRequest, EmptyResponse, LaserScan, Odometry, PoseStamped, ResetEpisodeRequest, \
-    ResetEpisodeResponse, Twist, Vector3, Pose, Point, Quaternion
+    ResetEpisodeResponse, Twist, Vector3, Pose, Point, Quaternion, OccupancyGrid, TFMessage
 
 
 @pytest.fixture
@@ -254,3 +254,46 @@ def test_one_robot_keeps_the_unprefixed_names(sim):
     cmd = peer.writer("rt/cmd_vel", Twist)
     assert wait_for_match(cmd), node.output()
     assert step(cmd, odoms, 0.0, 0.0, 0.0) is not None
+
+
+def test_map_and_tf_tree_as_map_server_and_robot_state_publisher_give_them(sim):
+    """/map: the world at 0.05 m in frame `map`, transient local (a late reader gets it);
+    /tf_static map → odom (identity); /tf odom → base_footprint at each step, stamped like
+    the odometry, and base_footprint → base_scan."""
+    _, peer, node = sim("--mode", "lockstep", world="paper")
+    time.sleep(1.0)  # join late: both latched topics must still arrive
+    maps = peer.reader("rt/map", OccupancyGrid, LATCHED)
+    statics = peer.reader("rt/tf_static", TFMessage, LATCHED)
+    tfs = peer.reader("rt/tf", TFMessage)
+    odoms = peer.reader("rt/odom", Odometry)
+    cmd = peer.writer("rt/cmd_vel", Twist)
+    assert wait_for_match(cmd), node.output()
+    m = wait_for(maps, 10.0)
+    assert m is not None, node.output()
+    assert m.header.frame_id == "map"
+    assert m.info.resolution == pytest.approx(0.05)
+    # paper's bounds: 6 m × 6 m from (-3, -3).
+    assert (m.info.width, m.info.height) == (120, 120)
+    assert (m.info.origin.position.x, m.info.origin.position.y) == (-3.0, -3.0)
+    assert len(m.data) == m.info.width * m.info.height
+    assert set(m.data) <= {0, 100}
+    # Row-major from the origin: the bottom row is the outer wall, the circle at (0.6, -0.6)
+    # of radius 0.3 is occupied at its centre, and the open floor at (-2.5, -1.0) is free.
+    cell = lambda x, y: m.data[int((y + 3.0) / 0.05) * m.info.width + int((x + 3.0) / 0.05)]  # noqa: E731
+    assert all(v == 100 for v in m.data[:m.info.width])
+    assert cell(0.6, -0.6) == 100 and cell(-2.5, -1.0) == 0
+    s = wait_for(statics, 10.0)
+    assert s is not None
+    (t,) = s.transforms
+    assert (t.header.frame_id, t.child_frame_id) == ("map", "odom")
+    assert (t.transform.translation.x, t.transform.translation.y, t.transform.rotation.w) == (0.0, 0.0, 1.0)
+    o = step(cmd, odoms, 0.0, 0.2, 0.5)
+    o = step(cmd, odoms, stamp(o.header.stamp), 0.2, 0.5)
+    tf = wait_for(tfs, 5.0, lambda x: stamp(x.transforms[0].header.stamp) == stamp(o.header.stamp))
+    assert tf is not None, "a /tf of the step's stamp"
+    base, scan = tf.transforms
+    assert (base.header.frame_id, base.child_frame_id) == ("odom", "base_footprint")
+    assert (scan.header.frame_id, scan.child_frame_id) == ("base_footprint", "base_scan")
+    assert base.transform.translation.x == o.pose.pose.position.x
+    assert base.transform.translation.y == o.pose.pose.position.y
+    assert yaw(base.transform.rotation) == pytest.approx(yaw(o.pose.pose.orientation), abs=1e-12)

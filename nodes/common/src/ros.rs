@@ -31,6 +31,14 @@ pub const LATCHED: QosProfile = QosProfile::publisher_default()
     .reliability_reliable(WhenFull::DEFAULT)
     .durability(Durability::TransientLocal)
     .history(History::KeepLast { depth: 1 });
+/// `/tf`: reliable, volatile, keep last 100 (tf2_ros's DynamicBroadcasterQoS and
+/// DynamicListenerQoS).
+pub const TF: QosProfile = QosProfile::publisher_default()
+    .reliability_reliable(WhenFull::DEFAULT)
+    .history(History::KeepLast { depth: 100 });
+/// `/map` and `/tf_static`: map_server's and tf2_ros's static QoS, the same as [`LATCHED`]
+/// (reliable, transient local, keep last 1).
+pub const MAP: QosProfile = LATCHED;
 /// `/clock`: best effort, keep last 1.
 pub const CLOCK: QosProfile = QosProfile::subscription_default();
 /// Services: reliable, volatile, keep last 10 (rmw's services default).

@@ -9,7 +9,10 @@ use sim_stub::World;
 
 use crate::{
     agent::{AgentConfig, Loss, TargetUpdate},
-    env::{ActionTable, ObservationConfig, ProgressMetric, RewardConfig, ShieldConfig},
+    env::{
+        ActionTable, ObservationConfig, ProgressMetric, RewardConfig, RouteConfig, RouteSource,
+        ShieldConfig,
+    },
     replay::PrioritizedConfig,
     transport::{InProc, InProcError},
 };
@@ -79,6 +82,10 @@ pub struct TrainConfig {
     /// The safety shield under the policy (`tuned`: on; `paper`: off).
     #[serde(default)]
     pub shield: ShieldConfig,
+    /// Where the route of the waypoint and geodesic progress comes from: the world file,
+    /// `/map` or `/plan`.
+    #[serde(default)]
+    pub route: RouteConfig,
     /// Sim time per action, seconds.
     pub control_period: f64,
     /// Physics rate of the in-process simulator, Hz.
@@ -218,6 +225,7 @@ impl TrainConfig {
                 training: true,
                 ..ShieldConfig::default()
             },
+            route: RouteConfig::default(),
             control_period: 0.25,
             physics_rate: 50.0,
             checkpoint_every: 100,
@@ -349,14 +357,19 @@ impl TrainConfig {
         (0..self.envs.max(1)).map(|_| self.inproc()).collect()
     }
 
-    /// The world's free space when geodesic progress or the waypoint feature needs it.
+    /// Whether the observation or the reward needs a route.
+    pub fn needs_route(&self) -> bool {
+        self.observation.waypoint
+            || self.reward.progress_metric == crate::env::ProgressMetric::Geodesic
+    }
+
+    /// The world's free space when geodesic progress or the waypoint feature needs it and
+    /// the route is planned on the world file (`route.source: world`).
     ///
     /// # Errors
     /// The world file cannot be read.
     pub fn free_space(&self) -> Result<Option<crate::env::FreeSpace>, String> {
-        let needed = self.observation.waypoint
-            || self.reward.progress_metric == crate::env::ProgressMetric::Geodesic;
-        if !needed {
+        if !self.needs_route() || self.route.source != RouteSource::World {
             return Ok(None);
         }
         let world = sim_stub::World::load(&self.world).map_err(|e| {
@@ -436,6 +449,17 @@ impl TrainConfig {
             a.max_backlog == 0 || a.max_backlog >= 2 * a.weights_every,
             "apex.max_backlog",
             "must be 0 (never pause) or at least twice apex.weights_every",
+        )?;
+        let r = &self.route;
+        check(
+            r.plan_goal_tolerance.is_finite() && r.plan_goal_tolerance > 0.0,
+            "route.plan_goal_tolerance",
+            "must be finite and positive",
+        )?;
+        check(
+            r.wait_warn_every.is_finite() && (0.01..=3600.0).contains(&r.wait_warn_every),
+            "route.wait_warn_every",
+            "must be in 0.01..=3600 seconds",
         )?;
         check(
             (1..=1024).contains(&a.actors),

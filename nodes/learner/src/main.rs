@@ -114,6 +114,7 @@ fn actor(setup: &NodeSetup, args: ActorArgs) -> Result<()> {
         config.ros2.clone(),
         config.control_period,
         config.observation.sectors,
+        config.route.source,
     )
     .context("connecting to the robots over ROS 2")?;
     let link =
@@ -398,6 +399,7 @@ fn connect(
                 config.ros2.clone(),
                 config.control_period,
                 config.observation.sectors,
+                config.route.source,
             )
             .context("connecting over ROS 2")?
             .into_iter()

@@ -276,7 +276,7 @@ fn a_scripted_goal_seeker_reaches_goals_in_the_empty_room() {
         record_path: false,
         n_step: 1,
         gamma: config.agent.gamma,
-        free_space: None,
+        planner: &learner::run::planner::RoutePlanner::none(),
     };
     let mut driver = GoalSeeker {
         actions: config.actions.clone(),
@@ -309,7 +309,7 @@ fn scripted_transitions(
         record_path: false,
         n_step,
         gamma: config.agent.gamma,
-        free_space: None,
+        planner: &learner::run::planner::RoutePlanner::none(),
     };
     let mut running = learner::rollout::Running::start(&mut env, &spec, 0, 11, None).unwrap();
     let mut out = vec![];

@@ -10,10 +10,12 @@ use parry2d::{
     shape::{Compound, SharedShape},
 };
 
+pub mod map;
 pub mod occupancy;
 mod raycast;
 pub mod spec;
 
+pub use map::{MapError, OccupancyMap};
 pub use occupancy::Occupancy;
 pub use spec::{
     EpisodeSpec, LidarSpec, Obstacle, Point2, Region, RobotSpec, Wall, WorldError, WorldSpec,

@@ -12,7 +12,10 @@
 
 use std::{cmp::Reverse, collections::BinaryHeap, sync::Arc};
 
-use sim_stub::World;
+use sim_stub::{
+    World,
+    world::{OccupancyMap, map::Cell},
+};
 
 use super::grid::Grid;
 
@@ -54,6 +57,36 @@ impl FreeSpace {
                 }
             })
             .collect();
+        Self::from_distances(grid, &distances, blocked, clearance)
+    }
+
+    /// Free space on an occupancy grid, in the grid's own axes (from its origin corner):
+    /// a cell's clearance is the distance from its centre to the nearest cell that is not
+    /// free (occupied or unknown, as map_server's thresholds say; off the map counts as
+    /// unknown) less half a cell, the edge of that cell.
+    pub fn from_map(map: &OccupancyMap, clearance: PathClearance) -> Self {
+        let grid = Grid::cells([0.0, 0.0], map.resolution, map.width, map.height);
+        let free: Vec<bool> = map
+            .data
+            .iter()
+            .map(|&v| Cell::of(v) == Cell::Free)
+            .collect();
+        let cells = distance_transform(&free, map.width, map.height);
+        let half = 0.5 * map.resolution;
+        let distances: Vec<f64> = cells
+            .iter()
+            .map(|&d| (d * map.resolution - half).max(0.0))
+            .collect();
+        Self::from_distances(grid, &distances, clearance.blocked, clearance)
+    }
+
+    /// Blocked cells and step weights from each cell centre's distance to obstacles.
+    fn from_distances(
+        grid: Grid,
+        distances: &[f64],
+        blocked: f64,
+        clearance: PathClearance,
+    ) -> Self {
         let free = distances.iter().map(|&d| d > blocked).collect();
         let weight: Arc<[f64]> = distances
             .iter()
@@ -66,6 +99,11 @@ impl FreeSpace {
             })
             .collect();
         Self { grid, free, weight }
+    }
+
+    /// Whether the robot centre fits at `p` (grid axes).
+    pub fn is_free(&self, p: [f64; 2]) -> bool {
+        self.grid.index_of(p).is_some_and(|c| self.free[c])
     }
 
     /// Route lengths to `goal` from every free cell reachable from it, along the cheapest
@@ -114,6 +152,86 @@ impl FreeSpace {
     }
 }
 
+/// Each cell's Euclidean distance, in cells, to the nearest cell that is not `free`, with
+/// a ring of such cells round the grid (Felzenszwalb and Huttenlocher's exact transform:
+/// one pass of lower envelopes of parabolas along rows, then along columns).
+fn distance_transform(free: &[bool], nx: usize, ny: usize) -> Vec<f64> {
+    // Padded by one cell on every side: the ring is the map's edge.
+    let (w, h) = (nx + 2, ny + 2);
+    // A finite stand-in for infinity keeps the envelope's arithmetic free of NaN.
+    const FAR: f64 = 1e20;
+    let mut squared = vec![0.0; w * h];
+    for j in 0..ny {
+        for i in 0..nx {
+            if free[j * nx + i] {
+                squared[(j + 1) * w + i + 1] = FAR;
+            }
+        }
+    }
+    let mut line = Vec::new();
+    let mut out = Vec::new();
+    for j in 0..h {
+        line.clear();
+        line.extend_from_slice(&squared[j * w..(j + 1) * w]);
+        lower_envelope(&line, &mut out);
+        squared[j * w..(j + 1) * w].copy_from_slice(&out);
+    }
+    for i in 0..w {
+        line.clear();
+        line.extend((0..h).map(|j| squared[j * w + i]));
+        lower_envelope(&line, &mut out);
+        for (j, &d) in out.iter().enumerate() {
+            squared[j * w + i] = d;
+        }
+    }
+    let mut cells = Vec::with_capacity(nx * ny);
+    for j in 0..ny {
+        for i in 0..nx {
+            cells.push(squared[(j + 1) * w + i + 1].sqrt());
+        }
+    }
+    cells
+}
+
+/// d(q) = min_p (q − p)² + f(p), the 1-D squared distance transform of `f`.
+fn lower_envelope(f: &[f64], d: &mut Vec<f64>) {
+    let n = f.len();
+    d.clear();
+    d.resize(n, 0.0);
+    if n == 0 {
+        return;
+    }
+    // v: the parabolas of the envelope; z: where each takes over from the previous one.
+    let mut v = vec![0usize; n];
+    let mut z = vec![0.0f64; n + 1];
+    let mut k = 0;
+    z[0] = f64::NEG_INFINITY;
+    z[1] = f64::INFINITY;
+    let meet = |q: usize, p: usize| {
+        let (qf, pf) = (q as f64, p as f64);
+        ((f[q] + qf * qf) - (f[p] + pf * pf)) / (2.0 * (qf - pf))
+    };
+    for q in 1..n {
+        let mut s = meet(q, v[k]);
+        while s <= z[k] {
+            k -= 1;
+            s = meet(q, v[k]);
+        }
+        k += 1;
+        v[k] = q;
+        z[k] = s;
+        z[k + 1] = f64::INFINITY;
+    }
+    k = 0;
+    for (q, out) in d.iter_mut().enumerate() {
+        while z[k + 1] < q as f64 {
+            k += 1;
+        }
+        let dq = q as f64 - v[k] as f64;
+        *out = dq * dq + f[v[k]];
+    }
+}
+
 /// Order for f64 distances in the heap (non-negative, so the bits order like the values).
 fn key(d: f64) -> u64 {
     d.to_bits()
@@ -158,6 +276,15 @@ impl DistanceField {
         } else {
             straight
         }
+    }
+}
+
+impl DistanceField {
+    /// Whether the route reaches `p`'s cell (a start the goal can be driven to from).
+    pub fn reaches(&self, p: [f64; 2]) -> bool {
+        self.grid
+            .index_of(p)
+            .is_some_and(|c| self.cost[c].is_finite())
     }
 }
 
@@ -249,6 +376,77 @@ mod tests {
             );
             last = now;
         }
+    }
+
+    #[test]
+    fn the_distance_transform_is_exact_against_brute_force() {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+        let (nx, ny) = (23, 17);
+        for _ in 0..20 {
+            let free: Vec<bool> = (0..nx * ny).map(|_| rng.random_bool(0.9)).collect();
+            let fast = distance_transform(&free, nx, ny);
+            for j in 0..ny as i64 {
+                for i in 0..nx as i64 {
+                    // Every blocked cell, and the ring round the grid.
+                    let mut best = f64::INFINITY;
+                    for q in -1..=ny as i64 {
+                        for p in -1..=nx as i64 {
+                            let inside = (0..nx as i64).contains(&p) && (0..ny as i64).contains(&q);
+                            if !inside || !free[q as usize * nx + p as usize] {
+                                best = best.min(((p - i) as f64).hypot((q - j) as f64));
+                            }
+                        }
+                    }
+                    let got = fast[j as usize * nx + i as usize];
+                    assert!((got - best).abs() < 1e-9, "({i}, {j}): {got} vs {best}");
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn the_map_route_follows_the_world_route_within_a_cell() {
+        // The same world planned from its geometry and from its rasterised map: route
+        // lengths agree to a few centimetres (half a cell of rasterisation either way).
+        let world = World::load("paper").unwrap();
+        let clear = PathClearance {
+            blocked: 0.13,
+            inflation: 0.35,
+            weight: 6.0,
+        };
+        let map = OccupancyMap::of_world(&world, 0.05);
+        let exact = FreeSpace::new(&world, clear).field([2.4, 0.6]);
+        let gridded = FreeSpace::from_map(&map, clear);
+        let origin = [map.origin[0], map.origin[1]];
+        let to_grid = |p: [f64; 2]| [p[0] - origin[0], p[1] - origin[1]];
+        let field = gridded.field(to_grid([2.4, 0.6]));
+        for from in [[-2.0, -2.0], [1.6, -0.2], [-2.5, 2.5], [0.5, 0.5]] {
+            let (a, b) = (exact.at(from), field.at(to_grid(from)));
+            assert!((a - b).abs() < 0.1 + 0.03 * a, "from {from:?}: {a} vs {b}");
+        }
+    }
+
+    #[test]
+    fn unknown_cells_are_not_crossed() {
+        // An empty 2 m × 1 m map split by a column of unknown cells: no route across.
+        let (w, h) = (40, 20);
+        let mut data = vec![0i8; w * h];
+        for j in 0..h {
+            data[j * w + 20] = -1;
+        }
+        let map = OccupancyMap {
+            frame_id: "map".into(),
+            resolution: 0.05,
+            width: w,
+            height: h,
+            origin: [0.0, 0.0, 0.0],
+            data,
+        };
+        let space = FreeSpace::from_map(&map, PLAIN);
+        let field = space.field([1.5, 0.5]);
+        assert!(field.reaches([1.2, 0.5]));
+        assert!(!field.reaches([0.5, 0.5]));
     }
 
     #[test]

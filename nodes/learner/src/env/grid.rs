@@ -1,9 +1,9 @@
-//! A 5 cm grid over a world's bounds: cell indices, centres and the 8-connected moves
-//! between free cells that A* and Dijkstra share (no corner cutting).
+//! A grid over a world's bounds (5 cm) or a map's cells: cell indices, centres and the
+//! 8-connected moves between free cells that A* and Dijkstra share (no corner cutting).
 
 use sim_stub::world::Region;
 
-/// Grid edge, metres.
+/// Grid edge over a world's bounds, metres.
 pub const RESOLUTION: f64 = 0.05;
 
 /// The eight moves, straight ones first.
@@ -21,6 +21,7 @@ const MOVES: [(i64, i64); 8] = [
 #[derive(Clone, Copy, Debug)]
 pub struct Grid {
     origin: [f64; 2],
+    resolution: f64,
     nx: usize,
     ny: usize,
 }
@@ -30,9 +31,25 @@ impl Grid {
         let cells = |lo: f64, hi: f64| ((hi - lo) / RESOLUTION).ceil().max(1.0) as usize;
         Self {
             origin: bounds.min,
+            resolution: RESOLUTION,
             nx: cells(bounds.min[0], bounds.max[0]),
             ny: cells(bounds.min[1], bounds.max[1]),
         }
+    }
+
+    /// `nx` × `ny` cells of edge `resolution` from `origin` (a map's cells in its own axes).
+    pub fn cells(origin: [f64; 2], resolution: f64, nx: usize, ny: usize) -> Self {
+        Self {
+            origin,
+            resolution,
+            nx,
+            ny,
+        }
+    }
+
+    /// Cell edge, metres.
+    pub fn resolution(&self) -> f64 {
+        self.resolution
     }
 
     pub fn len(&self) -> usize {
@@ -46,8 +63,8 @@ impl Grid {
     /// Cell coordinates of `p` (possibly outside the grid).
     pub fn cell_of(&self, p: [f64; 2]) -> (i64, i64) {
         (
-            ((p[0] - self.origin[0]) / RESOLUTION).floor() as i64,
-            ((p[1] - self.origin[1]) / RESOLUTION).floor() as i64,
+            ((p[0] - self.origin[0]) / self.resolution).floor() as i64,
+            ((p[1] - self.origin[1]) / self.resolution).floor() as i64,
         )
     }
 
@@ -71,8 +88,8 @@ impl Grid {
     pub fn centre(&self, c: usize) -> [f64; 2] {
         let (i, j) = self.coordinates(c);
         [
-            self.origin[0] + (i as f64 + 0.5) * RESOLUTION,
-            self.origin[1] + (j as f64 + 0.5) * RESOLUTION,
+            self.origin[0] + (i as f64 + 0.5) * self.resolution,
+            self.origin[1] + (j as f64 + 0.5) * self.resolution,
         ]
     }
 
@@ -94,7 +111,7 @@ impl Grid {
             if !free(n) || sides.iter().any(|s| s.is_none_or(|s| !free(s))) {
                 continue;
             }
-            out.push((n, RESOLUTION * ((di * di + dj * dj) as f64).sqrt()));
+            out.push((n, self.resolution * ((di * di + dj * dj) as f64).sqrt()));
         }
         out
     }

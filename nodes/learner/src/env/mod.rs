@@ -7,10 +7,12 @@ pub mod geodesic;
 pub mod grid;
 pub mod observation;
 pub mod reward;
+pub mod route;
 pub mod shield;
 
 pub use action::ActionTable;
 pub use geodesic::{DistanceField, FreeSpace, PathClearance};
 pub use observation::{Observation, ObservationConfig};
 pub use reward::{Outcome, ProgressMetric, RewardConfig, StepJudge};
+pub use route::{Frame, PlannedPath, Route, RouteConfig, RouteSource};
 pub use shield::ShieldConfig;

@@ -164,7 +164,7 @@ impl Observation {
         odom: &Odometry,
         goal: Point,
         config: &ObservationConfig,
-        field: Option<&super::DistanceField>,
+        route: Option<&super::Route>,
     ) -> Result<Self, ObservationError> {
         let n = scan.ranges.len();
         if n < config.sectors || config.sectors == 0 {
@@ -245,10 +245,10 @@ impl Observation {
                 clip(goal.y),
             ]);
         }
-        let progress_distance = field.map_or(goal_distance, |f| f.at([x, y]));
+        let progress_distance = route.map_or(goal_distance, |f| f.at([x, y]));
         if config.waypoint {
-            let field = field.ok_or(ObservationError::NoMap)?;
-            let w = field.waypoint([x, y], config.waypoint_lookahead);
+            let route = route.ok_or(ObservationError::NoMap)?;
+            let w = route.waypoint([x, y], config.waypoint_lookahead);
             let (dx, dy) = (w[0] - x, w[1] - y);
             let heading = sim_stub::kinematics::wrap_angle(dy.atan2(dx) - yaw);
             features.push((heading / std::f64::consts::PI) as f32);

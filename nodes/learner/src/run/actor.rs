@@ -107,8 +107,7 @@ pub fn run_actor<T: Transport>(
     let judge = StepJudge {
         config: config.reward.clone(),
     };
-    let free_space = config
-        .free_space()
+    let planner = crate::run::planner::RoutePlanner::new(config)
         .map_err(|e| ActorError::Rollout(RolloutError::Map(e)))?;
     let spec = EpisodeSpec {
         observation: &config.observation,
@@ -117,7 +116,7 @@ pub fn run_actor<T: Transport>(
         record_path: false,
         n_step: config.agent.n_step,
         gamma: config.agent.gamma,
-        free_space: free_space.as_ref(),
+        planner: &planner,
     };
     let mut stats = ActorStats::default();
     let mut slots: Vec<Option<Running>> = envs.iter().map(|_| None).collect();

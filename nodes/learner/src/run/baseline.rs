@@ -208,7 +208,7 @@ pub fn evaluate<T: Transport>(
     };
     let mut ignore =
         |_: crate::replay::Transition| -> Result<(), crate::optim::OptimError> { Ok(()) };
-    let free_space = config.free_space().map_err(RolloutError::Map)?;
+    let route = crate::run::planner::RoutePlanner::new(config).map_err(RolloutError::Map)?;
     let mut all = vec![];
     for index in 0..trials {
         let spec = EpisodeSpec {
@@ -218,7 +218,7 @@ pub fn evaluate<T: Transport>(
             record_path: index < record_paths,
             n_step: 1,
             gamma: config.agent.gamma,
-            free_space: free_space.as_ref(),
+            planner: &route,
         };
         let s = trial_seed(seed, index);
         let mut running = Running::start(env, &spec, index, s, None)?;

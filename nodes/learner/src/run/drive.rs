@@ -15,7 +15,13 @@ use pernav_node::{
     ros::{self, COMMAND, LATCHED, RELIABLE_SUBSCRIBER, SENSOR_SUBSCRIBER},
 };
 
-use crate::{Agent, config::TrainConfig, env::Observation};
+use crate::{
+    Agent,
+    config::TrainConfig,
+    env::{Observation, RouteSource},
+    run::planner::{Planned, RoutePlanner, grid_from_odom},
+    transport::{TransportError, route_topics::RouteTopics},
+};
 
 /// How the drive loop is set up.
 #[derive(Clone, Debug)]
@@ -49,9 +55,10 @@ pub async fn drive(
     names: &NameResolver,
     options: DriveOptions,
 ) -> Result<u32, DriveError> {
-    // Waypoint observations need the map: path distances to each new goal.
-    let free_space = config.free_space().map_err(err)?;
-    let mut field: Option<(Point, crate::env::DistanceField)> = None;
+    // Waypoint observations need a route to each new goal: on the world file, `/map` or
+    // `/plan` (route.source).
+    let planner = RoutePlanner::new(config).map_err(err)?;
+    let mut planned: Option<(Point, Planned)> = None;
     let context = ros::context(domain).map_err(err)?;
     let mut node = ros::node(&context, names).map_err(err)?;
     let spinner = tokio::spawn(node.spinner().map_err(err)?.spin());
@@ -62,6 +69,7 @@ pub async fn drive(
     let goals =
         ros::subscription::<PoseStamped>(&mut node, names, "goal_pose", LATCHED).map_err(err)?;
     let cmd = ros::publisher::<Twist>(&mut node, names, "cmd_vel", COMMAND).map_err(err)?;
+    let mut topics = RouteTopics::new(&mut node, names, config.route.source).map_err(err)?;
 
     let reached = {
         let (scan_stream, odom_stream, goal_stream) = (
@@ -81,6 +89,8 @@ pub async fn drive(
         let mut guard = crate::transport::guard::InputGuard::new(config.observation.sectors);
         let mut reached = 0u32;
         let mut stopped = true;
+        // Why the robot is held (said once each time it changes).
+        let mut holding: Option<String> = None;
         let stop = |stopped: &mut bool| {
             if !*stopped {
                 let _ = cmd.publish(Twist::default());
@@ -117,12 +127,22 @@ pub async fn drive(
                         stop(&mut stopped);
                         continue;
                     }
-                    if let Some(space) = &free_space
-                        && field.as_ref().is_none_or(|(g, _)| *g != target)
-                    {
-                        field = Some((target, space.field([target.x, target.y])));
+                    let position = o.pose.pose.position;
+                    if planner.needed() {
+                        let odom_frame = o.header.frame_id.clone();
+                        if let Err(why) = route_to(&planner, &mut topics, &mut planned, target, position, &odom_frame) {
+                            if holding.as_deref() != Some(why.as_str()) {
+                                tracing::warn!("holding the robot: {why}");
+                                holding = Some(why);
+                            }
+                            stop(&mut stopped);
+                            continue;
+                        }
                     }
-                    let map = field.as_ref().map(|(_, f)| f);
+                    if holding.take().is_some() {
+                        tracing::info!("route planned: driving");
+                    }
+                    let map = planned.as_ref().map(|(_, p)| &p.route);
                     let observation = match Observation::with_map(s, o, target, &config.observation, map) {
                         Ok(obs) => obs,
                         Err(e) => { tracing::warn!("unusable observation: {e}"); stop(&mut stopped); continue }
@@ -150,9 +170,69 @@ pub async fn drive(
         tokio::time::sleep(Duration::from_millis(50)).await;
         reached
     };
-    drop((cmd, scans, odoms, goals));
+    drop((cmd, scans, odoms, goals, topics));
     drop(node);
     let _ = tokio::time::timeout(Duration::from_secs(1), spinner).await;
     drop(context);
     Ok(reached)
+}
+
+/// Keeps `planned` a route to `target` on the newest map or plan: plans again for a new
+/// goal or a new map or plan, follows a new map → odom.
+///
+/// # Errors
+/// Why no route can be followed now (no map or plan yet, an invalid one, a frame TF does
+/// not reach, a start or goal in a cell that is not free), for the robot to stop on.
+fn route_to(
+    planner: &RoutePlanner,
+    topics: &mut RouteTopics,
+    planned: &mut Option<(Point, Planned)>,
+    target: Point,
+    position: Point,
+    odom_frame: &str,
+) -> Result<(), String> {
+    let same_goal = planned.as_ref().is_some_and(|(g, _)| *g == target);
+    let text = |e: TransportError| e.to_string();
+    match planner.source() {
+        RouteSource::World => {
+            if !same_goal {
+                *planned = planner.on_world(target).map(|p| (target, p));
+            }
+        }
+        RouteSource::Map => {
+            let Some(map) = topics.map(odom_frame).map_err(text)? else {
+                return Err("no map on /map yet (route.source: map)".into());
+            };
+            match planned {
+                Some((_, p)) if same_goal && p.version == Some(map.version) => {
+                    p.route.relocate(grid_from_odom(&map));
+                }
+                _ => {
+                    let p = planner.on_map(&map, position, target).map_err(text)?;
+                    *planned = Some((target, p));
+                }
+            }
+        }
+        RouteSource::Plan => {
+            let Some(plan) = topics.plan(odom_frame).map_err(text)? else {
+                return Err("no plan on /plan yet (route.source: plan)".into());
+            };
+            match planned {
+                Some((_, p)) if same_goal && p.version == Some(plan.version) => {
+                    p.route.relocate(plan.frame_from_odom);
+                }
+                _ => match planner.on_plan(&plan, target) {
+                    Some(p) => *planned = Some((target, p)),
+                    None if same_goal => {}
+                    None => {
+                        return Err(format!(
+                            "the newest /plan does not end at the goal ({:.2}, {:.2})",
+                            target.x, target.y
+                        ));
+                    }
+                },
+            }
+        }
+    }
+    Ok(())
 }

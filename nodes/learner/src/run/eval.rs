@@ -69,7 +69,7 @@ pub fn evaluate<T: Transport>(
     let judge = StepJudge {
         config: config.reward.clone(),
     };
-    let free_space = config.free_space().map_err(RolloutError::Map)?;
+    let planner = crate::run::planner::RoutePlanner::new(config).map_err(RolloutError::Map)?;
     let spec = |index: u32| EpisodeSpec {
         observation: &config.observation,
         actions: &config.actions,
@@ -77,7 +77,7 @@ pub fn evaluate<T: Transport>(
         record_path: index < record_paths,
         n_step: 1,
         gamma: config.agent.gamma,
-        free_space: free_space.as_ref(),
+        planner: &planner,
     };
     let mut all = Vec::with_capacity(trials as usize);
     let mut slots: Vec<Option<Running>> = envs.iter().map(|_| None).collect();

@@ -9,5 +9,6 @@ pub mod drive;
 pub mod eval;
 pub mod failures;
 pub mod figures;
+pub mod planner;
 pub mod rollout;
 pub mod train;

@@ -22,8 +22,9 @@ pub struct EpisodeSpec<'a> {
     /// n of n-step returns (1: one-step transitions) and the γ that discounts them.
     pub n_step: u32,
     pub gamma: f64,
-    /// The map for geodesic progress and the waypoint feature (None: straight lines only).
-    pub free_space: Option<&'a crate::env::FreeSpace>,
+    /// Plans the route of geodesic progress and the waypoint feature (on the world file,
+    /// `/map` or `/plan`; none when neither is used).
+    pub planner: &'a super::planner::RoutePlanner,
 }
 
 /// How an episode went.
@@ -54,10 +55,16 @@ fn observe(
     sensed: &Sensed,
     goal: Point,
     config: &ObservationConfig,
-    field: Option<&crate::env::DistanceField>,
+    route: Option<&super::planner::Planned>,
 ) -> Result<Observation, TransportError> {
-    Observation::with_map(&sensed.scan, &sensed.odom, goal, config, field)
-        .map_err(|e| TransportError::Silent(e.to_string()))
+    Observation::with_map(
+        &sensed.scan,
+        &sensed.odom,
+        goal,
+        config,
+        route.map(|p| &p.route),
+    )
+    .map_err(|e| TransportError::Silent(e.to_string()))
 }
 
 /// Why an episode stopped short.
@@ -87,8 +94,8 @@ pub struct Running {
     pub index: u32,
     pub seed: u64,
     goal: Point,
-    /// Path distances to this goal (geodesic progress).
-    field: Option<crate::env::DistanceField>,
+    /// The route to this goal (geodesic progress, the waypoint).
+    route: Option<super::planner::Planned>,
     observation: Observation,
     /// The latest scan and odometry (classical baselines steer on them).
     sensed: Sensed,
@@ -118,9 +125,9 @@ impl Running {
             Some(start) => start,
             None => transport.reset(seed)?,
         };
-        let field = spec.free_space.map(|space| space.field([goal.x, goal.y]));
-        let observation = observe(&sensed, goal, spec.observation, field.as_ref())?;
         let position = sensed.odom.pose.pose.position;
+        let route = spec.planner.plan(transport, position, goal)?;
+        let observation = observe(&sensed, goal, spec.observation, route.as_ref())?;
         let mut result = EpisodeResult {
             goal: Some([goal.x, goal.y]),
             ..EpisodeResult::default()
@@ -132,7 +139,7 @@ impl Running {
             index,
             seed,
             goal,
-            field,
+            route,
             observation,
             position,
             started: sensed.odom.header.stamp.to_nanos(),
@@ -206,7 +213,11 @@ impl Running {
             .take()
             .ok_or_else(|| TransportError::Silent("finish without an action sent".into()))?;
         let sensed = transport.receive()?;
-        let next = observe(&sensed, self.goal, spec.observation, self.field.as_ref())?;
+        if let Some(planned) = &mut self.route {
+            let p = sensed.odom.pose.pose.position;
+            spec.planner.refresh(transport, planned, p, self.goal)?;
+        }
+        let next = observe(&sensed, self.goal, spec.observation, self.route.as_ref())?;
         let result = &mut self.result;
         result.steps += 1;
         let (reward, outcome) = spec.judge.judge(&self.observation, &next, result.steps);

@@ -300,7 +300,8 @@ impl Trainer {
         };
         let observation = self.config.observation.clone();
         let actions = self.config.actions.clone();
-        let free_space = self.config.free_space().map_err(TrainError::Map)?;
+        let planner =
+            crate::run::planner::RoutePlanner::new(&self.config).map_err(TrainError::Map)?;
         let spec = EpisodeSpec {
             observation: &observation,
             actions: &actions,
@@ -308,7 +309,7 @@ impl Trainer {
             record_path: false,
             n_step: self.config.agent.n_step,
             gamma: self.config.agent.gamma,
-            free_space: free_space.as_ref(),
+            planner: &planner,
         };
         // Episodes in flight, one slot per environment, with ε at their start; episode
         // indices (and so seeds) are handed out in slot order.

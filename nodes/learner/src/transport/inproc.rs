@@ -6,7 +6,9 @@ use sim_stub::{
     messages::{self, Frames},
 };
 
-use super::{Sensed, Transport, TransportError};
+use super::{Located, Sensed, Transport, TransportError};
+use crate::env::Frame;
+use sim_stub::world::OccupancyMap;
 
 /// Why the in-process simulator cannot start.
 #[derive(Debug, thiserror::Error)]
@@ -30,6 +32,8 @@ pub struct InProc {
     control_period: f64,
     /// Sent and not yet stepped.
     pending: Option<Twist>,
+    /// The world as sim_stub publishes it on `/map`, built on first use.
+    map: Option<std::sync::Arc<OccupancyMap>>,
 }
 
 impl InProc {
@@ -45,6 +49,7 @@ impl InProc {
             frames: Frames::default(),
             control_period,
             pending: None,
+            map: None,
         })
     }
 
@@ -79,6 +84,25 @@ impl Transport for InProc {
     fn send(&mut self, command: &Twist) -> Result<(), TransportError> {
         self.pending = Some(*command);
         Ok(())
+    }
+
+    /// The world rasterised and sent through the OccupancyGrid message exactly as
+    /// sim_stub publishes it (the resolution goes through f32), so a policy planned on it
+    /// here sees the waypoints it will see on `/map`. Map and odom coincide.
+    fn map(&mut self) -> Result<Option<Located<OccupancyMap>>, TransportError> {
+        let world = self.sim.world();
+        let map = self.map.get_or_insert_with(|| {
+            let grid = OccupancyMap::of_world(world, sim_stub::world::map::RESOLUTION)
+                .to_msg(Default::default());
+            std::sync::Arc::new(
+                OccupancyMap::from_msg(&grid).expect("a rasterised world is a valid map"),
+            )
+        });
+        Ok(Some(Located {
+            version: 0,
+            value: map.clone(),
+            frame_from_odom: Frame::IDENTITY,
+        }))
     }
 
     fn receive(&mut self) -> Result<Sensed, TransportError> {

@@ -11,6 +11,8 @@ pub mod apex;
 pub mod guard;
 pub mod inproc;
 pub mod ros2;
+pub mod route_topics;
+pub mod tf;
 
 pub use inproc::{InProc, InProcError};
 
@@ -27,6 +29,9 @@ pub enum TransportError {
     /// The episode cannot go on as it was (realtime data went stale); run it again.
     #[error("episode interrupted: {0}")]
     Interrupted(String),
+    /// The route cannot be planned: a bad map or plan, or a frame the TF tree does not reach.
+    #[error("route: {0}")]
+    Route(String),
     /// Another node started a new episode (a new goal on `goal_pose`): the state and goal
     /// it starts from.
     #[error("another node started a new episode")]
@@ -38,6 +43,16 @@ pub enum TransportError {
 pub struct Sensed {
     pub scan: LaserScan,
     pub odom: Odometry,
+}
+
+/// A map or a plan as a transport last received it, with where its frame sits relative
+/// to odom (`p_frame = frame_from_odom · p_odom`).
+#[derive(Clone, Debug)]
+pub struct Located<T> {
+    /// Counts up with every new map or plan the transport received.
+    pub version: u64,
+    pub value: std::sync::Arc<T>,
+    pub frame_from_odom: crate::env::Frame,
 }
 
 pub trait Transport {
@@ -60,6 +75,26 @@ pub trait Transport {
     /// No fresh observation arrived, or no command was sent.
     fn receive(&mut self) -> Result<Sensed, TransportError>;
 
+    /// The newest map to plan the route on (`route.source: map`), `None` until one came.
+    ///
+    /// # Errors
+    /// This transport has no map, the map is invalid, or its frame is not connected to
+    /// odom.
+    fn map(&mut self) -> Result<Option<Located<sim_stub::world::OccupancyMap>>, TransportError> {
+        Err(TransportError::Route("this transport has no /map".into()))
+    }
+
+    /// The newest planned path (`route.source: plan`), `None` until one came.
+    ///
+    /// # Errors
+    /// This transport has no plan, the plan is invalid, or its frame is not connected to
+    /// odom.
+    fn plan(&mut self) -> Result<Option<Located<crate::env::PlannedPath>>, TransportError> {
+        Err(TransportError::Route(
+            "this transport has no /plan (in-process, use route.source `world` or `map`)".into(),
+        ))
+    }
+
     /// Sends one command and returns the state one control period later.
     ///
     /// # Errors
@@ -79,6 +114,12 @@ impl<T: Transport + ?Sized> Transport for Box<T> {
     }
     fn receive(&mut self) -> Result<Sensed, TransportError> {
         (**self).receive()
+    }
+    fn map(&mut self) -> Result<Option<Located<sim_stub::world::OccupancyMap>>, TransportError> {
+        (**self).map()
+    }
+    fn plan(&mut self) -> Result<Option<Located<crate::env::PlannedPath>>, TransportError> {
+        (**self).plan()
     }
 }
 

@@ -117,6 +117,8 @@ struct Endpoints {
     goals: Subscription<PoseStamped>,
     reset: Resetter,
     reset_service: String,
+    /// `/map`, `/plan` and TF, for the route.
+    route: super::route_topics::RouteTopics,
 }
 
 impl Endpoints {
@@ -124,6 +126,7 @@ impl Endpoints {
         node: &mut ros2_client::Node,
         names: &NameResolver,
         config: &Ros2Config,
+        route: crate::env::RouteSource,
     ) -> Result<Self, TransportError> {
         // Realtime readers take the sensor-data profile a robot's drivers publish with.
         let sensor_qos = match config.mode {
@@ -162,6 +165,7 @@ impl Endpoints {
             }
             ResetKind::StdSrvs => Resetter::Empty(client::<Empty>(node, mapping, &service)?),
         };
+        let route = super::route_topics::RouteTopics::new(node, names, route)?;
         Ok(Self {
             cmd,
             scans,
@@ -169,6 +173,7 @@ impl Endpoints {
             goals,
             reset,
             reset_service,
+            route,
         })
     }
 }
@@ -236,6 +241,8 @@ pub struct Ros2 {
     /// `std_srvs` resets: the newest goal on `goal_pose`, and episodes started so far.
     latest_goal: Option<Point>,
     episodes: usize,
+    /// The odometry's frame (what the route's map or plan is placed relative to).
+    odom_frame: String,
 }
 
 impl Drop for Ros2 {
@@ -273,12 +280,13 @@ impl Ros2 {
         config: Ros2Config,
         control_period: f64,
         min_beams: usize,
+        route: crate::env::RouteSource,
     ) -> Result<Self, TransportError> {
         let config = Ros2Config {
             robots: 1,
             ..config
         };
-        let mut fleet = Self::fleet(domain, names, config, control_period, min_beams)?;
+        let mut fleet = Self::fleet(domain, names, config, control_period, min_beams, route)?;
         Ok(fleet.remove(0))
     }
 
@@ -294,6 +302,7 @@ impl Ros2 {
         config: Ros2Config,
         control_period: f64,
         min_beams: usize,
+        route: crate::env::RouteSource,
     ) -> Result<Vec<Self>, TransportError> {
         let mut participant = Participant::new(domain, names)?;
         let mut robots = vec![];
@@ -304,7 +313,12 @@ impl Ros2 {
                     .under(&format!("/robot_{}", first.unwrap_or(0) + i))
                     .map_err(create("robot prefix"))?,
             };
-            robots.push(Endpoints::new(&mut participant.node, &names, &config)?);
+            robots.push(Endpoints::new(
+                &mut participant.node,
+                &names,
+                &config,
+                route,
+            )?);
         }
         let shared = std::rc::Rc::new(participant);
         Ok(robots
@@ -328,6 +342,7 @@ impl Ros2 {
                 reset_stamp: i64::MIN,
                 latest_goal: None,
                 episodes: 0,
+                odom_frame: "odom".into(),
             })
             .collect())
     }
@@ -755,6 +770,7 @@ impl Transport for Ros2 {
             }
             match sensed {
                 Some(s) => {
+                    self.odom_frame.clone_from(&s.odom.header.frame_id);
                     self.last_stamp = nanos(s.odom.header.stamp);
                     self.last_scan_stamp = nanos(s.scan.header.stamp);
                     self.reset_stamp = self.last_stamp;
@@ -788,5 +804,15 @@ impl Transport for Ros2 {
             StepMode::Realtime => self.receive_realtime()?,
         };
         self.check_goal(sensed)
+    }
+
+    fn map(
+        &mut self,
+    ) -> Result<Option<super::Located<sim_stub::world::OccupancyMap>>, TransportError> {
+        self.io.route.map(&self.odom_frame)
+    }
+
+    fn plan(&mut self) -> Result<Option<super::Located<crate::env::PlannedPath>>, TransportError> {
+        self.io.route.plan(&self.odom_frame)
     }
 }

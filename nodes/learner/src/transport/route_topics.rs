@@ -1,0 +1,176 @@
+//! The route's inputs over ROS 2, as a Nav2 stack provides them: `/map` (map_server,
+//! slam_toolbox: reliable, transient local), `/plan` (Nav2's planner server) and the TF
+//! tree (`/tf`, `/tf_static`) that places their frame relative to odom. Shared by the
+//! ROS 2 transport (train, eval) and by `drive`; never blocks.
+
+use std::sync::Arc;
+
+use pernav_msgs::{
+    nav_msgs::{OccupancyGrid, Path},
+    tf2_msgs::TFMessage,
+};
+use pernav_node::{
+    NameResolver,
+    ros::{self, MAP, RELIABLE_SUBSCRIBER, TF},
+};
+use ros2_client::Subscription;
+use sim_stub::world::OccupancyMap;
+
+use super::{Located, TransportError, ros2::create, tf::TfTree};
+use crate::env::{Frame, PlannedPath, RouteSource};
+
+/// The newest sample of a topic, validated: its version, and the value or why not.
+type Newest<T> = Option<(u64, Result<Arc<T>, String>, String)>;
+
+pub struct RouteTopics {
+    maps: Option<Subscription<OccupancyGrid>>,
+    plans: Option<Subscription<Path>>,
+    tf: Subscription<TFMessage>,
+    tf_static: Subscription<TFMessage>,
+    tree: TfTree,
+    /// With the frame each came in.
+    map: Newest<OccupancyMap>,
+    plan: Newest<PlannedPath>,
+    versions: u64,
+    /// Transforms refused as unusable (counted, logged once).
+    refused_tf: usize,
+}
+
+impl RouteTopics {
+    /// Subscribes what `source` needs (nothing but TF for `world`).
+    ///
+    /// # Errors
+    /// DDS refused an entity or a name is invalid.
+    pub fn new(
+        node: &mut ros2_client::Node,
+        names: &NameResolver,
+        source: RouteSource,
+    ) -> Result<Self, TransportError> {
+        let maps = (source == RouteSource::Map)
+            .then(|| ros::subscription(node, names, "map", MAP).map_err(create("map")))
+            .transpose()?;
+        let plans = (source == RouteSource::Plan)
+            .then(|| {
+                ros::subscription(node, names, "plan", RELIABLE_SUBSCRIBER).map_err(create("plan"))
+            })
+            .transpose()?;
+        Ok(Self {
+            maps,
+            plans,
+            tf: ros::subscription(node, names, "tf", TF).map_err(create("tf"))?,
+            tf_static: ros::subscription(node, names, "tf_static", MAP)
+                .map_err(create("tf_static"))?,
+            tree: TfTree::default(),
+            map: None,
+            plan: None,
+            versions: 0,
+            refused_tf: 0,
+        })
+    }
+
+    /// Takes everything that arrived.
+    pub fn poll(&mut self) {
+        for sub in [&self.tf_static, &self.tf] {
+            while let Ok(Some((m, _))) = sub.take() {
+                let refused = self.tree.insert(&m);
+                if refused > 0 && self.refused_tf == 0 {
+                    tracing::warn!(
+                        "tf: {refused} unusable transforms ignored (non-finite or unnamed frames)"
+                    );
+                }
+                self.refused_tf += refused;
+            }
+        }
+        if let Some(maps) = &self.maps {
+            while let Ok(Some((grid, _))) = maps.take() {
+                self.versions += 1;
+                let frame = grid.header.frame_id.clone();
+                let map = OccupancyMap::from_msg(&grid)
+                    .map(Arc::new)
+                    .map_err(|e| e.to_string());
+                if let Err(e) = &map {
+                    tracing::warn!("/map refused: {e}");
+                } else {
+                    tracing::info!(
+                        width = grid.info.width,
+                        height = grid.info.height,
+                        resolution = grid.info.resolution,
+                        "new map"
+                    );
+                }
+                self.map = Some((self.versions, map, frame));
+            }
+        }
+        if let Some(plans) = &self.plans {
+            while let Ok(Some((path, _))) = plans.take() {
+                self.versions += 1;
+                let frame = path.header.frame_id.clone();
+                let plan = PlannedPath::from_msg(&path)
+                    .map(Arc::new)
+                    .map_err(|e| e.to_string());
+                if let Err(e) = &plan {
+                    tracing::warn!("/plan refused: {e}");
+                }
+                self.plan = Some((self.versions, plan, frame));
+            }
+        }
+    }
+
+    /// The newest map, placed relative to `odom_frame`.
+    ///
+    /// # Errors
+    /// The map was invalid, or its frame is not connected to odom.
+    pub fn map(
+        &mut self,
+        odom_frame: &str,
+    ) -> Result<Option<Located<OccupancyMap>>, TransportError> {
+        self.poll();
+        Self::located(&self.map, &self.tree, odom_frame)
+    }
+
+    /// The newest plan, placed relative to `odom_frame`.
+    ///
+    /// # Errors
+    /// The plan was invalid, or its frame is not connected to odom.
+    pub fn plan(
+        &mut self,
+        odom_frame: &str,
+    ) -> Result<Option<Located<PlannedPath>>, TransportError> {
+        self.poll();
+        Self::located(&self.plan, &self.tree, odom_frame)
+    }
+
+    fn located<T>(
+        newest: &Newest<T>,
+        tree: &TfTree,
+        odom_frame: &str,
+    ) -> Result<Option<Located<T>>, TransportError> {
+        let Some((version, value, frame)) = newest else {
+            return Ok(None);
+        };
+        let value = value.clone().map_err(TransportError::Route)?;
+        let frame_from_odom = frame_from_odom(tree, frame, odom_frame)?;
+        Ok(Some(Located {
+            version: *version,
+            value,
+            frame_from_odom,
+        }))
+    }
+}
+
+/// Where odom sits in `frame`: from the TF tree; the identity when `frame` is odom, or
+/// when nobody publishes TF at all (a simulator whose odometry is its map).
+///
+/// # Errors
+/// TF is published but does not connect `frame` to odom.
+fn frame_from_odom(tree: &TfTree, frame: &str, odom_frame: &str) -> Result<Frame, TransportError> {
+    if frame.trim_start_matches('/') == odom_frame.trim_start_matches('/') || tree.is_empty() {
+        return Ok(Frame::IDENTITY);
+    }
+    tree.lookup(frame, odom_frame).ok_or_else(|| {
+        TransportError::Route(format!(
+            "header.frame_id {frame:?}: the TF tree has no transform from {frame:?} to \
+             {odom_frame:?} (publish {frame} → {odom_frame} on /tf or /tf_static)"
+        ))
+    })
+}

@@ -95,3 +95,94 @@ def test_eval_takes_ros2_settings_from_the_command_line(drive_checkpoint, nodes,
     done = subprocess.run([binary("learner"), "eval", "--checkpoint", drive_checkpoint, "--trials", "1",
                            "--ros-args", "-p", "control_period:=0.5"], capture_output=True, text=True, timeout=60)
     assert done.returncode != 0 and "control_period" in done.stderr, done.stderr[-2000:]
+
+
+# The committed DDQN+PER policy (trained on `paper`), deployed in a room it has never seen as
+# a file: 4 m square with a wall from the south side up to y = 0.6 between start and goal.
+POLICY = ROOT / "results/table2/ddqn_per_paper"
+WALL = "-0.15,-2.0,0.15,0.6"
+START, GOAL = (-1.2, -1.0), (1.2, -1.0)
+# odom sits here in the map frame: map and odom differ, so only TF puts the route right.
+OFFSET = (0.5, 0.25)
+
+
+def drive_round_the_wall(r, drive, odoms, goal_pub):
+    """Publishes the goal in the map frame (as RViz does) and waits for the robot to stop on
+    it; returns the highest y it reached (the wall's end is at 0.6)."""
+    goal = PoseStamped()
+    goal.header.frame_id = "map"
+    goal.pose.position.x, goal.pose.position.y = GOAL[0] + OFFSET[0], GOAL[1] + OFFSET[1]
+    goal.pose.orientation.w = 1.0
+    goal_pub.publish(goal)
+    top = [-math.inf]
+
+    def arrived():
+        if odoms:
+            p = odoms[-1].pose.pose.position
+            top[0] = max(top[0], p.y)
+        return drive.proc.poll() is not None
+
+    assert r.spin_until(arrived, 150.0), (odoms[-1].pose.pose.position, drive.output()[-3000:])
+    assert drive.proc.returncode == 0 and "goal reached" in drive.output(), drive.output()[-3000:]
+    p = odoms[-1].pose.pose.position
+    assert math.hypot(p.x - GOAL[0], p.y - GOAL[1]) < 0.3, (p, drive.output()[-3000:])
+    return top[0]
+
+
+def test_drive_plans_on_an_rclpy_map_server_map_of_a_world_it_never_saw(nodes, ros, tmp_path):
+    domain = random_domain()
+    sim = Node([sys.executable, GAZEBO_LIKE, "--domain", domain, f"--start={START[0]},{START[1]},0.0",
+                f"--box={WALL}", "--map", f"--map-offset={OFFSET[0]},{OFFSET[1]}"], domain, tmp_path / "gazebo.log")
+    try:
+        r = ros(domain, name="rviz")
+        odoms = r.collect(Odometry, "/odom", RELIABLE)
+        goal_pub = r.node.create_publisher(PoseStamped, "/goal_pose", LATCHED)
+        assert r.spin_until(lambda: odoms, 15.0), sim.output()[-2000:]
+        drive = nodes("learner", "drive", "--checkpoint", POLICY, "--max-goals", "1",
+                      "--ros-args", "-p", "route.source:=map", domain=domain)
+        assert r.wait_for_subscribers(goal_pub, 15.0), drive.output()[-2000:]
+        top = drive_round_the_wall(r, drive, odoms, goal_pub)
+        assert top > 0.6, f"it went round the wall's end (highest y {top:.2f})"
+        assert "new map" in drive.output()
+    finally:
+        sim.stop()
+
+
+def test_drive_follows_a_plan_an_rclpy_planner_publishes(nodes, ros, tmp_path):
+    from nav_msgs.msg import Path as PathMsg
+
+    domain = random_domain()
+    sim = Node([sys.executable, GAZEBO_LIKE, "--domain", domain, f"--start={START[0]},{START[1]},0.0",
+                f"--box={WALL}", "--map", f"--map-offset={OFFSET[0]},{OFFSET[1]}"], domain, tmp_path / "gazebo.log")
+    try:
+        r = ros(domain, name="planner_server")
+        odoms = r.collect(Odometry, "/odom", RELIABLE)
+        goal_pub = r.node.create_publisher(PoseStamped, "/goal_pose", LATCHED)
+        plan_pub = r.node.create_publisher(PathMsg, "/plan", 1)
+        assert r.spin_until(lambda: odoms, 15.0), sim.output()[-2000:]
+        drive = nodes("learner", "drive", "--checkpoint", POLICY, "--max-goals", "1",
+                      "--ros-args", "-p", "route.source:=plan", domain=domain)
+        assert r.wait_for_subscribers(plan_pub, 15.0), drive.output()[-2000:]
+        # Nav2's planner: the way round the wall's north end, in the map frame, every 5 cm.
+        corners = [START, (-0.6, 1.2), (0.6, 1.2), GOAL]
+        plan = PathMsg()
+        plan.header.frame_id = "map"
+        for (ax, ay), (bx, by) in zip(corners, corners[1:]):
+            n = max(1, int(math.hypot(bx - ax, by - ay) / 0.05))
+            for k in range(n + 1):
+                pose = PoseStamped()
+                pose.header.frame_id = "map"
+                pose.pose.position.x = ax + (bx - ax) * k / n + OFFSET[0]
+                pose.pose.position.y = ay + (by - ay) * k / n + OFFSET[1]
+                pose.pose.orientation.w = 1.0
+                plan.poses.append(pose)
+        # Republished as Nav2 does while a goal is active; a bad plan in between is refused.
+        bad = PathMsg()
+        bad.header.frame_id = "map"
+        r.node.create_timer(1.0, lambda: (plan_pub.publish(bad), plan_pub.publish(plan)))
+        plan_pub.publish(plan)
+        top = drive_round_the_wall(r, drive, odoms, goal_pub)
+        assert top > 0.6, f"it followed the plan round the wall (highest y {top:.2f})"
+        assert "/plan refused" in drive.output() and "empty" in drive.output()
+    finally:
+        sim.stop()

@@ -286,3 +286,50 @@ def test_the_readme_example_calls_reset_episode(nodes, tmp_path):
     assert done.returncode == 0, done.stderr[-2000:]
     lines = done.stdout.splitlines()
     assert lines[0].startswith("episode 2: start (") and lines[1] == "episode 3: success=True ", done.stdout
+
+
+def test_map_and_tf_tree_seen_from_rclpy(nodes, ros):
+    """What a Nav2 user's tools see: /map as map_server serves it (a late subscriber with
+    map_server's QoS still gets it), /tf_static map -> odom, and /tf odom -> base_footprint
+    -> base_scan stamped like the odometry; the types as `ros2 topic list -t` shows them."""
+    from nav_msgs.msg import OccupancyGrid
+    from rclpy.qos import QoSProfile
+    from tf2_msgs.msg import TFMessage
+
+    domain = random_domain()
+    sim = nodes("sim_stub", "--world", "paper", "--mode", "lockstep", domain=domain)
+    assert sim.wait_for_output("ready", 10.0), sim.output()
+    time.sleep(0.5)
+    r = ros(domain)
+    maps = r.collect(OccupancyGrid, "/map", LATCHED)
+    statics = r.collect(TFMessage, "/tf_static", LATCHED)
+    tfs = r.collect(TFMessage, "/tf", QoSProfile(depth=100))
+    odoms = r.collect(Odometry, "/odom", RELIABLE)
+    cmd = r.node.create_publisher(Twist, "/cmd_vel", 1)
+    assert r.wait_for_subscribers(cmd)
+    assert r.spin_until(lambda: maps and statics, 10.0), sim.output()[-2000:]
+    m = maps[-1]
+    assert m.header.frame_id == "map" and m.info.resolution == pytest.approx(0.05)
+    assert (m.info.width, m.info.height, m.info.origin.position.x, m.info.origin.position.y) == (120, 120, -3.0, -3.0)
+    assert len(m.data) == 120 * 120 and set(m.data) <= {0, 100}
+    # The circle at (0.6, -0.6) and the open floor at (-2.5, -1.0).
+    assert m.data[int(2.4 / 0.05) * 120 + int(3.6 / 0.05)] == 100
+    assert m.data[int(2.0 / 0.05) * 120 + int(0.5 / 0.05)] == 0
+    (t,) = statics[-1].transforms
+    assert (t.header.frame_id, t.child_frame_id, t.transform.rotation.w) == ("map", "odom", 1.0)
+    msg = Twist()
+    msg.linear.x, msg.angular.z = 0.2, 0.4
+    cmd.publish(Twist())
+    o = answer(r, odoms, 0.0)
+    for _ in range(3):
+        cmd.publish(msg)
+        o = answer(r, odoms, stamp(o.header.stamp))
+    same = lambda: [x for x in tfs if stamp(x.transforms[0].header.stamp) == stamp(o.header.stamp)]  # noqa: E731
+    assert r.spin_until(same, 5.0), "a /tf of the step's stamp"
+    base, scan = same()[0].transforms
+    assert (base.header.frame_id, base.child_frame_id, scan.child_frame_id) == ("odom", "base_footprint", "base_scan")
+    assert (base.transform.translation.x, base.transform.translation.y) == \
+        (o.pose.pose.position.x, o.pose.pose.position.y)
+    topics = r.topics()
+    assert topics["/map"] == ["nav_msgs/msg/OccupancyGrid"]
+    assert topics["/tf"] == ["tf2_msgs/msg/TFMessage"] and topics["/tf_static"] == ["tf2_msgs/msg/TFMessage"]

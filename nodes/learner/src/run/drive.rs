@@ -85,6 +85,8 @@ pub async fn drive(
         let mut scan: Option<(LaserScan, Instant)> = None;
         let mut odom: Option<(Odometry, Instant)> = None;
         let mut goal = options.goal;
+        // The goal's frame (RViz sends `map`; empty: odom), placed by TF at each tick.
+        let mut goal_frame = String::new();
         // The same input rules as training (transport::guard).
         let mut guard = crate::transport::guard::InputGuard::new(config.observation.sectors);
         let mut reached = 0u32;
@@ -112,12 +114,13 @@ pub async fn drive(
                 }
                 Some(Ok((g, _))) = goal_stream.next() => {
                     if options.goal.is_none() && g.pose.position.x.is_finite() && g.pose.position.y.is_finite() {
-                        tracing::info!(x = g.pose.position.x, y = g.pose.position.y, "new goal");
+                        tracing::info!(x = g.pose.position.x, y = g.pose.position.y, frame = g.header.frame_id, "new goal");
                         goal = Some(g.pose.position);
+                        goal_frame = g.header.frame_id;
                     }
                 }
                 _ = tick.tick() => {
-                    let Some(target) = goal else { stop(&mut stopped); continue };
+                    let Some(given) = goal else { stop(&mut stopped); continue };
                     let fresh = |t: Instant| t.elapsed() <= options.silence;
                     let (Some((s, ts)), Some((o, to))) = (&scan, &odom) else { stop(&mut stopped); continue };
                     if !fresh(*ts) || !fresh(*to) {
@@ -128,8 +131,20 @@ pub async fn drive(
                         continue;
                     }
                     let position = o.pose.pose.position;
+                    let odom_frame = o.header.frame_id.clone();
+                    let target = match topics.to_odom(&goal_frame, given, &odom_frame) {
+                        Ok(t) => t,
+                        Err(e) => {
+                            let why = format!("goal: {e}");
+                            if holding.as_deref() != Some(why.as_str()) {
+                                tracing::warn!("holding the robot: {why}");
+                                holding = Some(why);
+                            }
+                            stop(&mut stopped);
+                            continue;
+                        }
+                    };
                     if planner.needed() {
-                        let odom_frame = o.header.frame_id.clone();
                         if let Err(why) = route_to(&planner, &mut topics, &mut planned, target, position, &odom_frame) {
                             if holding.as_deref() != Some(why.as_str()) {
                                 tracing::warn!("holding the robot: {why}");

@@ -140,6 +140,26 @@ impl RouteTopics {
         Self::located(&self.plan, &self.tree, odom_frame)
     }
 
+    /// A point given in `frame` (a goal from RViz, in `map`), in the odom frame.
+    ///
+    /// # Errors
+    /// TF is published but does not connect `frame` to odom.
+    pub fn to_odom(
+        &mut self,
+        frame: &str,
+        p: pernav_msgs::geometry_msgs::Point,
+        odom_frame: &str,
+    ) -> Result<pernav_msgs::geometry_msgs::Point, TransportError> {
+        if frame.is_empty() {
+            return Ok(p);
+        }
+        self.poll();
+        let [x, y] = frame_from_odom(&self.tree, frame, odom_frame)?
+            .inverse()
+            .apply([p.x, p.y]);
+        Ok(pernav_msgs::geometry_msgs::Point { x, y, z: p.z })
+    }
+
     fn located<T>(
         newest: &Newest<T>,
         tree: &TfTree,

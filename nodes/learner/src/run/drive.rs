@@ -132,10 +132,19 @@ pub async fn drive(
                     }
                     let position = o.pose.pose.position;
                     let odom_frame = o.header.frame_id.clone();
-                    let target = match topics.to_odom(&goal_frame, given, &odom_frame) {
-                        Ok(t) => t,
-                        Err(e) => {
-                            let why = format!("goal: {e}");
+                    // The goal in odom, and a route to it when the policy follows one.
+                    let ready = topics
+                        .to_odom(&goal_frame, given, &odom_frame)
+                        .map_err(|e| format!("goal: {e}"))
+                        .and_then(|target| {
+                            if planner.needed() {
+                                route_to(&planner, &mut topics, &mut planned, target, position, &odom_frame)?;
+                            }
+                            Ok(target)
+                        });
+                    let target = match ready {
+                        Ok(target) => target,
+                        Err(why) => {
                             if holding.as_deref() != Some(why.as_str()) {
                                 tracing::warn!("holding the robot: {why}");
                                 holding = Some(why);
@@ -144,16 +153,6 @@ pub async fn drive(
                             continue;
                         }
                     };
-                    if planner.needed() {
-                        if let Err(why) = route_to(&planner, &mut topics, &mut planned, target, position, &odom_frame) {
-                            if holding.as_deref() != Some(why.as_str()) {
-                                tracing::warn!("holding the robot: {why}");
-                                holding = Some(why);
-                            }
-                            stop(&mut stopped);
-                            continue;
-                        }
-                    }
                     if holding.take().is_some() {
                         tracing::info!("route planned: driving");
                     }

@@ -12,19 +12,21 @@ use sim_stub::config::{Mode, SimConfig};
 
 /// Headless 2-D world with a differential-drive robot and a lidar, served over ROS 2.
 ///
-/// Publishes /scan, /odom, /clock and /goal_pose, obeys /cmd_vel, and serves
-/// /reset_world, /reset_simulation and ~/reset_episode.
+/// Publishes /scan, /odom, /clock, /goal_pose, /map, /tf and /tf_static, obeys /cmd_vel,
+/// and serves /reset_world, /reset_simulation and ~/reset_episode.
 #[derive(Debug, Parser)]
 #[command(
     version,
     after_help = "ROS arguments: --ros-args [-r from:=to] [-r __ns:=/ns] [-r __node:=name] [-p name:=value] [--params-file FILE]\n\
                   Parameters (under `sim_stub: ros__parameters:`): world, mode, seed, physics_rate, scan_rate,\n\
-                  odom_rate, control_period, robots, service_mapping, odom_frame, base_frame, scan_frame, lidar_noise_stddev."
+                  odom_rate, control_period, robots, service_mapping, map_frame, odom_frame, base_frame, scan_frame, lidar_noise_stddev."
 )]
 struct Cli {
     #[command(flatten)]
     common: CommonArgs,
-    /// World: a shipped name (empty, corridor, paper, deadzones) or a YAML path.
+    /// World: a shipped name (empty, corridor, paper, deadzones), a generated one
+    /// (gen:barn:7, gen:rooms:7, gen:clutter:7; without the seed, a new one each episode) or a
+    /// YAML path.
     #[arg(long)]
     world: Option<String>,
     /// Stepping mode.
@@ -39,6 +41,10 @@ struct Cli {
     /// Print the resolved configuration and exit.
     #[arg(long)]
     print_config: bool,
+    /// Print the world as a world file (YAML) and exit: a generated world
+    /// (`gen:<family>:<seed>`) written out, to edit or to load as a file.
+    #[arg(long)]
+    dump_world: bool,
 }
 
 fn main() -> Result<()> {
@@ -67,9 +73,27 @@ fn main() -> Result<()> {
         print!("{}", serde_yaml_ng::to_string(&config)?);
         return Ok(());
     }
-    let world = sim_stub::World::load(&config.world)
+    let world = sim_stub::world::WorldSource::load(&config.world)
         .with_context(|| format!("parameter `world` = {:?}", config.world))?;
-    tracing::info!(world = %world.spec.name, mode = config.mode.as_str(), domain = setup.domain_id, node = %setup.names.node_fqn(), "starting");
+    if cli.dump_world {
+        let sim_stub::world::WorldSource::Fixed(world) = &world else {
+            anyhow::bail!(
+                "parameter `world` = {:?} draws a new world each episode: name one with a seed \
+                 ({}:<seed>) to dump it",
+                config.world,
+                config.world
+            );
+        };
+        print!("{}", serde_yaml_ng::to_string(&world.spec)?);
+        return Ok(());
+    }
+    let name = match &world {
+        sim_stub::world::WorldSource::Fixed(w) => w.spec.name.clone(),
+        sim_stub::world::WorldSource::PerEpisode(f) => {
+            format!("gen:{} (a new world each episode)", f.name())
+        }
+    };
+    tracing::info!(world = %name, mode = config.mode.as_str(), domain = setup.domain_id, node = %setup.names.node_fqn(), "starting");
     let runtime = tokio::runtime::Builder::new_multi_thread()
         .worker_threads(2)
         .enable_all()

@@ -22,9 +22,9 @@ use pernav_node::{
 };
 use ros2_client::{Node, Publisher, Server, Subscription, service::RmwRequestId};
 use sim_stub::{
-    Pose2, Simulator, Velocity, World,
+    Pose2, Simulator, Velocity,
     messages::{self, Frames},
-    world::OccupancyMap,
+    world::{OccupancyMap, WorldSource},
 };
 use tracing::{info, warn};
 
@@ -281,20 +281,21 @@ fn robot_names(names: &NameResolver, robots: u32, i: usize) -> Result<NameResolv
     }
 }
 
-pub async fn run(setup: NodeSetup, config: SimConfig, mut world: World) -> Result<()> {
-    if let Some(s) = config.lidar_noise_stddev {
-        world.spec.lidar.noise_stddev = s;
-    }
+pub async fn run(setup: NodeSetup, config: SimConfig, world: WorldSource) -> Result<()> {
     // Robot i's episode stream and lidar noise are seeded `seed + i`.
     let mut sims = (0..u64::from(config.robots))
         .map(|i| {
-            Simulator::new(
+            let mut sim = Simulator::from_source(
                 world.clone(),
                 config.seed.wrapping_add(i),
                 config.physics_rate,
-            )
+            )?;
+            if let Some(s) = config.lidar_noise_stddev {
+                sim.set_lidar_noise(s);
+            }
+            Ok(sim)
         })
-        .collect::<Result<Vec<_>, _>>()
+        .collect::<Result<Vec<_>, sim_stub::EpisodeError>>()
         .context("world has no valid episode")?;
     let mapping = ros::service_mapping(&config.service_mapping)?;
 
@@ -378,8 +379,14 @@ pub async fn run(setup: NodeSetup, config: SimConfig, mut world: World) -> Resul
                     }
                     Some(Event::ResetEpisode(i, id, request)) => {
                         let (sim, robot) = (&mut sims[i], &robots[i]);
+                        let before = sim.world().spec.name.clone();
                         let response = reset_episode(sim, &request);
                         if response.success {
+                            // A new world (gen:<family>): its map first, stamped with the
+                            // episode's start, so a planner can tell it from the last one's.
+                            if sim.world().spec.name != before {
+                                robot.out.map(sim);
+                            }
                             robot.out.goal(sim);
                             robot.out.all(sim);
                             info!(robot = i, episode = response.episode, "new episode");

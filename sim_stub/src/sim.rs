@@ -7,7 +7,7 @@ use parry2d::{
     query::{ShapeCastOptions, cast_shapes},
     shape::Ball,
 };
-use rand::SeedableRng;
+use rand::{RngCore, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
 use crate::{
@@ -57,6 +57,10 @@ pub struct Simulator {
     path_length: f64,
     /// A lower bound on the robot's clearance (0: unknown, query before moving).
     free_radius: f64,
+    /// A family drawing a new world at each random episode (None: the world is fixed).
+    family: Option<crate::world::Family>,
+    /// Lidar noise that overrides every generated world's.
+    lidar_noise: Option<f64>,
 }
 
 impl Simulator {
@@ -87,7 +91,38 @@ impl Simulator {
             noise_rng: ChaCha8Rng::seed_from_u64(seed ^ 0x006e_6f69_7365),
             path_length: 0.0,
             free_radius: 0.0,
+            family: None,
+            lidar_noise: None,
         })
+    }
+
+    /// A simulator on `source`: a fixed world, or a new world of the family at every random
+    /// episode, drawn from the episode's seed (or from the episode stream) through
+    /// [`crate::world::generate::world_seed`].
+    ///
+    /// # Errors
+    /// A world with no valid episode.
+    pub fn from_source(
+        source: crate::world::WorldSource,
+        seed: u64,
+        physics_rate: f64,
+    ) -> Result<Self, EpisodeError> {
+        match source {
+            crate::world::WorldSource::Fixed(world) => Self::new(*world, seed, physics_rate),
+            crate::world::WorldSource::PerEpisode(family) => {
+                let world = generated(family, crate::world::generate::world_seed(seed))?;
+                let mut sim = Self::new(world, seed, physics_rate)?;
+                sim.family = Some(family);
+                Ok(sim)
+            }
+        }
+    }
+
+    /// Overrides the lidar's range noise, here and in every world generated later.
+    pub fn set_lidar_noise(&mut self, stddev: f64) {
+        self.lidar_noise = Some(stddev);
+        self.world.spec.lidar.noise_stddev = stddev;
+        self.lidar = Lidar::new(self.world.spec.lidar.clone());
     }
 
     pub fn world(&self) -> &World {
@@ -285,6 +320,17 @@ impl Simulator {
     /// # Errors
     /// A world with no valid episode (the current one is kept).
     pub fn reset_episode_random(&mut self, seed: Option<u64>) -> Result<Episode, EpisodeError> {
+        if let Some(family) = self.family {
+            let world_seed = crate::world::generate::world_seed(match seed {
+                Some(seed) => seed,
+                None => self.episode_rng.next_u64(),
+            });
+            self.world = generated(family, world_seed)?;
+            if let Some(stddev) = self.lidar_noise {
+                self.world.spec.lidar.noise_stddev = stddev;
+            }
+            self.lidar = Lidar::new(self.world.spec.lidar.clone());
+        }
         let (start, goal) = match seed {
             Some(seed) => episode::sample_seeded(&self.world, seed)?,
             None => episode::sample(&self.world, &mut self.episode_rng)?,
@@ -325,4 +371,10 @@ impl Simulator {
         self.reset_world();
         self.time_ns = 0;
     }
+}
+
+/// The world of `world_seed` in `family` (every seed names a valid world; a failure would
+/// mean no episode can be drawn).
+fn generated(family: crate::world::Family, world_seed: u64) -> Result<World, EpisodeError> {
+    crate::world::generate::world(family, world_seed).map_err(|_| EpisodeError::Exhausted(0))
 }

@@ -266,3 +266,35 @@ def test_without_a_map_the_learner_waits_and_says_so(tmp_path):
     finally:
         learner.stop()
         sim.stop()
+
+
+def test_a_new_world_each_episode_over_dds_equals_in_process(tmp_path):
+    """`gen:clutter` without a seed: sim_stub draws each episode's world from the reset's seed
+    and republishes /map stamped with the episode's start; the learner plans on that map.
+    The same worlds, routes and learning curve as in-process, to the last digit."""
+    domain = random_domain()
+    sim = Node([binary("sim_stub"), "--world", "gen:clutter", "--mode", "lockstep", "--domain-id", domain,
+                "--ros-args", "-p", "control_period:=0.25"], domain, tmp_path / "sim.log")
+    args = ("-p", "world:=gen:clutter", "-p", "route.source:=map", "-p", "eval_every:=6", "-p", "reward.max_steps:=40")
+    try:
+        over_dds = subprocess.run(train_args(tmp_path / "ros2", "ros2", 12, *args),
+                                  env={"ROS_DOMAIN_ID": str(domain)}, capture_output=True, text=True, timeout=300)
+        assert over_dds.returncode == 0, over_dds.stderr[-3000:]
+    finally:
+        assert sim.stop() == 0, sim.output()
+    inproc = subprocess.run(train_args(tmp_path / "inproc", "inproc", 12, *args),
+                            capture_output=True, text=True, timeout=300)
+    assert inproc.returncode == 0, inproc.stderr[-3000:]
+    a, b = rows(tmp_path / "ros2" / "metrics.csv"), rows(tmp_path / "inproc" / "metrics.csv")
+    assert len(a) == 13 and a == b
+    # A new world each episode: goals spread over distinct worlds, and a map for each.
+    assert len({tuple(r.split(",")[-2:]) for r in a[1:]}) == 12
+    assert (over_dds.stdout + over_dds.stderr).count("new map") >= 12
+    assert without_wall_time(tmp_path / "ros2" / "validation.csv") == \
+        without_wall_time(tmp_path / "inproc" / "validation.csv")
+
+
+def test_a_new_world_each_episode_needs_the_map_route(tmp_path):
+    done = subprocess.run(train_args(tmp_path / "x", "inproc", 1, "-p", "world:=gen:barn"), capture_output=True,
+                          text=True, timeout=60)
+    assert done.returncode != 0 and "route.source" in done.stderr, done.stderr[-2000:]

@@ -297,3 +297,48 @@ def test_map_and_tf_tree_as_map_server_and_robot_state_publisher_give_them(sim):
     assert base.transform.translation.x == o.pose.pose.position.x
     assert base.transform.translation.y == o.pose.pose.position.y
     assert yaw(base.transform.rotation) == pytest.approx(yaw(o.pose.pose.orientation), abs=1e-12)
+
+
+@pytest.mark.parametrize("family", ["barn", "rooms", "clutter"])
+def test_a_generated_world_dumps_to_a_file_that_loads_as_the_same_world(family, tmp_path):
+    name = f"gen:{family}:17"
+    dump = subprocess.run([binary("sim_stub"), "--world", name, "--dump-world"], capture_output=True, text=True, timeout=30)
+    assert dump.returncode == 0, dump.stderr
+    assert f"name: {name}" in dump.stdout and "obstacles:" in dump.stdout
+    again = subprocess.run([binary("sim_stub"), "--world", name, "--dump-world"], capture_output=True, text=True, timeout=30)
+    assert again.stdout == dump.stdout, "the same seed, the same world"
+    other = subprocess.run([binary("sim_stub"), "--world", f"gen:{family}:18", "--dump-world"], capture_output=True,
+                           text=True, timeout=30)
+    assert other.stdout != dump.stdout
+    path = tmp_path / "world.yaml"
+    path.write_text(dump.stdout)
+    back = subprocess.run([binary("sim_stub"), "--world", path, "--dump-world"], capture_output=True, text=True, timeout=30)
+    assert back.returncode == 0 and back.stdout == dump.stdout, back.stderr
+
+
+@pytest.mark.parametrize("world, needle", [("gen:forest:1", "forest"), ("gen:barn:x", "seed"),
+                                           ("gen:barn:-1", "seed")])
+def test_bad_generated_world_names_are_refused(world, needle):
+    done = subprocess.run([binary("sim_stub"), "--world", world], capture_output=True, text=True, timeout=30)
+    assert done.returncode != 0 and "world" in done.stderr and needle in done.stderr, done.stderr
+    assert "panicked" not in done.stderr
+
+
+def test_a_new_world_each_episode_republishes_the_map(sim):
+    _, peer, node = sim("--mode", "lockstep", "--ros-args", "-p", "service_mapping:=cyclone", world="gen:rooms")
+    maps = peer.reader("rt/map", OccupancyGrid, LATCHED)
+    odoms = peer.reader("rt/odom", Odometry)
+    reset = ServiceClient(peer, "sim_stub/reset_episode", ResetEpisodeRequest, ResetEpisodeResponse)
+    assert reset.ready(), node.output()
+    first = wait_for(maps, 10.0)
+    assert first is not None, node.output()
+    seen = []
+    for seed in (4, 5, 4):
+        r = reset.call(random=True, use_seed=True, seed=seed)
+        assert r is not None and r.success, r
+        start = wait_for(odoms, 5.0, lambda m: abs(m.pose.pose.position.x - r.start.position.x) < 1e-9)
+        m = wait_for(maps, 5.0)
+        assert m is not None, "a new map for the new world"
+        assert stamp(m.header.stamp) == stamp(start.header.stamp), "stamped with the episode's start"
+        seen.append(list(m.data))
+    assert seen[0] != seen[1] and seen[0] == seen[2], "the world follows the seed"

@@ -5,7 +5,7 @@
 use serde::{Deserialize, Serialize};
 
 use pernav_msgs::sensor_msgs::LaserScan;
-use sim_stub::World;
+use sim_stub::world::WorldSource;
 
 use crate::{
     agent::{AgentConfig, Loss, TargetUpdate},
@@ -337,11 +337,11 @@ impl TrainConfig {
     /// # Errors
     /// An unreadable or invalid world file, or a world with no valid episode.
     pub fn inproc(&self) -> Result<InProc, InProcError> {
-        let world = World::load(&self.world).map_err(|source| InProcError::World {
+        let world = WorldSource::load(&self.world).map_err(|source| InProcError::World {
             world: self.world.clone(),
             source,
         })?;
-        InProc::new(world, self.physics_rate, self.control_period).map_err(|source| {
+        InProc::from_source(world, self.physics_rate, self.control_period).map_err(|source| {
             InProcError::Episode {
                 world: self.world.clone(),
                 source,
@@ -451,6 +451,15 @@ impl TrainConfig {
             "must be 0 (never pause) or at least twice apex.weights_every",
         )?;
         let r = &self.route;
+        // A new world each episode has no one file to plan on.
+        check(
+            !(WorldSource::is_per_episode(&self.world)
+                && self.needs_route()
+                && r.source == RouteSource::World),
+            "route.source",
+            "`world` plans on one world file, but `world` draws a new world each episode: use \
+             `map` (the map of each episode's world)",
+        )?;
         check(
             r.plan_goal_tolerance.is_finite() && r.plan_goal_tolerance > 0.0,
             "route.plan_goal_tolerance",

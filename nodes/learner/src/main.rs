@@ -403,7 +403,12 @@ fn connect(
             )
             .context("connecting over ROS 2")?
             .into_iter()
-            .map(|robot| Box::new(robot) as Box<dyn Transport>)
+            .map(|mut robot| {
+                if sim_stub::world::WorldSource::is_per_episode(&config.world) {
+                    robot.expect_a_map_each_episode();
+                }
+                Box::new(robot) as Box<dyn Transport>
+            })
             .collect()
         }
         TransportKind::Actors => anyhow::bail!(

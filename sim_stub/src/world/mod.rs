@@ -10,11 +10,13 @@ use parry2d::{
     shape::{Compound, SharedShape},
 };
 
+pub mod generate;
 pub mod map;
 pub mod occupancy;
 mod raycast;
 pub mod spec;
 
+pub use generate::Family;
 pub use map::{MapError, OccupancyMap};
 pub use occupancy::Occupancy;
 pub use spec::{
@@ -36,6 +38,33 @@ pub struct World {
     /// segments far faster than on a general convex shape (GJK).
     ray_compound: Compound,
     occupancy: Occupancy,
+}
+
+/// What a world argument names: one world, or a family drawing a new world each episode
+/// (`gen:<family>` without a seed).
+#[derive(Clone, Debug)]
+pub enum WorldSource {
+    Fixed(Box<World>),
+    PerEpisode(generate::Family),
+}
+
+impl WorldSource {
+    /// # Errors
+    /// As [`World::load`].
+    pub fn load(name_or_path: &str) -> Result<Self, WorldError> {
+        match generate::Generated::parse(name_or_path) {
+            Some(Ok(generate::Generated { family, seed: None })) => Ok(Self::PerEpisode(family)),
+            _ => World::load(name_or_path).map(|w| Self::Fixed(Box::new(w))),
+        }
+    }
+
+    /// Whether `name_or_path` draws a new world each episode.
+    pub fn is_per_episode(name_or_path: &str) -> bool {
+        matches!(
+            generate::Generated::parse(name_or_path),
+            Some(Ok(generate::Generated { seed: None, .. }))
+        )
+    }
 }
 
 impl std::fmt::Debug for World {

@@ -222,8 +222,20 @@ impl WorldSpec {
     ///
     /// # Errors
     /// Unreadable file, bad YAML, unknown keys or wrong types, naming the field.
-    /// A shipped world by name (compiled in), else the YAML file at `name_or_path`.
+    /// A shipped world by name (compiled in), a generated one (`gen:<family>:<seed>`), else
+    /// the YAML file at `name_or_path`.
     pub fn load(name_or_path: &str) -> Result<Self, WorldError> {
+        if let Some(generated) = super::generate::Generated::parse(name_or_path) {
+            let generated = generated?;
+            let Some(seed) = generated.seed else {
+                return Err(WorldError::Invalid {
+                    world: name_or_path.into(),
+                    field: "world".into(),
+                    reason: format!("a generated world needs a seed: {name_or_path}:<seed>"),
+                });
+            };
+            return Ok(super::generate::world(generated.family, seed)?.spec);
+        }
         let path = Path::new(name_or_path);
         match crate::shipped_world(name_or_path) {
             Some(text) => Self::from_yaml(text, name_or_path),

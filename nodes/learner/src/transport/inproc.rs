@@ -32,8 +32,11 @@ pub struct InProc {
     control_period: f64,
     /// Sent and not yet stepped.
     pending: Option<Twist>,
-    /// The world as sim_stub publishes it on `/map`, built on first use.
-    map: Option<std::sync::Arc<OccupancyMap>>,
+    /// The world as sim_stub publishes it on `/map`, built on first use and again for each
+    /// new world, with its version.
+    map: Option<(u64, std::sync::Arc<OccupancyMap>)>,
+    /// The name of the world `map` was built for.
+    map_world: String,
 }
 
 impl InProc {
@@ -50,6 +53,24 @@ impl InProc {
             control_period,
             pending: None,
             map: None,
+            map_world: String::new(),
+        })
+    }
+
+    /// # Errors
+    /// A world with no valid episode.
+    pub fn from_source(
+        source: sim_stub::world::WorldSource,
+        physics_rate: f64,
+        control_period: f64,
+    ) -> Result<Self, sim_stub::EpisodeError> {
+        Ok(Self {
+            sim: Simulator::from_source(source, 0, physics_rate)?,
+            frames: Frames::default(),
+            control_period,
+            pending: None,
+            map: None,
+            map_world: String::new(),
         })
     }
 
@@ -91,15 +112,17 @@ impl Transport for InProc {
     /// here sees the waypoints it will see on `/map`. Map and odom coincide.
     fn map(&mut self) -> Result<Option<Located<OccupancyMap>>, TransportError> {
         let world = self.sim.world();
-        let map = self.map.get_or_insert_with(|| {
+        if self.map.is_none() || self.map_world != world.spec.name {
             let grid = OccupancyMap::of_world(world, sim_stub::world::map::RESOLUTION)
                 .to_msg(Default::default());
-            std::sync::Arc::new(
-                OccupancyMap::from_msg(&grid).expect("a rasterised world is a valid map"),
-            )
-        });
+            let map = OccupancyMap::from_msg(&grid).expect("a rasterised world is a valid map");
+            let version = self.map.as_ref().map_or(0, |(v, _)| v + 1);
+            self.map = Some((version, std::sync::Arc::new(map)));
+            self.map_world.clone_from(&world.spec.name);
+        }
+        let (version, map) = self.map.as_ref().expect("built above");
         Ok(Some(Located {
-            version: 0,
+            version: *version,
             value: map.clone(),
             frame_from_odom: Frame::IDENTITY,
         }))

@@ -243,6 +243,9 @@ pub struct Ros2 {
     episodes: usize,
     /// The odometry's frame (what the route's map or plan is placed relative to).
     odom_frame: String,
+    /// The simulator draws a new world each episode: only a map stamped at or after the
+    /// episode's start is its map.
+    map_each_episode: bool,
 }
 
 impl Drop for Ros2 {
@@ -343,8 +346,15 @@ impl Ros2 {
                 latest_goal: None,
                 episodes: 0,
                 odom_frame: "odom".into(),
+                map_each_episode: false,
             })
             .collect())
+    }
+
+    /// Expect a new `/map` with every episode (a simulator drawing a new world each one,
+    /// as sim_stub does for `gen:<family>`), stamped with the episode's start.
+    pub fn expect_a_map_each_episode(&mut self) {
+        self.map_each_episode = true;
     }
 
     /// The newest scan and odometry of one stamp, the odometry satisfying `fresh`, within
@@ -809,7 +819,12 @@ impl Transport for Ros2 {
     fn map(
         &mut self,
     ) -> Result<Option<super::Located<sim_stub::world::OccupancyMap>>, TransportError> {
-        self.io.route.map(&self.odom_frame)
+        let not_before = if self.map_each_episode {
+            self.reset_stamp
+        } else {
+            i64::MIN
+        };
+        self.io.route.map_since(&self.odom_frame, not_before)
     }
 
     fn plan(&mut self) -> Result<Option<super::Located<crate::env::PlannedPath>>, TransportError> {

@@ -19,7 +19,7 @@ use sim_stub::world::OccupancyMap;
 use super::{Located, TransportError, ros2::create, tf::TfTree};
 use crate::env::{Frame, PlannedPath, RouteSource};
 
-/// The newest sample of a topic, validated: its version, and the value or why not.
+/// The newest sample of a topic, validated: its version, the value or why not, its frame.
 type Newest<T> = Option<(u64, Result<Arc<T>, String>, String)>;
 
 pub struct RouteTopics {
@@ -32,6 +32,8 @@ pub struct RouteTopics {
     map: Newest<OccupancyMap>,
     plan: Newest<PlannedPath>,
     versions: u64,
+    /// The newest map's stamp, nanoseconds.
+    map_stamp: i64,
     /// Transforms refused as unusable (counted, logged once).
     refused_tf: usize,
 }
@@ -64,6 +66,7 @@ impl RouteTopics {
             map: None,
             plan: None,
             versions: 0,
+            map_stamp: i64::MIN,
             refused_tf: 0,
         })
     }
@@ -84,6 +87,7 @@ impl RouteTopics {
         if let Some(maps) = &self.maps {
             while let Ok(Some((grid, _))) = maps.take() {
                 self.versions += 1;
+                self.map_stamp = grid.header.stamp.to_nanos();
                 let frame = grid.header.frame_id.clone();
                 let map = OccupancyMap::from_msg(&grid)
                     .map(Arc::new)
@@ -124,7 +128,23 @@ impl RouteTopics {
         &mut self,
         odom_frame: &str,
     ) -> Result<Option<Located<OccupancyMap>>, TransportError> {
+        self.map_since(odom_frame, i64::MIN)
+    }
+
+    /// The newest map if it is stamped at or after `not_before` (nanoseconds): a simulator
+    /// that draws a new world each episode stamps its map with the episode's start.
+    ///
+    /// # Errors
+    /// As [`RouteTopics::map`].
+    pub fn map_since(
+        &mut self,
+        odom_frame: &str,
+        not_before: i64,
+    ) -> Result<Option<Located<OccupancyMap>>, TransportError> {
         self.poll();
+        if self.map_stamp < not_before {
+            return Ok(None);
+        }
         Self::located(&self.map, &self.tree, odom_frame)
     }
 

@@ -1,0 +1,394 @@
+//! Procedural worlds: `gen:<family>:<seed>` names a world drawn from a family by a seed,
+//! the same world for the same seed on every machine (ChaCha8), validated like a file.
+//!
+//! - `barn`: a cylinder field grown by a cellular automaton, as the BARN benchmark's
+//!   worlds are (Perille et al. 2020), on 0.25 m cells scaled to a 0.21 m robot.
+//! - `rooms`: a grid of rooms whose walls have doors, every room reachable.
+//! - `clutter`: convex polygons, boxes and cylinders scattered at random.
+
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+use super::spec::{EpisodeSpec, Obstacle, Point2, Region, Wall, WorldError, WorldSpec};
+
+/// The prefix of a generated world's name.
+pub const PREFIX: &str = "gen:";
+
+/// A family of procedural worlds.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Family {
+    Barn,
+    Rooms,
+    Clutter,
+}
+
+impl Family {
+    pub const ALL: [Family; 3] = [Family::Barn, Family::Rooms, Family::Clutter];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Family::Barn => "barn",
+            Family::Rooms => "rooms",
+            Family::Clutter => "clutter",
+        }
+    }
+
+    fn parse(text: &str) -> Option<Self> {
+        Self::ALL.into_iter().find(|f| f.name() == text)
+    }
+}
+
+/// What a `gen:` name asks for: a family, and a seed (`None`: a new world per episode).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Generated {
+    pub family: Family,
+    pub seed: Option<u64>,
+}
+
+impl Generated {
+    /// `None` for a name that is not a `gen:` name.
+    ///
+    /// # Errors
+    /// A `gen:` name with an unknown family or a seed that is not a number.
+    pub fn parse(name: &str) -> Option<Result<Self, WorldError>> {
+        let rest = name.strip_prefix(PREFIX)?;
+        let bad = |reason: String| WorldError::Invalid {
+            world: name.into(),
+            field: "world".into(),
+            reason,
+        };
+        let (family, seed) = match rest.split_once(':') {
+            Some((f, s)) => (f, Some(s)),
+            None => (rest, None),
+        };
+        let Some(family) = Family::parse(family) else {
+            return Some(Err(bad(format!(
+                "unknown family {family:?} (families: barn, rooms, clutter; e.g. gen:barn:7)"
+            ))));
+        };
+        let seed = match seed.map(str::parse::<u64>) {
+            None => None,
+            Some(Ok(s)) => Some(s),
+            Some(Err(_)) => {
+                return Some(Err(bad(format!(
+                    "the seed in {name:?} is not a whole number from 0 to 2^64 - 1"
+                ))));
+            }
+        };
+        Some(Ok(Self { family, seed }))
+    }
+
+    /// The name of the world of `seed` in this family.
+    pub fn name_of(family: Family, seed: u64) -> String {
+        format!("{PREFIX}{}:{seed}", family.name())
+    }
+}
+
+/// The world of `seed` in `family`, validated. A draw [`super::World::new`] refuses (start
+/// and goal regions cut apart, say) is drawn again from the seed's next sub-stream, so
+/// every seed names a valid world, the same on every machine.
+///
+/// # Errors
+/// No valid draw in 64 attempts (not seen for any family).
+pub fn world(family: Family, seed: u64) -> Result<super::World, WorldError> {
+    let mut last = None;
+    for attempt in 0..64u64 {
+        let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0x7765_6e65_7261_7465);
+        rng.set_stream(attempt);
+        let mut spec = match family {
+            Family::Barn => barn(&mut rng),
+            Family::Rooms => rooms(&mut rng),
+            Family::Clutter => clutter(&mut rng),
+        };
+        spec.name = Generated::name_of(family, seed);
+        match super::World::new(spec) {
+            Ok(world) => return Ok(world),
+            Err(e) => last = Some(e),
+        }
+    }
+    Err(last.expect("64 attempts were made"))
+}
+
+/// The world seed of the episode of `episode_seed` in a world-per-episode run: mixed
+/// (SplitMix64), so episode seeds that differ by one give unrelated worlds.
+pub fn world_seed(episode_seed: u64) -> u64 {
+    let mut z = episode_seed ^ 0x5eed_0fa0_ee00_0001;
+    z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+    z ^ (z >> 31)
+}
+
+/// A square arena of `size` metres with its outer wall.
+fn arena(size: f64) -> WorldSpec {
+    let h = 0.5 * size;
+    WorldSpec {
+        name: String::new(),
+        bounds: Region {
+            min: [-h, -h],
+            max: [h, h],
+        },
+        walls: vec![Wall::Polyline(vec![
+            [-h, -h],
+            [h, -h],
+            [h, h],
+            [-h, h],
+            [-h, -h],
+        ])],
+        obstacles: vec![],
+        robot: Default::default(),
+        lidar: Default::default(),
+        start_region: None,
+        goal_region: None,
+        episode: EpisodeSpec {
+            min_separation: 2.5,
+            clearance: 0.1,
+            ..EpisodeSpec::default()
+        },
+    }
+}
+
+/// BARN's generator: random fill, then smoothing steps where a cell becomes occupied with
+/// 5 or more occupied neighbours and free with 2 or fewer; each occupied cell a cylinder.
+fn barn(rng: &mut ChaCha8Rng) -> WorldSpec {
+    const CELLS: usize = 20;
+    const CELL: f64 = 0.25;
+    let mut spec = arena(CELLS as f64 * CELL);
+    let fill = rng.random_range(0.15..0.3);
+    let steps = rng.random_range(1..=3);
+    let mut grid: Vec<bool> = (0..CELLS * CELLS).map(|_| rng.random_bool(fill)).collect();
+    for _ in 0..steps {
+        let at = |g: &[bool], i: i64, j: i64| {
+            (0..CELLS as i64).contains(&i)
+                && (0..CELLS as i64).contains(&j)
+                && g[j as usize * CELLS + i as usize]
+        };
+        let next: Vec<bool> = (0..CELLS * CELLS)
+            .map(|c| {
+                let (i, j) = ((c % CELLS) as i64, (c / CELLS) as i64);
+                let around = (-1..=1)
+                    .flat_map(|dj| (-1..=1).map(move |di| (di, dj)))
+                    .filter(|&(di, dj)| (di, dj) != (0, 0) && at(&grid, i + di, j + dj))
+                    .count();
+                match around {
+                    5.. => true,
+                    0..=2 => false,
+                    _ => grid[c],
+                }
+            })
+            .collect();
+        grid = next;
+    }
+    let origin = spec.bounds.min;
+    for (c, _) in grid.iter().enumerate().filter(|(_, occupied)| **occupied) {
+        let (i, j) = (c % CELLS, c / CELLS);
+        spec.obstacles.push(Obstacle::Circle {
+            center: [
+                origin[0] + (i as f64 + 0.5) * CELL,
+                origin[1] + (j as f64 + 0.5) * CELL,
+            ],
+            radius: 0.1,
+        });
+    }
+    spec
+}
+
+/// A grid of rooms: every wall between two rooms has a door where a random spanning tree
+/// crosses it (so every room is reachable), and more at random; a few boxes inside.
+fn rooms(rng: &mut ChaCha8Rng) -> WorldSpec {
+    const SIZE: f64 = 6.0;
+    let mut spec = arena(SIZE);
+    let (nx, ny) = (rng.random_range(2..=3usize), rng.random_range(2..=3usize));
+    let (w, h) = (SIZE / nx as f64, SIZE / ny as f64);
+    let min = spec.bounds.min;
+    // Walls between rooms: (room a, room b, the shared segment).
+    let mut between: Vec<(usize, usize, [Point2; 2])> = vec![];
+    for j in 0..ny {
+        for i in 0..nx {
+            let room = j * nx + i;
+            let (x0, y0) = (min[0] + i as f64 * w, min[1] + j as f64 * h);
+            if i + 1 < nx {
+                between.push((room, room + 1, [[x0 + w, y0], [x0 + w, y0 + h]]));
+            }
+            if j + 1 < ny {
+                between.push((room, room + nx, [[x0, y0 + h], [x0 + w, y0 + h]]));
+            }
+        }
+    }
+    // A random spanning tree (Kruskal on shuffled walls) chooses the doors every room needs.
+    let mut order: Vec<usize> = (0..between.len()).collect();
+    for k in (1..order.len()).rev() {
+        order.swap(k, rng.random_range(0..=k));
+    }
+    let mut parent: Vec<usize> = (0..nx * ny).collect();
+    fn root(parent: &mut [usize], mut r: usize) -> usize {
+        while parent[r] != r {
+            parent[r] = parent[parent[r]];
+            r = parent[r];
+        }
+        r
+    }
+    let mut door = vec![false; between.len()];
+    for k in order {
+        let (a, b, _) = between[k];
+        let (ra, rb) = (root(&mut parent, a), root(&mut parent, b));
+        if ra != rb {
+            parent[ra] = rb;
+            door[k] = true;
+        } else {
+            door[k] = rng.random_bool(0.3);
+        }
+    }
+    for (k, &(_, _, [p, q])) in between.iter().enumerate() {
+        if !door[k] {
+            spec.walls.push(Wall::Segment([p, q]));
+            continue;
+        }
+        // A door of 0.6–0.8 m somewhere along the wall, clear of its ends.
+        let length = (q[0] - p[0]).hypot(q[1] - p[1]);
+        let width = rng.random_range(0.6..0.8);
+        let at = rng.random_range(0.3..(length - width - 0.3));
+        let point = |t: f64| {
+            [
+                p[0] + (q[0] - p[0]) * t / length,
+                p[1] + (q[1] - p[1]) * t / length,
+            ]
+        };
+        spec.walls.push(Wall::Segment([p, point(at)]));
+        spec.walls.push(Wall::Segment([point(at + width), q]));
+    }
+    // Furniture: a box or two in some rooms, away from the walls.
+    for j in 0..ny {
+        for i in 0..nx {
+            for _ in 0..rng.random_range(0..=2) {
+                let (x0, y0) = (min[0] + i as f64 * w, min[1] + j as f64 * h);
+                let size = [rng.random_range(0.2..0.6), rng.random_range(0.2..0.6)];
+                spec.obstacles.push(Obstacle::Box {
+                    center: [
+                        rng.random_range(x0 + 0.6..x0 + w - 0.6),
+                        rng.random_range(y0 + 0.6..y0 + h - 0.6),
+                    ],
+                    size,
+                    yaw: rng.random_range(-1.5..1.5),
+                });
+            }
+        }
+    }
+    spec
+}
+
+/// Random convex clutter: polygons of 3–6 vertices, boxes and cylinders.
+fn clutter(rng: &mut ChaCha8Rng) -> WorldSpec {
+    const SIZE: f64 = 6.0;
+    let mut spec = arena(SIZE);
+    let h = 0.5 * SIZE - 0.4;
+    for _ in 0..rng.random_range(8..=16) {
+        let center = [rng.random_range(-h..h), rng.random_range(-h..h)];
+        let obstacle = match rng.random_range(0..3) {
+            0 => Obstacle::Circle {
+                center,
+                radius: rng.random_range(0.1..0.35),
+            },
+            1 => Obstacle::Box {
+                center,
+                size: [rng.random_range(0.2..0.8), rng.random_range(0.2..0.8)],
+                yaw: rng.random_range(-1.5..1.5),
+            },
+            _ => {
+                // Vertices at increasing angles round the centre: convex when every turn
+                // is under π, which angles spread over the circle with radii in [r, 1.3 r]
+                // keep (validated anyway, and redrawn as a circle if not).
+                let n = rng.random_range(3..=6);
+                let r = rng.random_range(0.15..0.45);
+                let mut angles: Vec<f64> = (0..n)
+                    .map(|k| {
+                        (k as f64 + rng.random_range(0.0..0.6)) * std::f64::consts::TAU / n as f64
+                    })
+                    .collect();
+                angles.sort_by(f64::total_cmp);
+                let points: Vec<Point2> = angles
+                    .iter()
+                    .map(|a| [center[0] + r * a.cos(), center[1] + r * a.sin()])
+                    .collect();
+                if is_convex(&points) {
+                    Obstacle::Polygon { points }
+                } else {
+                    Obstacle::Circle { center, radius: r }
+                }
+            }
+        };
+        spec.obstacles.push(obstacle);
+    }
+    spec
+}
+
+fn is_convex(points: &[Point2]) -> bool {
+    let n = points.len();
+    (0..n).all(|k| {
+        let (a, b, c) = (points[k], points[(k + 1) % n], points[(k + 2) % n]);
+        (b[0] - a[0]) * (c[1] - b[1]) - (b[1] - a[1]) * (c[0] - b[0]) > 1e-9
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::World;
+
+    #[test]
+    fn names_parse_and_bad_ones_are_named() {
+        assert_eq!(
+            Generated::parse("gen:barn:7").unwrap().unwrap(),
+            Generated {
+                family: Family::Barn,
+                seed: Some(7)
+            }
+        );
+        assert_eq!(
+            Generated::parse("gen:rooms").unwrap().unwrap().seed,
+            None,
+            "no seed: a new world per episode"
+        );
+        assert!(Generated::parse("paper").is_none());
+        let e = Generated::parse("gen:forest:1")
+            .unwrap()
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("forest") && e.contains("barn"), "{e}");
+        let e = Generated::parse("gen:barn:x")
+            .unwrap()
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("seed"), "{e}");
+    }
+
+    #[test]
+    fn every_family_gives_valid_distinct_reproducible_worlds() {
+        for family in Family::ALL {
+            let mut seen = vec![];
+            for seed in 0..25 {
+                let name = Generated::name_of(family, seed);
+                let world = World::load(&name).unwrap_or_else(|e| panic!("{name}: {e}"));
+                assert_eq!(
+                    world.spec,
+                    World::load(&name).unwrap().spec,
+                    "{name} reproducible"
+                );
+                assert!(
+                    !seen.contains(&world.spec.obstacles),
+                    "{name} differs from earlier seeds"
+                );
+                seen.push(world.spec.obstacles.clone());
+            }
+        }
+    }
+
+    #[test]
+    fn a_dumped_world_loads_back_as_the_same_world() {
+        for family in Family::ALL {
+            let world = World::load(&Generated::name_of(family, 3)).unwrap();
+            let text = serde_yaml_ng::to_string(&world.spec).unwrap();
+            let back = WorldSpec::from_yaml(&text, "dumped.yaml").unwrap();
+            assert_eq!(back, world.spec);
+        }
+    }
+}

@@ -5,6 +5,8 @@
 //!   worlds are (Perille et al. 2020), on 0.25 m cells scaled to a 0.21 m robot.
 //! - `rooms`: a grid of rooms whose walls have doors, every room reachable.
 //! - `clutter`: convex polygons, boxes and cylinders scattered at random.
+//! - `mix`: each seed's world from one of the three, chosen by the seed (a generalist's
+//!   training distribution).
 
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -20,9 +22,12 @@ pub enum Family {
     Barn,
     Rooms,
     Clutter,
+    /// One of the three others, chosen by the seed.
+    Mix,
 }
 
 impl Family {
+    /// The families that draw worlds of their own (`mix` draws theirs).
     pub const ALL: [Family; 3] = [Family::Barn, Family::Rooms, Family::Clutter];
 
     pub fn name(self) -> &'static str {
@@ -30,11 +35,15 @@ impl Family {
             Family::Barn => "barn",
             Family::Rooms => "rooms",
             Family::Clutter => "clutter",
+            Family::Mix => "mix",
         }
     }
 
     fn parse(text: &str) -> Option<Self> {
-        Self::ALL.into_iter().find(|f| f.name() == text)
+        Self::ALL
+            .into_iter()
+            .chain([Family::Mix])
+            .find(|f| f.name() == text)
     }
 }
 
@@ -63,7 +72,7 @@ impl Generated {
         };
         let Some(family) = Family::parse(family) else {
             return Some(Err(bad(format!(
-                "unknown family {family:?} (families: barn, rooms, clutter; e.g. gen:barn:7)"
+                "unknown family {family:?} (families: barn, rooms, clutter, mix; e.g. gen:barn:7)"
             ))));
         };
         let seed = match seed.map(str::parse::<u64>) {
@@ -91,15 +100,18 @@ impl Generated {
 /// # Errors
 /// No valid draw in 64 attempts (not seen for any family).
 pub fn world(family: Family, seed: u64) -> Result<super::World, WorldError> {
+    let draw: fn(&mut ChaCha8Rng) -> WorldSpec = match family {
+        Family::Barn => barn,
+        Family::Rooms => rooms,
+        Family::Clutter => clutter,
+        // The seed's own family: its world is that family's world of the same seed.
+        Family::Mix => return world(Family::ALL[(world_seed(seed) % 3) as usize], seed),
+    };
     let mut last = None;
     for attempt in 0..64u64 {
         let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0x7765_6e65_7261_7465);
         rng.set_stream(attempt);
-        let mut spec = match family {
-            Family::Barn => barn(&mut rng),
-            Family::Rooms => rooms(&mut rng),
-            Family::Clutter => clutter(&mut rng),
-        };
+        let mut spec = draw(&mut rng);
         spec.name = Generated::name_of(family, seed);
         match super::World::new(spec) {
             Ok(world) => return Ok(world),
@@ -380,6 +392,19 @@ mod tests {
                 seen.push(world.spec.obstacles.clone());
             }
         }
+    }
+
+    #[test]
+    fn mix_draws_every_family_and_their_worlds() {
+        let mut names = std::collections::BTreeSet::new();
+        for seed in 0..30 {
+            let world = World::load(&format!("gen:mix:{seed}")).unwrap();
+            let family = world.spec.name.split(':').nth(1).unwrap().to_owned();
+            let same = World::load(&format!("gen:{family}:{seed}")).unwrap();
+            assert_eq!(world.spec, same.spec);
+            names.insert(family);
+        }
+        assert_eq!(names.len(), 3, "{names:?}");
     }
 
     #[test]

@@ -159,9 +159,8 @@ fn baseline(setup: &NodeSetup, args: BaselineArgs) -> Result<()> {
     }
     let config = TrainConfig::from_params(args.profile, &params).map_err(anyhow::Error::msg)?;
     let mut env = config.inproc()?;
-    let world = env.simulator().world().clone();
     let (summary, trials) = learner::baseline::evaluate(
-        &world,
+        |env: &learner::transport::InProc| env.simulator().world(),
         &config,
         &mut env,
         args.trials,

@@ -450,8 +450,15 @@ fn the_classical_baseline_solves_the_paper_room() {
     config.reward.max_steps = 300;
     let mut env = transport(&config);
     let world = env.simulator().world().clone();
-    let (summary, trials) =
-        learner::baseline::evaluate(&world, &config, &mut env, 30, 99, 30).unwrap();
+    let (summary, trials) = learner::baseline::evaluate(
+        |e: &learner::transport::InProc| e.simulator().world(),
+        &config,
+        &mut env,
+        30,
+        99,
+        30,
+    )
+    .unwrap();
     assert!(summary.success_rate >= 95.0, "{}", summary.table());
     // Its failure report finds the collision rule consistent with exact geometry.
     let report = learner::failures::FailureReport::new(&world, &config, &trials);
@@ -613,4 +620,30 @@ fn validation_between_episodes_does_not_teleport_the_other_environments() {
             steps.get(&seed)
         );
     }
+}
+
+#[test]
+fn the_classical_baseline_plans_on_each_episodes_new_world() {
+    // `gen:rooms` without a seed: a new world each trial, and A* plans on each one (a plan
+    // on the first world would lead through the later worlds' walls).
+    let mut config = corridor_config(0);
+    config.world = "gen:rooms".into();
+    config.route.source = learner::env::RouteSource::Map;
+    config.reward.max_steps = 400;
+    let mut env = transport(&config);
+    let (summary, trials) = learner::baseline::evaluate(
+        |e: &learner::transport::InProc| e.simulator().world(),
+        &config,
+        &mut env,
+        12,
+        5,
+        0,
+    )
+    .unwrap();
+    assert!(summary.success_rate >= 90.0, "{}", summary.table());
+    let goals: std::collections::BTreeSet<_> = trials
+        .iter()
+        .map(|t| format!("{:?}", t.result.goal))
+        .collect();
+    assert_eq!(goals.len(), 12);
 }

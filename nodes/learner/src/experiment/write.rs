@@ -31,9 +31,8 @@ pub fn baselines(config: &ExperimentConfig) -> Result<Vec<EvalSummary>, String> 
         };
         let train = train_config(config, &id)?;
         let mut env = train.inproc().map_err(|e| e.to_string())?;
-        let map = env.simulator().world().clone();
         let (summary, _) = crate::baseline::evaluate(
-            &map,
+            |env: &crate::transport::InProc| env.simulator().world(),
             &train,
             &mut env,
             config.eval_trials,

@@ -190,19 +190,22 @@ impl<'a> Follower<'a> {
 }
 
 /// The baseline on `trials` pairs of `seed`, exactly as [`crate::eval::evaluate`] runs the
-/// learned policy (trial i is the episode of `trial_seed(seed, i)`).
+/// learned policy (trial i is the episode of `trial_seed(seed, i)`). A* plans on the
+/// simulator's world of each trial (`world_of`), so a new world each episode (`gen:<family>`)
+/// gets a plan of its own.
 ///
 /// # Errors
 /// The transport failed.
 pub fn evaluate<T: Transport>(
-    world: &World,
+    world_of: impl Fn(&T) -> &World,
     config: &TrainConfig,
     env: &mut T,
     trials: u32,
     seed: u64,
     record_paths: u32,
 ) -> Result<(EvalSummary, Vec<Trial>), RolloutError> {
-    let planner = Planner::new(world);
+    let mut planned_on = world_of(env).spec.name.clone();
+    let mut planner = Planner::new(world_of(env));
     let judge = StepJudge {
         config: config.reward.clone(),
     };
@@ -222,12 +225,18 @@ pub fn evaluate<T: Transport>(
         };
         let s = trial_seed(seed, index);
         let mut running = Running::start(env, &spec, index, s, None)?;
+        let world = world_of(env);
+        if world.spec.name != planned_on {
+            planner = Planner::new(world);
+            planned_on.clone_from(&world.spec.name);
+        }
+        let radius = world.spec.robot.radius;
         let start = running.sensed().odom.pose.pose.position;
         let Point { x: gx, y: gy, .. } = running.goal();
         let path = planner
             .plan([start.x, start.y], [gx, gy])
             .unwrap_or_else(|| vec![[gx, gy]]);
-        let mut follower = Follower::new(config, world.spec.robot.radius, path);
+        let mut follower = Follower::new(config, radius, path);
         let result = loop {
             let action = follower.act(running.sensed());
             if let Some(result) = running.step(env, &spec, action, &mut ignore)? {

@@ -124,7 +124,10 @@ class Generator:
         if nodetype in (Nodetype.ARRAY, Nodetype.SEQUENCE):
             inner, size = detail
             if nodetype == Nodetype.SEQUENCE:
-                size = self.rng.choice([0, 1, self.rng.randint(2, 30), self.rng.randint(300, 1000)])
+                # Long sequences: up to 1000 values, up to 120 messages (a Path's poses, a
+                # TFMessage's transforms: nested messages cost Python far more than bytes).
+                long = self.rng.randint(300, 1000) if inner[0] == Nodetype.BASE else self.rng.randint(60, 120)
+                size = self.rng.choice([0, 1, self.rng.randint(2, 30), long])
             pairs = [self.field(inner) for _ in range(size)]
             plain = [p for p, _ in pairs]
             if inner[0] == Nodetype.BASE and inner[1][0] != "string":

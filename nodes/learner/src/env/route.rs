@@ -148,9 +148,8 @@ impl PlannedPath {
         Ok(Self::new(points))
     }
 
-    /// # Panics
-    /// Never for a non-empty `points`; callers validate.
-    pub fn new(points: Vec<[f64; 2]>) -> Self {
+    /// `points` must not be empty ([`PlannedPath::from_msg`] checks that for a message).
+    pub(crate) fn new(points: Vec<[f64; 2]>) -> Self {
         let mut along = Vec::with_capacity(points.len());
         let mut total = 0.0;
         for (i, p) in points.iter().enumerate() {

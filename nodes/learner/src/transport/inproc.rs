@@ -115,7 +115,9 @@ impl Transport for InProc {
         if self.map.is_none() || self.map_world != world.spec.name {
             let grid = OccupancyMap::of_world(world, sim_stub::world::map::RESOLUTION)
                 .to_msg(Default::default());
-            let map = OccupancyMap::from_msg(&grid).expect("a rasterised world is a valid map");
+            // Valid for every world that loads, but a huge one can exceed the map limits.
+            let map = OccupancyMap::from_msg(&grid)
+                .map_err(|e| TransportError::Route(format!("the world's map: {e}")))?;
             let version = self.map.as_ref().map_or(0, |(v, _)| v + 1);
             self.map = Some((version, std::sync::Arc::new(map)));
             self.map_world.clone_from(&world.spec.name);

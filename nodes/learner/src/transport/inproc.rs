@@ -47,16 +47,12 @@ impl InProc {
         physics_rate: f64,
         control_period: f64,
     ) -> Result<Self, sim_stub::EpisodeError> {
-        Ok(Self {
-            sim: Simulator::new(world, 0, physics_rate)?,
-            frames: Frames::default(),
-            control_period,
-            pending: None,
-            map: None,
-            map_world: String::new(),
-        })
+        let source = sim_stub::world::WorldSource::Fixed(Box::new(world));
+        Self::from_source(source, physics_rate, control_period)
     }
 
+    /// A fixed world, or a new world of a family each episode (`gen:<family>`).
+    ///
     /// # Errors
     /// A world with no valid episode.
     pub fn from_source(

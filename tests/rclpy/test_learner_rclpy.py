@@ -106,6 +106,12 @@ START, GOAL = (-1.2, -1.0), (1.2, -1.0)
 OFFSET = (0.5, 0.25)
 
 
+def walled_room(domain, tmp_path):
+    """gazebo_like.py with the wall, publishing its map and map -> odom at OFFSET."""
+    return Node([sys.executable, GAZEBO_LIKE, "--domain", domain, f"--start={START[0]},{START[1]},0.0",
+                 f"--box={WALL}", "--map", f"--map-offset={OFFSET[0]},{OFFSET[1]}"], domain, tmp_path / "gazebo.log")
+
+
 def drive_round_the_wall(r, drive, odoms, goal_pub):
     """Publishes the goal in the map frame (as RViz does) and waits for the robot to stop on
     it; returns the highest y it reached (the wall's end is at 0.6)."""
@@ -131,8 +137,7 @@ def drive_round_the_wall(r, drive, odoms, goal_pub):
 
 def test_drive_plans_on_an_rclpy_map_server_map_of_a_world_it_never_saw(nodes, ros, tmp_path):
     domain = random_domain()
-    sim = Node([sys.executable, GAZEBO_LIKE, "--domain", domain, f"--start={START[0]},{START[1]},0.0",
-                f"--box={WALL}", "--map", f"--map-offset={OFFSET[0]},{OFFSET[1]}"], domain, tmp_path / "gazebo.log")
+    sim = walled_room(domain, tmp_path)
     try:
         r = ros(domain, name="rviz")
         odoms = r.collect(Odometry, "/odom", RELIABLE)
@@ -152,8 +157,7 @@ def test_drive_follows_a_plan_an_rclpy_planner_publishes(nodes, ros, tmp_path):
     from nav_msgs.msg import Path as PathMsg
 
     domain = random_domain()
-    sim = Node([sys.executable, GAZEBO_LIKE, "--domain", domain, f"--start={START[0]},{START[1]},0.0",
-                f"--box={WALL}", "--map", f"--map-offset={OFFSET[0]},{OFFSET[1]}"], domain, tmp_path / "gazebo.log")
+    sim = walled_room(domain, tmp_path)
     try:
         r = ros(domain, name="planner_server")
         odoms = r.collect(Odometry, "/odom", RELIABLE)

@@ -104,3 +104,62 @@ def test_a_bad_experiment_file_is_refused_with_the_field_named(tmp_path):
     config.write_text(TINY.replace("episodes: 12", "episodes: 12\n  batch_size: -1"))
     done = run(config, tmp_path / "out")
     assert done.returncode != 0 and "batch_size" in done.stderr
+
+
+GENERALIST = """
+name: gen
+profile: tuned
+worlds: [gen:mix]
+methods: [ddqn_per]
+seeds: 2
+eval_trials: 6
+eval_seed: 11
+held_out: [gen:barn, corridor]
+policy: ddqn_per_gen
+jobs: 2
+trajectories: 2
+train:
+  episodes: 8
+  threads: 1
+  envs: 2
+  learning_starts: 100
+  eval_every: 8
+  eval_trials: 2
+  reward: {max_steps: 40}
+  route: {source: map}
+"""
+
+
+def test_a_generalist_is_evaluated_on_held_out_worlds_beside_the_baseline(tmp_path):
+    config = tmp_path / "gen.yaml"
+    config.write_text(GENERALIST)
+    out = tmp_path / "results"
+    done = run(config, out)
+    assert done.returncode == 0, done.stderr[-3000:]
+    report = json.loads((out / "results.json").read_text())
+    assert (out / "ddqn_per_gen" / "online.safetensors").exists(), "the policy under its given name"
+    assert (out / "runs" / "gen_mix" / "ddqn_per" / "seed1" / "result.json").exists()
+    for r in report["runs"]:
+        held = {h["summary"]["world"]: h for h in r["held_out"]}
+        assert list(held) == ["gen:barn", "corridor"]
+        for h in held.values():
+            assert h["summary"]["trials"] == 6 and h["summary"]["seed"] == 11
+            t = h["time"]
+            assert 0.0 <= t["barn_score"] <= 0.5 and t["optimal_time"] > 0
+            if h["summary"]["successes"]:
+                # Nobody beats the shortest route at top speed.
+                assert t["time_over_optimal"] >= 1.0
+        # Paths kept on the fixed world only (a generated family changes world every trial).
+        assert len(held["corridor"]["paths"]) == 2 and "paths" not in held["gen:barn"]
+    bases = {b["summary"]["world"]: b for b in report["held_out_baselines"]}
+    assert list(bases) == ["gen:barn", "corridor"]
+    # The baseline on the same trials: the same optimal times as the learned runs'.
+    for world, b in bases.items():
+        assert b["time"]["optimal_time"] == report["runs"][0]["held_out"][list(bases).index(world)]["time"]["optimal_time"]
+    rows = {(h["world"], h["method"]) for h in report["held_out"]}
+    assert rows == {("gen:barn", "ddqn_per"), ("corridor", "ddqn_per")}
+    table = (out / "table2.md").read_text()
+    assert "## Held-out worlds" in table and "| `gen:barn` | A* + DWA (classical) |" in table
+    assert "BARN score" in table and "T / OT" in table
+    assert (out / "trajectories_corridor.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert not (out / "trajectories_gen_mix.png").exists()

@@ -41,6 +41,11 @@ impl ActionTable {
             .filter(|&(v, w)| self.stop || v != 0.0 || w != 0.0)
     }
 
+    /// The fastest forward speed in the table, m/s (what "top speed" means in scores).
+    pub fn top_speed(&self) -> f64 {
+        self.linear.iter().fold(0.0, |a, &v| a.max(v.abs()))
+    }
+
     pub fn is_empty(&self) -> bool {
         self.len() == 0
     }

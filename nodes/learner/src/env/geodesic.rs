@@ -316,6 +316,54 @@ impl DistanceField {
     }
 }
 
+impl FreeSpace {
+    /// Length of the shortest route from `start` to `goal` at any angle, metres (None:
+    /// unreachable): the grid route, string-pulled (each corner cut where the straight
+    /// line stays on free cells), so it is not the 8-connected grid's up to 8 % longer
+    /// zigzag.
+    pub fn shortest_route(&self, start: [f64; 2], goal: [f64; 2]) -> Option<f64> {
+        let field = self.field(goal);
+        if !field.reaches(start) {
+            return None;
+        }
+        // Down the field from the start's cell to the goal's.
+        let mut points = vec![start];
+        let mut c = field.lowest_around(self.grid.cell_of(start), f64::INFINITY)?;
+        points.push(self.grid.centre(c));
+        while let Some(n) = field.lowest_around(self.grid.coordinates(c), field.cost[c]) {
+            points.push(self.grid.centre(n));
+            c = n;
+        }
+        points.push(goal);
+        // Greedy string pulling: from each anchor, the furthest point still in sight.
+        let mut length = 0.0;
+        let mut anchor = 0;
+        while anchor + 1 < points.len() {
+            let mut next = anchor + 1;
+            for k in (anchor + 2..points.len()).rev() {
+                if self.in_sight(points[anchor], points[k]) {
+                    next = k;
+                    break;
+                }
+            }
+            let (a, b) = (points[anchor], points[next]);
+            length += (a[0] - b[0]).hypot(a[1] - b[1]);
+            anchor = next;
+        }
+        Some(length)
+    }
+
+    /// Whether the segment `a`–`b` crosses free cells only (sampled every quarter cell).
+    fn in_sight(&self, a: [f64; 2], b: [f64; 2]) -> bool {
+        let d = (a[0] - b[0]).hypot(a[1] - b[1]);
+        let n = (d / (0.25 * self.grid.resolution())).ceil().max(1.0) as usize;
+        (0..=n).all(|k| {
+            let t = k as f64 / n as f64;
+            self.is_free([a[0] + t * (b[0] - a[0]), a[1] + t * (b[1] - a[1])])
+        })
+    }
+}
+
 impl DistanceField {
     /// The cell of the 3 × 3 block around `(i, j)` with the smallest cost below `below`
     /// (the first of equals in row order).
@@ -346,6 +394,27 @@ mod tests {
         inflation: 0.0,
         weight: 0.0,
     };
+
+    #[test]
+    fn the_shortest_route_is_the_straight_line_in_the_open_and_bends_round_a_wall() {
+        let world = World::load("empty").unwrap();
+        let space = FreeSpace::new(&world, PLAIN);
+        // At 22.5°, where the 8-connected grid is longest (8 % over).
+        let (a, b): ([f64; 2], [f64; 2]) = ([-1.5, -0.6], [1.5, 0.642]);
+        let straight = (b[0] - a[0]).hypot(b[1] - a[1]);
+        let route = space.shortest_route(a, b).unwrap();
+        assert!((route - straight).abs() < 0.02, "{route} vs {straight}");
+        assert!(space.field(b).at(a) > straight * 1.05, "the grid route zigzags");
+        // Round `paper`'s wall stub (x = 0, y from −3 to −1.6): longer than the straight
+        // metre, shorter than the grid's zigzag by at most its 8 %.
+        let world = World::load("paper").unwrap();
+        let space = FreeSpace::new(&world, PLAIN);
+        let (a, b) = ([-0.5, -2.5], [0.5, -2.5]);
+        let route = space.shortest_route(a, b).unwrap();
+        let grid = space.field(b).at(a);
+        assert!(route > 2.5 && route <= grid + 1e-9 && route >= grid / 1.09, "{route} vs {grid}");
+        assert_eq!(space.shortest_route(a, [0.0, -2.5]), None, "inside the stub");
+    }
 
     #[test]
     fn the_way_round_the_wall_is_longer_than_the_straight_line() {

@@ -110,6 +110,14 @@ pub struct ExperimentConfig {
     /// evaluation pairs: the row a Nav2 user compares against.
     #[serde(default = "yes")]
     pub baseline: bool,
+    /// Worlds none of the runs trained on (shipped names, files, or `gen:<family>` for a
+    /// new world each trial): when given, every run is evaluated on each of these, with
+    /// `eval_trials` pairs of `eval_seed`, instead of on its training world.
+    #[serde(default)]
+    pub held_out: Vec<String>,
+    /// The directory name of the copied best DDQN+PER policy (default `ddqn_per_<world>`).
+    #[serde(default)]
+    pub policy: Option<String>,
     /// What `--quick` changes.
     #[serde(default)]
     pub quick: Option<QuickConfig>,
@@ -151,6 +159,8 @@ pub struct QuickConfig {
     pub worlds: Option<Vec<String>>,
     /// Replaces `ablations` (`[]`: none).
     pub ablations: Option<Vec<Ablation>>,
+    /// Replaces `held_out`.
+    pub held_out: Option<Vec<String>>,
     /// Laid over `train`.
     #[serde(default)]
     pub train: Mapping,
@@ -177,6 +187,7 @@ impl ExperimentConfig {
             self.eval_trials = q.eval_trials.unwrap_or(self.eval_trials);
             self.worlds = q.worlds.unwrap_or(self.worlds);
             self.ablations = q.ablations.unwrap_or(self.ablations);
+            self.held_out = q.held_out.unwrap_or(self.held_out);
             merge(&mut self.train, &q.train);
         }
         self.name = format!("{}-quick", self.name);
@@ -204,12 +215,25 @@ impl ExperimentConfig {
             "must be a non-empty file name (letters, digits, _ - .)",
         )?;
         check(!self.worlds.is_empty(), "worlds", "must name a world")?;
+        let world_name = |w: &str| {
+            safe(w) || w.ends_with(".yaml") || w.strip_prefix("gen:").is_some_and(|g| safe(g))
+        };
         for w in &self.worlds {
             check(
-                safe(w) || w.ends_with(".yaml"),
+                world_name(w),
                 "worlds",
-                "entries are shipped world names or .yaml paths",
+                "entries are shipped world names, gen:<family>[:<seed>] or .yaml paths",
             )?;
+        }
+        for w in &self.held_out {
+            check(
+                world_name(w),
+                "held_out",
+                "entries are shipped world names, gen:<family>[:<seed>] or .yaml paths",
+            )?;
+        }
+        if let Some(p) = &self.policy {
+            check(safe(p), "policy", "must be a file name (letters, digits, _ - .)")?;
         }
         check(!self.methods.is_empty(), "methods", "must name a method")?;
         check(
@@ -291,7 +315,7 @@ mod tests {
         let files = std::fs::read_dir(dir.join("tuning"))
             .unwrap()
             .map(|e| e.unwrap().path())
-            .chain([dir.join("table2.yaml")]);
+            .chain([dir.join("table2.yaml"), dir.join("generalisation.yaml")]);
         for path in files {
             let c = ExperimentConfig::from_file(&path).unwrap();
             for id in crate::experiment::plan(&c) {

@@ -26,6 +26,7 @@ pub use config::{ExperimentConfig, Method};
 use crate::{
     checkpoint,
     config::TrainConfig,
+    run::barn,
     eval::{self, EvalSummary, Trial},
     train::{EpisodeMetrics, Trainer},
 };
@@ -84,11 +85,23 @@ impl std::fmt::Display for RunId {
     }
 }
 
-/// A world's directory name: its file stem.
+/// A world's directory name: its file stem (`gen:mix` → `gen_mix`).
 pub fn world_key(world: &str) -> String {
     Path::new(world)
         .file_stem()
         .map_or_else(|| world.to_string(), |s| s.to_string_lossy().into_owned())
+        .replace(':', "_")
+}
+
+/// A run's evaluation on one held-out world.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct HeldOut {
+    pub summary: EvalSummary,
+    pub time: barn::TimeScore,
+    /// The first `trajectories` trials with their driven paths (fixed worlds only: a
+    /// generated family's trials are each on another world).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub paths: Vec<Trial>,
 }
 
 /// What a finished run leaves behind (`result.json`): everything the report needs.
@@ -109,6 +122,9 @@ pub struct RunResult {
     pub validation: Vec<(u32, u64, f64, f64)>,
     pub env_steps: u64,
     pub train_seconds: f64,
+    /// On each of the experiment's `held_out` worlds (empty: none given).
+    #[serde(default)]
+    pub held_out: Vec<HeldOut>,
 }
 
 /// The grid of runs, world-major, so a partial experiment has whole worlds first.
@@ -240,6 +256,37 @@ pub fn run_one(
     };
     let (agent, mut eval_config) =
         checkpoint::load_agent(&dir.join(policy), tch::Device::Cpu).map_err(|e| err(&e))?;
+    let mut held_out = vec![];
+    for world in &config.held_out {
+        eval_config.world = world.clone();
+        let mut envs = eval_config.inproc_envs().map_err(|e| err(&e))?;
+        let fixed = !sim_stub::world::WorldSource::is_per_episode(world);
+        let record = if fixed { config.trajectories } else { 0 };
+        let (summary, trials) = eval::evaluate(
+            &agent,
+            &eval_config,
+            &mut envs,
+            config.eval_trials,
+            config.eval_seed,
+            record,
+            |_| {},
+        )
+        .map_err(|e| err(&e))?;
+        let routes = shortest_routes(&eval_config, config.eval_trials, config.eval_seed)
+            .map_err(|e| err(&e))?;
+        let time = barn::time_score(&trials, &routes, eval_config.actions.top_speed());
+        tracing::info!(run = %id, world, success = summary.success_rate, time = summary.mean_time, "held out");
+        let paths = trials
+            .iter()
+            .filter(|t| !t.result.path.is_empty())
+            .cloned()
+            .collect();
+        held_out.push(HeldOut {
+            summary,
+            time,
+            paths,
+        });
+    }
     eval_config.world = train.world.clone();
     let (summary, trials) = eval::evaluate(
         &agent,
@@ -265,10 +312,30 @@ pub fn run_one(
         validation,
         env_steps,
         train_seconds,
+        held_out,
     };
     let json = serde_json::to_vec(&result).map_err(|e| err(&e))?;
     checkpoint::write_atomic(&done, &json).map_err(|e| err(&e))?;
     Ok(result)
+}
+
+/// [`barn::shortest_routes`], computed once per world and pairs for all runs.
+///
+/// # Errors
+/// The world cannot be loaded.
+pub fn shortest_routes(config: &TrainConfig, trials: u32, seed: u64) -> Result<Vec<f64>, String> {
+    type Cache = Mutex<std::collections::HashMap<(String, u32, u64), std::sync::Arc<Vec<f64>>>>;
+    static CACHE: std::sync::OnceLock<Cache> = std::sync::OnceLock::new();
+    let cache = CACHE.get_or_init(Default::default);
+    let key = (config.world.clone(), trials, seed);
+    if let Some(r) = cache.lock().ok().and_then(|c| c.get(&key).cloned()) {
+        return Ok(r.to_vec());
+    }
+    let routes = barn::shortest_routes(config, trials, seed)?;
+    if let Ok(mut c) = cache.lock() {
+        c.insert(key, std::sync::Arc::new(routes.clone()));
+    }
+    Ok(routes)
 }
 
 type Curves = (Vec<f64>, Vec<bool>, Vec<u64>);

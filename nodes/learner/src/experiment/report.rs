@@ -46,6 +46,27 @@ pub struct MethodSummary {
     pub median_steps_to_95: f64,
 }
 
+/// A method's runs on one held-out world: success, time, and time against the optimum.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct HeldOutRow {
+    pub world: String,
+    pub method: Method,
+    pub seeds: Vec<u64>,
+    /// Success % of each seed's run.
+    pub success: Vec<f64>,
+    pub success_mean: Estimate,
+    /// Means over seeds of each run's mean over its successful trials.
+    pub time_to_goal: f64,
+    pub path_length: f64,
+    /// Per run, mean over seeds.
+    pub collisions: f64,
+    pub timeouts: f64,
+    /// Mean over seeds of each run's mean T / OT over its successes.
+    pub time_over_optimal: f64,
+    /// Mean over seeds of each run's mean BARN score, with a 95 % bootstrap interval.
+    pub barn_score: Estimate,
+}
+
 /// A difference between two groups of runs.
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct Comparison {
@@ -90,6 +111,15 @@ pub struct Report {
     /// The classical baseline on each world's evaluation pairs.
     #[serde(default)]
     pub baselines: Vec<crate::eval::EvalSummary>,
+    /// Each method on each held-out world (none trained on), and the classical baseline on
+    /// the same trials.
+    #[serde(default)]
+    pub held_out: Vec<HeldOutRow>,
+    #[serde(default)]
+    pub held_out_baselines: Vec<super::HeldOut>,
+    /// The action table's top speed, m/s (what OT is driven at).
+    #[serde(default)]
+    pub top_speed: f64,
     /// Every run's raw numbers.
     pub runs: Vec<RunResult>,
 }
@@ -169,6 +199,8 @@ pub fn summarize(
     date: String,
     wall_seconds: f64,
     baselines: Vec<crate::eval::EvalSummary>,
+    held_out_baselines: Vec<super::HeldOut>,
+    top_speed: f64,
 ) -> Report {
     let mut methods = vec![];
     let mut comparisons = vec![];
@@ -261,7 +293,44 @@ pub fn summarize(
             ablations.push(summary);
         }
     }
+    let mut held_out = vec![];
+    if let Some(world) = config.worlds.first() {
+        for (h, held) in config.held_out.iter().enumerate() {
+            for &method in &config.methods {
+                let on: Vec<&super::HeldOut> = group(&runs, world, &[method])
+                    .into_iter()
+                    .filter_map(|r| r.held_out.iter().find(|o| o.summary.world == *held))
+                    .collect();
+                if on.is_empty() {
+                    continue;
+                }
+                let per = |f: &dyn Fn(&super::HeldOut) -> f64| mean_finite(on.iter().map(|o| f(o)));
+                let success: Vec<f64> = on.iter().map(|o| o.summary.success_rate).collect();
+                let barn: Vec<f64> = on.iter().map(|o| o.time.barn_score).collect();
+                held_out.push(HeldOutRow {
+                    world: held.clone(),
+                    method,
+                    seeds: group(&runs, world, &[method])
+                        .iter()
+                        .filter(|r| r.held_out.iter().any(|o| o.summary.world == *held))
+                        .map(|r| r.id.seed)
+                        .collect(),
+                    success_mean: stats::bootstrap(&success, stats::mean, 3000 + h as u64),
+                    success,
+                    time_to_goal: per(&|o| o.summary.mean_time),
+                    path_length: per(&|o| o.summary.mean_path_length),
+                    collisions: per(&|o| f64::from(o.summary.collisions)),
+                    timeouts: per(&|o| f64::from(o.summary.timeouts)),
+                    time_over_optimal: per(&|o| o.time.time_over_optimal),
+                    barn_score: stats::bootstrap(&barn, stats::mean, 4000 + h as u64),
+                });
+            }
+        }
+    }
     Report {
+        held_out,
+        held_out_baselines,
+        top_speed,
         ablations,
         ablation_effects,
         baselines,
@@ -287,16 +356,79 @@ fn num(x: f64, digits: usize) -> String {
 }
 
 impl Report {
+    /// The held-out table: each method beside A* + DWA on the same trials of every world
+    /// none of the runs trained on.
+    fn held_out_markdown(&self) -> String {
+        let c = &self.config;
+        if self.held_out.is_empty() {
+            return String::new();
+        }
+        let mut out = format!(
+            "\n## Held-out worlds (trained on `{}`, evaluated on worlds none of the runs saw)\n\n\
+             {} trials a world (eval seed {}); `gen:<family>`: a new generated world every trial, \
+             from world seeds training never draws. Time and path are over successful trials; \
+             T / OT is the time over the shortest route at top speed ({} m/s), 1 at best; the BARN \
+             score is success × OT / clip(T, 2·OT, 8·OT), 0–0.5, over all trials. Learned rows: \
+             mean over {} seeds with a 95 % bootstrap interval.\n\n\
+             | world | method | success % (95 % CI) | time to goal (s) | time vs A* + DWA | path (m) | collisions | timeouts | T / OT | BARN score (95 % CI) |\n\
+             |---|---|---|---|---|---|---|---|---|---|\n",
+            c.worlds.first().map_or("", String::as_str),
+            c.eval_trials,
+            c.eval_seed,
+            num(self.top_speed, 2),
+            c.seeds,
+        );
+        for held in &c.held_out {
+            let base = self
+                .held_out_baselines
+                .iter()
+                .find(|b| b.summary.world == *held);
+            if let Some(b) = base {
+                out += &format!(
+                    "| `{held}` | A* + DWA (classical) | {:.1} (one run) | {} | 1.00 | {} | {} | {} | {} | {} |\n",
+                    b.summary.success_rate,
+                    num(b.summary.mean_time, 2),
+                    num(b.summary.mean_path_length, 2),
+                    b.summary.collisions,
+                    b.summary.timeouts,
+                    num(b.time.time_over_optimal, 2),
+                    num(b.time.barn_score, 3),
+                );
+            }
+            for r in self.held_out.iter().filter(|r| r.world == *held) {
+                let vs = base.map_or(f64::NAN, |b| r.time_to_goal / b.summary.mean_time);
+                out += &format!(
+                    "| `{held}` | {} | {} | {} | {} | {} | {} | {} | {} | {} |\n",
+                    r.method.label(),
+                    r.success_mean.show(1),
+                    num(r.time_to_goal, 2),
+                    num(vs, 2),
+                    num(r.path_length, 2),
+                    num(r.collisions, 1),
+                    num(r.timeouts, 1),
+                    num(r.time_over_optimal, 2),
+                    r.barn_score.show(3),
+                );
+            }
+        }
+        out
+    }
+
     /// `table2.md`.
     pub fn markdown(&self) -> String {
         let c = &self.config;
         let mut out = format!(
-            "# Table II, reproduced: `{}`\n\n\
+            "# {}: `{}`\n\n\
              Produced by `{}` at revision `{}` on {} ({:.0} min of wall time in this invocation).\n\n\
              Every row: {} seeds ({}–{}) × the same budget, each run evaluated greedily on the same \
              {} seeded start/goal pairs (eval seed {}) with the policy its own validation picked \
              (`best/`). Success % is the mean over seeds with a 95 % percentile-bootstrap interval; \
              time and path are over successful trials; collisions and timeouts are per run of {} trials.\n",
+            if c.held_out.is_empty() {
+                "Table II, reproduced"
+            } else {
+                "Generalisation"
+            },
             self.name,
             self.command,
             self.revision,
@@ -309,6 +441,7 @@ impl Report {
             c.eval_seed,
             c.eval_trials,
         );
+        out += &self.held_out_markdown();
         let mut by_world: BTreeMap<usize, Vec<&MethodSummary>> = BTreeMap::new();
         for m in &self.methods {
             let w = c.worlds.iter().position(|w| *w == m.world).unwrap_or(0);

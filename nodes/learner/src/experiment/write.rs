@@ -46,6 +46,62 @@ pub fn baselines(config: &ExperimentConfig) -> Result<Vec<EvalSummary>, String> 
     Ok(out)
 }
 
+/// The classical baseline on every held-out world's trials, with its time scores.
+///
+/// # Errors
+/// A world or its settings cannot be used.
+pub fn held_out_baselines(config: &ExperimentConfig) -> Result<Vec<super::HeldOut>, String> {
+    let mut out = vec![];
+    for world in &config.held_out {
+        let id = RunId {
+            world: world.clone(),
+            method: Method::DdqnPer,
+            seed: config.first_seed,
+            variant: String::new(),
+        };
+        let train = train_config(config, &id)?;
+        let mut env = train.inproc().map_err(|e| e.to_string())?;
+        let (summary, trials) = crate::baseline::evaluate(
+            |env: &crate::transport::InProc| env.simulator().world(),
+            &train,
+            &mut env,
+            config.eval_trials,
+            config.eval_seed,
+            0,
+        )
+        .map_err(|e| e.to_string())?;
+        let routes = super::shortest_routes(&train, config.eval_trials, config.eval_seed)?;
+        let time = crate::run::barn::time_score(&trials, &routes, train.actions.top_speed());
+        tracing::info!(world, success = summary.success_rate, "classical baseline, held out");
+        out.push(super::HeldOut {
+            summary,
+            time,
+            paths: vec![],
+        });
+    }
+    Ok(out)
+}
+
+/// Which run's policy is copied out: the best evaluation on the training world, or with
+/// held-out worlds the best mean success over them, ties to the higher BARN score.
+fn merit(r: &RunResult) -> f64 {
+    if r.held_out.is_empty() {
+        return r.summary.success_rate;
+    }
+    let n = r.held_out.len() as f64;
+    let success = r.held_out.iter().map(|h| h.summary.success_rate).sum::<f64>() / n;
+    let barn = r.held_out.iter().map(|h| h.time.barn_score).sum::<f64>() / n;
+    success + barn
+}
+
+/// The top speed of the experiment's action table (the first run's).
+fn top_speed(config: &ExperimentConfig) -> f64 {
+    super::plan(config)
+        .first()
+        .and_then(|id| train_config(config, id).ok())
+        .map_or(f64::NAN, |t| t.actions.top_speed())
+}
+
 /// Writes every output file; returns `table2.md`'s text.
 ///
 /// # Errors
@@ -63,6 +119,11 @@ pub fn results(
     } else {
         vec![]
     };
+    let held_out_baselines = if config.baseline {
+        held_out_baselines(config)?
+    } else {
+        vec![]
+    };
     let report = report::summarize(
         config,
         runs,
@@ -71,6 +132,8 @@ pub fn results(
         meta.date,
         meta.wall_seconds,
         baselines,
+        held_out_baselines,
+        top_speed(config),
     );
     let json = output.join("results.json");
     let text = serde_json::to_string(&report).map_err(|e| io(&json, &e))?;
@@ -86,6 +149,30 @@ pub fn results(
         plots::learning_curves(&output.join(&fig), world, &config.methods, &report.runs)?;
         // Trajectories of the last method listed (DDQN+PER in the shipped file), first seed.
         let method = *config.methods.last().unwrap_or(&Method::DdqnPer);
+        let run = report
+            .runs
+            .iter()
+            .find(|r| r.id.world == *world && r.id.method == method && r.id.variant.is_empty());
+        if sim_stub::world::WorldSource::is_per_episode(world) {
+            // No one map to draw on: the held-out worlds' trajectories instead.
+            markdown += &format!("\n![Fig. 3 on {key}]({fig})\n");
+            for h in run.iter().flat_map(|r| &r.held_out) {
+                if h.paths.is_empty() {
+                    continue;
+                }
+                let held = &h.summary.world;
+                let traj = format!("trajectories_{}.png", world_key(held));
+                let caption = format!(
+                    "{} trained on `{key}`, seed {}, on `{held}` (never trained on): first {} trials",
+                    method.label(),
+                    run.map_or(0, |r| r.id.seed),
+                    h.paths.len()
+                );
+                crate::run::figures::trials_on_map(&output.join(&traj), held, &caption, &h.paths)?;
+                markdown += &format!("\n![trajectories on {held}]({traj})\n");
+            }
+            continue;
+        }
         if let Some(run) = report
             .runs
             .iter()
@@ -106,10 +193,14 @@ pub fn results(
                 && r.id.variant.is_empty()
                 && Some(&r.id.world) == config.worlds.first()
         })
-        .max_by(|a, b| a.summary.success_rate.total_cmp(&b.summary.success_rate))
+        .max_by(|a, b| merit(a).total_cmp(&merit(b)))
     {
         let from = best.id.dir(runs_dir).join(&best.policy);
-        let to = output.join(format!("ddqn_per_{}", world_key(&best.id.world)));
+        let name = config
+            .policy
+            .clone()
+            .unwrap_or_else(|| format!("ddqn_per_{}", world_key(&best.id.world)));
+        let to = output.join(name);
         let tmp = output.join(".partial-checkpoint");
         let _ = std::fs::remove_dir_all(&tmp);
         std::fs::create_dir_all(&tmp).map_err(|e| io(&tmp, &e))?;

@@ -3,6 +3,7 @@
 //! run the classical baseline and write failure reports.
 
 pub mod actor;
+pub mod barn;
 pub mod baseline;
 pub mod checkpoint;
 pub mod drive;

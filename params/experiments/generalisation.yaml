@@ -1,0 +1,37 @@
+# A generalist: DDQN+PER trained on the procedural mix (`gen:mix`, a new generated world
+# every episode, drawn from the episode's seed), 5 seeds, then evaluated on worlds none of
+# the runs trained on: 500 new generated worlds of each family, from an evaluation seed's
+# own stream, and the four shipped worlds. Beside it, the classical A* + DWA baseline on the
+# same trials, with BARN's time score (success × OT / clip(T, 2·OT, 8·OT)).
+#
+#   learner experiment --config params/experiments/generalisation.yaml           # ≈ 25 min on 2 cores
+#   learner experiment --config params/experiments/generalisation.yaml --quick   # ≈ 3 min
+#
+# The route comes from the map (`route.source: map`): a world that changes every episode
+# has no one file to plan on, and a robot has only its map. `train` is laid over `tuned`.
+name: generalisation
+profile: tuned
+worlds: [gen:mix]
+methods: [ddqn_per]
+seeds: 5
+first_seed: 0
+eval_trials: 500
+# Held apart: not used for tuning (the probes used 777001) nor by validation.
+eval_seed: 20261217
+held_out: [gen:barn, gen:rooms, gen:clutter, paper, deadzones, empty, corridor]
+policy: ddqn_per_gen
+jobs: 2
+trajectories: 8
+train:
+  steps: 100000
+  episodes: 0
+  envs: 16
+  threads: 1
+  eval_every: 100
+  eval_trials: 50
+  route: {source: map}
+quick:
+  seeds: 2
+  eval_trials: 50
+  train:
+    steps: 30000

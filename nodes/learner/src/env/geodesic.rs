@@ -404,7 +404,10 @@ mod tests {
         let straight = (b[0] - a[0]).hypot(b[1] - a[1]);
         let route = space.shortest_route(a, b).unwrap();
         assert!((route - straight).abs() < 0.02, "{route} vs {straight}");
-        assert!(space.field(b).at(a) > straight * 1.05, "the grid route zigzags");
+        assert!(
+            space.field(b).at(a) > straight * 1.05,
+            "the grid route zigzags"
+        );
         // Round `paper`'s wall stub (x = 0, y from −3 to −1.6): longer than the straight
         // metre, shorter than the grid's zigzag by at most its 8 %.
         let world = World::load("paper").unwrap();
@@ -412,8 +415,15 @@ mod tests {
         let (a, b) = ([-0.5, -2.5], [0.5, -2.5]);
         let route = space.shortest_route(a, b).unwrap();
         let grid = space.field(b).at(a);
-        assert!(route > 2.5 && route <= grid + 1e-9 && route >= grid / 1.09, "{route} vs {grid}");
-        assert_eq!(space.shortest_route(a, [0.0, -2.5]), None, "inside the stub");
+        assert!(
+            route > 2.5 && route <= grid + 1e-9 && route >= grid / 1.09,
+            "{route} vs {grid}"
+        );
+        assert_eq!(
+            space.shortest_route(a, [0.0, -2.5]),
+            None,
+            "inside the stub"
+        );
     }
 
     #[test]

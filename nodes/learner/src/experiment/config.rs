@@ -215,9 +215,8 @@ impl ExperimentConfig {
             "must be a non-empty file name (letters, digits, _ - .)",
         )?;
         check(!self.worlds.is_empty(), "worlds", "must name a world")?;
-        let world_name = |w: &str| {
-            safe(w) || w.ends_with(".yaml") || w.strip_prefix("gen:").is_some_and(|g| safe(g))
-        };
+        let world_name =
+            |w: &str| safe(w) || w.ends_with(".yaml") || w.strip_prefix("gen:").is_some_and(&safe);
         for w in &self.worlds {
             check(
                 world_name(w),
@@ -233,7 +232,11 @@ impl ExperimentConfig {
             )?;
         }
         if let Some(p) = &self.policy {
-            check(safe(p), "policy", "must be a file name (letters, digits, _ - .)")?;
+            check(
+                safe(p),
+                "policy",
+                "must be a file name (letters, digits, _ - .)",
+            )?;
         }
         check(!self.methods.is_empty(), "methods", "must name a method")?;
         check(

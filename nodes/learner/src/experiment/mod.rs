@@ -26,8 +26,8 @@ pub use config::{ExperimentConfig, Method};
 use crate::{
     checkpoint,
     config::TrainConfig,
-    run::barn,
     eval::{self, EvalSummary, Trial},
+    run::barn,
     train::{EpisodeMetrics, Trainer},
 };
 

@@ -191,6 +191,16 @@ fn success(runs: &[&RunResult]) -> Vec<f64> {
     runs.iter().map(|r| r.summary.success_rate).collect()
 }
 
+/// The classical baseline's rows, and the top speed its time scores and the learned
+/// rows' use.
+pub struct Classical {
+    /// On each training world's evaluation pairs.
+    pub baselines: Vec<crate::eval::EvalSummary>,
+    /// On each held-out world's.
+    pub held_out_baselines: Vec<super::HeldOut>,
+    pub top_speed: f64,
+}
+
 pub fn summarize(
     config: &ExperimentConfig,
     runs: Vec<RunResult>,
@@ -198,10 +208,13 @@ pub fn summarize(
     revision: String,
     date: String,
     wall_seconds: f64,
-    baselines: Vec<crate::eval::EvalSummary>,
-    held_out_baselines: Vec<super::HeldOut>,
-    top_speed: f64,
+    classical: Classical,
 ) -> Report {
+    let Classical {
+        baselines,
+        held_out_baselines,
+        top_speed,
+    } = classical;
     let mut methods = vec![];
     let mut comparisons = vec![];
     let mut time_to_95 = vec![];

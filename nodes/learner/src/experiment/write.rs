@@ -72,7 +72,11 @@ pub fn held_out_baselines(config: &ExperimentConfig) -> Result<Vec<super::HeldOu
         .map_err(|e| e.to_string())?;
         let routes = super::shortest_routes(&train, config.eval_trials, config.eval_seed)?;
         let time = crate::run::barn::time_score(&trials, &routes, train.actions.top_speed());
-        tracing::info!(world, success = summary.success_rate, "classical baseline, held out");
+        tracing::info!(
+            world,
+            success = summary.success_rate,
+            "classical baseline, held out"
+        );
         out.push(super::HeldOut {
             summary,
             time,
@@ -89,7 +93,12 @@ fn merit(r: &RunResult) -> f64 {
         return r.summary.success_rate;
     }
     let n = r.held_out.len() as f64;
-    let success = r.held_out.iter().map(|h| h.summary.success_rate).sum::<f64>() / n;
+    let success = r
+        .held_out
+        .iter()
+        .map(|h| h.summary.success_rate)
+        .sum::<f64>()
+        / n;
     let barn = r.held_out.iter().map(|h| h.time.barn_score).sum::<f64>() / n;
     success + barn
 }
@@ -131,9 +140,11 @@ pub fn results(
         meta.revision,
         meta.date,
         meta.wall_seconds,
-        baselines,
-        held_out_baselines,
-        top_speed(config),
+        report::Classical {
+            baselines,
+            held_out_baselines,
+            top_speed: top_speed(config),
+        },
     );
     let json = output.join("results.json");
     let text = serde_json::to_string(&report).map_err(|e| io(&json, &e))?;

@@ -8,12 +8,16 @@ use pernav_msgs::std_msgs::Header;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
+use pernav_msgs::sensor_msgs::LaserScan;
+
 use crate::{
     agent::Agent,
     config::TrainConfig,
     env::{Outcome, StepJudge},
+    optim::OptimError,
     replay::{Batch, Transition},
     rollout::{EpisodeSpec, RolloutError, Running},
+    run::lockstep::{Lockstep, Steps},
     transport::{
         Transport, TransportError,
         apex::{self, ActorLink},
@@ -75,6 +79,90 @@ fn outcome_code(outcome: Option<Outcome>) -> u8 {
     }
 }
 
+/// The actor's turns of the loop: episodes from its own stream, its own ε, transitions
+/// kept for the next batch; an episode whose step fails is given up (its transitions so
+/// far were real), one that cannot start is drawn again.
+struct Acting<'a> {
+    agent: Agent,
+    config: &'a TrainConfig,
+    name: String,
+    epsilon: f64,
+    stream: u64,
+    rng: ChaCha8Rng,
+    next_episode: u64,
+    pending: Vec<Transition>,
+    /// (return, steps, outcome) of episodes finished since the last batch.
+    finished: Vec<(f32, u32, u8)>,
+    steps_since: u32,
+    env_steps: u64,
+}
+
+impl<T: Transport> Steps<T> for Acting<'_> {
+    type Tag = ();
+    type Error = ActorError;
+
+    fn start(
+        &mut self,
+        env: &mut T,
+        spec: &EpisodeSpec,
+    ) -> Result<Option<(Running, ())>, ActorError> {
+        loop {
+            let seed = episode_seed(self.stream, self.next_episode);
+            self.next_episode += 1;
+            match Running::start(env, spec, 0, seed, None) {
+                Ok(r) => return Ok(Some((r, ()))),
+                Err(TransportError::EpisodeChanged(changed)) => {
+                    let r = Running::start(env, spec, 0, seed, Some(*changed))?;
+                    return Ok(Some((r, ())));
+                }
+                Err(e @ (TransportError::Restarted | TransportError::Interrupted(_))) => {
+                    tracing::warn!(actor = %self.name, "{e}; starting another episode");
+                }
+                Err(e) => return Err(e.into()),
+            }
+        }
+    }
+
+    fn act(&mut self, features: &[f32], scans: &[&LaserScan]) -> Vec<i64> {
+        let allowed = self.config.shield_masks(true, scans.iter().copied());
+        self.agent
+            .act_batch_within(features, self.epsilon, &mut self.rng, allowed.as_deref())
+    }
+
+    fn transition(&mut self, t: Transition) -> Result<(), OptimError> {
+        if t.is_finite() {
+            self.pending.push(t);
+        }
+        Ok(())
+    }
+
+    fn stepped(&mut self) {
+        self.env_steps += 1;
+        self.steps_since += 1;
+    }
+
+    fn failed(
+        &mut self,
+        _: &mut T,
+        _: &EpisodeSpec,
+        _: Running,
+        _: (),
+        error: RolloutError,
+    ) -> Result<Option<(Running, ())>, ActorError> {
+        match error {
+            RolloutError::Transport(
+                e @ (TransportError::Restarted
+                | TransportError::Interrupted(_)
+                | TransportError::EpisodeChanged(_)),
+            ) => {
+                tracing::warn!(actor = %self.name, "{e}; starting another episode");
+                Ok(None)
+            }
+            e => Err(e.into()),
+        }
+    }
+}
+
 /// Runs actor `index` on `envs` until `stop` is set or `max_steps` environment steps
 /// (0: no limit) are done.
 ///
@@ -89,7 +177,7 @@ pub fn run_actor<T: Transport>(
     max_steps: u64,
 ) -> Result<ActorStats, ActorError> {
     let obs_dim = config.observation.dim();
-    let mut agent = Agent::new(
+    let agent = Agent::new(
         config.agent.clone(),
         obs_dim,
         config.actions.len(),
@@ -101,7 +189,7 @@ pub fn run_actor<T: Transport>(
     let epsilon = config.apex.epsilon(index);
     // Every actor its own episode stream, apart from the learner's validation stream.
     let stream = config.seed ^ (u64::from(index) + 1).wrapping_mul(0xa076_1d64_78bd_642f);
-    let mut rng = ChaCha8Rng::seed_from_u64(stream);
+    let rng = ChaCha8Rng::seed_from_u64(stream);
     tracing::info!(actor = %name, epsilon, robots = envs.len(), "actor starting");
 
     let judge = StepJudge {
@@ -119,12 +207,20 @@ pub fn run_actor<T: Transport>(
         planner: &planner,
     };
     let mut stats = ActorStats::default();
-    let mut slots: Vec<Option<Running>> = envs.iter().map(|_| None).collect();
-    let mut next_episode = 0u64;
-    let mut pending: Vec<Transition> = vec![];
-    let mut finished: Vec<(f32, u32, u8)> = vec![];
-    let mut steps_since = 0u32;
-    let mut features = vec![];
+    let mut lockstep = Lockstep::new(envs.len());
+    let mut acting = Acting {
+        agent,
+        config,
+        name: name.clone(),
+        epsilon,
+        stream,
+        rng,
+        next_episode: 0,
+        pending: vec![],
+        finished: vec![],
+        steps_since: 0,
+        env_steps: 0,
+    };
     let mut warned_no_learner = false;
     // The publisher of the weights in use.
     let mut learner: Option<String> = None;
@@ -136,7 +232,7 @@ pub fn run_actor<T: Transport>(
         std::time::Duration::from_secs(2),
         std::time::Duration::from_millis(300),
     );
-    while !stop.load(Ordering::Relaxed) && (max_steps == 0 || stats.env_steps < max_steps) {
+    while !stop.load(Ordering::Relaxed) && (max_steps == 0 || acting.env_steps < max_steps) {
         // Flow control: while the learner owes too many gradient steps, wait for weights
         // that say it caught up (at most 2 s: it may be gone, and the next one will want data).
         let paused = std::time::Instant::now();
@@ -156,7 +252,7 @@ pub fn run_actor<T: Transport>(
             backlog = w.backlog;
             match apex::weights_parameters(&w)
                 .map_err(|e| e.to_string())
-                .and_then(|p| agent.load_parameters(&p))
+                .and_then(|p| acting.agent.load_parameters(&p))
             {
                 Ok(()) => {
                     if stats.weights_loaded == 0 {
@@ -171,76 +267,24 @@ pub fn run_actor<T: Transport>(
                 Err(e) => tracing::warn!(actor = %name, "weights refused: {e}"),
             }
         }
-        for (slot, env) in slots.iter_mut().zip(envs.iter_mut()) {
-            while slot.is_none() {
-                let seed = episode_seed(stream, next_episode);
-                next_episode += 1;
-                match Running::start(env, &spec, 0, seed, None) {
-                    Ok(r) => *slot = Some(r),
-                    Err(TransportError::EpisodeChanged(changed)) => {
-                        *slot = Some(Running::start(env, &spec, 0, seed, Some(*changed))?);
-                    }
-                    Err(e @ (TransportError::Restarted | TransportError::Interrupted(_))) => {
-                        tracing::warn!(actor = %name, "{e}; starting another episode");
-                    }
-                    Err(e) => return Err(e.into()),
-                }
-            }
+        for ended in lockstep.step(&mut acting, envs, &spec)? {
+            acting.finished.push((
+                ended.result.episode_return as f32,
+                ended.result.steps,
+                outcome_code(ended.result.outcome),
+            ));
+            stats.episodes += 1;
         }
-        features.clear();
-        for running in slots.iter().flatten() {
-            features.extend_from_slice(running.features());
-        }
-        let allowed = config.shield_masks(true, slots.iter().flatten().map(|r| &r.sensed().scan));
-        let mut actions = agent
-            .act_batch_within(&features, epsilon, &mut rng, allowed.as_deref())
-            .into_iter();
-        let sent: Vec<Result<(), RolloutError>> = slots
-            .iter_mut()
-            .zip(envs.iter_mut())
-            .map(|(slot, env)| match slot.as_mut() {
-                Some(running) => running.send(env, &spec, actions.next().unwrap_or_default()),
-                None => Ok(()),
-            })
-            .collect();
-        for ((slot, env), sent) in slots.iter_mut().zip(envs.iter_mut()).zip(sent) {
-            let Some(running) = slot.as_mut() else {
-                continue;
-            };
-            let mut emit = |t: Transition| {
-                if t.is_finite() {
-                    pending.push(t);
-                }
-                Ok(())
-            };
-            match sent.and_then(|()| running.finish(env, &spec, &mut emit)) {
-                Ok(done) => {
-                    stats.env_steps += 1;
-                    steps_since += 1;
-                    if let Some(result) = done {
-                        finished.push((
-                            result.episode_return as f32,
-                            result.steps,
-                            outcome_code(result.outcome),
-                        ));
-                        stats.episodes += 1;
-                        *slot = None;
-                    }
-                }
-                Err(RolloutError::Transport(
-                    e @ (TransportError::Restarted
-                    | TransportError::Interrupted(_)
-                    | TransportError::EpisodeChanged(_)),
-                )) => {
-                    // Its transitions so far were real; the episode is given up.
-                    tracing::warn!(actor = %name, "{e}; starting another episode");
-                    *slot = None;
-                }
-                Err(e) => return Err(e.into()),
-            }
-        }
+        stats.env_steps = acting.env_steps;
+        let Acting {
+            agent,
+            pending,
+            finished,
+            steps_since,
+            ..
+        } = &mut acting;
         if pending.len() >= config.apex.batch as usize {
-            let p = priorities(&agent, &pending);
+            let p = priorities(agent, pending);
             let pairs: Vec<(Transition, f32)> = pending.drain(..).zip(p).collect();
             let mut batch = apex::pack(&pairs, obs_dim);
             batch.header = Header {
@@ -249,7 +293,7 @@ pub fn run_actor<T: Transport>(
             };
             batch.actor = name.clone();
             batch.weights_version = stats.weights_version;
-            batch.env_steps = std::mem::take(&mut steps_since);
+            batch.env_steps = std::mem::take(steps_since);
             for (ret, steps, outcome) in finished.drain(..) {
                 batch.episode_returns.push(ret);
                 batch.episode_steps.push(steps);

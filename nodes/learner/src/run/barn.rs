@@ -39,7 +39,10 @@ pub fn shortest_routes(config: &TrainConfig, trials: u32, seed: u64) -> Result<V
                 .map_err(|e| format!("trial {i}: {e}"))?;
             let sim = env.simulator();
             let world = sim.world();
-            if free.as_ref().is_none_or(|(name, _)| *name != world.spec.name) {
+            if free
+                .as_ref()
+                .is_none_or(|(name, _)| *name != world.spec.name)
+            {
                 free = Some((world.spec.name.clone(), FreeSpace::new(world, clearance)));
             }
             let (_, space) = free.as_ref().expect("set above");
@@ -56,7 +59,7 @@ pub fn shortest_routes(config: &TrainConfig, trials: u32, seed: u64) -> Result<V
 
 /// A trial's BARN score: `OT / clip(T, 2·OT, 8·OT)` on success, else 0.
 pub fn score(success: bool, time: f64, optimal_time: f64) -> f64 {
-    if !success || !(optimal_time > 0.0) || !time.is_finite() {
+    if !success || optimal_time.is_nan() || optimal_time <= 0.0 || !time.is_finite() {
         return 0.0;
     }
     optimal_time / time.clamp(2.0 * optimal_time, 8.0 * optimal_time)

@@ -3,11 +3,16 @@
 
 use serde::{Deserialize, Serialize};
 
+use pernav_msgs::sensor_msgs::LaserScan;
+
 use crate::{
     agent::Agent,
     config::TrainConfig,
     env::{Outcome, StepJudge},
+    optim::OptimError,
+    replay::Transition,
     rollout::{EpisodeResult, EpisodeSpec, RolloutError, Running},
+    run::lockstep::{Lockstep, Steps},
     transport::{Transport, episode_seed},
 };
 
@@ -70,65 +75,97 @@ pub fn evaluate<T: Transport>(
         config: config.reward.clone(),
     };
     let planner = crate::run::planner::RoutePlanner::new(config).map_err(RolloutError::Map)?;
-    let spec = |index: u32| EpisodeSpec {
+    let spec = EpisodeSpec {
         observation: &config.observation,
         actions: &config.actions,
         judge: &judge,
-        record_path: index < record_paths,
+        record_path: false,
         n_step: 1,
         gamma: config.agent.gamma,
         planner: &planner,
     };
+    let mut greedy = Greedy {
+        agent,
+        config,
+        trials,
+        seed,
+        record_paths,
+        next: 0,
+    };
+    let mut lockstep = Lockstep::new(envs.len());
     let mut all = Vec::with_capacity(trials as usize);
-    let mut slots: Vec<Option<Running>> = envs.iter().map(|_| None).collect();
-    let mut next = 0;
-    let mut features = Vec::new();
-    let mut ignore =
-        |_: crate::replay::Transition| -> Result<(), crate::optim::OptimError> { Ok(()) };
     loop {
-        for (slot, env) in slots.iter_mut().zip(envs.iter_mut()) {
-            if slot.is_none() && next < trials {
-                let s = trial_seed(seed, next);
-                *slot = Some(Running::start(env, &spec(next), next, s, None)?);
-                next += 1;
-            }
-        }
-        if slots.iter().all(Option::is_none) {
+        let ended = lockstep.step(&mut greedy, envs, &spec)?;
+        // Idle with nothing ended: every trial started and finished.
+        if ended.is_empty() && lockstep.is_idle() {
             break;
         }
-        features.clear();
-        for running in slots.iter().flatten() {
-            features.extend_from_slice(running.features());
-        }
-        let allowed = config.shield_masks(false, slots.iter().flatten().map(|r| &r.sensed().scan));
-        let mut actions = agent
-            .greedy_batch_within(&features, allowed.as_deref())
-            .into_iter();
-        // Every command on its way first, then every answer (overlapping round trips).
-        for (slot, env) in slots.iter_mut().zip(envs.iter_mut()) {
-            if let Some(running) = slot.as_mut() {
-                let action = actions.next().unwrap_or(0);
-                running.send(env, &spec(running.index), action)?;
-            }
-        }
-        for (slot, env) in slots.iter_mut().zip(envs.iter_mut()) {
-            let Some(running) = slot.as_mut() else {
-                continue;
+        for ended in ended {
+            let trial = Trial {
+                index: ended.index,
+                seed: ended.seed,
+                result: ended.result,
             };
-            if let Some(result) = running.finish(env, &spec(running.index), &mut ignore)? {
-                let trial = Trial {
-                    index: running.index,
-                    seed: running.seed,
-                    result,
-                };
-                on_trial(&trial);
-                all.push(trial);
-                *slot = None;
-            }
+            on_trial(&trial);
+            all.push(trial);
         }
     }
     all.sort_by_key(|t| t.index);
     Ok((summarize(&all, seed, &config.world), all))
+}
+
+/// Evaluation's turns of the loop: trials in index order, the greedy action under the
+/// shield, transitions dropped, any failure final.
+struct Greedy<'a> {
+    agent: &'a Agent,
+    config: &'a TrainConfig,
+    trials: u32,
+    seed: u64,
+    record_paths: u32,
+    next: u32,
+}
+
+impl<T: Transport> Steps<T> for Greedy<'_> {
+    type Tag = ();
+    type Error = RolloutError;
+
+    fn start(
+        &mut self,
+        env: &mut T,
+        spec: &EpisodeSpec,
+    ) -> Result<Option<(Running, ())>, RolloutError> {
+        if self.next >= self.trials {
+            return Ok(None);
+        }
+        let index = self.next;
+        self.next += 1;
+        let spec = EpisodeSpec {
+            record_path: index < self.record_paths,
+            ..*spec
+        };
+        let running = Running::start(env, &spec, index, trial_seed(self.seed, index), None)?;
+        Ok(Some((running, ())))
+    }
+
+    fn act(&mut self, features: &[f32], scans: &[&LaserScan]) -> Vec<i64> {
+        let allowed = self.config.shield_masks(false, scans.iter().copied());
+        self.agent.greedy_batch_within(features, allowed.as_deref())
+    }
+
+    fn transition(&mut self, _: Transition) -> Result<(), OptimError> {
+        Ok(())
+    }
+
+    fn failed(
+        &mut self,
+        _: &mut T,
+        _: &EpisodeSpec,
+        _: Running,
+        _: (),
+        error: RolloutError,
+    ) -> Result<Option<(Running, ())>, RolloutError> {
+        Err(error)
+    }
 }
 
 pub fn summarize(trials: &[Trial], seed: u64, world: &str) -> EvalSummary {

@@ -13,6 +13,7 @@ use crate::{
 };
 
 /// Everything an episode needs besides the policy.
+#[derive(Clone, Copy)]
 pub struct EpisodeSpec<'a> {
     pub observation: &'a ObservationConfig,
     pub actions: &'a ActionTable,
@@ -106,6 +107,8 @@ pub struct Running {
     pending: VecDeque<(Vec<f32>, i64, f64)>,
     /// The action sent and not yet answered.
     sent: Option<i64>,
+    /// Whether the spec it started with keeps the driven path.
+    record_path: bool,
 }
 
 impl Running {
@@ -147,6 +150,7 @@ impl Running {
             result,
             pending: VecDeque::new(),
             sent: None,
+            record_path: spec.record_path,
         })
     }
 
@@ -225,7 +229,7 @@ impl Running {
         let p = sensed.odom.pose.pose.position;
         result.path_length += (p.x - self.position.x).hypot(p.y - self.position.y);
         self.position = p;
-        if spec.record_path {
+        if self.record_path {
             result.path.push([p.x, p.y]);
         }
         let observation = std::mem::replace(&mut self.observation, next);

@@ -5,7 +5,7 @@
 
 use std::path::{Path, PathBuf};
 
-use pernav_msgs::geometry_msgs::Point;
+use pernav_msgs::{geometry_msgs::Point, sensor_msgs::LaserScan};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
@@ -15,8 +15,10 @@ use crate::{
     checkpoint::{self, Checkpoint, CheckpointError, Progress, ReplayState},
     config::{ReplayKind, TrainConfig},
     env::{Outcome, StepJudge},
+    optim::OptimError,
     replay::{Prioritized, ReplayBuffer, Transition, Uniform},
     rollout::{EpisodeResult, EpisodeSpec, RolloutError, Running},
+    run::lockstep::{Lockstep, Steps},
     transport::{
         Sensed, Transport, TransportError,
         apex::{self, LearnerLink},
@@ -96,6 +98,92 @@ pub enum TrainError {
     Map(String),
     #[error("metrics file {path}: {reason}")]
     Metrics { path: PathBuf, reason: String },
+}
+
+/// Training's turns of the loop: episodes in index order, ε-greedy actions under the
+/// shield, transitions into the replay buffer, gradient steps owed per environment step.
+struct Learning<'a> {
+    trainer: &'a mut Trainer,
+    next_episode: &'a mut u32,
+}
+
+impl<T: Transport> Steps<T> for Learning<'_> {
+    /// ε at the episode's start (its metrics row).
+    type Tag = f64;
+    type Error = TrainError;
+
+    fn start(
+        &mut self,
+        env: &mut T,
+        spec: &EpisodeSpec,
+    ) -> Result<Option<(Running, f64)>, TrainError> {
+        let index = *self.next_episode;
+        *self.next_episode += 1;
+        let t = &mut *self.trainer;
+        let running = t.start_episode(env, spec, index, None)?;
+        Ok(Some((running, t.config.epsilon(t.env_steps))))
+    }
+
+    fn act(&mut self, features: &[f32], scans: &[&LaserScan]) -> Vec<i64> {
+        let t = &mut *self.trainer;
+        let epsilon = t.config.epsilon(t.env_steps);
+        let allowed = t.config.shield_masks(true, scans.iter().copied());
+        t.agent
+            .act_batch_within(features, epsilon, &mut t.rng, allowed.as_deref())
+    }
+
+    fn transition(&mut self, t: Transition) -> Result<(), OptimError> {
+        // Observations are built from checked messages; this is the last line.
+        if t.is_finite() {
+            self.trainer.replay.push(t);
+        } else {
+            self.trainer.drops.note("transition: non-finite value");
+        }
+        Ok(())
+    }
+
+    fn stepped(&mut self) {
+        let t = &mut *self.trainer;
+        t.env_steps += 1;
+        if t.env_steps >= t.config.learning_starts {
+            t.update_credit += t.config.replay_ratio;
+        }
+    }
+
+    fn failed(
+        &mut self,
+        env: &mut T,
+        spec: &EpisodeSpec,
+        running: Running,
+        epsilon: f64,
+        error: RolloutError,
+    ) -> Result<Option<(Running, f64)>, TrainError> {
+        let t = &mut *self.trainer;
+        match error {
+            RolloutError::Transport(
+                e @ (TransportError::Restarted | TransportError::Interrupted(_)),
+            ) => {
+                // Its transitions so far were real; the rest never happened, so the same
+                // episode starts over.
+                tracing::warn!(episode = running.index, "{e}; running the episode again");
+                let again = t.start_episode(env, spec, running.index, None)?;
+                Ok(Some((again, epsilon)))
+            }
+            RolloutError::Transport(TransportError::EpisodeChanged(changed)) => {
+                // Another node started a new episode: follow it from its first state.
+                let goal = changed.1;
+                tracing::warn!(
+                    episode = running.index,
+                    goal_x = goal.x,
+                    goal_y = goal.y,
+                    "another node started a new episode; following it"
+                );
+                let again = t.start_episode(env, spec, running.index, Some(*changed))?;
+                Ok(Some((again, t.config.epsilon(t.env_steps))))
+            }
+            e => Err(e.into()),
+        }
+    }
 }
 
 /// `metrics.csv` open for appending: one row per finished episode, flushed at once.
@@ -313,101 +401,20 @@ impl Trainer {
         };
         // Episodes in flight, one slot per environment, with ε at their start; episode
         // indices (and so seeds) are handed out in slot order.
-        let mut slots: Vec<Option<(Running, f64)>> = envs.iter().map(|_| None).collect();
+        let mut lockstep = Lockstep::new(envs.len());
         let mut next_episode = self.episode;
-        let mut features = Vec::new();
         // Whether the budget's end has had its validation and checkpoint.
         let mut closed = self.finished();
         while !self.finished() && self.episode < stop {
-            for (slot, env) in slots.iter_mut().zip(envs.iter_mut()) {
-                if slot.is_none() {
-                    let index = next_episode;
-                    next_episode += 1;
-                    let running = self.start_episode(env, &spec, index, None)?;
-                    *slot = Some((running, self.config.epsilon(self.env_steps)));
-                }
-            }
-            // One forward pass for every environment's action, ε-greedy per environment.
-            features.clear();
-            for (running, _) in slots.iter().flatten() {
-                features.extend_from_slice(running.features());
-            }
-            let epsilon = self.config.epsilon(self.env_steps);
-            let scans = slots.iter().flatten().map(|(r, _)| &r.sensed().scan);
-            let allowed = self.config.shield_masks(true, scans);
-            let chosen = (self.agent).act_batch_within(
-                &features,
-                epsilon,
-                &mut self.rng,
-                allowed.as_deref(),
-            );
-            // Every command on its way first, then every answer: N robots over DDS step in
-            // one round trip's time, not N.
-            let mut chosen = chosen.into_iter();
-            let sent: Vec<Result<(), RolloutError>> = slots
-                .iter_mut()
-                .zip(envs.iter_mut())
-                .map(|(slot, env)| match slot.as_mut() {
-                    Some((running, _)) => {
-                        running.send(env, &spec, chosen.next().unwrap_or_default())
-                    }
-                    None => Ok(()),
-                })
+            let mut learning = Learning {
+                trainer: self,
+                next_episode: &mut next_episode,
+            };
+            let ended: Vec<_> = lockstep
+                .step(&mut learning, envs, &spec)?
+                .into_iter()
+                .map(|e| (e.index, e.tag, e.result))
                 .collect();
-            let mut ended = vec![];
-            for ((slot, env), sent) in slots.iter_mut().zip(envs.iter_mut()).zip(sent) {
-                let Some((running, _)) = slot.as_mut() else {
-                    continue;
-                };
-                let replay = &mut self.replay;
-                let drops = &mut self.drops;
-                let mut emit = |t: Transition| {
-                    // Observations are built from checked messages; this is the last line.
-                    if t.is_finite() {
-                        replay.push(t);
-                    } else {
-                        drops.note("transition: non-finite value");
-                    }
-                    Ok(())
-                };
-                match sent.and_then(|()| running.finish(env, &spec, &mut emit)) {
-                    Ok(step) => {
-                        self.env_steps += 1;
-                        if self.env_steps >= self.config.learning_starts {
-                            self.update_credit += self.config.replay_ratio;
-                        }
-                        if let Some(result) = step {
-                            let (running, epsilon) = slot.take().expect("slot in flight");
-                            ended.push((running.index, epsilon, result));
-                        }
-                    }
-                    Err(RolloutError::Transport(
-                        e @ (TransportError::Restarted | TransportError::Interrupted(_)),
-                    )) => {
-                        // Its transitions so far were real; the rest never happened, so
-                        // the same episode starts over.
-                        tracing::warn!(episode = running.index, "{e}; running the episode again");
-                        let (index, epsilon) =
-                            (running.index, slot.as_ref().map_or(epsilon, |s| s.1));
-                        let running = self.start_episode(env, &spec, index, None)?;
-                        *slot = Some((running, epsilon));
-                    }
-                    Err(RolloutError::Transport(TransportError::EpisodeChanged(changed))) => {
-                        // Another node started a new episode: follow it from its first state.
-                        let goal = changed.1;
-                        tracing::warn!(
-                            episode = running.index,
-                            goal_x = goal.x,
-                            goal_y = goal.y,
-                            "another node started a new episode; following it"
-                        );
-                        let index = running.index;
-                        let running = self.start_episode(env, &spec, index, Some(*changed))?;
-                        *slot = Some((running, epsilon));
-                    }
-                    Err(e) => return Err(e.into()),
-                }
-            }
             self.learn()?;
             for (index, epsilon, result) in ended {
                 let m = self.metrics(index, epsilon, &result);
@@ -420,12 +427,12 @@ impl Trainer {
                     // Validation ran its trials on these simulators: the other
                     // environments' episodes in flight are gone, so each starts over from
                     // its own seed (its transitions so far were real and stay).
-                    for (slot, env) in slots.iter_mut().zip(envs.iter_mut()) {
-                        if let Some((running, epsilon)) = slot.take() {
-                            let again = self.start_episode(env, &spec, running.index, None)?;
-                            *slot = Some((again, epsilon));
-                        }
-                    }
+                    lockstep.restart(envs, |env, running, epsilon| {
+                        Ok::<_, TrainError>((
+                            self.start_episode(env, &spec, running.index, None)?,
+                            epsilon,
+                        ))
+                    })?;
                 }
                 let every = self.config.checkpoint_every;
                 if (every > 0 && self.episode.is_multiple_of(every)) || self.finished() {

@@ -378,42 +378,8 @@ fn connect(
     config: &TrainConfig,
     kind: TransportKind,
 ) -> Result<Vec<Box<dyn Transport>>> {
-    Ok(match kind {
-        TransportKind::Inproc => config
-            .inproc_envs()?
-            .into_iter()
-            .map(|env| Box::new(env) as Box<dyn Transport>)
-            .collect(),
-        TransportKind::Ros2 => {
-            if config.envs > 1 {
-                tracing::info!(
-                    envs = config.envs,
-                    robots = config.ros2.robots,
-                    "over ROS 2 `ros2.robots` robots are driven; `envs` applies in-process only"
-                );
-            }
-            Ros2::fleet(
-                setup.domain_id,
-                &setup.names,
-                config.ros2.clone(),
-                config.control_period,
-                config.observation.sectors,
-                config.route.source,
-            )
-            .context("connecting over ROS 2")?
-            .into_iter()
-            .map(|mut robot| {
-                if sim_stub::world::WorldSource::is_per_episode(&config.world) {
-                    robot.expect_a_map_each_episode();
-                }
-                Box::new(robot) as Box<dyn Transport>
-            })
-            .collect()
-        }
-        TransportKind::Actors => anyhow::bail!(
-            "transport `actors` is for `learner train` (transitions from `learner actor` processes); use inproc or ros2"
-        ),
-    })
+    learner::transport::connect(setup.domain_id, &setup.names, config, kind)
+        .context("connecting to the environments")
 }
 
 fn train(setup: &NodeSetup, args: TrainArgs) -> Result<()> {
@@ -481,15 +447,11 @@ fn train(setup: &NodeSetup, args: TrainArgs) -> Result<()> {
         u64::from(trainer.episode)
     });
     let started = std::time::Instant::now();
-    let mut recent = std::collections::VecDeque::new();
+    let mut recent = learner::train::SuccessWindow::new(50);
     let mut finished = trainer.episode;
     let on_episode = |m: &learner::train::EpisodeMetrics| {
-        recent.push_back(m.outcome == learner::env::Outcome::Goal);
-        if recent.len() > 50 {
-            recent.pop_front();
-        }
+        let rate = recent.push(m.outcome == learner::env::Outcome::Goal);
         finished += 1;
-        let rate = 100.0 * recent.iter().filter(|x| **x).count() as f64 / recent.len() as f64;
         bar.set_position(if by_steps {
             m.env_steps
         } else {
@@ -499,10 +461,7 @@ fn train(setup: &NodeSetup, args: TrainArgs) -> Result<()> {
             "episode {finished}  success(50) {rate:.0}%  ε {:.2}",
             m.epsilon
         ));
-        if !bar.is_hidden() {
-            return;
-        }
-        if finished % 25 == 0 || finished == config.episodes {
+        if bar.is_hidden() && (finished % 25 == 0 || finished == config.episodes) {
             tracing::info!(episode = m.episode, outcome = ?m.outcome, ret = format!("{:.1}", m.episode_return), success_last_50 = format!("{rate:.0}%"), epsilon = format!("{:.2}", m.epsilon), steps = m.env_steps, "train");
         }
     };
@@ -550,41 +509,18 @@ fn evaluate(setup: &NodeSetup, args: EvalArgs) -> Result<()> {
     )?;
     bar.finish_and_clear();
     if let Some(dir) = &args.report {
-        let world = sim_stub::World::load(&config.world)
-            .with_context(|| format!("world {:?} (the report needs its map)", config.world))?;
-        let report = learner::failures::FailureReport::new(&world, &config, &trials);
         let title = format!("{} on `{}`", args.checkpoint.display(), config.world);
-        report
-            .write(dir, &title, &config.world, &trials)
-            .map_err(anyhow::Error::msg)?;
-        let shown = trials.len().min(12);
-        learner::run::figures::trials_on_map(
-            &dir.join("trajectories.png"),
-            &config.world,
-            &format!(
-                "{title}: the first {shown} trials (green goal, red collision, orange timeout)"
-            ),
-            &trials[..shown],
+        let report = learner::failures::FailureReport::write_with_trajectories(
+            dir, &title, &config, &trials,
         )
         .map_err(anyhow::Error::msg)?;
         println!("trajectories: {}", dir.join("trajectories.png").display());
-        println!(
-            "failure report: {} ({} collisions, {} timeouts; collision rule {})",
-            dir.join("failures.md").display(),
-            report.collisions,
-            report.timeouts,
-            if report.rule_agrees() {
-                "agrees with contact"
-            } else {
-                "DISAGREES with contact"
-            }
-        );
+        println!("failure report: {}", report.headline(dir));
     }
     let out = args
         .output
         .unwrap_or_else(|| args.checkpoint.with_file_name("eval.json"));
-    let json = serde_json::json!({ "summary": summary, "trials": trials });
-    checkpoint::write_atomic(&out, serde_json::to_string_pretty(&json)?.as_bytes())?;
+    eval::write_results(&out, &summary, &trials)?;
     print!("{}", summary.table());
     println!("results: {}", out.display());
     Ok(())
@@ -592,9 +528,6 @@ fn evaluate(setup: &NodeSetup, args: EvalArgs) -> Result<()> {
 
 fn experiment(args: ExperimentArgs) -> Result<()> {
     use learner::experiment;
-    let started = std::time::Instant::now();
-    // The code that trains is the code at the start (the tree may move on during a long run).
-    let revision = git_revision();
     let mut config =
         experiment::ExperimentConfig::from_file(&args.config).map_err(anyhow::Error::msg)?;
     if args.quick {
@@ -610,50 +543,20 @@ fn experiment(args: ExperimentArgs) -> Result<()> {
         .output
         .unwrap_or_else(|| PathBuf::from("results").join(&config.name));
     let runs_dir = args.runs.unwrap_or_else(|| output.join("runs"));
-    std::fs::create_dir_all(&output).with_context(|| format!("creating {}", output.display()))?;
     let total = experiment::plan(&config).len();
     tracing::info!(runs = total, jobs = config.jobs, output = %output.display(), "experiment");
     let bar = progress_bar(total as u64, "experiment");
-    let runs = experiment::run_all(&config, &runs_dir, |id, n, total| {
+    let command = std::env::args().collect::<Vec<_>>().join(" ");
+    let markdown = experiment::run(&config, &runs_dir, &output, command, |id, n, total| {
         bar.inc(1);
         if bar.is_hidden() {
             tracing::info!(run = %id, "finished {n}/{total}");
         }
     })?;
     bar.finish_and_clear();
-
-    let command = std::env::args().collect::<Vec<_>>().join(" ");
-    let meta = experiment::write::Meta {
-        command,
-        revision,
-        date: chrono::Utc::now().format("%Y-%m-%d %H:%M UTC").to_string(),
-        wall_seconds: started.elapsed().as_secs_f64(),
-    };
-    let markdown = experiment::write::results(&config, runs, meta, &runs_dir, &output)
-        .map_err(anyhow::Error::msg)?;
     print!("{markdown}");
     println!("results: {}", output.display());
     Ok(())
-}
-
-/// `git rev-parse HEAD`, marked `-dirty` when tracked files differ from it.
-fn git_revision() -> String {
-    let git = |args: &[&str]| {
-        std::process::Command::new("git")
-            .args(args)
-            .output()
-            .ok()
-            .filter(|o| o.status.success())
-            .map(|o| String::from_utf8_lossy(&o.stdout).trim().to_string())
-    };
-    match git(&["rev-parse", "HEAD"]) {
-        Some(rev) => {
-            let dirty = git(&["status", "--porcelain", "--untracked-files=no"])
-                .is_some_and(|s| !s.is_empty());
-            if dirty { format!("{rev}-dirty") } else { rev }
-        }
-        None => "unknown (not a git checkout)".into(),
-    }
 }
 
 /// Serializes a clap value enum the way serde names it.

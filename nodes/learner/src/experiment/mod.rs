@@ -418,3 +418,36 @@ pub fn run_all(
     }
     Ok(results.into_iter().filter_map(|(_, r)| r.ok()).collect())
 }
+
+/// The whole experiment: every run (finished ones read back), then the classical
+/// baseline, the tables, figures and the best policy written to `output`; returns the
+/// table's markdown. `on_done` sees each run as it finishes (index, total).
+///
+/// # Errors
+/// A run failed, or an output could not be written.
+pub fn run(
+    config: &ExperimentConfig,
+    runs: &Path,
+    output: &Path,
+    command: String,
+    on_done: impl Fn(&RunId, usize, usize) + Sync,
+) -> Result<String, ExperimentError> {
+    let started = std::time::Instant::now();
+    // The code that trains is the code at the start (the tree may move on during a long run).
+    let revision = write::git_revision();
+    std::fs::create_dir_all(output).map_err(|e| ExperimentError::Io {
+        path: output.to_path_buf(),
+        reason: e.to_string(),
+    })?;
+    let results = run_all(config, runs, on_done)?;
+    let meta = write::Meta {
+        command,
+        revision,
+        date: chrono::Utc::now().format("%Y-%m-%d %H:%M UTC").to_string(),
+        wall_seconds: started.elapsed().as_secs_f64(),
+    };
+    write::results(config, results, meta, runs, output).map_err(|reason| ExperimentError::Io {
+        path: output.to_path_buf(),
+        reason,
+    })
+}

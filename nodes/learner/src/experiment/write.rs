@@ -15,6 +15,26 @@ pub struct Meta {
     pub wall_seconds: f64,
 }
 
+/// `git rev-parse HEAD`, marked `-dirty` when tracked files differ from it.
+pub fn git_revision() -> String {
+    let git = |args: &[&str]| {
+        std::process::Command::new("git")
+            .args(args)
+            .output()
+            .ok()
+            .filter(|o| o.status.success())
+            .map(|o| String::from_utf8_lossy(&o.stdout).trim().to_string())
+    };
+    match git(&["rev-parse", "HEAD"]) {
+        Some(rev) => {
+            let dirty = git(&["status", "--porcelain", "--untracked-files=no"])
+                .is_some_and(|s| !s.is_empty());
+            if dirty { format!("{rev}-dirty") } else { rev }
+        }
+        None => "unknown (not a git checkout)".into(),
+    }
+}
+
 /// The classical baseline on every world's evaluation pairs, with the experiment's reward
 /// rules and action table.
 ///

@@ -168,6 +168,20 @@ impl<T: Transport> Steps<T> for Greedy<'_> {
     }
 }
 
+/// `eval.json`: the summary and every trial, written atomically.
+///
+/// # Errors
+/// The file cannot be written.
+pub fn write_results(
+    path: &std::path::Path,
+    summary: &EvalSummary,
+    trials: &[Trial],
+) -> std::io::Result<()> {
+    let json = serde_json::json!({ "summary": summary, "trials": trials });
+    let text = serde_json::to_string_pretty(&json).unwrap_or_default();
+    crate::checkpoint::write_atomic(path, text.as_bytes())
+}
+
 pub fn summarize(trials: &[Trial], seed: u64, world: &str) -> EvalSummary {
     let count = |o| {
         trials

@@ -53,6 +53,48 @@ pub struct FailureReport {
 }
 
 impl FailureReport {
+    /// `eval --report DIR`: the report of `trials` on the config's world and the first
+    /// dozen trials drawn on its map, both in `dir`.
+    ///
+    /// # Errors
+    /// The world cannot be loaded (a report needs its map), or a file not written.
+    pub fn write_with_trajectories(
+        dir: &Path,
+        title: &str,
+        config: &TrainConfig,
+        trials: &[Trial],
+    ) -> Result<Self, String> {
+        let world = World::load(&config.world)
+            .map_err(|e| format!("world {:?} (the report needs its map): {e}", config.world))?;
+        let report = Self::new(&world, config, trials);
+        report.write(dir, title, &config.world, trials)?;
+        let shown = trials.len().min(12);
+        crate::run::figures::trials_on_map(
+            &dir.join("trajectories.png"),
+            &config.world,
+            &format!(
+                "{title}: the first {shown} trials (green goal, red collision, orange timeout)"
+            ),
+            &trials[..shown],
+        )?;
+        Ok(report)
+    }
+
+    /// One line on where the report is and what it found.
+    pub fn headline(&self, dir: &Path) -> String {
+        format!(
+            "{} ({} collisions, {} timeouts; collision rule {})",
+            dir.join("failures.md").display(),
+            self.collisions,
+            self.timeouts,
+            if self.rule_agrees() {
+                "agrees with contact"
+            } else {
+                "DISAGREES with contact"
+            }
+        )
+    }
+
     /// # Panics
     /// Never: trials without recorded paths are counted but not placed.
     pub fn new(world: &World, config: &TrainConfig, trials: &[Trial]) -> Self {

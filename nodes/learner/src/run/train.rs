@@ -186,6 +186,30 @@ impl<T: Transport> Steps<T> for Learning<'_> {
     }
 }
 
+/// Success over the last `n` finished episodes, for progress lines.
+pub struct SuccessWindow {
+    recent: std::collections::VecDeque<bool>,
+    n: usize,
+}
+
+impl SuccessWindow {
+    pub fn new(n: usize) -> Self {
+        Self {
+            recent: std::collections::VecDeque::with_capacity(n),
+            n: n.max(1),
+        }
+    }
+
+    /// Adds an episode's outcome; returns the success rate over the window, percent.
+    pub fn push(&mut self, success: bool) -> f64 {
+        self.recent.push_back(success);
+        if self.recent.len() > self.n {
+            self.recent.pop_front();
+        }
+        100.0 * self.recent.iter().filter(|x| **x).count() as f64 / self.recent.len() as f64
+    }
+}
+
 /// `metrics.csv` open for appending: one row per finished episode, flushed at once.
 struct MetricsLog {
     writer: csv::Writer<std::fs::File>,

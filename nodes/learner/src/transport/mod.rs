@@ -133,3 +133,64 @@ pub fn episode_seed(seed: u64, index: u64) -> u64 {
     z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
     z ^ (z >> 31)
 }
+
+/// Why the environments of a run cannot be reached.
+#[derive(Debug, thiserror::Error)]
+pub enum ConnectError {
+    #[error(transparent)]
+    InProc(#[from] InProcError),
+    #[error("over ROS 2: {0}")]
+    Ros2(#[from] TransportError),
+    #[error(
+        "transport `actors` is for `learner train` (transitions from `learner actor` processes); use inproc or ros2"
+    )]
+    Actors,
+}
+
+/// `config.envs` in-process simulators, or `config.ros2.robots` robots over ROS 2 (each
+/// taking a new map every episode when the world changes every episode).
+///
+/// # Errors
+/// A world that cannot be loaded, a participant that cannot start, or `actors`.
+pub fn connect(
+    domain: u16,
+    names: &pernav_node::NameResolver,
+    config: &crate::config::TrainConfig,
+    kind: crate::config::TransportKind,
+) -> Result<Vec<Box<dyn Transport>>, ConnectError> {
+    use crate::config::TransportKind;
+    Ok(match kind {
+        TransportKind::Inproc => config
+            .inproc_envs()?
+            .into_iter()
+            .map(|env| Box::new(env) as Box<dyn Transport>)
+            .collect(),
+        TransportKind::Ros2 => {
+            if config.envs > 1 {
+                tracing::info!(
+                    envs = config.envs,
+                    robots = config.ros2.robots,
+                    "over ROS 2 `ros2.robots` robots are driven; `envs` applies in-process only"
+                );
+            }
+            let per_episode = sim_stub::world::WorldSource::is_per_episode(&config.world);
+            ros2::Ros2::fleet(
+                domain,
+                names,
+                config.ros2.clone(),
+                config.control_period,
+                config.observation.sectors,
+                config.route.source,
+            )?
+            .into_iter()
+            .map(|mut robot| {
+                if per_episode {
+                    robot.expect_a_map_each_episode();
+                }
+                Box::new(robot) as Box<dyn Transport>
+            })
+            .collect()
+        }
+        TransportKind::Actors => return Err(ConnectError::Actors),
+    })
+}

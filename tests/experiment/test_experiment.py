@@ -163,3 +163,12 @@ def test_a_generalist_is_evaluated_on_held_out_worlds_beside_the_baseline(tmp_pa
     assert "BARN score" in table and "T / OT" in table
     assert (out / "trajectories_corridor.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert not (out / "trajectories_gen_mix.png").exists()
+
+
+def test_the_baseline_runs_on_a_generated_family_without_a_route_source(tmp_path):
+    out = tmp_path / "b.json"
+    done = subprocess.run([binary("learner"), "baseline", "--world", "gen:rooms", "--trials", "4", "--seed", "3",
+                           "--output", str(out)], capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr[-2000:]
+    summary = json.loads(out.read_text())["summary"]
+    assert summary["trials"] == 4 and summary["world"] == "gen:rooms"

@@ -156,6 +156,11 @@ fn baseline(setup: &NodeSetup, args: BaselineArgs) -> Result<()> {
     let mut params = setup.params.clone();
     if let Some(w) = &args.world {
         params.set_override("world", &serde_yaml_ng::to_string(w)?)?;
+        // A* plans on each trial's own world, whatever the learner's route source: a world
+        // that changes every trial needs no `route.source` from the user.
+        if sim_stub::world::WorldSource::is_per_episode(w) && params.get("route.source").is_none() {
+            params.set_override("route.source", "map")?;
+        }
     }
     let config = TrainConfig::from_params(args.profile, &params).map_err(anyhow::Error::msg)?;
     let mut env = config.inproc()?;
@@ -167,14 +172,10 @@ fn baseline(setup: &NodeSetup, args: BaselineArgs) -> Result<()> {
         args.seed,
         args.record_paths,
     )?;
-    let json = serde_json::json!({ "summary": summary, "trials": trials });
     if let Some(dir) = args.output.parent() {
         std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
     }
-    checkpoint::write_atomic(
-        &args.output,
-        serde_json::to_string_pretty(&json)?.as_bytes(),
-    )?;
+    eval::write_results(&args.output, &summary, &trials)?;
     print!("{}", summary.table());
     println!("results: {}", args.output.display());
     Ok(())

@@ -127,6 +127,10 @@ train:
   eval_trials: 2
   reward: {max_steps: 40}
   route: {source: map}
+ablations:
+  - name: no_time_term
+    description: "the profile's step reward"
+    train: {reward: {step: -0.02}}
 """
 
 
@@ -156,11 +160,16 @@ def test_a_generalist_is_evaluated_on_held_out_worlds_beside_the_baseline(tmp_pa
     # The baseline on the same trials: the same optimal times as the learned runs'.
     for world, b in bases.items():
         assert b["time"]["optimal_time"] == report["runs"][0]["held_out"][list(bases).index(world)]["time"]["optimal_time"]
-    rows = {(h["world"], h["method"]) for h in report["held_out"]}
-    assert rows == {("gen:barn", "ddqn_per"), ("corridor", "ddqn_per")}
+    rows = {(h["world"], h["method"], h["variant"]) for h in report["held_out"]}
+    assert rows == {(w, "ddqn_per", v) for w in ["gen:barn", "corridor"] for v in ["", "no_time_term"]}
+    for h in report["held_out"]:
+        runs = [r for r in report["runs"] if r["id"].get("variant", "") == h["variant"]]
+        per_seed = [next(o for o in r["held_out"] if o["summary"]["world"] == h["world"])["summary"]["success_rate"]
+                    for r in runs]
+        assert h["success"] == per_seed and h["seeds"] == [0, 1]
     table = (out / "table2.md").read_text()
     assert "## Held-out worlds" in table and "| `gen:barn` | A* + DWA (classical) |" in table
-    assert "BARN score" in table and "T / OT" in table
+    assert "BARN score" in table and "T / OT" in table and "| DDQN+PER `no_time_term` |" in table
     assert (out / "trajectories_corridor.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert not (out / "trajectories_gen_mix.png").exists()
 

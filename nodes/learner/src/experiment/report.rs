@@ -51,6 +51,9 @@ pub struct MethodSummary {
 pub struct HeldOutRow {
     pub world: String,
     pub method: Method,
+    /// The ablation (empty: the main grid).
+    #[serde(default)]
+    pub variant: String,
     pub seeds: Vec<u64>,
     /// Success % of each seed's run.
     pub success: Vec<f64>,
@@ -308,26 +311,40 @@ pub fn summarize(
     }
     let mut held_out = vec![];
     if let Some(world) = config.worlds.first() {
-        for (h, held) in config.held_out.iter().enumerate() {
-            for &method in &config.methods {
-                let on: Vec<&super::HeldOut> = group(&runs, world, &[method])
-                    .into_iter()
-                    .filter_map(|r| r.held_out.iter().find(|o| o.summary.world == *held))
+        // The main rows, then each ablation's: what a lever changes off the training world.
+        let groups = config.methods.iter().map(|&m| (m, String::new())).chain(
+            config
+                .ablations
+                .iter()
+                .map(|a| (Method::DdqnPer, a.name.clone())),
+        );
+        for (method, variant) in groups {
+            let g: Vec<&RunResult> = runs
+                .iter()
+                .filter(|r| {
+                    r.id.world == *world && r.id.method == method && r.id.variant == variant
+                })
+                .collect();
+            for (h, held) in config.held_out.iter().enumerate() {
+                let on: Vec<(u64, &super::HeldOut)> = g
+                    .iter()
+                    .filter_map(|r| {
+                        let o = r.held_out.iter().find(|o| o.summary.world == *held)?;
+                        Some((r.id.seed, o))
+                    })
                     .collect();
                 if on.is_empty() {
                     continue;
                 }
-                let per = |f: &dyn Fn(&super::HeldOut) -> f64| mean_finite(on.iter().map(|o| f(o)));
-                let success: Vec<f64> = on.iter().map(|o| o.summary.success_rate).collect();
-                let barn: Vec<f64> = on.iter().map(|o| o.time.barn_score).collect();
+                let per =
+                    |f: &dyn Fn(&super::HeldOut) -> f64| mean_finite(on.iter().map(|(_, o)| f(o)));
+                let success: Vec<f64> = on.iter().map(|(_, o)| o.summary.success_rate).collect();
+                let barn: Vec<f64> = on.iter().map(|(_, o)| o.time.barn_score).collect();
                 held_out.push(HeldOutRow {
                     world: held.clone(),
                     method,
-                    seeds: group(&runs, world, &[method])
-                        .iter()
-                        .filter(|r| r.held_out.iter().any(|o| o.summary.world == *held))
-                        .map(|r| r.id.seed)
-                        .collect(),
+                    variant: variant.clone(),
+                    seeds: on.iter().map(|(s, _)| *s).collect(),
                     success_mean: stats::bootstrap(&success, stats::mean, 3000 + h as u64),
                     success,
                     time_to_goal: per(&|o| o.summary.mean_time),
@@ -410,9 +427,14 @@ impl Report {
             }
             for r in self.held_out.iter().filter(|r| r.world == *held) {
                 let vs = base.map_or(f64::NAN, |b| r.time_to_goal / b.summary.mean_time);
+                let label = if r.variant.is_empty() {
+                    r.method.label().to_string()
+                } else {
+                    format!("{} `{}`", r.method.label(), r.variant)
+                };
                 out += &format!(
                     "| `{held}` | {} | {} | {} | {} | {} | {} | {} | {} | {} |\n",
-                    r.method.label(),
+                    label,
                     r.success_mean.show(1),
                     num(r.time_to_goal, 2),
                     num(vs, 2),

@@ -4,7 +4,7 @@
 # own stream, and the four shipped worlds. Beside it, the classical A* + DWA baseline on the
 # same trials, with BARN's time score (success × OT / clip(T, 2·OT, 8·OT)).
 #
-#   learner experiment --config params/experiments/generalisation.yaml           # ≈ 25 min on 2 cores
+#   learner experiment --config params/experiments/generalisation.yaml           # ≈ 30 min on 2 cores (20 runs)
 #   learner experiment --config params/experiments/generalisation.yaml --quick   # ≈ 3 min
 #
 # The route comes from the map (`route.source: map`): a world that changes every episode
@@ -30,8 +30,26 @@ train:
   eval_every: 100
   eval_trials: 50
   route: {source: map}
+  # Time is where learning should win, so the reward asks for it (probes on 200 new worlds
+  # a family, validation seed 777001, README): a time term of −1 a step instead of −0.02
+  # (the progress reward alone pays the same whether the robot is fast or slow), and a
+  # proximity warning and route inflation that start at 0.25 m instead of 0.35 m (the
+  # wide ones kept the robot on longer paths than A* + DWA's).
+  reward: {step: -1.0, proximity_distance: 0.25, path_inflation: 0.25}
+# Each change set back, same seeds and held-out trials.
+ablations:
+  - name: profile_reward
+    description: "the tuned profile's reward (step −0.02, proximity and inflation from 0.35 m)"
+    train: {reward: {step: -0.02, proximity_distance: 0.35, path_inflation: 0.35}}
+  - name: no_time_term
+    description: "step reward −0.02 (the profile's), the narrow proximity and inflation kept"
+    train: {reward: {step: -0.02}}
+  - name: wide_margins
+    description: "proximity and inflation from 0.35 m (the profile's), the time term kept"
+    train: {reward: {proximity_distance: 0.35, path_inflation: 0.35}}
 quick:
   seeds: 2
   eval_trials: 50
+  ablations: []
   train:
     steps: 30000

@@ -449,6 +449,28 @@ impl Report {
         out
     }
 
+    /// Effect sizes between the paper's methods.
+    fn effects_markdown(&self) -> String {
+        let mut out = String::from(
+            "\n## Effect sizes\n\nDifference of the interquartile mean (IQM) of per-run success %, \
+                with a stratified bootstrap 95 % interval, and the probability that a run of the first \
+                group beats a run of the second (rliable's statistics; the paper reports single runs).\n\n\
+                | world | comparison | IQM difference (pp) | P(improvement) | runs |\n|---|---|---|---|---|\n",
+        );
+        for x in &self.comparisons {
+            out += &format!(
+                "| {} | {} | {} | {} | {} vs {} |\n",
+                world_key(&x.world),
+                x.name,
+                x.iqm_difference.show(1),
+                num(x.probability_of_improvement, 2),
+                x.runs.0,
+                x.runs.1
+            );
+        }
+        out
+    }
+
     /// `table2.md`.
     pub fn markdown(&self) -> String {
         let c = &self.config;
@@ -542,20 +564,8 @@ impl Report {
                 );
             }
         }
-        out += "\n## Effect sizes\n\nDifference of the interquartile mean (IQM) of per-run success %, \
-                with a stratified bootstrap 95 % interval, and the probability that a run of the first \
-                group beats a run of the second (rliable's statistics; the paper reports single runs).\n\n\
-                | world | comparison | IQM difference (pp) | P(improvement) | runs |\n|---|---|---|---|---|\n";
-        for x in &self.comparisons {
-            out += &format!(
-                "| {} | {} | {} | {} | {} vs {} |\n",
-                world_key(&x.world),
-                x.name,
-                x.iqm_difference.show(1),
-                num(x.probability_of_improvement, 2),
-                x.runs.0,
-                x.runs.1
-            );
+        if !self.comparisons.is_empty() {
+            out += &self.effects_markdown();
         }
         out += "\n## Wall time to 95 % validation success\n\nFirst validation (the run's own held-out \
                 pairs) at or above 95 %, with the training wall time so far (one libtorch thread per run, \

@@ -4,7 +4,7 @@
 # own stream, and the four shipped worlds. Beside it, the classical A* + DWA baseline on the
 # same trials, with BARN's time score (success × OT / clip(T, 2·OT, 8·OT)).
 #
-#   learner experiment --config params/experiments/generalisation.yaml           # ≈ 30 min on 2 cores (20 runs)
+#   learner experiment --config params/experiments/generalisation.yaml           # ≈ 40 min on 2 cores (20 runs)
 #   learner experiment --config params/experiments/generalisation.yaml --quick   # ≈ 3 min
 #
 # The route comes from the map (`route.source: map`): a world that changes every episode
@@ -23,7 +23,7 @@ policy: ddqn_per_gen
 jobs: 2
 trajectories: 8
 train:
-  steps: 100000
+  steps: 200000
   episodes: 0
   envs: 16
   threads: 1

@@ -298,3 +298,19 @@ def test_a_new_world_each_episode_needs_the_map_route(tmp_path):
     done = subprocess.run(train_args(tmp_path / "x", "inproc", 1, "-p", "world:=gen:barn"), capture_output=True,
                           text=True, timeout=60)
     assert done.returncode != 0 and "route.source" in done.stderr, done.stderr[-2000:]
+
+
+def test_a_simulator_stepping_a_shorter_period_than_the_learners_is_named(tmp_path):
+    domain = random_domain()
+    # sim_stub's default lockstep period (0.1 s) against the corridor settings' 0.25 s.
+    sim = Node([binary("sim_stub"), "--world", "corridor", "--mode", "lockstep", "--domain-id", domain], domain,
+               tmp_path / "sim.log")
+    try:
+        done = subprocess.run(train_args(tmp_path / "ros2", "ros2", 2, "-p", "eval_every:=0"),
+                              env={"ROS_DOMAIN_ID": str(domain)}, capture_output=True, text=True, timeout=300)
+        assert done.returncode == 0, done.stderr[-3000:]
+    finally:
+        assert sim.stop() == 0, sim.output()
+    said = [line for line in done.stderr.splitlines() if "advanced 0.100 s of sim time" in line]
+    assert len(said) == 1, done.stderr[-3000:]
+    assert "control_period is 0.250 s" in said[0] and "control_period:=0.25" in said[0]

@@ -218,6 +218,9 @@ pub struct Ros2 {
     pending: Option<(Twist, Instant)>,
     /// Stamp of the last observation handed out (nanoseconds of sim time).
     last_stamp: i64,
+    /// Whether a lockstep answer came sooner in sim time than one control period (the
+    /// simulator's own period shorter than ours) has been said.
+    warned_short_step: bool,
     /// Realtime: stamp of the last scan handed out.
     last_scan_stamp: i64,
     /// Sim time per command, to tell a re-sent command's extra step from a stale scan.
@@ -332,6 +335,7 @@ impl Ros2 {
                 config: config.clone(),
                 pending: None,
                 last_stamp: i64::MIN,
+                warned_short_step: false,
                 last_scan_stamp: i64::MIN,
                 control_period,
                 next_tick: Instant::now(),
@@ -556,6 +560,22 @@ impl Ros2 {
                 if restarted(stamp) {
                     self.last_stamp = stamp;
                     return Err(TransportError::Restarted);
+                }
+                if last != i64::MIN
+                    && stamp - last < period / 2
+                    && attempt == 0
+                    && !self.warned_short_step
+                {
+                    // Rewards per step and the policy's dynamics assume our period.
+                    self.warned_short_step = true;
+                    tracing::warn!(
+                        "the simulator advanced {:.3} s of sim time for one command, but this \
+                         learner's control_period is {:.3} s: give the simulator the same \
+                         period (sim_stub: -p control_period:={})",
+                        (stamp - last) as f64 * 1e-9,
+                        self.control_period,
+                        self.control_period
+                    );
                 }
                 if stamp > last + period + period / 2 && attempt == 0 {
                     tracing::warn!(

@@ -318,7 +318,11 @@ mod tests {
         let files = std::fs::read_dir(dir.join("tuning"))
             .unwrap()
             .map(|e| e.unwrap().path())
-            .chain([dir.join("table2.yaml"), dir.join("generalisation.yaml")]);
+            .chain([
+                dir.join("table2.yaml"),
+                dir.join("generalisation.yaml"),
+                dir.join("generalisation_400k.yaml"),
+            ]);
         for path in files {
             let c = ExperimentConfig::from_file(&path).unwrap();
             for id in crate::experiment::plan(&c) {

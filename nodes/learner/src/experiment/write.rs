@@ -35,31 +35,47 @@ pub fn git_revision() -> String {
     }
 }
 
-/// The classical baseline on every world's evaluation pairs, with the experiment's reward
-/// rules and action table.
+/// The classical baseline on `world`'s evaluation pairs, with the experiment's reward rules
+/// and action table; also the settings it ran with.
+fn classical(
+    config: &ExperimentConfig,
+    world: &str,
+) -> Result<
+    (
+        crate::config::TrainConfig,
+        EvalSummary,
+        Vec<crate::eval::Trial>,
+    ),
+    String,
+> {
+    let id = RunId {
+        world: world.to_string(),
+        method: Method::DdqnPer,
+        seed: config.first_seed,
+        variant: String::new(),
+    };
+    let train = train_config(config, &id)?;
+    let mut env = train.inproc().map_err(|e| e.to_string())?;
+    let (summary, trials) = crate::baseline::evaluate(
+        |env: &crate::transport::InProc| env.simulator().world(),
+        &train,
+        &mut env,
+        config.eval_trials,
+        config.eval_seed,
+        0,
+    )
+    .map_err(|e| e.to_string())?;
+    Ok((train, summary, trials))
+}
+
+/// The classical baseline on every world's evaluation pairs.
 ///
 /// # Errors
 /// A world or its settings cannot be used.
 pub fn baselines(config: &ExperimentConfig) -> Result<Vec<EvalSummary>, String> {
     let mut out = vec![];
     for world in &config.worlds {
-        let id = RunId {
-            world: world.clone(),
-            method: Method::DdqnPer,
-            seed: config.first_seed,
-            variant: String::new(),
-        };
-        let train = train_config(config, &id)?;
-        let mut env = train.inproc().map_err(|e| e.to_string())?;
-        let (summary, _) = crate::baseline::evaluate(
-            |env: &crate::transport::InProc| env.simulator().world(),
-            &train,
-            &mut env,
-            config.eval_trials,
-            config.eval_seed,
-            0,
-        )
-        .map_err(|e| e.to_string())?;
+        let (_, summary, _) = classical(config, world)?;
         tracing::info!(world, success = summary.success_rate, "classical baseline");
         out.push(summary);
     }
@@ -73,23 +89,7 @@ pub fn baselines(config: &ExperimentConfig) -> Result<Vec<EvalSummary>, String> 
 pub fn held_out_baselines(config: &ExperimentConfig) -> Result<Vec<super::HeldOut>, String> {
     let mut out = vec![];
     for world in &config.held_out {
-        let id = RunId {
-            world: world.clone(),
-            method: Method::DdqnPer,
-            seed: config.first_seed,
-            variant: String::new(),
-        };
-        let train = train_config(config, &id)?;
-        let mut env = train.inproc().map_err(|e| e.to_string())?;
-        let (summary, trials) = crate::baseline::evaluate(
-            |env: &crate::transport::InProc| env.simulator().world(),
-            &train,
-            &mut env,
-            config.eval_trials,
-            config.eval_seed,
-            0,
-        )
-        .map_err(|e| e.to_string())?;
+        let (train, summary, trials) = classical(config, world)?;
         let routes = super::shortest_routes(&train, config.eval_trials, config.eval_seed)?;
         let time = crate::run::barn::time_score(&trials, &routes, train.actions.top_speed());
         tracing::info!(

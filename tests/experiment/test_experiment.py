@@ -153,6 +153,12 @@ def test_a_generalist_is_evaluated_on_held_out_worlds_beside_the_baseline(tmp_pa
             if h["summary"]["successes"]:
                 # Nobody beats the shortest route at top speed.
                 assert t["time_over_optimal"] >= 1.0
+            # One time per trial, in trial order, for the paired comparison: the reached
+            # ones' mean is the summary's mean time.
+            reached = [x for x in t["times"] if x is not None]
+            assert len(t["times"]) == 6 and len(reached) == h["summary"]["successes"]
+            if reached:
+                assert abs(sum(reached) / len(reached) - h["summary"]["mean_time"]) < 1e-9
         # Paths kept on the fixed world only (a generated family changes world every trial).
         assert len(held["corridor"]["paths"]) == 2 and "paths" not in held["gen:barn"]
     bases = {b["summary"]["world"]: b for b in report["held_out_baselines"]}
@@ -167,6 +173,16 @@ def test_a_generalist_is_evaluated_on_held_out_worlds_beside_the_baseline(tmp_pa
         per_seed = [next(o for o in r["held_out"] if o["summary"]["world"] == h["world"])["summary"]["success_rate"]
                     for r in runs]
         assert h["success"] == per_seed and h["seeds"] == [0, 1]
+        # Paired with A* + DWA on the trials both reached, recomputed from the raw times.
+        base = bases[h["world"]]["time"]["times"]
+        times = [next(o for o in r["held_out"] if o["summary"]["world"] == h["world"])["time"]["times"] for r in runs]
+        common = [(x[i], base[i]) for x in times for i in range(6) if x[i] is not None and base[i] is not None]
+        if common:
+            p = h["paired_time"]
+            assert abs(p["value"] - sum(a for a, _ in common) / sum(b for _, b in common)) < 1e-9
+            assert p["low"] <= p["value"] <= p["high"]
+        else:
+            assert h["paired_time"] is None
     table = (out / "table2.md").read_text()
     assert "## Held-out worlds" in table and "| `gen:barn` | A* + DWA (classical) |" in table
     assert "BARN score" in table and "T / OT" in table and "| DDQN+PER `no_time_term` |" in table

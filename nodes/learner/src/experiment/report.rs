@@ -68,6 +68,10 @@ pub struct HeldOutRow {
     pub time_over_optimal: f64,
     /// Mean over seeds of each run's mean BARN score, with a 95 % bootstrap interval.
     pub barn_score: Estimate,
+    /// Time over A* + DWA's on the trials both reached, seeds pooled, with a bootstrap
+    /// interval over seeds and trials (none: no baseline, or runs without trial times).
+    #[serde(default)]
+    pub paired_time: Option<Estimate>,
 }
 
 /// A difference between two groups of runs.
@@ -340,6 +344,15 @@ pub fn summarize(
                     |f: &dyn Fn(&super::HeldOut) -> f64| mean_finite(on.iter().map(|(_, o)| f(o)));
                 let success: Vec<f64> = on.iter().map(|(_, o)| o.summary.success_rate).collect();
                 let barn: Vec<f64> = on.iter().map(|(_, o)| o.time.barn_score).collect();
+                let paired_time = held_out_baselines
+                    .iter()
+                    .find(|b| b.summary.world == *held && !b.time.times.is_empty())
+                    .map(|b| {
+                        let rows: Vec<Vec<Option<f64>>> =
+                            on.iter().map(|(_, o)| o.time.times.clone()).collect();
+                        stats::paired_time_ratio(&rows, &b.time.times, 5000 + h as u64)
+                    })
+                    .filter(|e| e.value.is_finite());
                 held_out.push(HeldOutRow {
                     world: held.clone(),
                     method,
@@ -353,6 +366,7 @@ pub fn summarize(
                     timeouts: per(&|o| f64::from(o.summary.timeouts)),
                     time_over_optimal: per(&|o| o.time.time_over_optimal),
                     barn_score: stats::bootstrap(&barn, stats::mean, 4000 + h as u64),
+                    paired_time,
                 });
             }
         }
@@ -399,8 +413,10 @@ impl Report {
              from world seeds training never draws. Time and path are over successful trials; \
              T / OT is the time over the shortest route at top speed ({} m/s), 1 at best; the BARN \
              score is success × OT / clip(T, 2·OT, 8·OT), 0–0.5, over all trials. Learned rows: \
-             mean over {} seeds with a 95 % bootstrap interval.\n\n\
-             | world | method | success % (95 % CI) | time to goal (s) | time vs A* + DWA | path (m) | collisions | timeouts | T / OT | BARN score (95 % CI) |\n\
+             mean over {} seeds with a 95 % bootstrap interval. Time vs A* + DWA is paired: \
+             the learned runs' mean time over A* + DWA's on the trials both reached, with a \
+             95 % bootstrap interval over seeds and trials (below 1: faster on the same trials).\n\n\
+             | world | method | success % (95 % CI) | time to goal (s) | time vs A* + DWA (95 % CI) | path (m) | collisions | timeouts | T / OT | BARN score (95 % CI) |\n\
              |---|---|---|---|---|---|---|---|---|---|\n",
             c.worlds.first().map_or("", String::as_str),
             c.eval_trials,
@@ -426,7 +442,16 @@ impl Report {
                 );
             }
             for r in self.held_out.iter().filter(|r| r.world == *held) {
-                let vs = base.map_or(f64::NAN, |b| r.time_to_goal / b.summary.mean_time);
+                // Paired where both have trial times; else the ratio of the two means.
+                let vs = r.paired_time.map_or_else(
+                    || {
+                        num(
+                            base.map_or(f64::NAN, |b| r.time_to_goal / b.summary.mean_time),
+                            2,
+                        )
+                    },
+                    |e| e.show(3),
+                );
                 let label = if r.variant.is_empty() {
                     r.method.label().to_string()
                 } else {
@@ -437,7 +462,7 @@ impl Report {
                     label,
                     r.success_mean.show(1),
                     num(r.time_to_goal, 2),
-                    num(vs, 2),
+                    vs,
                     num(r.path_length, 2),
                     num(r.collisions, 1),
                     num(r.timeouts, 1),

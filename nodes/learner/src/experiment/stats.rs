@@ -149,6 +149,42 @@ pub fn probability_of_improvement(a: &[f64], b: &[f64]) -> f64 {
     wins / (a.len() * b.len()) as f64
 }
 
+/// Mean time of `a` over mean time of `b` on the trials both finished (`None`: not
+/// finished), `a` holding one row per seed over the same trials as `b`; with a two-level
+/// bootstrap interval that resamples seeds and, shared by every seed as in the runs, trials.
+/// Below 1: `a` is faster on the same trials, and the interval says whether that is noise.
+pub fn paired_time_ratio(a: &[Vec<Option<f64>>], b: &[Option<f64>], seed: u64) -> Estimate {
+    let ratio = |seeds: &[usize], trials: &[usize]| {
+        let (mut ta, mut tb) = (0.0, 0.0);
+        for &s in seeds {
+            for &t in trials {
+                if let (Some(Some(x)), Some(Some(y))) = (a[s].get(t), b.get(t)) {
+                    ta += x;
+                    tb += y;
+                }
+            }
+        }
+        if tb > 0.0 { ta / tb } else { f64::NAN }
+    };
+    if a.is_empty() || b.is_empty() || a.iter().any(|row| row.len() != b.len()) {
+        return interval(f64::NAN, vec![]);
+    }
+    let seeds: Vec<usize> = (0..a.len()).collect();
+    let trials: Vec<usize> = (0..b.len()).collect();
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let pick = |n: usize, rng: &mut ChaCha8Rng| -> Vec<usize> {
+        (0..n).map(|_| rng.random_range(0..n)).collect()
+    };
+    let draws = (0..RESAMPLES / 5)
+        .map(|_| {
+            let s = pick(seeds.len(), &mut rng);
+            let t = pick(trials.len(), &mut rng);
+            ratio(&s, &t)
+        })
+        .collect();
+    interval(ratio(&seeds, &trials), draws)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -179,6 +215,48 @@ mod tests {
         assert!(e.low < 80.0 && e.high > 80.0 && e.low >= 60.0 && e.high <= 100.0);
         let same = bootstrap(&[85.0; 5], mean, 1);
         assert_eq!((same.low, same.high), (85.0, 85.0));
+    }
+
+    #[test]
+    fn paired_ratio_counts_only_trials_both_finished_and_sees_a_steady_gain() {
+        // `a` is 10 % faster on every trial both finished; its failure on trial 2 and the
+        // baseline's on trial 3 must not count.
+        let b: Vec<Option<f64>> = (0..200)
+            .map(|i| (i != 3).then_some(10.0 + (i % 7) as f64))
+            .collect();
+        let a: Vec<Vec<Option<f64>>> = (0..5)
+            .map(|_| {
+                b.iter()
+                    .enumerate()
+                    .map(|(i, t)| {
+                        if i == 2 {
+                            None
+                        } else {
+                            Some(t.unwrap_or(99.0) * 0.9)
+                        }
+                    })
+                    .collect()
+            })
+            .collect();
+        let r = paired_time_ratio(&a, &b, 1);
+        assert!((r.value - 0.9).abs() < 1e-12, "{r:?}");
+        assert!(
+            r.low <= r.value && r.value <= r.high && r.high < 1.0,
+            "{r:?}"
+        );
+        // Noise either way around parity: the interval takes in 1.
+        let noisy: Vec<Vec<Option<f64>>> = (0..5)
+            .map(|s| {
+                b.iter()
+                    .enumerate()
+                    .map(|(i, t)| t.map(|t| t * if (i + s) % 2 == 0 { 1.2 } else { 0.8 }))
+                    .collect()
+            })
+            .collect();
+        let r = paired_time_ratio(&noisy, &b, 1);
+        assert!(r.low < 1.0 && r.high > 1.0, "{r:?}");
+        // Rows of another length are another set of trials.
+        assert!(paired_time_ratio(&[vec![Some(1.0)]], &b, 1).value.is_nan());
     }
 
     #[test]

@@ -75,6 +75,10 @@ pub struct TimeScore {
     pub time_over_optimal: f64,
     /// Mean OT over all trials, seconds.
     pub optimal_time: f64,
+    /// Each trial's time to goal in trial order (`None`: not reached), so two methods on
+    /// the same trials can be compared trial by trial.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub times: Vec<Option<f64>>,
 }
 
 /// The scores of `trials` (sorted by index, as `eval` returns them) whose shortest routes
@@ -106,6 +110,10 @@ pub fn time_score(trials: &[Trial], routes: &[f64], top_speed: f64) -> TimeScore
             ratios.iter().sum::<f64>() / ratios.len() as f64
         },
         optimal_time: optimal.iter().filter(|o| o.is_finite()).sum::<f64>() / n,
+        times: trials
+            .iter()
+            .map(|t| goal(t).then_some(t.result.time))
+            .collect(),
     }
 }
 

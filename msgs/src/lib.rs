@@ -15,6 +15,7 @@ pub mod sensor_msgs;
 pub mod std_msgs;
 pub mod std_srvs;
 pub mod tf2_msgs;
+pub mod visualization_msgs;
 
 pub use ros2_client::Message;
 use ros2_client::{MessageTypeName, ServiceTypeName};
@@ -81,6 +82,7 @@ macro_rules! for_each_message_type {
         $m!($crate::builtin_interfaces::Time);
         $m!($crate::builtin_interfaces::Duration);
         $m!($crate::std_msgs::Header);
+        $m!($crate::std_msgs::ColorRGBA);
         $m!($crate::geometry_msgs::Vector3);
         $m!($crate::geometry_msgs::Point);
         $m!($crate::geometry_msgs::Quaternion);
@@ -92,11 +94,16 @@ macro_rules! for_each_message_type {
         $m!($crate::geometry_msgs::Transform);
         $m!($crate::geometry_msgs::TransformStamped);
         $m!($crate::sensor_msgs::LaserScan);
+        $m!($crate::sensor_msgs::CompressedImage);
         $m!($crate::nav_msgs::Odometry);
         $m!($crate::nav_msgs::MapMetaData);
         $m!($crate::nav_msgs::OccupancyGrid);
         $m!($crate::nav_msgs::Path);
         $m!($crate::tf2_msgs::TFMessage);
+        $m!($crate::visualization_msgs::UVCoordinate);
+        $m!($crate::visualization_msgs::MeshFile);
+        $m!($crate::visualization_msgs::Marker);
+        $m!($crate::visualization_msgs::MarkerArray);
         $m!($crate::rosgraph_msgs::Clock);
         $m!($crate::std_srvs::EmptyRequest);
         $m!($crate::std_srvs::EmptyResponse);

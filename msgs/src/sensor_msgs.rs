@@ -20,3 +20,12 @@ pub struct LaserScan {
     pub intensities: Vec<f32>,
 }
 ros_message!(LaserScan, "sensor_msgs/msg/LaserScan");
+
+/// `sensor_msgs/msg/CompressedImage`: here only as a field of `visualization_msgs/msg/Marker`.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct CompressedImage {
+    pub header: Header,
+    pub format: String,
+    pub data: Vec<u8>,
+}
+ros_message!(CompressedImage, "sensor_msgs/msg/CompressedImage");

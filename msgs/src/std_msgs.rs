@@ -20,3 +20,13 @@ impl Header {
         }
     }
 }
+
+/// `std_msgs/msg/ColorRGBA`: components 0–1.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct ColorRGBA {
+    pub r: f32,
+    pub g: f32,
+    pub b: f32,
+    pub a: f32,
+}
+ros_message!(ColorRGBA, "std_msgs/msg/ColorRGBA");

@@ -7,6 +7,7 @@ pub mod episode;
 pub mod kinematics;
 pub mod lidar;
 pub mod messages;
+pub mod movers;
 pub mod sim;
 pub mod world;
 

@@ -5,7 +5,7 @@ use rand::Rng;
 use rand_distr::{Distribution, Normal};
 
 pub use crate::world::LidarSpec;
-use crate::{kinematics::Pose2, world::World};
+use crate::{kinematics::Pose2, movers::Movers, world::World};
 
 /// Scratch for repeated scans: beam directions in the robot frame, computed once.
 #[derive(Clone, Debug)]
@@ -32,10 +32,27 @@ impl Lidar {
         }
     }
 
-    /// Ranges from a lidar at `pose` (the robot centre), written into `ranges`.
-    pub fn scan_into(&self, world: &World, pose: Pose2, rng: &mut impl Rng, ranges: &mut Vec<f32>) {
+    /// Ranges from a lidar at `pose` (the robot centre) among the world and its movers,
+    /// written into `ranges`.
+    pub fn scan_into(
+        &self,
+        world: &World,
+        movers: &Movers,
+        pose: Pose2,
+        rng: &mut impl Rng,
+        ranges: &mut Vec<f32>,
+    ) {
+        if movers.is_empty() {
+            return self.scan_with(pose, rng, ranges, |origin, dir, max| {
+                world.cast_ray(origin, dir, max)
+            });
+        }
         self.scan_with(pose, rng, ranges, |origin, dir, max| {
-            world.cast_ray(origin, dir, max)
+            let wall = world.cast_ray(origin, dir, max);
+            match movers.cast_ray(origin, dir, wall.unwrap_or(max)) {
+                Some(m) => Some(m),
+                None => wall,
+            }
         });
     }
 

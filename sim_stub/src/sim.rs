@@ -14,6 +14,7 @@ use crate::{
     episode::{self, Episode, EpisodeError},
     kinematics::{Pose2, Velocity, integrate},
     lidar::Lidar,
+    movers::Movers,
     world::{Point2, World},
 };
 
@@ -61,6 +62,10 @@ pub struct Simulator {
     family: Option<crate::world::Family>,
     /// Lidar noise that overrides every generated world's.
     lidar_noise: Option<f64>,
+    /// The world's moving obstacles, and the seed of this episode's phases (a reset of the
+    /// world puts them back where the episode began, as Gazebo's does).
+    movers: Movers,
+    mover_seed: u64,
 }
 
 impl Simulator {
@@ -73,7 +78,8 @@ impl Simulator {
         let (start, goal) = episode::sample(&world, &mut episode_rng)?;
         let lidar = Lidar::new(world.spec.lidar.clone());
         let robot = Ball::new(world.spec.robot.radius as f32);
-        Ok(Self {
+        let movers = Movers::new(&world);
+        let mut sim = Self {
             world,
             lidar,
             robot,
@@ -93,7 +99,14 @@ impl Simulator {
             free_radius: 0.0,
             family: None,
             lidar_noise: None,
-        })
+            movers,
+            mover_seed: 0,
+        };
+        if !sim.movers.is_empty() {
+            sim.mover_seed = sim.episode_rng.next_u64();
+            sim.place_movers();
+        }
+        Ok(sim)
     }
 
     /// A simulator on `source`: a fixed world, or a new world of the family at every random
@@ -155,6 +168,10 @@ impl Simulator {
     pub fn path_length(&self) -> f64 {
         self.path_length
     }
+    /// The moving obstacles where they are now.
+    pub fn movers(&self) -> &Movers {
+        &self.movers
+    }
 
     /// Sets the velocity the robot drives toward.
     ///
@@ -189,6 +206,18 @@ impl Simulator {
 
     /// One physics substep; true on contact.
     fn substep(&mut self, dt: f64) -> bool {
+        if !self.movers.is_empty() {
+            // Movers first: one that reaches the robot is the robot's collision (keeping
+            // out of the way is the robot's job), and the robot stops there.
+            let robot = ([self.pose.x, self.pose.y], self.world.spec.robot.radius);
+            let moved = self.movers.step(dt, &self.world, robot);
+            self.free_radius -= moved.max_travel;
+            if moved.hit_robot {
+                self.time_ns += (dt * 1e9).round() as i64;
+                self.velocity = Velocity::default();
+                return true;
+            }
+        }
         let limits = &self.world.spec.robot.limits;
         self.velocity = limits.accelerate(self.velocity, self.command, dt);
         self.time_ns += (dt * 1e9).round() as i64;
@@ -237,8 +266,10 @@ impl Simulator {
 
     /// Clearance (gap between disc and nearest surface) with the robot moved by `travel`.
     fn clearance_at(&self, travel: [f64; 2]) -> f64 {
+        let p = [self.pose.x + travel[0], self.pose.y + travel[1]];
         self.world
-            .distance_to_obstacles([self.pose.x + travel[0], self.pose.y + travel[1]])
+            .distance_to_obstacles(p)
+            .min(self.movers.distance_to(p))
             - self.world.spec.robot.radius
     }
 
@@ -290,14 +321,27 @@ impl Simulator {
             self.world.compound(),
             options,
         )
-        .ok()??;
-        Some(f64::from(hit.time_of_impact).clamp(0.0, 1.0))
+        .ok()
+        .flatten()
+        .map(|hit| f64::from(hit.time_of_impact).clamp(0.0, 1.0));
+        let mover = self
+            .movers
+            .sweep(&self.robot, [self.pose.x, self.pose.y], travel, CONTACT_GAP);
+        match (hit, mover) {
+            (Some(a), Some(b)) => Some(a.min(b)),
+            (a, b) => a.or(b),
+        }
     }
 
     /// The current scan into `ranges` (REP 117 values).
     pub fn scan_into(&mut self, ranges: &mut Vec<f32>) {
-        self.lidar
-            .scan_into(&self.world, self.pose, &mut self.noise_rng, ranges);
+        self.lidar.scan_into(
+            &self.world,
+            &self.movers,
+            self.pose,
+            &mut self.noise_rng,
+            ranges,
+        );
     }
 
     pub fn scan(&mut self) -> Vec<f32> {
@@ -313,6 +357,26 @@ impl Simulator {
         self.command = Velocity::default();
         self.path_length = 0.0;
         self.free_radius = 0.0;
+        self.place_movers();
+    }
+
+    /// Movers at this episode's phases, clear of the robot's start where a draw allows.
+    fn place_movers(&mut self) {
+        let clearance = self.world.spec.episode.clearance + 0.3;
+        let start = [self.episode.start.x, self.episode.start.y];
+        self.movers.reset(
+            self.mover_seed,
+            (start, self.world.spec.robot.radius),
+            clearance,
+        );
+    }
+
+    /// The phase seed of the next episode: the episode's own seed where it has one, so a
+    /// trial replays exactly; else the episode stream's next draw.
+    fn next_mover_seed(&mut self, seed: Option<u64>) {
+        if !self.movers.is_empty() {
+            self.mover_seed = seed.unwrap_or_else(|| self.episode_rng.next_u64());
+        }
     }
 
     /// A new random episode from the simulator's stream, or from `seed` alone.
@@ -330,11 +394,13 @@ impl Simulator {
                 self.world.spec.lidar.noise_stddev = stddev;
             }
             self.lidar = Lidar::new(self.world.spec.lidar.clone());
+            self.movers = Movers::new(&self.world);
         }
         let (start, goal) = match seed {
             Some(seed) => episode::sample_seeded(&self.world, seed)?,
             None => episode::sample(&self.world, &mut self.episode_rng)?,
         };
+        self.next_mover_seed(seed);
         self.place(Episode {
             index: self.episode.index + 1,
             start,
@@ -353,6 +419,7 @@ impl Simulator {
         goal: Point2,
     ) -> Result<Episode, EpisodeError> {
         episode::validate(&self.world, start, goal)?;
+        self.next_mover_seed(None);
         self.place(Episode {
             index: self.episode.index + 1,
             start,

@@ -38,6 +38,7 @@ fn room_with(obstacles: Vec<Obstacle>) -> WorldSpec {
             [-3.0, -3.0],
         ])],
         obstacles,
+        movers: vec![],
         robot: Default::default(),
         lidar: Default::default(),
         start_region: None,

@@ -147,6 +147,7 @@ fn arena(size: f64) -> WorldSpec {
             [-h, -h],
         ])],
         obstacles: vec![],
+        movers: vec![],
         robot: Default::default(),
         lidar: Default::default(),
         start_region: None,

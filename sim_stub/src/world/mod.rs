@@ -238,6 +238,10 @@ impl World {
             };
             shapes.push(shape);
         }
+        for (i, mover) in spec.movers.iter().enumerate() {
+            validate_mover(mover, &inside)
+                .map_err(|(f, why)| invalid(format!("movers[{i}].{f}"), why))?;
+        }
         if shapes.is_empty() {
             return Err(invalid(
                 "walls".into(),
@@ -332,6 +336,61 @@ impl World {
     pub fn distance_to_obstacles(&self, p: Point2) -> f64 {
         f64::from(self.compound.distance_to_point(&Pose::IDENTITY, v(p), true))
     }
+}
+
+/// A mover's fields, `(field, reason)` on the first that is unusable.
+fn validate_mover(
+    m: &spec::MoverSpec,
+    inside: &dyn Fn(Point2) -> bool,
+) -> Result<(), (&'static str, String)> {
+    let positive = |x: f64| x.is_finite() && x > 0.0;
+    match (m.circle, m.rectangle) {
+        (Some(c), None) if positive(c.radius) => {}
+        (Some(c), None) => {
+            return Err((
+                "circle.radius",
+                format!("must be positive, got {}", c.radius),
+            ));
+        }
+        (None, Some(b)) if b.size.iter().all(|&s| positive(s)) => {}
+        (None, Some(b)) => {
+            return Err((
+                "box.size",
+                format!("must be positive and finite, got {:?}", b.size),
+            ));
+        }
+        _ => {
+            return Err((
+                "circle",
+                "give exactly one shape: `circle: {radius}` or `box: {size}`".into(),
+            ));
+        }
+    }
+    if m.path.len() < 2 {
+        return Err((
+            "path",
+            format!("needs at least two points, got {}", m.path.len()),
+        ));
+    }
+    if let Some(p) = m.path.iter().find(|p| !inside(**p)) {
+        return Err(("path", format!("point {p:?} is outside the bounds")));
+    }
+    if m.path.windows(2).any(|w| w[0] == w[1]) {
+        return Err(("path", "two consecutive points coincide".into()));
+    }
+    if !(m.speed.is_finite() && m.speed >= 0.0) {
+        return Err((
+            "speed",
+            format!("must be zero or positive (m/s), got {}", m.speed),
+        ));
+    }
+    if !(m.jitter.is_finite() && m.jitter >= 0.0) {
+        return Err((
+            "jitter",
+            format!("must be zero or positive (m/s), got {}", m.jitter),
+        ));
+    }
+    Ok(())
 }
 
 #[cfg(test)]

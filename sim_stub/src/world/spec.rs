@@ -54,6 +54,49 @@ pub enum Obstacle {
     },
 }
 
+/// A mover's disc.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MoverCircle {
+    pub radius: f64,
+}
+
+/// A mover's rectangle, kept axis-aligned as it moves.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MoverBox {
+    pub size: [f64; 2],
+}
+
+/// An obstacle that goes back and forth along `path` at `speed` m/s: a person or another
+/// robot. Hit by the lidar and by the collision test, never in `/map` or the route. Its
+/// shape is `circle` or `box` (one of the two).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MoverSpec {
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub circle: Option<MoverCircle>,
+    #[serde(default, rename = "box", skip_serializing_if = "Option::is_none")]
+    pub rectangle: Option<MoverBox>,
+    /// The polyline it walks, two points or more, metres.
+    pub path: Vec<Point2>,
+    pub speed: f64,
+    /// Standard deviation of a per-step change to its speed, m/s (0: steady).
+    #[serde(default)]
+    pub jitter: f64,
+}
+
+impl MoverSpec {
+    /// Half its extent along x and y (a disc's: its radius).
+    pub fn half_extents(&self) -> [f64; 2] {
+        match (self.circle, self.rectangle) {
+            (Some(c), _) => [c.radius; 2],
+            (None, Some(b)) => [0.5 * b.size[0], 0.5 * b.size[1]],
+            (None, None) => [0.0; 2],
+        }
+    }
+}
+
 /// The robot disc and its drive.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -105,6 +148,9 @@ pub struct WorldSpec {
     pub walls: Vec<Wall>,
     #[serde(default, with = "serde_yaml_ng::with::singleton_map_recursive")]
     pub obstacles: Vec<Obstacle>,
+    /// Moving obstacles (none: a static world).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub movers: Vec<MoverSpec>,
     #[serde(default)]
     pub robot: RobotSpec,
     #[serde(default)]

@@ -90,7 +90,7 @@ fn main() -> Result<()> {
     let name = match &world {
         sim_stub::world::WorldSource::Fixed(w) => w.spec.name.clone(),
         sim_stub::world::WorldSource::PerEpisode(f) => {
-            format!("gen:{} (a new world each episode)", f.name())
+            format!("gen:{} (a new world each episode)", f.label())
         }
     };
     tracing::info!(world = %name, mode = config.mode.as_str(), domain = setup.domain_id, node = %setup.names.node_fqn(), "starting");

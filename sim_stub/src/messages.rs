@@ -9,8 +9,9 @@ use pernav_msgs::{
     },
     nav_msgs::Odometry,
     sensor_msgs::LaserScan,
-    std_msgs::Header,
+    std_msgs::{ColorRGBA, Header},
     tf2_msgs::TFMessage,
+    visualization_msgs::{Marker, MarkerArray},
 };
 
 use crate::{Simulator, kinematics::Pose2};
@@ -55,6 +56,56 @@ pub fn scan(sim: &mut Simulator, frames: &Frames, scan_time: f32) -> LaserScan {
         range_max: spec.range_max as f32,
         ranges,
         intensities: Vec::new(),
+    }
+}
+
+/// The movers where they are now, in the map frame: a DELETEALL first (a new world may
+/// have fewer), then a cylinder or box per mover, 0.5 m tall. Ground truth for viewers.
+pub fn movers(sim: &Simulator, frames: &Frames) -> MarkerArray {
+    let header = Header::new(stamp(sim), frames.map.clone());
+    let clear = Marker {
+        header: header.clone(),
+        ns: "movers".into(),
+        action: Marker::DELETEALL,
+        pose: pose(Pose2::default()),
+        ..Default::default()
+    };
+    let markers = sim.movers().iter().enumerate().map(|(i, m)| {
+        let [hx, hy] = m.spec.half_extents();
+        let p = m.position();
+        let mut at = pose(Pose2 {
+            x: p[0],
+            y: p[1],
+            yaw: 0.0,
+        });
+        at.position.z = 0.25;
+        Marker {
+            header: header.clone(),
+            ns: "movers".into(),
+            id: i as i32,
+            kind: if m.spec.circle.is_some() {
+                Marker::CYLINDER
+            } else {
+                Marker::CUBE
+            },
+            action: Marker::ADD,
+            pose: at,
+            scale: Vector3 {
+                x: 2.0 * hx,
+                y: 2.0 * hy,
+                z: 0.5,
+            },
+            color: ColorRGBA {
+                r: 1.0,
+                g: 0.5,
+                b: 0.0,
+                a: 0.8,
+            },
+            ..Default::default()
+        }
+    });
+    MarkerArray {
+        markers: std::iter::once(clear).chain(markers).collect(),
     }
 }
 

@@ -14,6 +14,7 @@ use pernav_msgs::{
     sensor_msgs::LaserScan,
     std_srvs::{Empty, EmptyRequest, EmptyResponse},
     tf2_msgs::TFMessage,
+    visualization_msgs::MarkerArray,
 };
 use pernav_node::{
     NameResolver, NodeSetup,
@@ -67,6 +68,8 @@ struct Outputs {
     map: Publisher<OccupancyGrid>,
     tf: Publisher<TFMessage>,
     tf_static: Publisher<TFMessage>,
+    /// Only in a world with movers.
+    movers: Option<Publisher<MarkerArray>>,
     frames: Frames,
     scan_time: f32,
 }
@@ -107,6 +110,11 @@ impl Outputs {
             .publish(messages::scan(sim, &self.frames, self.scan_time))
         {
             warn!("publishing scan: {e:?}");
+        }
+        if let Some(movers) = &self.movers
+            && let Err(e) = movers.publish(messages::movers(sim, &self.frames))
+        {
+            warn!("publishing movers: {e:?}");
         }
     }
     fn goal(&self, sim: &Simulator) {
@@ -209,6 +217,7 @@ impl Robot {
         config: &SimConfig,
         mapping: ros2_client::ServiceMapping,
         with_clock: bool,
+        with_movers: bool,
     ) -> Result<Self> {
         let out = Outputs {
             scan: ros::publisher(node, names, "scan", SENSOR_PUBLISHER)?,
@@ -222,6 +231,11 @@ impl Robot {
             map: ros::publisher(node, names, "map", MAP)?,
             tf: ros::publisher(node, names, "tf", TF)?,
             tf_static: ros::publisher(node, names, "tf_static", MAP)?,
+            movers: if with_movers {
+                Some(ros::publisher(node, names, "movers", SENSOR_PUBLISHER)?)
+            } else {
+                None
+            },
             frames: Frames {
                 map: config.map_frame.clone(),
                 odom: config.odom_frame.clone(),
@@ -298,6 +312,10 @@ pub async fn run(setup: NodeSetup, config: SimConfig, world: WorldSource) -> Res
         .collect::<Result<Vec<_>, sim_stub::EpisodeError>>()
         .context("world has no valid episode")?;
     let mapping = ros::service_mapping(&config.service_mapping)?;
+    let with_movers = match &world {
+        WorldSource::Fixed(w) => !w.spec.movers.is_empty(),
+        WorldSource::PerEpisode(recipe) => recipe.movers > 0,
+    };
 
     let context = ros::context(setup.domain_id)?;
     let mut node = ros::node(&context, &setup.names)?;
@@ -306,7 +324,14 @@ pub async fn run(setup: NodeSetup, config: SimConfig, world: WorldSource) -> Res
     let robots = (0..sims.len())
         .map(|i| {
             let names = robot_names(&setup.names, config.robots, i)?;
-            Robot::new(&mut node, &names, &config, mapping, config.robots == 1)
+            Robot::new(
+                &mut node,
+                &names,
+                &config,
+                mapping,
+                config.robots == 1,
+                with_movers,
+            )
         })
         .collect::<Result<Vec<_>>>()?;
     for (robot, sim) in robots.iter().zip(sims.iter_mut()) {

@@ -59,7 +59,7 @@ pub struct Simulator {
     /// A lower bound on the robot's clearance (0: unknown, query before moving).
     free_radius: f64,
     /// A family drawing a new world at each random episode (None: the world is fixed).
-    family: Option<crate::world::Family>,
+    family: Option<crate::world::Recipe>,
     /// Lidar noise that overrides every generated world's.
     lidar_noise: Option<f64>,
     /// The world's moving obstacles, and the seed of this episode's phases (a reset of the
@@ -442,6 +442,6 @@ impl Simulator {
 
 /// The world of `world_seed` in `family` (every seed names a valid world; a failure would
 /// mean no episode can be drawn).
-fn generated(family: crate::world::Family, world_seed: u64) -> Result<World, EpisodeError> {
+fn generated(family: crate::world::Recipe, world_seed: u64) -> Result<World, EpisodeError> {
     crate::world::generate::world(family, world_seed).map_err(|_| EpisodeError::Exhausted(0))
 }

@@ -11,7 +11,7 @@ import pytest
 from conftest import ROOT, binary
 from peer import BEST_EFFORT, LATCHED, Node, Peer, ServiceClient, random_domain, stamp, wait_for, wait_for_match, yaw
 from ros_types import Clock, EmptyRequest, EmptyResponse, LaserScan, Odometry, PoseStamped, ResetEpisodeRequest, \
-    ResetEpisodeResponse, Twist, Vector3, Pose, Point, Quaternion, OccupancyGrid, TFMessage
+    ResetEpisodeResponse, Twist, Vector3, Pose, Point, Quaternion, OccupancyGrid, TFMessage, MarkerArray
 
 
 @pytest.fixture
@@ -317,7 +317,7 @@ def test_a_generated_world_dumps_to_a_file_that_loads_as_the_same_world(family, 
 
 
 @pytest.mark.parametrize("world, needle", [("gen:forest:1", "forest"), ("gen:barn:x", "seed"),
-                                           ("gen:barn:-1", "seed")])
+                                           ("gen:barn:-1", "seed"), ("gen:barn:movers=x", "movers=")])
 def test_bad_generated_world_names_are_refused(world, needle):
     done = subprocess.run([binary("sim_stub"), "--world", world], capture_output=True, text=True, timeout=30)
     assert done.returncode != 0 and "world" in done.stderr and needle in done.stderr, done.stderr
@@ -342,3 +342,80 @@ def test_a_new_world_each_episode_republishes_the_map(sim):
         assert stamp(m.header.stamp) == stamp(start.header.stamp), "stamped with the episode's start"
         seen.append(list(m.data))
     assert seen[0] != seen[1] and seen[0] == seen[2], "the world follows the seed"
+
+
+MOVERS_WORLD = """
+name: crossing
+bounds: {min: [0, 0], max: [4, 3]}
+walls:
+  - polyline: [[0, 0], [4, 0], [4, 3], [0, 3], [0, 0]]
+start_region: {min: [0.5, 1.4], max: [0.6, 1.6]}
+goal_region: {min: [3.4, 1.4], max: [3.6, 1.6]}
+episode: {min_separation: 1.0, clearance: 0.1, start_yaw: [0, 0]}
+movers:
+  - {circle: {radius: 0.15}, path: [[2, 0.5], [2, 2.5]], speed: 0.3}
+  - {box: {size: [0.3, 0.2]}, path: [[3, 0.4], [3.5, 0.4]], speed: 0.0}
+"""
+
+
+def test_movers_are_published_as_markers_seen_by_the_lidar_and_absent_from_the_map(sim, tmp_path):
+    """/movers (visualization_msgs/MarkerArray, frame `map`): a DELETEALL, then a cylinder and
+    a box where the simulator has them; the scan meets the pacing disc where its marker is;
+    /map has the walls only."""
+    world = tmp_path / "crossing.yaml"
+    world.write_text(MOVERS_WORLD)
+    _, peer, node = sim("--mode", "lockstep", world=str(world))
+    movers = peer.reader("rt/movers", MarkerArray)
+    maps = peer.reader("rt/map", OccupancyGrid, LATCHED)
+    odoms = peer.reader("rt/odom", Odometry)
+    scans = peer.reader("rt/scan", LaserScan)
+    cmd = peer.writer("rt/cmd_vel", Twist)
+    assert wait_for_match(cmd), node.output()
+    m = wait_for(maps, 10.0)
+    assert m is not None, node.output()
+    cell = lambda x, y: m.data[int(y / 0.05) * m.info.width + int(x / 0.05)]  # noqa: E731
+    assert cell(2.0, 1.5) == 0 and cell(3.25, 0.4) == 0, "movers are never in the map"
+    o, seen = None, []
+    for _ in range(12):
+        o = step(cmd, odoms, 0.0 if o is None else stamp(o.header.stamp), 0.0, 0.0)
+        t = stamp(o.header.stamp)
+        a = wait_for(movers, 5.0, lambda x: stamp(x.markers[0].header.stamp) == t)
+        s = wait_for(scans, 5.0, lambda x: stamp(x.header.stamp) == t)
+        assert a is not None and s is not None, node.output()
+        clear, disc, box = a.markers
+        assert clear.action == 3 and (disc.action, box.action) == (0, 0)
+        assert {mk.header.frame_id for mk in a.markers} == {"map"} and disc.ns == "movers"
+        assert (disc.type, disc.scale.x, disc.scale.y) == (3, pytest.approx(0.3), pytest.approx(0.3))
+        assert (box.type, box.scale.x, box.scale.y) == (1, pytest.approx(0.3), pytest.approx(0.2))
+        assert disc.pose.orientation.w == 1.0
+        p = (disc.pose.position.x, disc.pose.position.y)
+        assert p[0] == pytest.approx(2.0) and 0.5 - 1e-9 <= p[1] <= 2.5 + 1e-9
+        seen.append(p[1])
+        # The beam toward the disc's centre stops at its edge (the robot faces +x from 0.55 m).
+        rx, ry = o.pose.pose.position.x, o.pose.pose.position.y
+        bearing = math.atan2(p[1] - ry, p[0] - rx) - yaw(o.pose.pose.orientation)
+        beam = round((bearing % (2 * math.pi)) / s.angle_increment) % len(s.ranges)
+        distance = math.hypot(p[0] - rx, p[1] - ry) - 0.15
+        assert s.ranges[beam] == pytest.approx(distance, abs=0.02), (beam, s.ranges[beam], distance)
+    # 0.3 m/s for 0.1 s a step: it paced, 0.03 m a step (or turned at an end).
+    moves = [abs(b - a) for a, b in zip(seen, seen[1:])]
+    assert max(moves) == pytest.approx(0.03, abs=1e-6) and sum(moves) > 0.2
+
+
+def test_a_generated_world_takes_a_mover_count(sim, tmp_path):
+    dump = subprocess.run([binary("sim_stub"), "--world", "gen:clutter:5:movers=3", "--dump-world"],
+                          capture_output=True, text=True, timeout=30)
+    assert dump.returncode == 0, dump.stderr
+    assert dump.stdout.count("speed:") == 3 and "name: gen:clutter:5:movers=3" in dump.stdout
+    plain = subprocess.run([binary("sim_stub"), "--world", "gen:clutter:5", "--dump-world"],
+                           capture_output=True, text=True, timeout=30)
+    assert "movers:" not in plain.stdout
+    _, peer, node = sim("--mode", "lockstep", world="gen:barn:movers=4")
+    movers = peer.reader("rt/movers", MarkerArray)
+    odoms = peer.reader("rt/odom", Odometry)
+    cmd = peer.writer("rt/cmd_vel", Twist)
+    assert wait_for_match(cmd), node.output()
+    step(cmd, odoms, 0.0, 0.0, 0.0)
+    a = wait_for(movers, 5.0)
+    assert a is not None, node.output()
+    assert len(a.markers) == 1 + 4

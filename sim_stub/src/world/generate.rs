@@ -11,7 +11,10 @@
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
-use super::spec::{EpisodeSpec, Obstacle, Point2, Region, Wall, WorldError, WorldSpec};
+use super::spec::{
+    EpisodeSpec, MoverBox, MoverCircle, MoverSpec, Obstacle, Point2, Region, Wall, WorldError,
+    WorldSpec,
+};
 
 /// The prefix of a generated world's name.
 pub const PREFIX: &str = "gen:";
@@ -47,18 +50,42 @@ impl Family {
     }
 }
 
-/// What a `gen:` name asks for: a family, and a seed (`None`: a new world per episode).
+/// How a generated world is made: its family, and how many movers walk in it.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Recipe {
+    pub family: Family,
+    pub movers: u32,
+}
+
+impl Recipe {
+    pub fn of(family: Family) -> Self {
+        Self { family, movers: 0 }
+    }
+
+    /// As the name writes it after `gen:` (`barn`, `barn:movers=4`), without the seed.
+    pub fn label(&self) -> String {
+        match self.movers {
+            0 => self.family.name().into(),
+            n => format!("{}:movers={n}", self.family.name()),
+        }
+    }
+}
+
+/// The most movers a generated world takes (each is a lidar and collision query).
+pub const MAX_MOVERS: u32 = 64;
+
+/// What a `gen:` name asks for: a recipe, and a seed (`None`: a new world per episode).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct Generated {
-    pub family: Family,
+    pub recipe: Recipe,
     pub seed: Option<u64>,
 }
 
 impl Generated {
-    /// `None` for a name that is not a `gen:` name.
+    /// `None` for a name that is not a `gen:` name: `gen:<family>[:<seed>][:movers=<n>]`.
     ///
     /// # Errors
-    /// A `gen:` name with an unknown family or a seed that is not a number.
+    /// A `gen:` name with an unknown family, a seed that is not a number, or a bad option.
     pub fn parse(name: &str) -> Option<Result<Self, WorldError>> {
         let rest = name.strip_prefix(PREFIX)?;
         let bad = |reason: String| WorldError::Invalid {
@@ -66,30 +93,54 @@ impl Generated {
             field: "world".into(),
             reason,
         };
-        let (family, seed) = match rest.split_once(':') {
-            Some((f, s)) => (f, Some(s)),
-            None => (rest, None),
-        };
+        let mut parts = rest.split(':');
+        let family = parts.next().unwrap_or_default();
         let Some(family) = Family::parse(family) else {
             return Some(Err(bad(format!(
                 "unknown family {family:?} (families: barn, rooms, clutter, mix; e.g. gen:barn:7)"
             ))));
         };
-        let seed = match seed.map(str::parse::<u64>) {
-            None => None,
-            Some(Ok(s)) => Some(s),
-            Some(Err(_)) => {
+        let (mut seed, mut movers) = (None, None);
+        for part in parts {
+            if let Some(n) = part.strip_prefix("movers=") {
+                match n.parse::<u32>() {
+                    Ok(n) if n <= MAX_MOVERS && movers.is_none() => movers = Some(n),
+                    _ => {
+                        return Some(Err(bad(format!(
+                            "`movers=` in {name:?} takes one whole number from 0 to {MAX_MOVERS}"
+                        ))));
+                    }
+                }
+            } else if seed.is_none() && movers.is_none() {
+                match part.parse::<u64>() {
+                    Ok(s) => seed = Some(s),
+                    Err(_) => {
+                        return Some(Err(bad(format!(
+                            "the seed in {name:?} is not a whole number from 0 to 2^64 - 1"
+                        ))));
+                    }
+                }
+            } else {
                 return Some(Err(bad(format!(
-                    "the seed in {name:?} is not a whole number from 0 to 2^64 - 1"
+                    "{part:?} in {name:?}: a generated world is gen:<family>[:<seed>][:movers=<n>]"
                 ))));
             }
-        };
-        Some(Ok(Self { family, seed }))
+        }
+        Some(Ok(Self {
+            recipe: Recipe {
+                family,
+                movers: movers.unwrap_or(0),
+            },
+            seed,
+        }))
     }
 
-    /// The name of the world of `seed` in this family.
-    pub fn name_of(family: Family, seed: u64) -> String {
-        format!("{PREFIX}{}:{seed}", family.name())
+    /// The name of the world of `seed` made by `recipe`.
+    pub fn name_of(recipe: Recipe, seed: u64) -> String {
+        match recipe.movers {
+            0 => format!("{PREFIX}{}:{seed}", recipe.family.name()),
+            n => format!("{PREFIX}{}:{seed}:movers={n}", recipe.family.name()),
+        }
     }
 }
 
@@ -99,26 +150,100 @@ impl Generated {
 ///
 /// # Errors
 /// No valid draw in 64 attempts (not seen for any family).
-pub fn world(family: Family, seed: u64) -> Result<super::World, WorldError> {
-    let draw: fn(&mut ChaCha8Rng) -> WorldSpec = match family {
+///
+/// Movers are drawn from a stream of their own, after the static world: a world with
+/// movers has the same walls and obstacles (and `/map`) as the same seed without.
+pub fn world(recipe: Recipe, seed: u64) -> Result<super::World, WorldError> {
+    let draw: fn(&mut ChaCha8Rng) -> WorldSpec = match recipe.family {
         Family::Barn => barn,
         Family::Rooms => rooms,
         Family::Clutter => clutter,
         // The seed's own family: its world is that family's world of the same seed.
-        Family::Mix => return world(Family::ALL[(world_seed(seed) % 3) as usize], seed),
+        Family::Mix => {
+            let family = Family::ALL[(world_seed(seed) % 3) as usize];
+            return world(Recipe { family, ..recipe }, seed);
+        }
     };
     let mut last = None;
     for attempt in 0..64u64 {
         let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0x7765_6e65_7261_7465);
         rng.set_stream(attempt);
         let mut spec = draw(&mut rng);
-        spec.name = Generated::name_of(family, seed);
+        spec.name = Generated::name_of(recipe, seed);
         match super::World::new(spec) {
-            Ok(world) => return Ok(world),
+            Ok(world) if recipe.movers == 0 => return Ok(world),
+            Ok(world) => {
+                let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0x6d6f_7665_7273);
+                rng.set_stream(attempt);
+                let movers = (0..recipe.movers)
+                    .filter_map(|_| mover(&world, &mut rng))
+                    .collect();
+                return world.with_movers(movers);
+            }
             Err(e) => last = Some(e),
         }
     }
     Err(last.expect("64 attempts were made"))
+}
+
+/// A mover in `world`'s free space: a person-sized disc (or, one in five, a box the size of
+/// a small robot) pacing a straight line of 0.6–3 m that no wall cuts, at 0.1–0.3 m/s
+/// (the robot's top speed is 0.22 m/s) with a little jitter. `None` if 100 draws found no
+/// such line.
+fn mover(world: &super::World, rng: &mut ChaCha8Rng) -> Option<MoverSpec> {
+    let b = world.spec.bounds;
+    for _ in 0..100 {
+        let (circle, rectangle, reach) = if rng.random_bool(0.2) {
+            let size = [rng.random_range(0.2..0.4), rng.random_range(0.2..0.4)];
+            (None, Some(MoverBox { size }), 0.5 * size[0].hypot(size[1]))
+        } else {
+            let radius = rng.random_range(0.1..0.18);
+            (Some(MoverCircle { radius }), None, radius)
+        };
+        let clear = |p: Point2| {
+            b.contains(p)
+                && world.distance_to_obstacles(p) > reach + 0.05
+                && (p[0] - b.min[0])
+                    .min(b.max[0] - p[0])
+                    .min(p[1] - b.min[1])
+                    .min(b.max[1] - p[1])
+                    > reach + 0.05
+        };
+        let a = [
+            rng.random_range(b.min[0]..b.max[0]),
+            rng.random_range(b.min[1]..b.max[1]),
+        ];
+        let heading: f64 = rng.random_range(0.0..std::f64::consts::TAU);
+        let length = rng.random_range(1.0..3.0);
+        if !clear(a) {
+            continue;
+        }
+        // Walk out from `a` while the shape stays clear: the path never meets a wall.
+        let mut end = a;
+        let mut walked = 0.0;
+        while walked + 0.05 <= length {
+            let next = [
+                a[0] + (walked + 0.05) * heading.cos(),
+                a[1] + (walked + 0.05) * heading.sin(),
+            ];
+            if !clear(next) {
+                break;
+            }
+            end = next;
+            walked += 0.05;
+        }
+        if walked < 0.6 {
+            continue;
+        }
+        return Some(MoverSpec {
+            circle,
+            rectangle,
+            path: vec![a, end],
+            speed: rng.random_range(0.1..0.3),
+            jitter: 0.03,
+        });
+    }
+    None
 }
 
 /// The world seed of the episode of `episode_seed` in a world-per-episode run: mixed
@@ -352,10 +477,26 @@ mod tests {
         assert_eq!(
             Generated::parse("gen:barn:7").unwrap().unwrap(),
             Generated {
-                family: Family::Barn,
+                recipe: Recipe::of(Family::Barn),
                 seed: Some(7)
             }
         );
+        let g = Generated::parse("gen:rooms:3:movers=4").unwrap().unwrap();
+        assert_eq!(
+            (g.recipe.family, g.recipe.movers, g.seed),
+            (Family::Rooms, 4, Some(3))
+        );
+        let g = Generated::parse("gen:mix:movers=2").unwrap().unwrap();
+        assert_eq!((g.recipe.movers, g.seed), (2, None));
+        for bad in [
+            "gen:barn:movers=x",
+            "gen:barn:movers=65",
+            "gen:barn:1:2",
+            "gen:barn:movers=1:3",
+        ] {
+            let e = Generated::parse(bad).unwrap().unwrap_err().to_string();
+            assert!(e.contains(bad), "{e}");
+        }
         assert_eq!(
             Generated::parse("gen:rooms").unwrap().unwrap().seed,
             None,
@@ -379,7 +520,7 @@ mod tests {
         for family in Family::ALL {
             let mut seen = vec![];
             for seed in 0..25 {
-                let name = Generated::name_of(family, seed);
+                let name = Generated::name_of(Recipe::of(family), seed);
                 let world = World::load(&name).unwrap_or_else(|e| panic!("{name}: {e}"));
                 assert_eq!(
                     world.spec,
@@ -409,9 +550,54 @@ mod tests {
     }
 
     #[test]
+    fn movers_walk_in_the_same_static_world_clear_of_its_walls() {
+        for family in Family::ALL {
+            for seed in 0..10 {
+                let plain = World::load(&Generated::name_of(Recipe::of(family), seed)).unwrap();
+                let recipe = Recipe { family, movers: 6 };
+                let name = Generated::name_of(recipe, seed);
+                let moving = World::load(&name).unwrap();
+                assert_eq!(moving.spec.name, name);
+                assert_eq!(
+                    moving.spec.obstacles, plain.spec.obstacles,
+                    "{name}: same map"
+                );
+                assert_eq!(moving.spec.walls, plain.spec.walls, "{name}: same map");
+                assert_eq!(
+                    moving.spec,
+                    World::load(&name).unwrap().spec,
+                    "{name} reproducible"
+                );
+                assert!(
+                    moving.spec.movers.len() >= 5,
+                    "{name}: {} movers",
+                    moving.spec.movers.len()
+                );
+                for m in &moving.spec.movers {
+                    let [hx, hy] = m.half_extents();
+                    let reach = if m.circle.is_some() { hx } else { hx.hypot(hy) };
+                    for k in 0..=20 {
+                        let t = f64::from(k) / 20.0;
+                        let p = [
+                            m.path[0][0] + t * (m.path[1][0] - m.path[0][0]),
+                            m.path[0][1] + t * (m.path[1][1] - m.path[0][1]),
+                        ];
+                        assert!(
+                            moving.distance_to_obstacles(p) > reach,
+                            "{name}: {m:?} meets a wall"
+                        );
+                    }
+                    assert!((0.1..0.3).contains(&m.speed));
+                }
+            }
+        }
+    }
+
+    #[test]
     fn a_dumped_world_loads_back_as_the_same_world() {
         for family in Family::ALL {
-            let world = World::load(&Generated::name_of(family, 3)).unwrap();
+            let world = World::load(&Generated::name_of(Recipe { family, movers: 3 }, 3)).unwrap();
+            assert_eq!(world.spec.movers.len(), 3);
             let text = serde_yaml_ng::to_string(&world.spec).unwrap();
             let back = WorldSpec::from_yaml(&text, "dumped.yaml").unwrap();
             assert_eq!(back, world.spec);

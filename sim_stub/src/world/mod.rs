@@ -16,7 +16,7 @@ pub mod occupancy;
 mod raycast;
 pub mod spec;
 
-pub use generate::Family;
+pub use generate::{Family, Recipe};
 pub use map::{MapError, OccupancyMap};
 pub use occupancy::Occupancy;
 pub use spec::{
@@ -45,7 +45,7 @@ pub struct World {
 #[derive(Clone, Debug)]
 pub enum WorldSource {
     Fixed(Box<World>),
-    PerEpisode(generate::Family),
+    PerEpisode(generate::Recipe),
 }
 
 impl WorldSource {
@@ -53,7 +53,7 @@ impl WorldSource {
     /// As [`World::load`].
     pub fn load(name_or_path: &str) -> Result<Self, WorldError> {
         match generate::Generated::parse(name_or_path) {
-            Some(Ok(generate::Generated { family, seed: None })) => Ok(Self::PerEpisode(family)),
+            Some(Ok(generate::Generated { recipe, seed: None })) => Ok(Self::PerEpisode(recipe)),
             _ => World::load(name_or_path).map(|w| Self::Fixed(Box::new(w))),
         }
     }
@@ -307,6 +307,24 @@ impl World {
             ray_compound,
             occupancy,
         })
+    }
+
+    /// This world with `movers` walking in it (validated as a file's would be).
+    ///
+    /// # Errors
+    /// A mover [`World::new`] would refuse, naming it.
+    pub fn with_movers(mut self, movers: Vec<spec::MoverSpec>) -> Result<Self, WorldError> {
+        let b = self.spec.bounds;
+        let inside = |p: Point2| p.iter().all(|x| x.is_finite()) && b.contains(p);
+        for (i, mover) in movers.iter().enumerate() {
+            validate_mover(mover, &inside).map_err(|(f, why)| WorldError::Invalid {
+                world: self.spec.name.clone(),
+                field: format!("movers[{i}].{f}"),
+                reason: why,
+            })?;
+        }
+        self.spec.movers = movers;
+        Ok(self)
     }
 
     /// Reads, parses and validates a world file.

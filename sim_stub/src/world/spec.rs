@@ -280,7 +280,7 @@ impl WorldSpec {
                     reason: format!("a generated world needs a seed: {name_or_path}:<seed>"),
                 });
             };
-            return Ok(super::generate::world(generated.family, seed)?.spec);
+            return Ok(super::generate::world(generated.recipe, seed)?.spec);
         }
         let path = Path::new(name_or_path);
         match crate::shipped_world(name_or_path) {

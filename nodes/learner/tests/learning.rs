@@ -647,3 +647,59 @@ fn the_classical_baseline_plans_on_each_episodes_new_world() {
         .collect();
     assert_eq!(goals.len(), 12);
 }
+
+#[test]
+fn the_failure_report_tells_mover_collisions_from_static_ones() {
+    // A fast disc paces across every route of a bare room: A* + DWA (which sees it on the
+    // scan) is hit by it sometimes; with nothing static near, each such crash is a mover's.
+    let path = std::env::temp_dir().join(format!("pernav-crossing-{}.yaml", std::process::id()));
+    std::fs::write(
+        &path,
+        "name: crossing\nbounds: {min: [0, 0], max: [4, 3]}\nwalls:\n  - polyline: [[0, 0], [4, 0], [4, 3], [0, 3], [0, 0]]\n\
+         start_region: {min: [0.4, 0.4], max: [1.0, 2.6]}\ngoal_region: {min: [3.0, 0.4], max: [3.6, 2.6]}\n\
+         movers:\n  - {circle: {radius: 0.2}, path: [[2, 0.3], [2, 2.7]], speed: 0.6}\n",
+    )
+    .unwrap();
+    let mut config = corridor_config(0);
+    config.world = path.display().to_string();
+    config.reward.max_steps = 200;
+    let mut env = transport(&config);
+    let world = env.simulator().world().clone();
+    let (summary, trials) = learner::baseline::evaluate(
+        |e: &learner::transport::InProc| e.simulator().world(),
+        &config,
+        &mut env,
+        40,
+        5,
+        40,
+    )
+    .unwrap();
+    let report = learner::failures::FailureReport::new(&world, &config, &trials);
+    assert_eq!(report.collisions, summary.collisions);
+    assert!(report.mover_collisions > 0, "{}", summary.table());
+    assert_eq!(report.false_collisions, 0, "{report:?}");
+    for f in &report.failures {
+        assert_eq!(
+            f.with_mover,
+            f.outcome == learner::env::Outcome::Collision
+                && f.obstacle_distance > config.reward.collision_distance + 0.01
+        );
+    }
+    // The same room standing still: nothing to hit.
+    let mut still = world.spec.clone();
+    still.movers.clear();
+    let text = serde_yaml_ng::to_string(&still).unwrap();
+    std::fs::write(&path, text).unwrap();
+    let mut env = transport(&config);
+    let (summary, _) = learner::baseline::evaluate(
+        |e: &learner::transport::InProc| e.simulator().world(),
+        &config,
+        &mut env,
+        40,
+        5,
+        0,
+    )
+    .unwrap();
+    std::fs::remove_file(&path).unwrap();
+    assert_eq!(summary.collisions, 0, "{}", summary.table());
+}

@@ -29,8 +29,12 @@ pub struct Failure {
     pub speed: [f64; 2],
     /// The smallest scan range at the end, metres from the lidar at the robot centre.
     pub scan_min_range: f64,
-    /// Exact distance from the robot centre to the nearest surface.
+    /// Exact distance from the robot centre to the nearest static surface.
     pub obstacle_distance: f64,
+    /// A collision with a mover: the scan met something within the threshold where no
+    /// static surface is (the world has movers).
+    #[serde(default)]
+    pub with_mover: bool,
 }
 
 #[derive(Clone, Debug, Default, Serialize, Deserialize)]
@@ -40,6 +44,9 @@ pub struct FailureReport {
     pub timeouts: u32,
     /// Collisions at more than half the top speed.
     pub collisions_at_speed: u32,
+    /// Of the collisions, those with a mover (the rest are with walls and obstacles).
+    #[serde(default)]
+    pub mover_collisions: u32,
     /// Timeouts that ended within 0.5 m of the goal, and those that drove less than 0.5 m.
     pub timeouts_near_goal: u32,
     pub timeouts_stuck: u32,
@@ -101,6 +108,7 @@ impl FailureReport {
         let radius = world.spec.robot.radius;
         let threshold = config.reward.collision_distance;
         let top_speed = config.actions.linear.iter().copied().fold(0.0, f64::max);
+        let has_movers = !world.spec.movers.is_empty();
         let mut report = Self {
             trials: trials.len() as u32,
             ..Self::default()
@@ -127,10 +135,16 @@ impl FailureReport {
             };
             let obstacle_distance = world.distance_to_obstacles(position);
             let goal_distance = (goal[0] - position[0]).hypot(goal[1] - position[1]);
+            // Nothing static within the threshold: a mover if the world has them, else the
+            // scan disagreeing with geometry.
+            let unexplained =
+                outcome == Outcome::Collision && obstacle_distance > threshold + SCAN_SLACK;
             match outcome {
                 Outcome::Collision => {
                     report.collisions += 1;
-                    if obstacle_distance > threshold + SCAN_SLACK {
+                    if unexplained && has_movers {
+                        report.mover_collisions += 1;
+                    } else if unexplained {
                         report.false_collisions += 1;
                     }
                     if r.final_speed[0].abs() > 0.5 * top_speed {
@@ -154,6 +168,7 @@ impl FailureReport {
                 speed: r.final_speed,
                 scan_min_range: r.final_min_range,
                 obstacle_distance,
+                with_mover: unexplained && has_movers,
             });
         }
         report
@@ -168,14 +183,15 @@ impl FailureReport {
     pub fn markdown(&self, title: &str) -> String {
         let mut s = format!(
             "# Failure report: {title}\n\n\
-             | trials | collisions | at > half speed | timeouts | near goal (< 0.5 m) | stuck (< 0.5 m driven) | missed contacts | false collisions |\n\
-             |---|---|---|---|---|---|---|---|\n\
-             | {} | {} | {} | {} | {} | {} | {} | {} |\n\n\
+             | trials | collisions | with movers | at > half speed | timeouts | near goal (< 0.5 m) | stuck (< 0.5 m driven) | missed contacts | false collisions |\n\
+             |---|---|---|---|---|---|---|---|---|\n\
+             | {} | {} | {} | {} | {} | {} | {} | {} | {} |\n\n\
              Collision rule vs simulator contact: {}.\n\n\
              | trial | outcome | steps | x | y | v (m/s) | ω (rad/s) | scan min (m) | nearest surface (m) | to goal (m) |\n\
              |---|---|---|---|---|---|---|---|---|---|\n",
             self.trials,
             self.collisions,
+            self.mover_collisions,
             self.collisions_at_speed,
             self.timeouts,
             self.timeouts_near_goal,
@@ -190,9 +206,10 @@ impl FailureReport {
         );
         for f in &self.failures {
             s += &format!(
-                "| {} | {:?} | {} | {:.2} | {:.2} | {:.2} | {:.2} | {:.3} | {:.3} | {:.2} |\n",
+                "| {} | {:?}{} | {} | {:.2} | {:.2} | {:.2} | {:.2} | {:.3} | {:.3} | {:.2} |\n",
                 f.index,
                 f.outcome,
+                if f.with_mover { " (mover)" } else { "" },
                 f.steps,
                 f.position[0],
                 f.position[1],

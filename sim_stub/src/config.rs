@@ -2,6 +2,8 @@
 
 use serde::{Deserialize, Serialize};
 
+use crate::imperfect::Imperfections;
+
 /// How the world advances.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
 #[serde(rename_all = "lowercase")]
@@ -53,6 +55,9 @@ pub struct SimConfig {
     /// Independent copies of the world, robot i under the prefix `/robot_i` (1: today's
     /// names, no prefix).
     pub robots: u32,
+    /// Sensor and actuation imperfections, all off by default (`imperfect.lidar_dropout`,
+    /// …; see [`Imperfections`]). `command_latency` counts `control_period`s.
+    pub imperfect: Imperfections,
 }
 
 /// The most robots one sim_stub serves (each is a Simulator and 8 DDS endpoints).
@@ -76,6 +81,7 @@ impl Default for SimConfig {
             lidar_noise_stddev: None,
             use_sim_time: false,
             robots: 1,
+            imperfect: Imperfections::default(),
         }
     }
 }
@@ -84,11 +90,19 @@ impl Default for SimConfig {
 #[derive(Debug, thiserror::Error)]
 #[error("parameter `{field}`: {reason}")]
 pub struct ConfigError {
-    pub field: &'static str,
+    pub field: String,
     pub reason: String,
 }
 
 impl SimConfig {
+    /// Scans per second in realtime mode: the lidar profile's own rate, else `scan_rate`.
+    pub fn effective_scan_rate(&self) -> f64 {
+        self.imperfect
+            .lidar_profile
+            .scan_rate()
+            .unwrap_or(self.scan_rate)
+    }
+
     /// # Errors
     /// The first unusable field.
     pub fn validate(&self) -> Result<(), ConfigError> {
@@ -97,7 +111,7 @@ impl SimConfig {
                 Ok(())
             } else {
                 Err(ConfigError {
-                    field,
+                    field: field.into(),
                     reason: format!("must be in (0, {max}], got {value}"),
                 })
             }
@@ -107,7 +121,7 @@ impl SimConfig {
         positive("odom_rate", self.odom_rate, 1_000.0)?;
         positive("control_period", self.control_period, 60.0)?;
         pernav_node::ros::service_mapping(&self.service_mapping).map_err(|e| ConfigError {
-            field: "service_mapping",
+            field: "service_mapping".into(),
             reason: e.to_string(),
         })?;
         for (field, frame) in [
@@ -118,14 +132,14 @@ impl SimConfig {
         ] {
             if frame.is_empty() {
                 return Err(ConfigError {
-                    field,
+                    field: field.into(),
                     reason: "must not be empty".into(),
                 });
             }
         }
         if !(1..=MAX_ROBOTS).contains(&self.robots) {
             return Err(ConfigError {
-                field: "robots",
+                field: "robots".into(),
                 reason: format!("must be in [1, {MAX_ROBOTS}], got {}", self.robots),
             });
         }
@@ -133,10 +147,16 @@ impl SimConfig {
             && !(s.is_finite() && s >= 0.0)
         {
             return Err(ConfigError {
-                field: "lidar_noise_stddev",
+                field: "lidar_noise_stddev".into(),
                 reason: format!("must be zero or positive, got {s}"),
             });
         }
+        self.imperfect
+            .validate()
+            .map_err(|(field, reason)| ConfigError {
+                field: format!("imperfect.{field}"),
+                reason,
+            })?;
         Ok(())
     }
 }

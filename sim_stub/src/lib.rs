@@ -4,6 +4,7 @@
 
 pub mod config;
 pub mod episode;
+pub mod imperfect;
 pub mod kinematics;
 pub mod lidar;
 pub mod messages;

@@ -1,11 +1,17 @@
 //! A 2-D lidar: N beams cast through the world's BVH, REP 117 ranges (`+inf` for no
-//! return within range_max, `-inf` closer than range_min), optional seeded Gaussian noise.
+//! return within range_max, `-inf` closer than range_min), optional seeded Gaussian noise,
+//! and the imperfections of [`crate::imperfect`]: dropped beams, a bias, the LDS-01 model.
 
 use rand::Rng;
 use rand_distr::{Distribution, Normal};
 
 pub use crate::world::LidarSpec;
-use crate::{kinematics::Pose2, movers::Movers, world::World};
+use crate::{
+    imperfect::{Dropout, Imperfections, LidarProfile},
+    kinematics::Pose2,
+    movers::Movers,
+    world::World,
+};
 
 /// Scratch for repeated scans: beam directions in the robot frame, computed once.
 #[derive(Clone, Debug)]
@@ -14,10 +20,31 @@ pub struct Lidar {
     /// (cos, sin) of each beam angle in `base_scan`.
     beam_in_robot: Vec<(f64, f64)>,
     noise: Option<Normal<f64>>,
+    /// LDS-01's range-dependent noise instead of `noise`.
+    lds01: bool,
+    dropout: f64,
+    dropout_value: f32,
+    bias: f64,
 }
 
 impl Lidar {
     pub fn new(spec: LidarSpec) -> Self {
+        Self::with(spec, &Imperfections::default())
+    }
+
+    /// The world's lidar `spec` as `imperfect` makes it (a profile replaces its geometry).
+    pub fn with(mut spec: LidarSpec, imperfect: &Imperfections) -> Self {
+        let lds01 = imperfect.lidar_profile == LidarProfile::Lds01;
+        if lds01 {
+            spec = LidarSpec {
+                beams: 360,
+                angle_min: 0.0,
+                span: std::f64::consts::TAU,
+                range_min: 0.12,
+                range_max: 3.5,
+                noise_stddev: 0.0,
+            };
+        }
         let inc = spec.angle_increment();
         let beam_in_robot = (0..spec.beams)
             .map(|i| (spec.angle_min + inc * f64::from(i)).sin_cos())
@@ -29,6 +56,13 @@ impl Lidar {
             spec,
             beam_in_robot,
             noise,
+            lds01,
+            dropout: imperfect.lidar_dropout,
+            dropout_value: match imperfect.lidar_dropout_value {
+                Dropout::Nan => f32::NAN,
+                Dropout::Inf => f32::INFINITY,
+            },
+            bias: imperfect.lidar_bias,
         }
     }
 
@@ -43,9 +77,10 @@ impl Lidar {
         ranges: &mut Vec<f32>,
     ) {
         if movers.is_empty() {
-            return self.scan_with(pose, rng, ranges, |origin, dir, max| {
+            self.scan_with(pose, rng, ranges, |origin, dir, max| {
                 world.cast_ray(origin, dir, max)
             });
+            return;
         }
         self.scan_with(pose, rng, ranges, |origin, dir, max| {
             let wall = world.cast_ray(origin, dir, max);
@@ -54,6 +89,17 @@ impl Lidar {
                 None => wall,
             }
         });
+    }
+
+    /// Each beam replaced by the dropout value at the dropout rate, drawn from `rng`.
+    pub fn drop_beams(&self, ranges: &mut [f32], rng: &mut impl Rng) {
+        if self.dropout > 0.0 {
+            for r in ranges {
+                if rng.random_bool(self.dropout) {
+                    *r = self.dropout_value;
+                }
+            }
+        }
     }
 
     /// The same scan with every beam tested against every shape: the reference.
@@ -81,10 +127,16 @@ impl Lidar {
             match cast([pose.x, pose.y], dir, range_max as f32) {
                 None => f32::INFINITY,
                 Some(d) => {
-                    let d = match &self.noise {
-                        Some(n) => f64::from(d) + n.sample(rng),
-                        None => f64::from(d),
-                    };
+                    let d = if self.lds01 {
+                        let d = f64::from(d);
+                        let sigma = if d < 0.5 { 0.015 } else { 0.05 * d };
+                        d + sigma * rng.sample::<f64, _>(rand_distr::StandardNormal)
+                    } else {
+                        match &self.noise {
+                            Some(n) => f64::from(d) + n.sample(rng),
+                            None => f64::from(d),
+                        }
+                    } + self.bias;
                     if d < range_min {
                         f32::NEG_INFINITY
                     } else if d > range_max {

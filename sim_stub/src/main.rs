@@ -19,7 +19,9 @@ use sim_stub::config::{Mode, SimConfig};
     version,
     after_help = "ROS arguments: --ros-args [-r from:=to] [-r __ns:=/ns] [-r __node:=name] [-p name:=value] [--params-file FILE]\n\
                   Parameters (under `sim_stub: ros__parameters:`): world, mode, seed, physics_rate, scan_rate,\n\
-                  odom_rate, control_period, robots, service_mapping, map_frame, odom_frame, base_frame, scan_frame, lidar_noise_stddev."
+                  odom_rate, control_period, robots, service_mapping, map_frame, odom_frame, base_frame, scan_frame, lidar_noise_stddev,\n\
+                  imperfect.{lidar_profile (world|lds01), lidar_dropout, lidar_dropout_value (nan|inf), lidar_bias, odom_drift,\n\
+                  command_latency (control periods), actuation_noise} (all off by default)."
 )]
 struct Cli {
     #[command(flatten)]

@@ -120,7 +120,7 @@ pub fn odometry(sim: &Simulator, frames: &Frames) -> Odometry {
         header: Header::new(stamp(sim), frames.odom.clone()),
         child_frame_id: frames.base.clone(),
         pose: PoseWithCovariance {
-            pose: pose(sim.pose()),
+            pose: pose(sim.odom_pose()),
             covariance: [0.0; 36],
         },
         twist: TwistWithCovariance {
@@ -187,7 +187,7 @@ pub fn tf(sim: &Simulator, frames: &Frames) -> TFMessage {
     let stamp = stamp(sim);
     TFMessage {
         transforms: vec![
-            transform(stamp, &frames.odom, &frames.base, sim.pose()),
+            transform(stamp, &frames.odom, &frames.base, sim.odom_pose()),
             transform(stamp, &frames.base, &frames.scan, Pose2::default()),
         ],
     }

@@ -243,7 +243,7 @@ impl Robot {
                 scan: config.scan_frame.clone(),
             },
             scan_time: match config.mode {
-                Mode::Realtime => (1.0 / config.scan_rate) as f32,
+                Mode::Realtime => (1.0 / config.effective_scan_rate()) as f32,
                 Mode::Lockstep => config.control_period as f32,
             },
         };
@@ -306,6 +306,9 @@ pub async fn run(setup: NodeSetup, config: SimConfig, world: WorldSource) -> Res
             )?;
             if let Some(s) = config.lidar_noise_stddev {
                 sim.set_lidar_noise(s);
+            }
+            if !config.imperfect.is_perfect() {
+                sim.set_imperfections(config.imperfect.clone(), config.control_period);
             }
             Ok(sim)
         })
@@ -435,7 +438,7 @@ pub async fn run(setup: NodeSetup, config: SimConfig, world: WorldSource) -> Res
                         }
                         if sim.time() + 1e-9 >= next_scan[i] {
                             out.scan(sim);
-                            next_scan[i] = sim.time() + 1.0 / config.scan_rate;
+                            next_scan[i] = sim.time() + 1.0 / config.effective_scan_rate();
                         }
                     }
                 }

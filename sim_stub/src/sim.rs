@@ -10,8 +10,14 @@ use parry2d::{
 use rand::{RngCore, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
+use std::collections::VecDeque;
+
+use rand::Rng;
+use rand_distr::StandardNormal;
+
 use crate::{
     episode::{self, Episode, EpisodeError},
+    imperfect::Imperfections,
     kinematics::{Pose2, Velocity, integrate},
     lidar::Lidar,
     movers::Movers,
@@ -66,6 +72,17 @@ pub struct Simulator {
     /// world puts them back where the episode began, as Gazebo's does).
     movers: Movers,
     mover_seed: u64,
+    /// Sensor and actuation imperfections (all off by default), the control period the
+    /// command latency counts in, and one stream each for dropout, drift and actuation.
+    imperfect: Imperfections,
+    latency_ns: i64,
+    dropout_rng: ChaCha8Rng,
+    drift_rng: ChaCha8Rng,
+    actuation_rng: ChaCha8Rng,
+    /// Commands waiting out the latency: (sim time it takes effect, command).
+    pending: VecDeque<(i64, Velocity)>,
+    /// Where odometry believes the robot is (the true pose unless it drifts).
+    odom_pose: Pose2,
 }
 
 impl Simulator {
@@ -101,6 +118,13 @@ impl Simulator {
             lidar_noise: None,
             movers,
             mover_seed: 0,
+            imperfect: Imperfections::default(),
+            latency_ns: 0,
+            dropout_rng: ChaCha8Rng::seed_from_u64(seed ^ 0x6472_6f70),
+            drift_rng: ChaCha8Rng::seed_from_u64(seed ^ 0x6472_6966_74),
+            actuation_rng: ChaCha8Rng::seed_from_u64(seed ^ 0x6163_7475_6174),
+            pending: VecDeque::new(),
+            odom_pose: start,
         };
         if !sim.movers.is_empty() {
             sim.mover_seed = sim.episode_rng.next_u64();
@@ -135,7 +159,25 @@ impl Simulator {
     pub fn set_lidar_noise(&mut self, stddev: f64) {
         self.lidar_noise = Some(stddev);
         self.world.spec.lidar.noise_stddev = stddev;
-        self.lidar = Lidar::new(self.world.spec.lidar.clone());
+        self.rebuild_lidar();
+    }
+
+    /// Makes the robot imperfect as `imperfect` says (validated by the caller), command
+    /// latency counted in periods of `control_period` seconds.
+    pub fn set_imperfections(&mut self, imperfect: Imperfections, control_period: f64) {
+        self.latency_ns =
+            (f64::from(imperfect.command_latency) * control_period * 1e9).round() as i64;
+        self.imperfect = imperfect;
+        self.pending.clear();
+        self.rebuild_lidar();
+    }
+
+    pub fn imperfections(&self) -> &Imperfections {
+        &self.imperfect
+    }
+
+    fn rebuild_lidar(&mut self) {
+        self.lidar = Lidar::with(self.world.spec.lidar.clone(), &self.imperfect);
     }
 
     pub fn world(&self) -> &World {
@@ -144,8 +186,13 @@ impl Simulator {
     pub fn lidar(&self) -> &Lidar {
         &self.lidar
     }
+    /// The true pose.
     pub fn pose(&self) -> Pose2 {
         self.pose
+    }
+    /// The pose odometry reports: the true one, or with `odom_drift` its own integral.
+    pub fn odom_pose(&self) -> Pose2 {
+        self.odom_pose
     }
     pub fn velocity(&self) -> Velocity {
         self.velocity
@@ -177,11 +224,27 @@ impl Simulator {
     ///
     /// # Errors
     /// A non-finite command: the robot is stopped instead.
+    /// With actuation noise the command is executed scaled by (1 + e) per component; with
+    /// latency it takes effect that many control periods later. A non-finite command stops
+    /// the robot at once, whatever the latency.
     pub fn set_command(&mut self, command: Velocity) -> Result<(), NonFiniteCommand> {
         if command.is_finite() {
-            self.command = command;
+            let mut executed = command;
+            let sigma = self.imperfect.actuation_noise;
+            if sigma > 0.0 {
+                let mut e = || 1.0 + sigma * self.actuation_rng.sample::<f64, _>(StandardNormal);
+                executed.linear *= e();
+                executed.angular *= e();
+            }
+            if self.latency_ns > 0 {
+                self.pending
+                    .push_back((self.time_ns + self.latency_ns, executed));
+            } else {
+                self.command = executed;
+            }
             Ok(())
         } else {
+            self.pending.clear();
             self.command = Velocity::default();
             self.velocity = Velocity::default();
             Err(NonFiniteCommand {
@@ -206,6 +269,39 @@ impl Simulator {
 
     /// One physics substep; true on contact.
     fn substep(&mut self, dt: f64) -> bool {
+        while let Some(&(at, command)) = self.pending.front()
+            && at <= self.time_ns
+        {
+            self.command = command;
+            self.pending.pop_front();
+        }
+        if self.imperfect.odom_drift == 0.0 {
+            let contact = self.move_robot(dt);
+            self.odom_pose = self.pose;
+            return contact;
+        }
+        let before = self.pose;
+        let contact = self.move_robot(dt);
+        // Odometry integrates the step's travel and turn, each off by (1 + e).
+        let sigma = self.imperfect.odom_drift;
+        let mut e = || 1.0 + sigma * self.drift_rng.sample::<f64, _>(StandardNormal);
+        let (dx, dy) = (self.pose.x - before.x, self.pose.y - before.y);
+        let forward = dx * before.yaw.cos() + dy * before.yaw.sin();
+        let turn = (self.pose.yaw - before.yaw + std::f64::consts::PI)
+            .rem_euclid(std::f64::consts::TAU)
+            - std::f64::consts::PI;
+        let (forward, turn) = (forward * e(), turn * e());
+        let o = &mut self.odom_pose;
+        let mid = o.yaw + 0.5 * turn;
+        o.x += forward * mid.cos();
+        o.y += forward * mid.sin();
+        o.yaw = (o.yaw + turn + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU)
+            - std::f64::consts::PI;
+        contact
+    }
+
+    /// The robot's part of a substep (after the movers'); true on contact.
+    fn move_robot(&mut self, dt: f64) -> bool {
         if !self.movers.is_empty() {
             // Movers first: one that reaches the robot is the robot's collision (keeping
             // out of the way is the robot's job), and the robot stops there.
@@ -342,6 +438,7 @@ impl Simulator {
             &mut self.noise_rng,
             ranges,
         );
+        self.lidar.drop_beams(ranges, &mut self.dropout_rng);
     }
 
     pub fn scan(&mut self) -> Vec<f32> {
@@ -357,6 +454,8 @@ impl Simulator {
         self.command = Velocity::default();
         self.path_length = 0.0;
         self.free_radius = 0.0;
+        self.pending.clear();
+        self.odom_pose = episode.start;
         self.place_movers();
     }
 
@@ -393,7 +492,7 @@ impl Simulator {
             if let Some(stddev) = self.lidar_noise {
                 self.world.spec.lidar.noise_stddev = stddev;
             }
-            self.lidar = Lidar::new(self.world.spec.lidar.clone());
+            self.rebuild_lidar();
             self.movers = Movers::new(&self.world);
         }
         let (start, goal) = match seed {

@@ -419,3 +419,38 @@ def test_a_generated_world_takes_a_mover_count(sim, tmp_path):
     a = wait_for(movers, 5.0)
     assert a is not None, node.output()
     assert len(a.markers) == 1 + 4
+
+
+def test_imperfections_are_node_parameters(sim):
+    """-p imperfect.*: dropped beams read NaN at about the rate, and a command latency of two
+    control periods holds the robot still for two steps."""
+    _, peer, node = sim("--mode", "lockstep", "--ros-args", "-p", "imperfect.lidar_dropout:=0.3",
+                        "-p", "imperfect.command_latency:=2", world="empty")
+    odoms = peer.reader("rt/odom", Odometry)
+    scans = peer.reader("rt/scan", LaserScan)
+    cmd = peer.writer("rt/cmd_vel", Twist)
+    assert wait_for_match(cmd), node.output()
+    o = step(cmd, odoms, 0.0, 0.2, 0.0)
+    start = (o.pose.pose.position.x, o.pose.pose.position.y)
+    xs = []
+    for _ in range(4):
+        o = step(cmd, odoms, stamp(o.header.stamp), 0.2, 0.0)
+        xs.append(math.hypot(o.pose.pose.position.x - start[0], o.pose.pose.position.y - start[1]))
+    # The first command (sent at t = 0) starts the robot two periods later, at t = 0.2 s:
+    # still after the second step, then 0.02 m a step (0.2 m/s for 0.1 s).
+    assert xs[0] == 0.0, xs
+    assert xs[1] > 0.01 and xs[3] > xs[2] > xs[1], xs
+    s = wait_for(scans, 5.0, lambda m: stamp(m.header.stamp) == stamp(o.header.stamp))
+    assert s is not None
+    nan = sum(math.isnan(r) for r in s.ranges)
+    assert 60 <= nan <= 160, nan
+
+
+@pytest.mark.parametrize("param, field", [("imperfect.lidar_dropout:=2.0", "imperfect.lidar_dropout"),
+                                          ("imperfect.command_latency:=1000", "imperfect.command_latency"),
+                                          ("imperfect.lidar_profile:=lds02", "lidar_profile")])
+def test_bad_imperfections_are_named(param, field):
+    done = subprocess.run([binary("sim_stub"), "--world", "empty", "--ros-args", "-p", param],
+                          capture_output=True, text=True, timeout=30)
+    assert done.returncode != 0 and field in done.stderr, done.stderr
+    assert "panicked" not in done.stderr

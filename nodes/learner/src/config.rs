@@ -86,6 +86,10 @@ pub struct TrainConfig {
     /// `/map` or `/plan`.
     #[serde(default)]
     pub route: RouteConfig,
+    /// The in-process simulator's sensor and actuation imperfections (all off by default;
+    /// over ROS 2 they are sim_stub's parameters of the same names).
+    #[serde(default)]
+    pub imperfect: sim_stub::imperfect::Imperfections,
     /// Sim time per action, seconds.
     pub control_period: f64,
     /// Physics rate of the in-process simulator, Hz.
@@ -226,6 +230,7 @@ impl TrainConfig {
                 ..ShieldConfig::default()
             },
             route: RouteConfig::default(),
+            imperfect: Default::default(),
             control_period: 0.25,
             physics_rate: 50.0,
             checkpoint_every: 100,
@@ -341,12 +346,16 @@ impl TrainConfig {
             world: self.world.clone(),
             source,
         })?;
-        InProc::from_source(world, self.physics_rate, self.control_period).map_err(|source| {
-            InProcError::Episode {
+        let mut env = InProc::from_source(world, self.physics_rate, self.control_period).map_err(
+            |source| InProcError::Episode {
                 world: self.world.clone(),
                 source,
-            }
-        })
+            },
+        )?;
+        if !self.imperfect.is_perfect() {
+            env.set_imperfections(self.imperfect.clone());
+        }
+        Ok(env)
     }
 
     /// `envs` in-process simulators (vectorised training).
@@ -412,6 +421,9 @@ impl TrainConfig {
                 Err(format!("parameter `{field}`: {why}"))
             }
         };
+        self.imperfect
+            .validate()
+            .map_err(|(field, why)| format!("parameter `imperfect.{field}`: {why}"))?;
         check(
             self.episodes > 0 || self.steps > 0,
             "episodes",
@@ -703,6 +715,33 @@ mod tests {
                 .unwrap_err()
                 .contains("ros2.bogus")
         );
+    }
+
+    #[test]
+    fn imperfections_reach_the_in_process_simulator_and_bad_ones_are_named() {
+        let mut params = pernav_node::Parameters::new();
+        params
+            .set_override("imperfect.lidar_dropout", "0.5")
+            .unwrap();
+        params
+            .set_override("imperfect.command_latency", "2")
+            .unwrap();
+        let c = TrainConfig::from_params(Profile::Tuned, &params).unwrap();
+        let mut env = c.inproc().unwrap();
+        assert_eq!(env.simulator().imperfections().command_latency, 2);
+        let (sensed, _) = crate::transport::Transport::reset(&mut env, 7).unwrap();
+        let dropped = sensed.scan.ranges.iter().filter(|r| r.is_nan()).count();
+        assert!(
+            (120..240).contains(&dropped),
+            "{dropped} of 360 beams dropped"
+        );
+        // Evaluation may set them too: they are the robot's, not the policy's.
+        let e = c.for_evaluation(&params).unwrap();
+        assert_eq!(e.imperfect, c.imperfect);
+        let mut params = pernav_node::Parameters::new();
+        params.set_override("imperfect.odom_drift", "-1").unwrap();
+        let e = TrainConfig::from_params(Profile::Tuned, &params).unwrap_err();
+        assert!(e.contains("imperfect.odom_drift"), "{e}");
     }
 
     #[test]

@@ -80,6 +80,11 @@ impl InProc {
     pub fn simulator(&self) -> &Simulator {
         &self.sim
     }
+
+    /// The simulator's imperfections, latency counted in this transport's control period.
+    pub fn set_imperfections(&mut self, imperfect: sim_stub::imperfect::Imperfections) {
+        self.sim.set_imperfections(imperfect, self.control_period);
+    }
 }
 
 impl Transport for InProc {

@@ -121,7 +121,7 @@ impl Simulator {
             imperfect: Imperfections::default(),
             latency_ns: 0,
             dropout_rng: ChaCha8Rng::seed_from_u64(seed ^ 0x6472_6f70),
-            drift_rng: ChaCha8Rng::seed_from_u64(seed ^ 0x6472_6966_74),
+            drift_rng: ChaCha8Rng::seed_from_u64(seed ^ 0x0064_7269_6674),
             actuation_rng: ChaCha8Rng::seed_from_u64(seed ^ 0x6163_7475_6174),
             pending: VecDeque::new(),
             odom_pose: start,

@@ -74,7 +74,7 @@ fn a_mover_turns_back_at_a_wall_across_its_path() {
         sim.step(0.05);
         let x = mover_x(&sim);
         // Never through the wall at x = 2 (the disc's edge stays on its side).
-        assert!(x < 2.0 - 0.1 || x > 2.0 + 0.1, "x = {x}");
+        assert!(!(1.9..=2.1).contains(&x), "x = {x}");
     }
 }
 

@@ -703,3 +703,53 @@ fn the_failure_report_tells_mover_collisions_from_static_ones() {
     std::fs::remove_file(&path).unwrap();
     assert_eq!(summary.collisions, 0, "{}", summary.table());
 }
+
+#[test]
+fn a_policy_that_stacks_observations_learns_the_corridor_and_reloads() {
+    let mut config = corridor_config(2);
+    config.observation.history = 3;
+    let frame = config.observation.frame_dim();
+    assert_eq!(config.observation.dim(), 3 * frame + 4);
+    // The first input of an episode is its first observation three times, no actions yet.
+    let mut envs = config.inproc_envs().unwrap();
+    let planner = learner::run::planner::RoutePlanner::new(&config).unwrap();
+    let judge = learner::env::StepJudge {
+        config: config.reward.clone(),
+    };
+    let spec = learner::rollout::EpisodeSpec {
+        observation: &config.observation,
+        actions: &config.actions,
+        judge: &judge,
+        record_path: false,
+        n_step: 1,
+        gamma: 0.99,
+        planner: &planner,
+    };
+    let mut running = learner::rollout::Running::start(&mut envs[0], &spec, 0, 7, None).unwrap();
+    let f = running.features().to_vec();
+    assert_eq!(f.len(), config.observation.dim());
+    assert_eq!(f[..frame], f[frame..2 * frame]);
+    assert!(f[3 * frame..].iter().all(|&x| x == 0.0));
+    let mut emit = |_| Ok(());
+    running.step(&mut envs[0], &spec, 3, &mut emit).unwrap();
+    let g = running.features();
+    // One step on: the old frame moved back one slot, the action taken is the newest.
+    assert_eq!(g[frame..2 * frame], f[..frame]);
+    assert_eq!(
+        g[3 * frame..3 * frame + 2],
+        learner::rollout::scaled_action(&spec, 3)
+    );
+
+    let dir = scratch("history");
+    let mut t = Trainer::new(config.clone()).unwrap();
+    t.train(&mut envs, &dir, |_| {}).unwrap();
+    // The checkpoint keeps the stack's size: eval rebuilds the same input.
+    let (agent, saved) = checkpoint::load_agent(&dir.join("best"), tch::Device::Cpu).unwrap();
+    assert_eq!(saved.observation.history, 3);
+    let (summary, _) = eval::evaluate(&agent, &saved, &mut envs, 50, 12345, 0, |_| {}).unwrap();
+    assert!(
+        summary.success_rate >= 90.0,
+        "history 3 on the corridor: {summary:?}"
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}

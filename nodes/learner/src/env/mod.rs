@@ -5,6 +5,7 @@
 pub mod action;
 pub mod geodesic;
 pub mod grid;
+pub mod history;
 pub mod observation;
 pub mod reward;
 pub mod route;
@@ -12,6 +13,7 @@ pub mod shield;
 
 pub use action::ActionTable;
 pub use geodesic::{DistanceField, FreeSpace, PathClearance};
+pub use history::History;
 pub use observation::{Observation, ObservationConfig};
 pub use reward::{Outcome, ProgressMetric, RewardConfig, StepJudge};
 pub use route::{Frame, PlannedPath, Route, RouteConfig, RouteSource};

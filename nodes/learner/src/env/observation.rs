@@ -48,7 +48,18 @@ pub struct ObservationConfig {
     /// global planner hands a local controller. Needs the world file (as geodesic progress).
     pub waypoint: bool,
     pub waypoint_lookahead: f64,
+    /// The network sees the last `history` observations and the `history` − 1 actions
+    /// between them ([`super::History`]; 1: the current observation only).
+    #[serde(default = "one")]
+    pub history: usize,
 }
+
+fn one() -> usize {
+    1
+}
+
+/// The most observations a policy may stack.
+pub const MAX_HISTORY: usize = 32;
 
 impl Default for ObservationConfig {
     fn default() -> Self {
@@ -64,13 +75,22 @@ impl Default for ObservationConfig {
             pose_scale: 3.0,
             waypoint: false,
             waypoint_lookahead: 0.5,
+            history: 1,
         }
     }
 }
 
 impl ObservationConfig {
-    /// Sector features + goal distance + goal heading (+ v, ω) (+ x, y, cos, sin, goal x, y).
+    /// The network input: [`Self::frame_dim`] per stacked observation, and two (v, ω) per
+    /// action between them.
     pub fn dim(&self) -> usize {
+        let k = self.history.max(1);
+        self.frame_dim() * k + 2 * (k - 1)
+    }
+
+    /// One observation: sector features + goal distance + goal heading (+ v, ω) (+ x, y,
+    /// cos, sin, goal x, y) (+ waypoint heading, distance).
+    pub fn frame_dim(&self) -> usize {
         let per_sector = if self.range_encoding == RangeEncoding::Dual {
             2
         } else {
@@ -107,6 +127,12 @@ impl ObservationConfig {
         positive("max_linear", self.max_linear)?;
         positive("max_angular", self.max_angular)?;
         positive("pose_scale", self.pose_scale)?;
+        if !(1..=MAX_HISTORY).contains(&self.history) {
+            return Err(format!(
+                "parameter `observation.history`: must be in 1..={MAX_HISTORY}, got {}",
+                self.history
+            ));
+        }
         positive("waypoint_lookahead", self.waypoint_lookahead)
     }
 }
@@ -192,7 +218,7 @@ impl Observation {
         } else {
             range_max
         };
-        let mut features = Vec::with_capacity(config.dim());
+        let mut features = Vec::with_capacity(config.frame_dim());
         let mut min_range = range_max;
         for s in 0..config.sectors {
             let (lo, hi) = (s * n / config.sectors, (s + 1) * n / config.sectors);

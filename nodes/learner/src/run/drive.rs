@@ -18,7 +18,7 @@ use pernav_node::{
 use crate::{
     Agent,
     config::TrainConfig,
-    env::{Observation, RouteSource},
+    env::{History, Observation, RouteSource},
     run::planner::{Planned, RoutePlanner, grid_from_odom},
     transport::{TransportError, route_topics::RouteTopics},
 };
@@ -91,6 +91,9 @@ pub async fn drive(
         let mut guard = crate::transport::guard::InputGuard::new(config.observation.sectors);
         let mut reached = 0u32;
         let mut stopped = true;
+        // The stacked observations toward the current goal, and the last command sent.
+        let mut history: Option<(Point, History)> = None;
+        let mut last_action: Option<[f32; 2]> = None;
         // Why the robot is held (said once each time it changes).
         let mut holding: Option<String> = None;
         let stop = |stopped: &mut bool| {
@@ -157,10 +160,21 @@ pub async fn drive(
                         tracing::info!("route planned: driving");
                     }
                     let map = planned.as_ref().map(|(_, p)| &p.route);
-                    let observation = match Observation::with_map(s, o, target, &config.observation, map) {
+                    let mut observation = match Observation::with_map(s, o, target, &config.observation, map) {
                         Ok(obs) => obs,
                         Err(e) => { tracing::warn!("unusable observation: {e}"); stop(&mut stopped); continue }
                     };
+                    // The stack runs on while the robot drives to one goal; a stop or a new
+                    // goal starts it afresh, as an episode's start does.
+                    if config.observation.history > 1 {
+                        match (&mut history, last_action) {
+                            (Some((g, h)), Some(a)) if *g == target && !stopped => h.push(a, &observation.features),
+                            _ => history = Some((target, History::start(config.observation.history, &observation.features))),
+                        }
+                        if let Some((_, h)) = &history {
+                            observation.features = h.features();
+                        }
+                    }
                     if observation.goal_distance < config.reward.goal_distance {
                         stop(&mut stopped);
                         reached += 1;
@@ -173,7 +187,12 @@ pub async fn drive(
                     }
                     let allowed = config.shield_masks(false, [s]);
                     let action = agent.greedy_batch_within(&observation.features, allowed.as_deref())[0];
-                    let _ = cmd.publish(config.actions.twist(action));
+                    let twist = config.actions.twist(action);
+                    last_action = Some([
+                        (twist.linear.x / config.observation.max_linear) as f32,
+                        (twist.angular.z / config.observation.max_angular) as f32,
+                    ]);
+                    let _ = cmd.publish(twist);
                     stopped = false;
                 }
             }

@@ -6,7 +6,7 @@ use std::collections::VecDeque;
 use pernav_msgs::geometry_msgs::Point;
 
 use crate::{
-    env::{ActionTable, Observation, ObservationConfig, Outcome, StepJudge},
+    env::{ActionTable, History, Observation, ObservationConfig, Outcome, StepJudge},
     optim::OptimError,
     replay::Transition,
     transport::{Sensed, Transport, TransportError},
@@ -109,6 +109,17 @@ pub struct Running {
     sent: Option<i64>,
     /// Whether the spec it started with keeps the driven path.
     record_path: bool,
+    /// The stacked observations and actions (`observation.history` > 1).
+    history: Option<History>,
+}
+
+/// An action as the history stacks it: its command over the observation's speed scales.
+pub fn scaled_action(spec: &EpisodeSpec, action: i64) -> [f32; 2] {
+    let twist = spec.actions.twist(action);
+    [
+        (twist.linear.x / spec.observation.max_linear) as f32,
+        (twist.angular.z / spec.observation.max_angular) as f32,
+    ]
 }
 
 impl Running {
@@ -130,7 +141,12 @@ impl Running {
         };
         let position = sensed.odom.pose.pose.position;
         let route = spec.planner.plan(transport, position, goal)?;
-        let observation = observe(&sensed, goal, spec.observation, route.as_ref())?;
+        let mut observation = observe(&sensed, goal, spec.observation, route.as_ref())?;
+        let history = (spec.observation.history > 1).then(|| {
+            let h = History::start(spec.observation.history, &observation.features);
+            observation.features = h.features();
+            h
+        });
         let mut result = EpisodeResult {
             goal: Some([goal.x, goal.y]),
             ..EpisodeResult::default()
@@ -151,6 +167,7 @@ impl Running {
             pending: VecDeque::new(),
             sent: None,
             record_path: spec.record_path,
+            history,
         })
     }
 
@@ -221,7 +238,11 @@ impl Running {
             let p = sensed.odom.pose.pose.position;
             spec.planner.refresh(transport, planned, p, self.goal)?;
         }
-        let next = observe(&sensed, self.goal, spec.observation, self.route.as_ref())?;
+        let mut next = observe(&sensed, self.goal, spec.observation, self.route.as_ref())?;
+        if let Some(h) = &mut self.history {
+            h.push(scaled_action(spec, action), &next.features);
+            next.features = h.features();
+        }
         let result = &mut self.result;
         result.steps += 1;
         let (reward, outcome) = spec.judge.judge(&self.observation, &next, result.steps);

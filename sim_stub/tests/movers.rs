@@ -227,3 +227,20 @@ fn bad_movers_are_named() {
         assert!(e.contains(field), "{mover}: {e}");
     }
 }
+
+#[test]
+fn any_world_takes_a_mover_count() {
+    let plain = World::load("paper").unwrap();
+    let moving = World::load("paper:movers=3").unwrap();
+    assert_eq!(moving.spec.name, "paper:movers=3");
+    assert_eq!(moving.spec.movers.len(), 3);
+    assert_eq!(moving.spec.obstacles, plain.spec.obstacles);
+    assert_eq!(
+        moving.spec.movers,
+        World::load("paper:movers=3").unwrap().spec.movers
+    );
+    for bad in ["paper:movers=x", "paper:movers=65", "paper:movers=-1"] {
+        let e = World::load(bad).unwrap_err().to_string();
+        assert!(e.contains("movers="), "{bad}: {e}");
+    }
+}

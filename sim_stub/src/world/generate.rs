@@ -173,17 +173,21 @@ pub fn world(recipe: Recipe, seed: u64) -> Result<super::World, WorldError> {
         match super::World::new(spec) {
             Ok(world) if recipe.movers == 0 => return Ok(world),
             Ok(world) => {
-                let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0x6d6f_7665_7273);
-                rng.set_stream(attempt);
-                let movers = (0..recipe.movers)
-                    .filter_map(|_| mover(&world, &mut rng))
-                    .collect();
+                let movers = draw_movers(&world, recipe.movers, (seed, attempt));
                 return world.with_movers(movers);
             }
             Err(e) => last = Some(e),
         }
     }
     Err(last.expect("64 attempts were made"))
+}
+
+/// `n` movers in `world`'s free space, from the stream `(seed, stream)` (a draw that finds
+/// no room gives one fewer).
+pub fn draw_movers(world: &super::World, n: u32, (seed, stream): (u64, u64)) -> Vec<MoverSpec> {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0x6d6f_7665_7273);
+    rng.set_stream(stream);
+    (0..n).filter_map(|_| mover(world, &mut rng)).collect()
 }
 
 /// A mover in `world`'s free space: a person-sized disc (or, one in five, a box the size of

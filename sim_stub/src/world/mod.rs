@@ -337,7 +337,32 @@ impl World {
 
     /// A world argument as users give it: the name of a shipped world (`paper`), else a
     /// path to a YAML file.
+    ///
+    /// `<world>:movers=<n>` (a shipped world or a file) adds n movers drawn as a generated
+    /// world's are, from a fixed stream: the same paths every time, phases per episode.
     pub fn load(name_or_path: &str) -> Result<Self, WorldError> {
+        if !name_or_path.starts_with(generate::PREFIX)
+            && let Some((base, n)) = name_or_path.rsplit_once(":movers=")
+        {
+            let n = n
+                .parse::<u32>()
+                .ok()
+                .filter(|n| *n <= generate::MAX_MOVERS)
+                .ok_or_else(|| WorldError::Invalid {
+                    world: name_or_path.into(),
+                    field: "world".into(),
+                    reason: format!(
+                        "`movers=` takes one whole number from 0 to {}",
+                        generate::MAX_MOVERS
+                    ),
+                })?;
+            let mut world = Self::new(WorldSpec::load(base)?)?;
+            let movers = generate::draw_movers(&world, n, (0, 0));
+            world.spec.name = name_or_path.into();
+            let mut all = world.spec.movers.clone();
+            all.extend(movers);
+            return world.with_movers(all);
+        }
         Self::new(WorldSpec::load(name_or_path)?)
     }
 

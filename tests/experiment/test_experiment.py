@@ -197,3 +197,66 @@ def test_the_baseline_runs_on_a_generated_family_without_a_route_source(tmp_path
     assert done.returncode == 0, done.stderr[-2000:]
     summary = json.loads(out.read_text())["summary"]
     assert summary["trials"] == 4 and summary["world"] == "gen:rooms"
+
+
+DYNAMIC = """
+name: dyn
+profile: tuned
+worlds: [gen:mix:movers=2]
+methods: [ddqn_per]
+seeds: 1
+eval_trials: 12
+eval_seed: 11
+held_out: [paper, paper:movers=8]
+conditions:
+  - name: noisy
+    imperfect: {lidar_dropout: 0.1, command_latency: 1}
+jobs: 1
+trajectories: 0
+train:
+  episodes: 6
+  threads: 1
+  envs: 2
+  learning_starts: 100
+  eval_every: 6
+  eval_trials: 2
+  reward: {max_steps: 60}
+  route: {source: map}
+"""
+
+
+def test_held_out_worlds_with_movers_and_conditions_count_mover_collisions(tmp_path):
+    """Movers and imperfect sensors in the held-out table: a row per world and condition, for
+    the runs and for A* + DWA, with the collisions that were a mover's counted apart."""
+    config = tmp_path / "dyn.yaml"
+    config.write_text(DYNAMIC)
+    out = tmp_path / "results"
+    done = run(config, out)
+    assert done.returncode == 0, done.stderr[-3000:]
+    report = json.loads((out / "results.json").read_text())
+    cases = [("paper", ""), ("paper", "noisy"), ("paper:movers=8", ""), ("paper:movers=8", "noisy")]
+    bases = [(b["summary"]["world"], b.get("condition", "")) for b in report["held_out_baselines"]]
+    assert bases == cases
+    (r,) = report["runs"]
+    assert [(h["summary"]["world"], h.get("condition", "")) for h in r["held_out"]] == cases
+    for b in report["held_out_baselines"] + r["held_out"]:
+        assert 0 <= b["mover_collisions"] <= b["summary"]["collisions"]
+        if b["summary"]["world"] == "paper":
+            assert b["mover_collisions"] == 0, "no movers, no mover collisions"
+    by = {(b["summary"]["world"], b.get("condition", "")): b for b in report["held_out_baselines"]}
+    # Eight movers in the paper room: A* + DWA, which sees them only on the scan, is hit.
+    assert by[("paper:movers=8", "")]["mover_collisions"] > 0
+    # The condition is what the robot had: the same pairs, other outcomes.
+    assert by[("paper", "noisy")]["time"]["times"] != by[("paper", "")]["time"]["times"]
+    table = (out / "table2.md").read_text()
+    assert "| `paper:movers=8` (noisy) | A* + DWA (classical) |" in table
+    assert "collisions (with movers)" in table
+    rows = {(h["world"], h["condition"]) for h in report["held_out"]}
+    assert rows == set(cases)
+
+
+def test_a_bad_condition_is_named(tmp_path):
+    config = tmp_path / "bad.yaml"
+    config.write_text(DYNAMIC.replace("lidar_dropout: 0.1", "lidar_dropout: 3"))
+    done = run(config, tmp_path / "out")
+    assert done.returncode != 0 and "conditions[0].imperfect.lidar_dropout" in done.stderr, done.stderr[-2000:]

@@ -115,6 +115,11 @@ pub struct ExperimentConfig {
     /// `eval_trials` pairs of `eval_seed`, instead of on its training world.
     #[serde(default)]
     pub held_out: Vec<String>,
+    /// Each held-out world is evaluated as trained, then again under each of these
+    /// (imperfect sensors and actuation), by the runs and by A* + DWA: a row per world and
+    /// condition.
+    #[serde(default)]
+    pub conditions: Vec<Condition>,
     /// The directory name of the copied best DDQN+PER policy (default `ddqn_per_<world>`).
     #[serde(default)]
     pub policy: Option<String>,
@@ -125,6 +130,33 @@ pub struct ExperimentConfig {
 
 fn yes() -> bool {
     true
+}
+
+/// A named set of imperfections the held-out worlds are evaluated under.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Condition {
+    /// Its row label (letters, digits, _ - .).
+    pub name: String,
+    pub imperfect: sim_stub::imperfect::Imperfections,
+}
+
+/// One held-out evaluation: a world, under a condition (`None`: as trained).
+#[derive(Clone, Copy, Debug)]
+pub struct HeldOutCase<'a> {
+    pub world: &'a str,
+    pub condition: Option<&'a Condition>,
+}
+
+impl HeldOutCase<'_> {
+    pub fn condition_name(&self) -> &str {
+        self.condition.map_or("", |c| c.name.as_str())
+    }
+
+    /// The condition's imperfections (`None`: the training settings' own).
+    pub fn imperfect(&self) -> Option<sim_stub::imperfect::Imperfections> {
+        self.condition.map(|c| c.imperfect.clone())
+    }
 }
 
 /// One ablation row: DDQN+PER with `train` laid over the experiment's `train`.
@@ -180,6 +212,21 @@ impl ExperimentConfig {
         Ok(config)
     }
 
+    /// Every held-out world, first as it is, then under each condition.
+    pub fn held_out_cases(&self) -> Vec<HeldOutCase<'_>> {
+        self.held_out
+            .iter()
+            .flat_map(|w| {
+                std::iter::once(None)
+                    .chain(self.conditions.iter().map(Some))
+                    .map(move |condition| HeldOutCase {
+                        world: w.as_str(),
+                        condition,
+                    })
+            })
+            .collect()
+    }
+
     /// The `--quick` variant (results under `<name>-quick`).
     pub fn quick(mut self) -> Self {
         if let Some(q) = self.quick.take() {
@@ -215,22 +262,43 @@ impl ExperimentConfig {
             "must be a non-empty file name (letters, digits, _ - .)",
         )?;
         check(!self.worlds.is_empty(), "worlds", "must name a world")?;
-        let world_name =
-            |w: &str| safe(w) || w.ends_with(".yaml") || w.strip_prefix("gen:").is_some_and(&safe);
+        // A mover count (`:movers=<n>`) may follow any world name.
+        let world_name = |w: &str| {
+            let w = match w.rsplit_once(":movers=") {
+                Some((base, n)) if !n.is_empty() && n.bytes().all(|b| b.is_ascii_digit()) => base,
+                _ => w,
+            };
+            safe(w) || w.ends_with(".yaml") || w.strip_prefix("gen:").is_some_and(&safe)
+        };
         for w in &self.worlds {
             check(
                 world_name(w),
                 "worlds",
-                "entries are shipped world names, gen:<family>[:<seed>] or .yaml paths",
+                "entries are shipped world names, gen:<family>[:<seed>] or .yaml paths, each with an optional :movers=<n>",
             )?;
         }
         for w in &self.held_out {
             check(
                 world_name(w),
                 "held_out",
-                "entries are shipped world names, gen:<family>[:<seed>] or .yaml paths",
+                "entries are shipped world names, gen:<family>[:<seed>] or .yaml paths, each with an optional :movers=<n>",
             )?;
         }
+        for (i, c) in self.conditions.iter().enumerate() {
+            check(
+                safe(&c.name),
+                &format!("conditions[{i}].name"),
+                "must be letters, digits, _ - .",
+            )?;
+            c.imperfect
+                .validate()
+                .map_err(|(f, why)| format!("`conditions[{i}].imperfect.{f}`: {why}"))?;
+        }
+        check(
+            self.conditions.is_empty() || !self.held_out.is_empty(),
+            "conditions",
+            "apply to the held-out worlds: give `held_out` too",
+        )?;
         if let Some(p) = &self.policy {
             check(
                 safe(p),

@@ -98,6 +98,12 @@ pub fn world_key(world: &str) -> String {
 pub struct HeldOut {
     pub summary: EvalSummary,
     pub time: barn::TimeScore,
+    /// Of the summary's collisions, those with a mover.
+    #[serde(default)]
+    pub mover_collisions: u32,
+    /// The condition it was evaluated under (empty: the perfect robot).
+    #[serde(default, skip_serializing_if = "String::is_empty")]
+    pub condition: String,
     /// The first `trajectories` trials with their driven paths (fixed worlds only: a
     /// generated family's trials are each on another world).
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
@@ -257,10 +263,14 @@ pub fn run_one(
     let (agent, mut eval_config) =
         checkpoint::load_agent(&dir.join(policy), tch::Device::Cpu).map_err(|e| err(&e))?;
     let mut held_out = vec![];
-    for world in &config.held_out {
-        eval_config.world = world.clone();
+    for case in config.held_out_cases() {
+        let world = case.world;
+        eval_config.world = world.to_string();
+        eval_config.imperfect = case.imperfect().unwrap_or_else(|| train.imperfect.clone());
         let mut envs = eval_config.inproc_envs().map_err(|e| err(&e))?;
-        let fixed = !sim_stub::world::WorldSource::is_per_episode(world);
+        // Paths for the figures: fixed worlds, as trained.
+        let fixed =
+            !sim_stub::world::WorldSource::is_per_episode(world) && case.condition.is_none();
         let record = if fixed { config.trajectories } else { 0 };
         let (summary, trials) = eval::evaluate(
             &agent,
@@ -275,6 +285,12 @@ pub fn run_one(
         let routes = shortest_routes(&eval_config, config.eval_trials, config.eval_seed)
             .map_err(|e| err(&e))?;
         let time = barn::time_score(&trials, &routes, eval_config.actions.top_speed());
+        let mover_collisions = crate::failures::mover_collisions(
+            world,
+            &trials,
+            eval_config.reward.collision_distance,
+        )
+        .map_err(|e| err(&e))?;
         tracing::info!(run = %id, world, success = summary.success_rate, time = summary.mean_time, "held out");
         let paths = trials
             .iter()
@@ -284,10 +300,13 @@ pub fn run_one(
         held_out.push(HeldOut {
             summary,
             time,
+            mover_collisions,
+            condition: case.condition_name().to_string(),
             paths,
         });
     }
     eval_config.world = train.world.clone();
+    eval_config.imperfect = train.imperfect.clone();
     let (summary, trials) = eval::evaluate(
         &agent,
         &eval_config,

@@ -50,6 +50,9 @@ pub struct MethodSummary {
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct HeldOutRow {
     pub world: String,
+    /// The condition of [`super::config::Condition`] (empty: as trained).
+    #[serde(default)]
+    pub condition: String,
     pub method: Method,
     /// The ablation (empty: the main grid).
     #[serde(default)]
@@ -63,6 +66,9 @@ pub struct HeldOutRow {
     pub path_length: f64,
     /// Per run, mean over seeds.
     pub collisions: f64,
+    /// Of them, with movers (per run, mean over seeds).
+    #[serde(default)]
+    pub mover_collisions: f64,
     pub timeouts: f64,
     /// Mean over seeds of each run's mean T / OT over its successes.
     pub time_over_optimal: f64,
@@ -329,11 +335,15 @@ pub fn summarize(
                     r.id.world == *world && r.id.method == method && r.id.variant == variant
                 })
                 .collect();
-            for (h, held) in config.held_out.iter().enumerate() {
+            for (h, case) in config.held_out_cases().into_iter().enumerate() {
+                let (held, condition) = (case.world, case.condition_name());
                 let on: Vec<(u64, &super::HeldOut)> = g
                     .iter()
                     .filter_map(|r| {
-                        let o = r.held_out.iter().find(|o| o.summary.world == *held)?;
+                        let o = r
+                            .held_out
+                            .iter()
+                            .find(|o| o.summary.world == held && o.condition == condition)?;
                         Some((r.id.seed, o))
                     })
                     .collect();
@@ -346,7 +356,11 @@ pub fn summarize(
                 let barn: Vec<f64> = on.iter().map(|(_, o)| o.time.barn_score).collect();
                 let paired_time = held_out_baselines
                     .iter()
-                    .find(|b| b.summary.world == *held && !b.time.times.is_empty())
+                    .find(|b| {
+                        b.summary.world == held
+                            && b.condition == condition
+                            && !b.time.times.is_empty()
+                    })
                     .map(|b| {
                         let rows: Vec<Vec<Option<f64>>> =
                             on.iter().map(|(_, o)| o.time.times.clone()).collect();
@@ -354,7 +368,8 @@ pub fn summarize(
                     })
                     .filter(|e| e.value.is_finite());
                 held_out.push(HeldOutRow {
-                    world: held.clone(),
+                    world: held.to_string(),
+                    condition: condition.to_string(),
                     method,
                     variant: variant.clone(),
                     seeds: on.iter().map(|(s, _)| *s).collect(),
@@ -363,6 +378,7 @@ pub fn summarize(
                     time_to_goal: per(&|o| o.summary.mean_time),
                     path_length: per(&|o| o.summary.mean_path_length),
                     collisions: per(&|o| f64::from(o.summary.collisions)),
+                    mover_collisions: per(&|o| f64::from(o.mover_collisions)),
                     timeouts: per(&|o| f64::from(o.summary.timeouts)),
                     time_over_optimal: per(&|o| o.time.time_over_optimal),
                     barn_score: stats::bootstrap(&barn, stats::mean, 4000 + h as u64),
@@ -416,7 +432,7 @@ impl Report {
              mean over {} seeds with a 95 % bootstrap interval. Time vs A* + DWA is paired: \
              the learned runs' mean time over A* + DWA's on the trials both reached, with a \
              95 % bootstrap interval over seeds and trials (below 1: faster on the same trials).\n\n\
-             | world | method | success % (95 % CI) | time to goal (s) | time vs A* + DWA (95 % CI) | path (m) | collisions | timeouts | T / OT | BARN score (95 % CI) |\n\
+             | world | method | success % (95 % CI) | time to goal (s) | time vs A* + DWA (95 % CI) | path (m) | collisions (with movers) | timeouts | T / OT | BARN score (95 % CI) |\n\
              |---|---|---|---|---|---|---|---|---|---|\n",
             c.worlds.first().map_or("", String::as_str),
             c.eval_trials,
@@ -424,24 +440,35 @@ impl Report {
             num(self.top_speed, 2),
             c.seeds,
         );
-        for held in &c.held_out {
+        for case in c.held_out_cases() {
+            let (world, condition) = (case.world, case.condition_name());
+            let held = if condition.is_empty() {
+                format!("`{world}`")
+            } else {
+                format!("`{world}` ({condition})")
+            };
             let base = self
                 .held_out_baselines
                 .iter()
-                .find(|b| b.summary.world == *held);
+                .find(|b| b.summary.world == world && b.condition == condition);
             if let Some(b) = base {
                 out += &format!(
-                    "| `{held}` | A* + DWA (classical) | {:.1} (one run) | {} | 1.00 | {} | {} | {} | {} | {} |\n",
+                    "| {held} | A* + DWA (classical) | {:.1} (one run) | {} | 1.00 | {} | {} ({}) | {} | {} | {} |\n",
                     b.summary.success_rate,
                     num(b.summary.mean_time, 2),
                     num(b.summary.mean_path_length, 2),
                     b.summary.collisions,
+                    b.mover_collisions,
                     b.summary.timeouts,
                     num(b.time.time_over_optimal, 2),
                     num(b.time.barn_score, 3),
                 );
             }
-            for r in self.held_out.iter().filter(|r| r.world == *held) {
+            for r in self
+                .held_out
+                .iter()
+                .filter(|r| r.world == world && r.condition == condition)
+            {
                 // Paired where both have trial times; else the ratio of the two means.
                 let vs = r.paired_time.map_or_else(
                     || {
@@ -458,13 +485,14 @@ impl Report {
                     format!("{} `{}`", r.method.label(), r.variant)
                 };
                 out += &format!(
-                    "| `{held}` | {} | {} | {} | {} | {} | {} | {} | {} | {} |\n",
+                    "| {held} | {} | {} | {} | {} | {} | {} ({}) | {} | {} | {} |\n",
                     label,
                     r.success_mean.show(1),
                     num(r.time_to_goal, 2),
                     vs,
                     num(r.path_length, 2),
                     num(r.collisions, 1),
+                    num(r.mover_collisions, 1),
                     num(r.timeouts, 1),
                     num(r.time_over_optimal, 2),
                     r.barn_score.show(3),

@@ -40,6 +40,7 @@ pub fn git_revision() -> String {
 fn classical(
     config: &ExperimentConfig,
     world: &str,
+    imperfect: Option<sim_stub::imperfect::Imperfections>,
 ) -> Result<
     (
         crate::config::TrainConfig,
@@ -54,7 +55,10 @@ fn classical(
         seed: config.first_seed,
         variant: String::new(),
     };
-    let train = train_config(config, &id)?;
+    let mut train = train_config(config, &id)?;
+    if let Some(imperfect) = imperfect {
+        train.imperfect = imperfect;
+    }
     let mut env = train.inproc().map_err(|e| e.to_string())?;
     let (summary, trials) = crate::baseline::evaluate(
         |env: &crate::transport::InProc| env.simulator().world(),
@@ -75,7 +79,7 @@ fn classical(
 pub fn baselines(config: &ExperimentConfig) -> Result<Vec<EvalSummary>, String> {
     let mut out = vec![];
     for world in &config.worlds {
-        let (_, summary, _) = classical(config, world)?;
+        let (_, summary, _) = classical(config, world, None)?;
         tracing::info!(world, success = summary.success_rate, "classical baseline");
         out.push(summary);
     }
@@ -88,10 +92,13 @@ pub fn baselines(config: &ExperimentConfig) -> Result<Vec<EvalSummary>, String> 
 /// A world or its settings cannot be used.
 pub fn held_out_baselines(config: &ExperimentConfig) -> Result<Vec<super::HeldOut>, String> {
     let mut out = vec![];
-    for world in &config.held_out {
-        let (train, summary, trials) = classical(config, world)?;
+    for case in config.held_out_cases() {
+        let world = case.world;
+        let (train, summary, trials) = classical(config, world, case.imperfect())?;
         let routes = super::shortest_routes(&train, config.eval_trials, config.eval_seed)?;
         let time = crate::run::barn::time_score(&trials, &routes, train.actions.top_speed());
+        let mover_collisions =
+            crate::failures::mover_collisions(world, &trials, train.reward.collision_distance)?;
         tracing::info!(
             world,
             success = summary.success_rate,
@@ -100,6 +107,8 @@ pub fn held_out_baselines(config: &ExperimentConfig) -> Result<Vec<super::HeldOu
         out.push(super::HeldOut {
             summary,
             time,
+            mover_collisions,
+            condition: case.condition_name().to_string(),
             paths: vec![],
         });
     }

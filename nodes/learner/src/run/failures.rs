@@ -59,6 +59,42 @@ pub struct FailureReport {
     pub failures: Vec<Failure>,
 }
 
+/// Of `trials` on `world` (a name, `gen:` families included: each trial's own world is
+/// drawn again from its seed), the collisions with a mover: nothing static within the
+/// collision distance where the robot ended.
+///
+/// # Errors
+/// The world cannot be loaded.
+pub fn mover_collisions(
+    world: &str,
+    trials: &[Trial],
+    collision_distance: f64,
+) -> Result<u32, String> {
+    use sim_stub::world::{WorldSource, generate};
+    let source = WorldSource::load(world).map_err(|e| format!("world {world:?}: {e}"))?;
+    let mut count = 0;
+    for t in trials
+        .iter()
+        .filter(|t| t.result.outcome == Some(Outcome::Collision))
+    {
+        let own;
+        let w = match &source {
+            WorldSource::Fixed(w) => w.as_ref(),
+            WorldSource::PerEpisode(recipe) => {
+                own = generate::world(*recipe, generate::world_seed(t.seed))
+                    .map_err(|e| format!("world {world:?}, trial {}: {e}", t.index))?;
+                &own
+            }
+        };
+        if w.spec.movers.is_empty() {
+            continue;
+        }
+        let p = t.result.final_position;
+        count += u32::from(w.distance_to_obstacles(p) > collision_distance + SCAN_SLACK);
+    }
+    Ok(count)
+}
+
 impl FailureReport {
     /// `eval --report DIR`: the report of `trials` on the config's world and the first
     /// dozen trials drawn on its map, both in `dir`.

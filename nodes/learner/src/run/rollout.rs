@@ -50,6 +50,9 @@ pub struct EpisodeResult {
     pub final_speed: [f64; 2],
     #[serde(default)]
     pub final_min_range: f64,
+    /// Where the robot ended (odom frame).
+    #[serde(default)]
+    pub final_position: [f64; 2],
 }
 
 fn observe(
@@ -267,6 +270,7 @@ impl Running {
             let result = &mut self.result;
             result.final_speed = [twist.linear.x, twist.angular.z];
             result.final_min_range = self.observation.min_range;
+            result.final_position = [p.x, p.y];
             result.outcome = Some(outcome);
             // Sim time from the stamps: in realtime a step is not exactly one period.
             result.time = (sensed.odom.header.stamp.to_nanos() - self.started) as f64 * 1e-9;

@@ -1,0 +1,55 @@
+# Where learning has to earn its place (issue 21): moving obstacles and an imperfect robot.
+# DDQN+PER that sees time (the last 4 observations and the actions between them), trained
+# on the procedural mix with 4 movers a world (a new world and new movers every episode),
+# against A* + DWA (static map, dynamic window on the live scan, so it sees movers) on the
+# same trials: `paper` and generated `barn` worlds with 0, 4 and 8 movers, each as trained
+# and again with an imperfect robot (the TurtleBot3 LDS-01 lidar, dropped beams, odometry
+# drift, one control period of command latency, actuation noise).
+#
+#   learner experiment --config params/experiments/dynamic.yaml           # not yet run
+#   learner experiment --config params/experiments/dynamic.yaml --quick   # ≈ 1 min
+#
+# Rows: success with CIs, collisions (those with movers apart), time against A* + DWA
+# paired trial by trial, T / OT and the BARN score. The ablations set the history back to
+# one observation, and drop the route waypoint (lidar and goal only; the reward still uses
+# the map in training: a training-time signal).
+name: dynamic
+profile: tuned
+worlds: [gen:mix:movers=4]
+methods: [ddqn_per]
+seeds: 5
+first_seed: 0
+eval_trials: 200
+# Held apart: not used for tuning (the probes use 777001).
+eval_seed: 20261218
+held_out: [paper, paper:movers=4, paper:movers=8, gen:barn, gen:barn:movers=4, gen:barn:movers=8]
+conditions:
+  - name: imperfect
+    imperfect: {lidar_profile: lds01, lidar_dropout: 0.05, odom_drift: 0.02, command_latency: 1, actuation_noise: 0.05}
+policy: ddqn_per_dynamic
+jobs: 2
+trajectories: 8
+train:
+  steps: 400000
+  episodes: 0
+  envs: 16
+  threads: 1
+  eval_every: 100
+  eval_trials: 50
+  route: {source: map}
+  observation: {history: 4}
+  reward: {step: -1.0, proximity_distance: 0.25, path_inflation: 0.25}
+ablations:
+  - name: no_history
+    description: "the current observation only (history 1)"
+    train: {observation: {history: 1}}
+  - name: mapless
+    description: "no route waypoint: lidar, goal and velocity only (history 4)"
+    train: {observation: {waypoint: false}}
+quick:
+  seeds: 1
+  eval_trials: 20
+  ablations: []
+  held_out: [paper:movers=4, gen:barn:movers=8]
+  train:
+    steps: 20000

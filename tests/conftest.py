@@ -74,6 +74,18 @@ def drive_checkpoint(tmp_path_factory):
     return out / "best"
 
 
+@pytest.fixture(scope="module")
+def drive_history_checkpoint(tmp_path_factory):
+    """As `drive_checkpoint`, with a policy that stacks its last 3 observations."""
+    out = tmp_path_factory.mktemp("drive-history") / "run"
+    done = subprocess.run([binary("learner"), "train", "--params", ROOT / "params/learner_corridor.yaml", "--seed", "2",
+                           "--world", "empty", "--episodes", "100", "--output", out,
+                           "--ros-args", "-p", "reward.max_steps:=200", "-p", "observation.history:=3"],
+                          capture_output=True, text=True, timeout=600)
+    assert done.returncode == 0, done.stderr[-3000:]
+    return out / "best"
+
+
 @pytest.fixture(scope="session")
 def cdr_tool():
     """Runs `pernav_cdr MODE TYPE` on `text` and returns its stdout."""

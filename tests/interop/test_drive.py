@@ -4,12 +4,17 @@ import math
 import signal
 import time
 
+import pytest
+
 from conftest import binary
 from peer import LATCHED, Node, Peer, random_domain, wait_for
 from ros_types import Header, MapMetaData, OccupancyGrid, Odometry, Path, Point, Pose, PoseStamped, Quaternion, Twist
 
 
-def test_drive_brings_the_robot_to_the_goal_and_stops(drive_checkpoint, tmp_path):
+@pytest.mark.parametrize("policy", ["drive_checkpoint", "drive_history_checkpoint"])
+def test_drive_brings_the_robot_to_the_goal_and_stops(policy, request, tmp_path):
+    """Also with a policy that stacks observations: drive keeps the stack across ticks."""
+    drive_checkpoint = request.getfixturevalue(policy)
     domain = random_domain()
     sim = Node([binary("sim_stub"), "--world", "empty", "--mode", "realtime", "--domain-id", domain], domain,
                tmp_path / "sim.log")

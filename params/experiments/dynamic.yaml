@@ -6,7 +6,7 @@
 # and again with an imperfect robot (the TurtleBot3 LDS-01 lidar, dropped beams, odometry
 # drift, one control period of command latency, actuation noise).
 #
-#   learner experiment --config params/experiments/dynamic.yaml           # not yet run
+#   learner experiment --config params/experiments/dynamic.yaml           # ≈ 35 min on 2 cores (15 runs)
 #   learner experiment --config params/experiments/dynamic.yaml --quick   # ≈ 1 min
 #
 # Rows: success with CIs, collisions (those with movers apart), time against A* + DWA
@@ -30,7 +30,7 @@ policy: ddqn_per_dynamic
 jobs: 2
 trajectories: 8
 train:
-  steps: 400000
+  steps: 200000
   episodes: 0
   envs: 16
   threads: 1

@@ -65,18 +65,6 @@ impl Mover {
         self.position
     }
 
-    /// Its heading of travel, rad (for viewers).
-    pub fn heading(&self) -> f64 {
-        let i = self.segment(self.s);
-        let (a, b) = (self.spec.path[i], self.spec.path[i + 1]);
-        let yaw = (b[1] - a[1]).atan2(b[0] - a[0]);
-        if self.direction > 0.0 {
-            yaw
-        } else {
-            yaw + std::f64::consts::PI
-        }
-    }
-
     fn segment(&self, s: f64) -> usize {
         let last = self.cumulative.len() - 2;
         (0..=last)

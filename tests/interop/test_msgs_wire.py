@@ -94,6 +94,10 @@ class Generator:
 
     def __init__(self, ts, rng: random.Random):
         self.ts, self.rng = ts, rng
+        # How many sequences of messages enclose the field being drawn: inside one, sequences
+        # stay short (a MarkerArray of 120 Markers, each with 120 points, colors and UV
+        # coordinates and 1000-byte textures, costs Python minutes and tests nothing more).
+        self.nesting = 0
 
     def base(self, kind: str):
         r = self.rng
@@ -128,7 +132,12 @@ class Generator:
                 # TFMessage's transforms: nested messages cost Python far more than bytes).
                 long = self.rng.randint(300, 1000) if inner[0] == Nodetype.BASE else self.rng.randint(60, 120)
                 size = self.rng.choice([0, 1, self.rng.randint(2, 30), long])
+                if self.nesting:
+                    size = min(size, 30 if inner[0] == Nodetype.BASE else 3)
+            nested = nodetype == Nodetype.SEQUENCE and inner[0] != Nodetype.BASE
+            self.nesting += nested
             pairs = [self.field(inner) for _ in range(size)]
+            self.nesting -= nested
             plain = [p for p, _ in pairs]
             if inner[0] == Nodetype.BASE and inner[1][0] != "string":
                 dtype = {"float32": np.float32, "float64": np.float64, "bool": np.bool_}.get(

@@ -36,14 +36,8 @@ impl Lidar {
     pub fn with(mut spec: LidarSpec, imperfect: &Imperfections) -> Self {
         let lds01 = imperfect.lidar_profile == LidarProfile::Lds01;
         if lds01 {
-            spec = LidarSpec {
-                beams: 360,
-                angle_min: 0.0,
-                span: std::f64::consts::TAU,
-                range_min: 0.12,
-                range_max: 3.5,
-                noise_stddev: 0.0,
-            };
+            // The default lidar is the LDS-01's geometry, noise off (its own noise is below).
+            spec = LidarSpec::default();
         }
         let inc = spec.angle_increment();
         let beam_in_robot = (0..spec.beams)

@@ -86,6 +86,30 @@ def drive_history_checkpoint(tmp_path_factory):
     return out / "best"
 
 
+def _drive_policy(tmp_path_factory, name, *params):
+    out = tmp_path_factory.mktemp(name) / "run"
+    extra = [arg for p in params for arg in ("-p", p)]
+    done = subprocess.run([binary("learner"), "train", "--params", ROOT / "params/learner_corridor.yaml", "--seed", "2",
+                           "--world", "empty", "--episodes", "100", "--output", out,
+                           "--ros-args", "-p", "reward.max_steps:=200", *extra],
+                          capture_output=True, text=True, timeout=600)
+    assert done.returncode == 0, done.stderr[-3000:]
+    return out / "best"
+
+
+@pytest.fixture(scope="module")
+def drive_recurrent_checkpoint(tmp_path_factory):
+    """As `drive_checkpoint`, with a recurrent Q-network (GRU, trained on sequences)."""
+    return _drive_policy(tmp_path_factory, "drive-recurrent", "agent.recurrent:=true", "agent.recurrent_hidden:=64",
+                         "agent.burn_in:=4")
+
+
+@pytest.fixture(scope="module")
+def drive_mapless_checkpoint(tmp_path_factory):
+    """As `drive_checkpoint`, lidar only: no route waypoint in the observation."""
+    return _drive_policy(tmp_path_factory, "drive-mapless", "observation.waypoint:=false")
+
+
 @pytest.fixture(scope="session")
 def cdr_tool():
     """Runs `pernav_cdr MODE TYPE` on `text` and returns its stdout."""

@@ -93,3 +93,43 @@ def test_adam_state_is_torch_adam_state(tmp_path):
         v = 0.999 * state[f"exp_avg_sq.{name}"]
         expected = weights[name] - 1e-3 * (m / (1 - 0.9 ** t)) / ((v / (1 - 0.999 ** t)).sqrt() + 1e-8)
         assert torch.allclose(p.detach(), expected, atol=1e-6), name
+
+
+def test_torch_runs_a_recurrent_checkpoint_as_a_gru_and_agrees_step_by_step(tmp_path):
+    """A recurrent policy's safetensors load into torch.nn.Linear + torch.nn.GRU + Linear
+    by name, and torch carries the state through an episode to the same Q-values."""
+    run = tmp_path / "run"
+    train = subprocess.run(
+        [binary("learner"), "train", "--params", ROOT / "params/learner_corridor.yaml", "--episodes", "3", "--seed", "4",
+         "--output", run, "--ros-args", "-p", "learning_starts:=40", "-p", "eval_every:=0",
+         "-p", "agent.recurrent:=true", "-p", "agent.recurrent_hidden:=32", "-p", "agent.burn_in:=2",
+         "-p", "agent.unroll:=4"],
+        capture_output=True, text=True, timeout=300)
+    assert train.returncode == 0, train.stderr
+    tensors = read_safetensors(run / "checkpoint" / "online.safetensors")
+    dim, actions, hidden = 15 + 2 + 2 + 2, 4 * 5, 32
+    assert {k: list(v.shape) for k, v in tensors.items()} == {
+        "fc.weight": [hidden, dim], "fc.bias": [hidden],
+        "gru.weight_ih_l0": [3 * hidden, hidden], "gru.weight_hh_l0": [3 * hidden, hidden],
+        "gru.bias_ih_l0": [3 * hidden], "gru.bias_hh_l0": [3 * hidden],
+        "head.weight": [actions, hidden], "head.bias": [actions]}
+
+    fc, gru, head = torch.nn.Linear(dim, hidden), torch.nn.GRU(hidden, hidden, batch_first=True), torch.nn.Linear(hidden, actions)
+    fc.load_state_dict({p: tensors[f"fc.{p}"] for p in ("weight", "bias")})
+    gru.load_state_dict({k.removeprefix("gru."): v for k, v in tensors.items() if k.startswith("gru.")})
+    head.load_state_dict({p: tensors[f"head.{p}"] for p in ("weight", "bias")})
+    episode = [[0.1 * ((i + t) % 7) for i in range(15)] + [0.42 - 0.05 * t, -0.3, 0.5, -0.1, 0.25, 1.0]
+               for t in range(4)]
+    q = subprocess.run([binary("learner"), "q", "--checkpoint", run / "checkpoint", "--observation",
+                        ",".join(str(v) for o in episode for v in o)], capture_output=True, text=True, timeout=60)
+    assert q.returncode == 0, q.stderr
+    ours = torch.tensor(json.loads(q.stdout))
+    assert ours.shape == (4, actions)
+    with torch.no_grad():
+        out, _ = gru(torch.relu(fc(torch.tensor([episode], dtype=torch.float32))))
+        theirs = head(out[0])
+    assert torch.allclose(ours, theirs, atol=1e-5), (ours, theirs)
+    # The state matters: the last observation alone, from a fresh state, gives other values.
+    alone = subprocess.run([binary("learner"), "q", "--checkpoint", run / "checkpoint", "--observation",
+                            ",".join(map(str, episode[-1]))], capture_output=True, text=True, timeout=60)
+    assert not torch.allclose(torch.tensor(json.loads(alone.stdout)), ours[-1], atol=1e-5)

@@ -11,9 +11,10 @@ from peer import LATCHED, Node, Peer, random_domain, wait_for
 from ros_types import Header, MapMetaData, OccupancyGrid, Odometry, Path, Point, Pose, PoseStamped, Quaternion, Twist
 
 
-@pytest.mark.parametrize("policy", ["drive_checkpoint", "drive_history_checkpoint"])
+@pytest.mark.parametrize("policy", ["drive_checkpoint", "drive_history_checkpoint", "drive_recurrent_checkpoint"])
 def test_drive_brings_the_robot_to_the_goal_and_stops(policy, request, tmp_path):
-    """Also with a policy that stacks observations: drive keeps the stack across ticks."""
+    """Also with a policy that stacks observations, and a recurrent one: drive keeps the
+    stack, or the network's state, across ticks."""
     drive_checkpoint = request.getfixturevalue(policy)
     domain = random_domain()
     sim = Node([binary("sim_stub"), "--world", "empty", "--mode", "realtime", "--domain-id", domain], domain,
@@ -39,6 +40,36 @@ def test_drive_brings_the_robot_to_the_goal_and_stops(policy, request, tmp_path)
         sent = cmds.take(N=10000)
         assert sent and sent[-1].linear.x == 0.0 and sent[-1].angular.z == 0.0, "the last command is a stop"
         assert any(c.linear.x > 0 for c in sent), "it drove"
+    finally:
+        drive.stop()
+        sim.stop()
+
+
+def test_a_lidar_only_policy_drives_with_no_map_or_plan(drive_mapless_checkpoint, tmp_path):
+    """The paper's claim at deployment: the route comes from `/plan`, which nobody
+    publishes, and a policy without the waypoint feature needs none of it (a waypoint
+    policy holds the robot here: test_drive_holds_the_robot_on_bad_plans_and_says_why)."""
+    domain = random_domain()
+    sim = Node([binary("sim_stub"), "--world", "empty", "--mode", "realtime", "--domain-id", domain], domain,
+               tmp_path / "sim.log")
+    peer = Peer(domain)
+    goals = peer.reader("rt/goal_pose", PoseStamped, LATCHED)
+    odoms = peer.reader("rt/odom", Odometry)
+    drive = Node([binary("learner"), "drive", "--checkpoint", drive_mapless_checkpoint, "--max-goals", "1",
+                  "--ros-args", "-p", "route.source:=plan"], domain, tmp_path / "drive.log")
+    try:
+        goal = wait_for(goals, 10.0)
+        assert goal is not None, sim.output()
+        drive.proc.wait(timeout=120)
+        assert drive.proc.returncode == 0, drive.output()[-3000:]
+        assert "goal reached" in drive.output()
+        assert "holding the robot" not in drive.output(), drive.output()[-3000:]
+        time.sleep(0.3)
+        last = None
+        for o in odoms.take(N=1000):
+            last = o
+        gap = math.hypot(last.pose.pose.position.x - goal.pose.position.x, last.pose.pose.position.y - goal.pose.position.y)
+        assert gap < 0.3, f"robot ended {gap:.2f} m from the goal"
     finally:
         drive.stop()
         sim.stop()

@@ -114,12 +114,14 @@ pub struct TrainConfig {
 }
 
 /// What a trained policy sees and does: fixed by its checkpoint.
-pub const POLICY_FIELDS: [&str; 5] = [
+pub const POLICY_FIELDS: [&str; 7] = [
     "observation",
     "actions",
     "control_period",
     "agent.dueling",
     "agent.algorithm",
+    "agent.recurrent",
+    "agent.recurrent_hidden",
 ];
 
 fn lookup<'a>(value: &'a serde_yaml_ng::Value, path: &[&str]) -> Option<&'a serde_yaml_ng::Value> {
@@ -562,6 +564,33 @@ impl TrainConfig {
             "agent.grad_clip_norm",
             "must be zero or positive",
         )?;
+        if self.agent.recurrent {
+            check(
+                (1..=4096).contains(&self.agent.recurrent_hidden),
+                "agent.recurrent_hidden",
+                "must be in 1..=4096",
+            )?;
+            check(
+                (1..=1000).contains(&self.agent.unroll),
+                "agent.unroll",
+                "must be in 1..=1000 steps",
+            )?;
+            check(
+                self.agent.burn_in <= 1000,
+                "agent.burn_in",
+                "must be at most 1000 steps",
+            )?;
+            check(
+                (0.0..=1.0).contains(&self.agent.priority_eta),
+                "agent.priority_eta",
+                "must be in [0, 1]",
+            )?;
+            check(
+                !self.checkpoint_replay,
+                "checkpoint_replay",
+                "a recurrent agent's sequence replay is not saved in checkpoints (set it false)",
+            )?;
+        }
         if self.agent.target_update == TargetUpdate::Polyak {
             check(
                 self.agent.tau > 0.0 && self.agent.tau <= 1.0,

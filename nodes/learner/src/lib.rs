@@ -15,5 +15,5 @@ pub mod rl;
 pub mod run;
 pub mod transport;
 
-pub use rl::{Agent, AgentConfig, Algorithm, QNetwork, agent, optim, q_network, replay};
+pub use rl::{Agent, AgentConfig, Algorithm, QNetwork, agent, optim, q_network, recurrent, replay};
 pub use run::{baseline, checkpoint, drive, eval, failures, rollout, train};

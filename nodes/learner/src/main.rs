@@ -336,24 +336,34 @@ fn drive(setup: &NodeSetup, args: DriveArgs) -> Result<()> {
 struct QArgs {
     #[arg(long)]
     checkpoint: PathBuf,
-    /// Comma-separated observation features (15 sector ranges / range_max, goal distance, heading).
+    /// Comma-separated observation features (15 sector ranges / range_max, goal distance,
+    /// heading, …). Several observations one after another are an episode from its start:
+    /// a recurrent network carries its state through them, and the Q-values of each are
+    /// printed as a list of lists.
     #[arg(long, value_delimiter = ',', allow_hyphen_values = true)]
     observation: Vec<f32>,
 }
 
 fn q_values(args: QArgs) -> Result<()> {
     let (agent, c) = checkpoint::load_agent(&args.checkpoint, tch::Device::Cpu)?;
-    if args.observation.len() != c.observation.dim() {
+    let dim = c.observation.dim();
+    if args.observation.is_empty() || !args.observation.len().is_multiple_of(dim) {
         bail!(
-            "--observation has {} values; this checkpoint's network takes {}",
+            "--observation has {} values; this checkpoint's network takes {dim} per observation",
             args.observation.len(),
-            c.observation.dim()
         );
     }
-    println!(
-        "{}",
-        serde_json::to_string(&agent.q_values(&args.observation))?
-    );
+    let mut memory = vec![0.0; agent.memory_width()];
+    let q: Vec<Vec<f32>> = args
+        .observation
+        .chunks(dim)
+        .map(|o| agent.q_values_batch(o, &mut memory).remove(0))
+        .collect();
+    if let [one] = q.as_slice() {
+        println!("{}", serde_json::to_string(one)?);
+    } else {
+        println!("{}", serde_json::to_string(&q)?);
+    }
     Ok(())
 }
 

@@ -277,6 +277,8 @@ fn a_scripted_goal_seeker_reaches_goals_in_the_empty_room() {
         n_step: 1,
         gamma: config.agent.gamma,
         planner: &learner::run::planner::RoutePlanner::none(),
+        memory: 0,
+        sequences: None,
     };
     let mut driver = GoalSeeker {
         actions: config.actions.clone(),
@@ -310,6 +312,8 @@ fn scripted_transitions(
         n_step,
         gamma: config.agent.gamma,
         planner: &learner::run::planner::RoutePlanner::none(),
+        memory: 0,
+        sequences: None,
     };
     let mut running = learner::rollout::Running::start(&mut env, &spec, 0, 11, None).unwrap();
     let mut out = vec![];
@@ -724,6 +728,8 @@ fn a_policy_that_stacks_observations_learns_the_corridor_and_reloads() {
         n_step: 1,
         gamma: 0.99,
         planner: &planner,
+        memory: 0,
+        sequences: None,
     };
     let mut running = learner::rollout::Running::start(&mut envs[0], &spec, 0, 7, None).unwrap();
     let f = running.features().to_vec();
@@ -751,5 +757,117 @@ fn a_policy_that_stacks_observations_learns_the_corridor_and_reloads() {
         summary.success_rate >= 90.0,
         "history 3 on the corridor: {summary:?}"
     );
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn a_recurrent_learner_cuts_episodes_into_overlapping_sequences() {
+    let config = corridor_config(4);
+    let mut envs = config.inproc_envs().unwrap();
+    let planner = learner::run::planner::RoutePlanner::new(&config).unwrap();
+    let judge = learner::env::StepJudge {
+        config: config.reward.clone(),
+    };
+    let shape = learner::rollout::SequenceShape {
+        burn_in: 3,
+        unroll: 4,
+    };
+    let spec = learner::rollout::EpisodeSpec {
+        observation: &config.observation,
+        actions: &config.actions,
+        judge: &judge,
+        record_path: false,
+        n_step: 2,
+        gamma: 0.9,
+        planner: &planner,
+        memory: 2,
+        sequences: Some(shape),
+    };
+    let mut running = learner::rollout::Running::start(&mut envs[0], &spec, 0, 11, None).unwrap();
+    // The features before each step, the state the policy had then, and the final one.
+    let (mut seen, mut states, mut sequences) = (vec![], vec![], vec![]);
+    let mut emit = |_: learner::replay::Transition| -> Result<(), learner::optim::OptimError> {
+        panic!("a recurrent learner's episode emits sequences, not transitions")
+    };
+    let result = loop {
+        seen.push(running.features().to_vec());
+        states.push(running.memory().to_vec());
+        let step = seen.len() as f32;
+        running.set_memory(&[step, -step]);
+        // The slowest, tightest turn: a long episode, so several sequences.
+        let done = running.step(&mut envs[0], &spec, 0, &mut emit).unwrap();
+        sequences.extend(running.take_sequences());
+        if let Some(result) = done {
+            break result;
+        }
+    };
+    seen.push(running.features().to_vec());
+    let steps = result.steps as usize;
+    assert!(steps > 12, "{steps} steps");
+    // Sequence k starts its trained steps at 4k, with up to 3 burn-in steps before and 2
+    // more after for the 2-step targets; every step is trained on exactly once.
+    let trained: usize = sequences.iter().map(|s| s.trained as usize).sum();
+    assert_eq!(trained, steps);
+    assert_eq!(sequences.len(), steps.div_ceil(4));
+    let d = config.observation.dim();
+    for (k, s) in sequences.iter().enumerate() {
+        let start = 4 * k;
+        let first = start - 3.min(start);
+        assert_eq!(s.burn_in as usize, start - first, "sequence {k}");
+        assert_eq!(s.len(), (start + 4 + 2).min(steps) - first, "sequence {k}");
+        assert_eq!(
+            s.start_state, states[first],
+            "sequence {k}: the state before its first step"
+        );
+        for (j, o) in s.observations.chunks(d).enumerate() {
+            assert_eq!(
+                o,
+                seen[first + j].as_slice(),
+                "sequence {k}, observation {j}"
+            );
+        }
+        assert!(s.is_valid(d, 2));
+        // Only a real end stops the bootstrap, and only in the last sequence.
+        let end = result.outcome.is_some_and(|o| o.is_terminal());
+        assert_eq!(s.terminal, end && k + 1 == sequences.len(), "sequence {k}");
+    }
+    assert_eq!(states[0], [0.0, 0.0], "an episode starts from a zero state");
+    assert_eq!(states[1], [1.0, -1.0]);
+}
+
+#[test]
+fn a_recurrent_policy_learns_the_corridor_from_sequences_and_reloads() {
+    let mut config = corridor_config(2);
+    config.agent.recurrent = true;
+    config.agent.recurrent_hidden = 64;
+    config.agent.burn_in = 4;
+    config.agent.unroll = 8;
+    let dir = scratch("recurrent");
+    let mut t = Trainer::new(config.clone()).unwrap();
+    assert_eq!(t.agent.memory_width(), 64);
+    let mut envs = config.inproc_envs().unwrap();
+    t.train(&mut envs, &dir, |_| {}).unwrap();
+    let sequences = t.sequences.as_ref().map_or(0, |s| s.len());
+    assert!(sequences > 1000, "{sequences} sequences stored");
+    assert!(
+        t.replay.is_empty(),
+        "no transitions: it learns from sequences"
+    );
+    assert!(t.agent.updates > 2000, "{} updates", t.agent.updates);
+    // The checkpoint rebuilds the recurrent network: eval carries its state per trial.
+    let (agent, saved) = checkpoint::load_agent(&dir.join("best"), tch::Device::Cpu).unwrap();
+    assert!(saved.agent.recurrent);
+    assert_eq!(agent.memory_width(), 64);
+    let (summary, _) = eval::evaluate(&agent, &saved, &mut envs, 50, 12345, 0, |_| {}).unwrap();
+    eprintln!("{}", summary.table());
+    assert!(
+        summary.success_rate >= 90.0,
+        "recurrent DDQN+PER on the corridor: {summary:?}"
+    );
+    // What a policy is built from is the checkpoint's: eval cannot make it feed-forward.
+    let mut params = Parameters::new();
+    params.set_override("agent.recurrent", "false").unwrap();
+    let err = saved.for_evaluation(&params).unwrap_err();
+    assert!(err.contains("agent.recurrent"), "{err}");
     let _ = std::fs::remove_dir_all(&dir);
 }

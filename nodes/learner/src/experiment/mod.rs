@@ -397,8 +397,16 @@ pub fn run_all(
     let plan = plan(config);
     let total = plan.len();
     for id in &plan {
-        // Refuse a bad grid before any training starts.
-        train_config(config, id).map_err(|e| run_err(id)(&e))?;
+        // Refuse a bad grid before any training starts: every run's settings, and every
+        // held-out world its policy will be evaluated on (a generated family needs the
+        // route from the map, not a world file).
+        let train = train_config(config, id).map_err(|e| run_err(id)(&e))?;
+        for case in config.held_out_cases() {
+            let mut eval = train.clone();
+            eval.world = case.world.to_string();
+            crate::run::planner::RoutePlanner::new(&eval)
+                .map_err(|e| run_err(id)(&format!("held-out world {:?}: {e}", case.world)))?;
+        }
     }
     let queue = Mutex::new(plan.iter().enumerate().collect::<VecDeque<_>>());
     let results: Mutex<Vec<(usize, Result<RunResult, ExperimentError>)>> = Mutex::new(vec![]);

@@ -9,7 +9,8 @@ use tch::{Device, Kind, Reduction, Tensor, nn, nn::Module, nn::OptimizerConfig};
 use crate::{
     QNetwork,
     optim::{AdamConfig, FusedAdam, OptimError, RmsProp, RmsPropConfig},
-    replay::Batch,
+    recurrent::RecurrentQNetwork,
+    replay::{Batch, SequenceBatch},
 };
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
@@ -121,6 +122,18 @@ pub struct AgentConfig {
     /// Learning rate at the end of training, reached linearly (equal to `learning_rate`
     /// or 0: constant). Adam and SGD only.
     pub learning_rate_end: f64,
+    /// A recurrent Q-network ([`RecurrentQNetwork`], R2D2-style): trained on stored
+    /// sequences from their stored start states, acting with a state carried through the
+    /// episode.
+    pub recurrent: bool,
+    /// Width of the recurrent network's layer and GRU state.
+    pub recurrent_hidden: i64,
+    /// Steps of a sequence that only warm its state up (R2D2's burn-in).
+    pub burn_in: u32,
+    /// Steps of a sequence the loss is on; sequences start this many steps apart.
+    pub unroll: u32,
+    /// η of a sequence's priority, η · max |δ| + (1 − η) · mean |δ|.
+    pub priority_eta: f64,
 }
 
 impl Default for AgentConfig {
@@ -138,8 +151,72 @@ impl Default for AgentConfig {
             dueling: false,
             n_step: 1,
             learning_rate_end: 0.0,
+            recurrent: false,
+            recurrent_hidden: 128,
+            burn_in: 8,
+            unroll: 8,
+            priority_eta: 0.9,
         }
     }
+}
+
+/// The Q-network either way: feed-forward on one observation, or recurrent on an
+/// observation and the state before it.
+#[derive(Debug)]
+enum Net {
+    Mlp(QNetwork),
+    Gru(RecurrentQNetwork),
+}
+
+impl Net {
+    fn new(path: &nn::Path, obs_dim: i64, n_actions: i64, config: &AgentConfig) -> Self {
+        if config.recurrent {
+            Net::Gru(RecurrentQNetwork::new(
+                path,
+                obs_dim,
+                n_actions,
+                config.recurrent_hidden,
+                config.dueling,
+            ))
+        } else {
+            Net::Mlp(QNetwork::with_head(
+                path,
+                obs_dim,
+                n_actions,
+                config.dueling,
+            ))
+        }
+    }
+
+    /// Q `[B, A]` of one step; a recurrent network also takes h_{t−1} `[B, H]` (zeros when
+    /// `None`) and returns h_t.
+    fn step(&self, x: &Tensor, h: Option<&Tensor>) -> (Tensor, Option<Tensor>) {
+        match self {
+            Net::Mlp(q) => (q.forward(x), None),
+            Net::Gru(q) => {
+                let zeros;
+                let h = match h {
+                    Some(h) => h,
+                    None => {
+                        zeros = Tensor::zeros([x.size()[0], q.hidden()], (Kind::Float, x.device()));
+                        &zeros
+                    }
+                };
+                let (values, next) = q.step(x, h);
+                (values, Some(next))
+            }
+        }
+    }
+
+    fn forward(&self, x: &Tensor) -> Tensor {
+        self.step(x, None).0
+    }
+}
+
+fn not_recurrent(what: &str) -> OptimError {
+    OptimError::Torch(format!(
+        "{what}: the network is recurrent; it trains on sequences"
+    ))
 }
 
 /// One named tensor of θ: (name, shape, values in row-major order).
@@ -176,6 +253,44 @@ pub fn td_target(
     rewards + discounts * (1.0 - terminals) * next_value
 }
 
+/// The n-step targets of a batch of sequences and the mask of the steps they train:
+/// `values` `[B, T+1]` holds Q_target(o_k, a*) at every position. For row i, steps
+/// burn_in..burn_in + trained (within its length) get
+/// y_k = Σ_{j<n'} γʲ r_{k+j} + γ^{n'} · value(o_{k+n'}), n' = min(n, len − k), with no
+/// bootstrap when the sequence ends the episode for real and k + n' is its end.
+pub fn sequence_targets(
+    batch: &SequenceBatch,
+    values: &[f32],
+    gamma: f64,
+    n_step: u32,
+) -> (Vec<f32>, Vec<f32>) {
+    let (steps, n) = (batch.steps, n_step.max(1) as usize);
+    let mut targets = vec![0.0f32; batch.len() * steps];
+    let mut mask = vec![0.0f32; batch.len() * steps];
+    for i in 0..batch.len() {
+        let len = batch.lengths[i];
+        let first = batch.burn_in[i] as usize;
+        let rewards = &batch.rewards[i * steps..i * steps + len];
+        for k in first..(first + batch.trained[i]).min(len) {
+            let reach = n.min(len - k);
+            let ret = rewards[k..k + reach]
+                .iter()
+                .rev()
+                .fold(0.0, |acc, r| f64::from(*r) + gamma * acc);
+            // CRUCIAL: no bootstrap past a real end; a cut or a timeout bootstraps.
+            let end = batch.terminals[i] && k + reach == len;
+            let boot = if end {
+                0.0
+            } else {
+                gamma.powi(reach as i32) * f64::from(values[i * (steps + 1) + k + reach])
+            };
+            targets[i * steps + k] = (ret + boot) as f32;
+            mask[i * steps + k] = 1.0;
+        }
+    }
+    (targets, mask)
+}
+
 /// Index of the largest value (the last of equals; 0 for an empty slice).
 fn argmax(q: &[f32]) -> i64 {
     q.iter()
@@ -199,8 +314,8 @@ pub struct Agent {
     pub device: Device,
     pub online_vars: nn::VarStore,
     pub target_vars: nn::VarStore,
-    online: QNetwork,
-    target: QNetwork,
+    online: Net,
+    target: Net,
     optimizer: Update,
     obs_dim: i64,
     n_actions: i64,
@@ -230,10 +345,9 @@ impl Agent {
         tch::manual_seed(seed as i64);
         let (obs_dim, n_actions) = (obs_dim as i64, n_actions as i64);
         let online_vars = nn::VarStore::new(device);
-        let dueling = config.dueling;
-        let online = QNetwork::with_head(&online_vars.root(), obs_dim, n_actions, dueling);
+        let online = Net::new(&online_vars.root(), obs_dim, n_actions, &config);
         let mut target_vars = nn::VarStore::new(device);
-        let target = QNetwork::with_head(&target_vars.root(), obs_dim, n_actions, dueling);
+        let target = Net::new(&target_vars.root(), obs_dim, n_actions, &config);
         target_vars.copy(&online_vars)?;
         target_vars.freeze();
         let optimizer = match config.optimizer {
@@ -263,7 +377,15 @@ impl Agent {
         })
     }
 
-    /// Q(s, ·; θ) for one observation.
+    /// Width of the state a recurrent network carries through an episode (0: none).
+    pub fn memory_width(&self) -> usize {
+        match &self.online {
+            Net::Mlp(_) => 0,
+            Net::Gru(q) => q.hidden() as usize,
+        }
+    }
+
+    /// Q(s, ·; θ) for one observation (a recurrent network: from the episode's start).
     pub fn q_values(&self, observation: &[f32]) -> Vec<f32> {
         tch::no_grad(|| {
             let x = Tensor::from_slice(observation)
@@ -297,6 +419,9 @@ impl Agent {
     /// # Errors
     /// libtorch refuses the optimizer step (never seen).
     pub fn train(&mut self, batch: &Batch) -> Result<TrainStats, OptimError> {
+        if self.memory_width() > 0 {
+            return Err(not_recurrent("a batch of transitions"));
+        }
         let (observations, actions, weights, target) = self.inputs(batch);
         let q = self
             .online
@@ -368,7 +493,7 @@ impl Agent {
     /// δ per row of `batch` under the current θ and θ⁻, without training: an Ape-X
     /// actor's initial priorities, computed where the data is.
     pub fn td_errors(&self, batch: &Batch) -> Vec<f32> {
-        if batch.is_empty() {
+        if batch.is_empty() || self.memory_width() > 0 {
             return vec![];
         }
         tch::no_grad(|| {
@@ -379,6 +504,85 @@ impl Agent {
                 .gather(1, &actions, false)
                 .squeeze_dim(1);
             Vec::<f32>::try_from(&(target - q).to_device(Device::Cpu)).unwrap_or_default()
+        })
+    }
+
+    /// One gradient step on stored sequences (R2D2). Both networks unroll each sequence
+    /// from its stored start state; the loss is on the `trained` steps after the burn-in,
+    /// each against its n-step target inside the sequence,
+    /// y_k = Σ_{j<n'} γʲ r_{k+j} + γ^{n'} (1 − terminal) · Q_target(o_{k+n'}, a*),
+    /// n' = min(n, len − k), a* as in [`td_target`]. `td_errors` holds each sequence's
+    /// priority, η · max_k |δ_k| + (1 − η) · mean_k |δ_k|.
+    ///
+    /// # Errors
+    /// The network is not recurrent, or libtorch refuses the optimizer step.
+    pub fn train_sequences(&mut self, batch: &SequenceBatch) -> Result<TrainStats, OptimError> {
+        let (Net::Gru(online), Net::Gru(target)) = (&self.online, &self.target) else {
+            return Err(OptimError::Torch(
+                "a batch of sequences: the network is not recurrent".into(),
+            ));
+        };
+        let (b, t, d) = (batch.len() as i64, batch.steps as i64, self.obs_dim);
+        let width = online.hidden();
+        let to =
+            |v: &[f32], shape: &[i64]| Tensor::from_slice(v).to_device(self.device).view(shape);
+        let observations = to(&batch.observations, &[b, t + 1, d]); // [B, T+1, D]
+        let h0 = to(&batch.start_states, &[b, width]); // [B, H]
+        let q = online.unroll(&observations, &h0, &batch.burn_in); // [B, T+1, A]
+        // a* and its value at every position: the online net picks (DDQN), the target net
+        // values; both from the same stored state.
+        let next_value = tch::no_grad(|| {
+            let next_target = target.unroll(&observations, &h0, &batch.burn_in);
+            match self.config.algorithm {
+                Algorithm::Dqn => next_target.max_dim(2, false).0,
+                Algorithm::Ddqn => next_target
+                    .gather(2, &q.detach().argmax(2, true), false)
+                    .squeeze_dim(2),
+            }
+        }); // [B, T+1]
+        let values =
+            Vec::<f32>::try_from(&next_value.to_device(Device::Cpu).view([-1])).unwrap_or_default();
+        let (targets, mask) =
+            sequence_targets(batch, &values, self.config.gamma, self.config.n_step);
+        let steps = batch.steps;
+        let y = to(&targets, &[b, t]);
+        let m = to(&mask, &[b, t]);
+        let actions = Tensor::from_slice(&batch.actions)
+            .to_device(self.device)
+            .view([b, t, 1]);
+        let taken = q.narrow(1, 0, t).gather(2, &actions, false).squeeze_dim(2); // [B, T]
+        let elementwise = match self.config.loss {
+            Loss::Mse => taken.mse_loss(&y, Reduction::None),
+            Loss::Huber => taken.huber_loss(&y, Reduction::None, 1.0),
+        };
+        let w = to(&batch.weights, &[b, 1]);
+        let count = m.sum(Kind::Float).clamp_min(1.0);
+        let loss = (elementwise * &m * w).sum(Kind::Float) / &count;
+        self.optimizer.zero_grad()?;
+        loss.backward();
+        self.optimizer.step(self.config.grad_clip_norm)?;
+        self.updates += 1;
+        self.follow_target();
+
+        let delta = ((&y - taken.detach()).abs() * &m).to_device(Device::Cpu);
+        let delta = Vec::<f32>::try_from(&delta.view([-1])).unwrap_or_default();
+        let eta = self.config.priority_eta as f32;
+        let priorities = (0..batch.len())
+            .map(|i| {
+                let row = &delta[i * steps..(i + 1) * steps];
+                let k = mask[i * steps..(i + 1) * steps]
+                    .iter()
+                    .sum::<f32>()
+                    .max(1.0);
+                let max = row.iter().copied().fold(0.0, f32::max);
+                eta * max + (1.0 - eta) * row.iter().sum::<f32>() / k
+            })
+            .collect();
+        let mean_q = (taken.detach() * &m).sum(Kind::Float) / count;
+        Ok(TrainStats {
+            loss: loss.double_value(&[]),
+            mean_q: mean_q.double_value(&[]),
+            td_errors: priorities,
         })
     }
 
@@ -487,17 +691,32 @@ impl Agent {
         }
     }
 
-    /// Q(s, ·; θ) for a batch of observations `[n · obs_dim]`: `[n][A]`.
-    pub fn q_values_batch(&self, observations: &[f32]) -> Vec<Vec<f32>> {
+    /// Q(s, ·; θ) for a batch of observations `[n · obs_dim]`: `[n][A]`. A recurrent
+    /// network reads each row's state h_{t−1} from `memory` (`[n · memory_width]`) and
+    /// leaves h_t there; a feed-forward one ignores it (pass `&mut []`).
+    pub fn q_values_batch(&self, observations: &[f32], memory: &mut [f32]) -> Vec<Vec<f32>> {
         let n = observations.len() as i64 / self.obs_dim.max(1);
         if n == 0 {
             return vec![];
         }
+        let width = self.memory_width();
         tch::no_grad(|| {
             let x = Tensor::from_slice(observations)
                 .to_device(self.device)
                 .view([n, self.obs_dim]);
-            let q = self.online.forward(&x).to_device(Device::Cpu).view([-1]); // [n·A]
+            let h = (width > 0 && memory.len() == n as usize * width).then(|| {
+                Tensor::from_slice(memory)
+                    .to_device(self.device)
+                    .view([n, width as i64])
+            });
+            let (q, next) = self.online.step(&x, h.as_ref());
+            if let Some(next) = next
+                && let Ok(next) = Vec::<f32>::try_from(&next.to_device(Device::Cpu).view([-1]))
+                && next.len() == memory.len()
+            {
+                memory.copy_from_slice(&next);
+            }
+            let q = q.to_device(Device::Cpu).view([-1]); // [n·A]
             let flat = Vec::<f32>::try_from(&q).unwrap_or_default();
             flat.chunks(self.n_actions as usize)
                 .map(<[f32]>::to_vec)
@@ -506,8 +725,8 @@ impl Agent {
     }
 
     /// The greedy action of each of a batch of observations (one forward pass).
-    pub fn greedy_batch(&self, observations: &[f32]) -> Vec<i64> {
-        self.q_values_batch(observations)
+    pub fn greedy_batch(&self, observations: &[f32], memory: &mut [f32]) -> Vec<i64> {
+        self.q_values_batch(observations, memory)
             .iter()
             .map(|q| argmax(q))
             .collect()
@@ -516,7 +735,7 @@ impl Agent {
     /// ε-greedy per row with one forward pass: row i draws its coin (and random action)
     /// from `rng` in row order, so a run is the same for the same seed and batch size.
     pub fn act_batch(&self, observations: &[f32], epsilon: f64, rng: &mut dyn RngCore) -> Vec<i64> {
-        self.act_batch_within(observations, epsilon, rng, None)
+        self.act_batch_within(observations, &mut [], epsilon, rng, None)
     }
 
     /// [`Agent::act_batch`] with row i choosing only among the actions `allowed[i]` marks
@@ -524,6 +743,7 @@ impl Agent {
     pub fn act_batch_within(
         &self,
         observations: &[f32],
+        memory: &mut [f32],
         epsilon: f64,
         rng: &mut dyn RngCore,
         allowed: Option<&[Vec<bool>]>,
@@ -546,10 +766,11 @@ impl Agent {
                 })
             })
             .collect();
-        if explore.iter().all(Option::is_some) {
+        // A recurrent network's state moves on every step, explored or not.
+        if explore.iter().all(Option::is_some) && self.memory_width() == 0 {
             return explore.into_iter().flatten().collect();
         }
-        let greedy = self.greedy_batch_within(observations, allowed);
+        let greedy = self.greedy_batch_within(observations, memory, allowed);
         explore
             .into_iter()
             .zip(greedy)
@@ -561,12 +782,13 @@ impl Agent {
     pub fn greedy_batch_within(
         &self,
         observations: &[f32],
+        memory: &mut [f32],
         allowed: Option<&[Vec<bool>]>,
     ) -> Vec<i64> {
         let Some(masks) = allowed else {
-            return self.greedy_batch(observations);
+            return self.greedy_batch(observations, memory);
         };
-        self.q_values_batch(observations)
+        self.q_values_batch(observations, memory)
             .iter()
             .zip(masks)
             .map(|(q, mask)| argmax_within(q, mask))
@@ -717,7 +939,8 @@ mod tests {
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(4);
         for epsilon in [0.0, 0.5, 1.0] {
             for _ in 0..20 {
-                let chosen = agent.act_batch_within(&rows, epsilon, &mut rng, Some(&masks));
+                let chosen =
+                    agent.act_batch_within(&rows, &mut [], epsilon, &mut rng, Some(&masks));
                 for (a, mask) in chosen.iter().zip(&masks) {
                     assert!(
                         mask[*a as usize],
@@ -731,8 +954,79 @@ mod tests {
         let mut b = rand_chacha::ChaCha8Rng::seed_from_u64(9);
         assert_eq!(
             agent.act_batch(&rows, 0.3, &mut a),
-            agent.act_batch_within(&rows, 0.3, &mut b, None)
+            agent.act_batch_within(&rows, &mut [], 0.3, &mut b, None)
         );
+    }
+
+    #[test]
+    fn sequence_targets_sum_n_rewards_inside_the_sequence_and_stop_at_a_real_end() {
+        // Two rows, T = 3, n = 2, γ = 0.5. Row 0: length 3, burn-in 1, 2 trained steps,
+        // cut from a longer episode. Row 1: length 2, no burn-in, ends in a collision.
+        let batch = SequenceBatch {
+            indices: vec![0, 1],
+            steps: 3,
+            rewards: vec![1.0, 2.0, 4.0, 8.0, 16.0, 0.0],
+            lengths: vec![3, 2],
+            burn_in: vec![1, 0],
+            trained: vec![2, 2],
+            terminals: vec![false, true],
+            ..Default::default()
+        };
+        // Values at positions 0..=3 of each row.
+        let values = [10.0, 20.0, 30.0, 40.0, 50.0, 60.0, 70.0, 80.0];
+        let (y, mask) = sequence_targets(&batch, &values, 0.5, 2);
+        assert_eq!(mask, [0.0, 1.0, 1.0, 1.0, 1.0, 0.0]);
+        // Row 0, k = 1: 2 + 0.5·4 + 0.25·V(o_3) = 4 + 10; k = 2: one step left, 4 + 0.5·40.
+        assert_eq!(y[1], 14.0);
+        assert_eq!(y[2], 24.0);
+        // Row 1, k = 0: 8 + 0.5·16, then the end: no bootstrap; k = 1: 16, no bootstrap.
+        assert_eq!(y[3], 16.0);
+        assert_eq!(y[4], 16.0);
+    }
+
+    #[test]
+    fn a_sequence_step_reduces_the_loss_and_gives_one_priority_a_sequence() {
+        let config = AgentConfig {
+            recurrent: true,
+            recurrent_hidden: 16,
+            loss: Loss::Mse,
+            ..Default::default()
+        };
+        let mut agent = Agent::new(config, 2, 3, Device::Cpu, 4).unwrap();
+        assert_eq!(agent.memory_width(), 16);
+        assert!(agent.train(&two_rows()).is_err(), "transitions are refused");
+        let batch = SequenceBatch {
+            indices: vec![0, 1],
+            steps: 3,
+            observations: (0..16).map(|k| (k as f32 * 0.3).sin()).collect(),
+            actions: vec![0, 1, 2, 2, 1, 0],
+            rewards: vec![1.0, 0.0, -1.0, 0.5, 0.5, 0.0],
+            lengths: vec![3, 2],
+            burn_in: vec![1, 0],
+            trained: vec![2, 2],
+            terminals: vec![false, true],
+            start_states: vec![0.1; 32],
+            weights: vec![1.0, 0.5],
+        };
+        let first = agent.train_sequences(&batch).unwrap();
+        assert_eq!(first.td_errors.len(), 2);
+        assert!(first.td_errors.iter().all(|p| p.is_finite() && *p > 0.0));
+        for _ in 0..60 {
+            agent.train_sequences(&batch).unwrap();
+        }
+        let last = agent.train_sequences(&batch).unwrap();
+        assert!(
+            last.loss < 0.5 * first.loss,
+            "{} -> {}",
+            first.loss,
+            last.loss
+        );
+        // Acting carries the state: the same observation twice gives other values.
+        let mut memory = vec![0.0; 16];
+        let a = agent.q_values_batch(&[0.2, 0.1], &mut memory);
+        assert!(memory.iter().any(|h| *h != 0.0));
+        let b = agent.q_values_batch(&[0.2, 0.1], &mut memory);
+        assert_ne!(a, b);
     }
 
     #[test]

@@ -5,7 +5,9 @@
 pub mod agent;
 pub mod optim;
 pub mod q_network;
+pub mod recurrent;
 pub mod replay;
 
 pub use agent::{Agent, AgentConfig, Algorithm};
 pub use q_network::QNetwork;
+pub use recurrent::RecurrentQNetwork;

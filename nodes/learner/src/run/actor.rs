@@ -123,10 +123,15 @@ impl<T: Transport> Steps<T> for Acting<'_> {
         }
     }
 
-    fn act(&mut self, features: &[f32], scans: &[&LaserScan]) -> Vec<i64> {
+    fn act(&mut self, features: &[f32], memory: &mut [f32], scans: &[&LaserScan]) -> Vec<i64> {
         let allowed = self.config.shield_masks(true, scans.iter().copied());
-        self.agent
-            .act_batch_within(features, self.epsilon, &mut self.rng, allowed.as_deref())
+        self.agent.act_batch_within(
+            features,
+            memory,
+            self.epsilon,
+            &mut self.rng,
+            allowed.as_deref(),
+        )
     }
 
     fn transition(&mut self, t: Transition) -> Result<(), OptimError> {
@@ -176,6 +181,13 @@ pub fn run_actor<T: Transport>(
     stop: &AtomicBool,
     max_steps: u64,
 ) -> Result<ActorStats, ActorError> {
+    if config.agent.recurrent {
+        return Err(ActorError::Setup(
+            "parameter `agent.recurrent`: Ape-X actors send transitions, not sequences; \
+             train a recurrent agent with `learner train`"
+                .into(),
+        ));
+    }
     let obs_dim = config.observation.dim();
     let agent = Agent::new(
         config.agent.clone(),
@@ -205,6 +217,8 @@ pub fn run_actor<T: Transport>(
         n_step: config.agent.n_step,
         gamma: config.agent.gamma,
         planner: &planner,
+        memory: 0,
+        sequences: None,
     };
     let mut stats = ActorStats::default();
     let mut lockstep = Lockstep::new(envs.len());

@@ -222,6 +222,8 @@ pub fn evaluate<T: Transport>(
             n_step: 1,
             gamma: config.agent.gamma,
             planner: &route,
+            memory: 0,
+            sequences: None,
         };
         let s = trial_seed(seed, index);
         let mut running = Running::start(env, &spec, index, s, None)?;

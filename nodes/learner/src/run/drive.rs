@@ -94,6 +94,9 @@ pub async fn drive(
         // The stacked observations toward the current goal, and the last command sent.
         let mut history: Option<(Point, History)> = None;
         let mut last_action: Option<[f32; 2]> = None;
+        // A recurrent policy's state, and the goal it has run toward (restarted as the stack is).
+        let mut memory = vec![0.0f32; agent.memory_width()];
+        let mut memory_goal: Option<Point> = None;
         // Why the robot is held (said once each time it changes).
         let mut holding: Option<String> = None;
         let stop = |stopped: &mut bool| {
@@ -140,7 +143,10 @@ pub async fn drive(
                         .to_odom(&goal_frame, given, &odom_frame)
                         .map_err(|e| format!("goal: {e}"))
                         .and_then(|target| {
-                            if planner.needed() {
+                            // Only the waypoint feature needs a route here: the reward's
+                            // geodesic progress is training's, and a lidar-only policy
+                            // drives with no map at all.
+                            if config.observation.waypoint {
                                 route_to(&planner, &mut topics, &mut planned, target, position, &odom_frame)?;
                             }
                             Ok(target)
@@ -186,7 +192,11 @@ pub async fn drive(
                         continue;
                     }
                     let allowed = config.shield_masks(false, [s]);
-                    let action = agent.greedy_batch_within(&observation.features, allowed.as_deref())[0];
+                    if memory_goal != Some(target) || stopped {
+                        memory.fill(0.0);
+                        memory_goal = Some(target);
+                    }
+                    let action = agent.greedy_batch_within(&observation.features, &mut memory, allowed.as_deref())[0];
                     let twist = config.actions.twist(action);
                     last_action = Some([
                         (twist.linear.x / config.observation.max_linear) as f32,

@@ -83,6 +83,8 @@ pub fn evaluate<T: Transport>(
         n_step: 1,
         gamma: config.agent.gamma,
         planner: &planner,
+        memory: agent.memory_width(),
+        sequences: None,
     };
     let mut greedy = Greedy {
         agent,
@@ -147,9 +149,10 @@ impl<T: Transport> Steps<T> for Greedy<'_> {
         Ok(Some((running, ())))
     }
 
-    fn act(&mut self, features: &[f32], scans: &[&LaserScan]) -> Vec<i64> {
+    fn act(&mut self, features: &[f32], memory: &mut [f32], scans: &[&LaserScan]) -> Vec<i64> {
         let allowed = self.config.shield_masks(false, scans.iter().copied());
-        self.agent.greedy_batch_within(features, allowed.as_deref())
+        self.agent
+            .greedy_batch_within(features, memory, allowed.as_deref())
     }
 
     fn transition(&mut self, _: Transition) -> Result<(), OptimError> {

@@ -11,7 +11,7 @@ use pernav_msgs::sensor_msgs::LaserScan;
 
 use crate::{
     optim::OptimError,
-    replay::Transition,
+    replay::{Sequence, Transition},
     rollout::{EpisodeResult, EpisodeSpec, RolloutError, Running},
     transport::Transport,
 };
@@ -33,14 +33,21 @@ pub trait Steps<T: Transport> {
     ) -> Result<Option<(Running, Self::Tag)>, Self::Error>;
 
     /// The action of every episode in flight, in slot order: `features` holds their
-    /// network inputs one after another, `scans` their latest scans.
-    fn act(&mut self, features: &[f32], scans: &[&LaserScan]) -> Vec<i64>;
+    /// network inputs one after another, `memory` a recurrent policy's states before them
+    /// (to be left holding the states after; empty for a feed-forward one), `scans` their
+    /// latest scans.
+    fn act(&mut self, features: &[f32], memory: &mut [f32], scans: &[&LaserScan]) -> Vec<i64>;
 
     /// A finished transition: learn from it, send it on, or let it go.
     ///
     /// # Errors
     /// The caller's learning step failed.
     fn transition(&mut self, transition: Transition) -> Result<(), OptimError>;
+
+    /// A finished sequence (a recurrent learner's episodes are cut into them).
+    fn sequence(&mut self, sequence: Sequence) {
+        let _ = sequence;
+    }
 
     /// One environment's step is done (its transitions handed over).
     fn stepped(&mut self) {}
@@ -72,6 +79,7 @@ pub struct Ended<Tag> {
 pub struct Lockstep<Tag> {
     slots: Vec<Option<(Running, Tag)>>,
     features: Vec<f32>,
+    memory: Vec<f32>,
 }
 
 impl<Tag> Lockstep<Tag> {
@@ -80,6 +88,7 @@ impl<Tag> Lockstep<Tag> {
         Self {
             slots: (0..envs).map(|_| None).collect(),
             features: Vec::new(),
+            memory: Vec::new(),
         }
     }
 
@@ -108,8 +117,10 @@ impl<Tag> Lockstep<Tag> {
             return Ok(vec![]);
         }
         self.features.clear();
+        self.memory.clear();
         for (running, _) in self.slots.iter().flatten() {
             self.features.extend_from_slice(running.features());
+            self.memory.extend_from_slice(running.memory());
         }
         let scans: Vec<&LaserScan> = self
             .slots
@@ -117,7 +128,20 @@ impl<Tag> Lockstep<Tag> {
             .flatten()
             .map(|(r, _)| &r.sensed().scan)
             .collect();
-        let mut actions = steps.act(&self.features, &scans).into_iter();
+        let mut actions = steps
+            .act(&self.features, &mut self.memory, &scans)
+            .into_iter();
+        let width = spec.memory;
+        if width > 0 {
+            for ((running, _), next) in self
+                .slots
+                .iter_mut()
+                .flatten()
+                .zip(self.memory.chunks(width))
+            {
+                running.set_memory(next);
+            }
+        }
         let sent: Vec<Result<(), RolloutError>> = self
             .slots
             .iter_mut()
@@ -133,7 +157,11 @@ impl<Tag> Lockstep<Tag> {
                 continue;
             };
             let mut emit = |t: Transition| steps.transition(t);
-            match sent.and_then(|()| running.finish(env, spec, &mut emit)) {
+            let finished = sent.and_then(|()| running.finish(env, spec, &mut emit));
+            for sequence in running.take_sequences() {
+                steps.sequence(sequence);
+            }
+            match finished {
                 Ok(done) => {
                     steps.stepped();
                     if let Some(result) = done {

@@ -8,7 +8,7 @@ use pernav_msgs::geometry_msgs::Point;
 use crate::{
     env::{ActionTable, History, Observation, ObservationConfig, Outcome, StepJudge},
     optim::OptimError,
-    replay::Transition,
+    replay::{Sequence, Transition},
     transport::{Sensed, Transport, TransportError},
 };
 
@@ -26,6 +26,29 @@ pub struct EpisodeSpec<'a> {
     /// Plans the route of geodesic progress and the waypoint feature (on the world file,
     /// `/map` or `/plan`; none when neither is used).
     pub planner: &'a super::planner::RoutePlanner,
+    /// Width of the state a recurrent policy carries through an episode (0: none).
+    pub memory: usize,
+    /// A recurrent learner's sequences: cut the episode into them instead of emitting
+    /// transitions.
+    pub sequences: Option<SequenceShape>,
+}
+
+/// How a recurrent learner cuts an episode (R2D2): sequences start every `unroll` steps;
+/// each has up to `burn_in` steps before its start, `unroll` trained steps, and n more
+/// for the targets.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct SequenceShape {
+    pub burn_in: usize,
+    pub unroll: usize,
+}
+
+/// One step of an episode as a sequence keeps it.
+struct Traced {
+    features: Vec<f32>,
+    action: i64,
+    reward: f32,
+    /// The policy's state before it saw `features`.
+    state: Vec<f32>,
 }
 
 /// How an episode went.
@@ -114,6 +137,14 @@ pub struct Running {
     record_path: bool,
     /// The stacked observations and actions (`observation.history` > 1).
     history: Option<History>,
+    /// A recurrent policy's state before the current observation, and the one before
+    /// the observation the last action was chosen on.
+    memory: Vec<f32>,
+    memory_before: Vec<f32>,
+    /// A recurrent learner's steps so far, the next sequence to cut, and the cut ones.
+    trace: Vec<Traced>,
+    next_sequence: usize,
+    ready: Vec<Sequence>,
 }
 
 /// An action as the history stacks it: its command over the observation's speed scales.
@@ -171,7 +202,62 @@ impl Running {
             sent: None,
             record_path: spec.record_path,
             history,
+            memory: vec![0.0; spec.memory],
+            memory_before: vec![0.0; spec.memory],
+            trace: Vec::new(),
+            next_sequence: 0,
+            ready: Vec::new(),
         })
+    }
+
+    /// A recurrent policy's state before the current observation (empty: none).
+    pub fn memory(&self) -> &[f32] {
+        &self.memory
+    }
+
+    /// The state after the current observation: the policy moved on.
+    pub fn set_memory(&mut self, next: &[f32]) {
+        if next.len() == self.memory.len() {
+            std::mem::swap(&mut self.memory_before, &mut self.memory);
+            self.memory.copy_from_slice(next);
+        }
+    }
+
+    /// The sequences cut since the last call (a recurrent learner's experience).
+    pub fn take_sequences(&mut self) -> Vec<Sequence> {
+        std::mem::take(&mut self.ready)
+    }
+
+    /// Cuts every sequence whose steps are all in (or, at the end, every one left).
+    fn cut(&mut self, shape: SequenceShape, n_step: usize, ended: Option<bool>) {
+        let taken = self.trace.len();
+        let unroll = shape.unroll.max(1);
+        loop {
+            let start = self.next_sequence * unroll;
+            let full = start + unroll + n_step;
+            if start >= taken || (ended.is_none() && taken < full) {
+                return;
+            }
+            let end = full.min(taken);
+            let first = start - shape.burn_in.min(start);
+            let steps = &self.trace[first..end];
+            let mut observations: Vec<f32> =
+                steps.iter().flat_map(|s| s.features.clone()).collect();
+            match self.trace.get(end) {
+                Some(next) => observations.extend_from_slice(&next.features),
+                None => observations.extend_from_slice(&self.observation.features),
+            }
+            self.ready.push(Sequence {
+                observations,
+                actions: steps.iter().map(|s| s.action).collect(),
+                rewards: steps.iter().map(|s| s.reward).collect(),
+                start_state: steps[0].state.clone(),
+                burn_in: (start - first) as u32,
+                trained: unroll.min(taken - start) as u32,
+                terminal: ended == Some(true) && end == taken,
+            });
+            self.next_sequence += 1;
+        }
     }
 
     /// The network input of the current state.
@@ -257,9 +343,20 @@ impl Running {
             result.path.push([p.x, p.y]);
         }
         let observation = std::mem::replace(&mut self.observation, next);
-        self.pending
-            .push_back((observation.features, action, reward));
         let n = spec.n_step.max(1) as usize;
+        if let Some(shape) = spec.sequences {
+            self.trace.push(Traced {
+                features: observation.features,
+                action,
+                reward: reward as f32,
+                state: self.memory_before.clone(),
+            });
+            let ended = outcome.is_done().then(|| outcome.is_terminal());
+            self.cut(shape, n, ended);
+        } else {
+            self.pending
+                .push_back((observation.features, action, reward));
+        }
         if outcome.is_done() {
             // Every pending state gets the rest of the episode as its return; only a real
             // end (goal, collision) stops the bootstrap, a timeout still bootstraps from s_T.

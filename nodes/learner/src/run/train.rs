@@ -16,8 +16,8 @@ use crate::{
     config::{ReplayKind, TrainConfig},
     env::{Outcome, StepJudge},
     optim::OptimError,
-    replay::{Prioritized, ReplayBuffer, Transition, Uniform},
-    rollout::{EpisodeResult, EpisodeSpec, RolloutError, Running},
+    replay::{Prioritized, ReplayBuffer, Sequence, SequenceReplay, Transition, Uniform},
+    rollout::{EpisodeResult, EpisodeSpec, RolloutError, Running, SequenceShape},
     run::lockstep::{Lockstep, Steps},
     transport::{
         Sensed, Transport, TransportError,
@@ -96,6 +96,9 @@ pub enum TrainError {
     /// Geodesic progress needs the world's map.
     #[error("{0}")]
     Map(String),
+    /// Settings this way of training cannot run.
+    #[error("{0}")]
+    Config(String),
     #[error("metrics file {path}: {reason}")]
     Metrics { path: PathBuf, reason: String },
 }
@@ -124,12 +127,21 @@ impl<T: Transport> Steps<T> for Learning<'_> {
         Ok(Some((running, t.config.epsilon(t.env_steps))))
     }
 
-    fn act(&mut self, features: &[f32], scans: &[&LaserScan]) -> Vec<i64> {
+    fn act(&mut self, features: &[f32], memory: &mut [f32], scans: &[&LaserScan]) -> Vec<i64> {
         let t = &mut *self.trainer;
         let epsilon = t.config.epsilon(t.env_steps);
         let allowed = t.config.shield_masks(true, scans.iter().copied());
         t.agent
-            .act_batch_within(features, epsilon, &mut t.rng, allowed.as_deref())
+            .act_batch_within(features, memory, epsilon, &mut t.rng, allowed.as_deref())
+    }
+
+    fn sequence(&mut self, sequence: Sequence) {
+        let t = &mut *self.trainer;
+        if let Some(sequences) = &mut t.sequences
+            && !sequences.push(sequence)
+        {
+            t.drops.note("sequence: non-finite value");
+        }
     }
 
     fn transition(&mut self, t: Transition) -> Result<(), OptimError> {
@@ -232,6 +244,8 @@ pub struct Trainer {
     pub config: TrainConfig,
     pub agent: Agent,
     pub replay: Box<dyn ReplayBuffer>,
+    /// A recurrent agent's replay: sequences, not transitions (`replay` stays empty).
+    pub sequences: Option<SequenceReplay>,
     pub rng: ChaCha8Rng,
     /// Next episode to run.
     pub episode: u32,
@@ -273,11 +287,22 @@ impl Trainer {
                 config.per.clone(),
             )),
         };
+        let sequences = config.agent.recurrent.then(|| {
+            // `buffer_size` counts steps; a sequence holds `unroll` new ones.
+            let unroll = config.agent.unroll.max(1) as usize;
+            SequenceReplay::new(
+                config.buffer_size.div_ceil(unroll),
+                obs_dim,
+                agent.memory_width(),
+                (config.replay == ReplayKind::Per).then(|| config.per.clone()),
+            )
+        });
         let rng = ChaCha8Rng::seed_from_u64(config.seed);
         Ok(Self {
             config,
             agent,
             replay,
+            sequences,
             rng,
             episode: 0,
             env_steps: 0,
@@ -422,6 +447,11 @@ impl Trainer {
             n_step: self.config.agent.n_step,
             gamma: self.config.agent.gamma,
             planner: &planner,
+            memory: self.agent.memory_width(),
+            sequences: self.config.agent.recurrent.then(|| SequenceShape {
+                burn_in: self.config.agent.burn_in as usize,
+                unroll: self.config.agent.unroll.max(1) as usize,
+            }),
         };
         // Episodes in flight, one slot per environment, with ε at their start; episode
         // indices (and so seeds) are handed out in slot order.
@@ -496,6 +526,13 @@ impl Trainer {
         dir: &Path,
         mut on_episode: impl FnMut(&EpisodeMetrics),
     ) -> Result<(), TrainError> {
+        if self.config.agent.recurrent {
+            return Err(TrainError::Config(
+                "parameter `agent.recurrent`: Ape-X actors send transitions, not sequences; \
+                 train a recurrent agent with `learner train`"
+                    .into(),
+            ));
+        }
         let mut metrics = self.open_metrics(dir)?;
         let (obs_dim, n_actions) = (self.config.observation.dim(), self.config.actions.len());
         let every = self.config.apex.weights_every.max(1);
@@ -683,6 +720,9 @@ impl Trainer {
 
     /// As [`Trainer::learn`], at most `max` gradient steps (the rest stays owed).
     fn learn_at_most(&mut self, max: u64) -> Result<(), TrainError> {
+        if self.sequences.is_some() {
+            return self.learn_sequences(max);
+        }
         let c = &self.config;
         if self.replay.len() < c.batch_size {
             return Ok(());
@@ -698,6 +738,37 @@ impl Trainer {
             // PER: the sampled slots' priorities become their new |δ| (n-step δ with n-step returns).
             self.replay
                 .update_priorities(&batch.indices, &stats.td_errors);
+            self.losses.push(stats.loss);
+            self.qs.push(stats.mean_q);
+        }
+        Ok(())
+    }
+
+    /// [`Trainer::learn_at_most`] for a recurrent agent: each batch holds
+    /// ⌈`batch_size` / `unroll`⌉ sequences, so as many steps are trained on as a batch of
+    /// transitions would.
+    fn learn_sequences(&mut self, max: u64) -> Result<(), TrainError> {
+        let progress = self.progress();
+        let c = &self.config;
+        let count = c.batch_size.div_ceil(c.agent.unroll.max(1) as usize).max(1);
+        let Some(sequences) = &mut self.sequences else {
+            return Ok(());
+        };
+        if sequences.len() < count {
+            return Ok(());
+        }
+        self.agent.set_progress(progress);
+        let mut taken = 0;
+        while self.update_credit >= 1.0 && taken < max {
+            taken += 1;
+            self.update_credit -= 1.0;
+            let batch = sequences.sample(count, progress, &mut self.rng);
+            let stats = self
+                .agent
+                .train_sequences(&batch)
+                .map_err(RolloutError::from)?;
+            // PER on sequences: each sampled one's priority becomes its η-mixed |δ|.
+            sequences.update_priorities(&batch.indices, &stats.td_errors);
             self.losses.push(stats.loss);
             self.qs.push(stats.mean_q);
         }

@@ -3,11 +3,13 @@
 //! priority, behind one [`ReplayBuffer`] interface.
 
 mod prioritized;
+mod sequence;
 mod storage;
 mod sum_tree;
 mod uniform;
 
 pub use prioritized::{Prioritized, PrioritizedConfig};
+pub use sequence::{Sequence, SequenceBatch, SequenceReplay};
 pub use storage::Storage;
 pub use sum_tree::SumTree;
 pub use uniform::Uniform;

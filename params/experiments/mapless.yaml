@@ -1,0 +1,44 @@
+# Lidar only, the paper's claim (issue 21): "this method only requires the unmanned
+# vehicle's lidar sensor as input". DDQN+PER whose observation holds no route waypoint:
+# the lidar sectors, the goal's distance and bearing from odometry, the velocity, and the
+# last 4 of them with the actions between (`observation.history: 4`). At deployment it
+# needs no map: `learner drive` plans nothing for it.
+#
+# The reward still uses the map in training: progress is measured along the shortest
+# route on the map (geodesic), a training-time signal the policy never sees.
+#
+#   learner experiment --config params/experiments/mapless.yaml           # ≈ 45 min on 2 cores (5 runs)
+#   learner experiment --config params/experiments/mapless.yaml --quick   # ≈ 2 min
+#
+# Trained on `paper`; evaluated on `paper`'s held-out pairs, and on generated worlds of
+# three families it never saw (a new world every trial).
+name: mapless
+profile: tuned
+worlds: [paper]
+methods: [ddqn_per]
+seeds: 5
+first_seed: 0
+eval_trials: 200
+# Held apart: not used for tuning (the probes use 777001).
+eval_seed: 20261218
+held_out: [gen:barn, gen:clutter, gen:rooms]
+policy: ddqn_per_mapless
+jobs: 2
+trajectories: 8
+train:
+  steps: 400000
+  episodes: 0
+  envs: 16
+  threads: 1
+  eval_every: 100
+  eval_trials: 50
+  # Geodesic progress on the map the in-process simulator rasterises, so generated
+  # held-out worlds (which have no file) score the same way.
+  route: {source: map}
+  observation: {history: 4, waypoint: false}
+quick:
+  seeds: 1
+  eval_trials: 20
+  held_out: [gen:barn]
+  train:
+    steps: 20000

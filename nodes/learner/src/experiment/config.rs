@@ -139,6 +139,9 @@ pub struct Condition {
     /// Its row label (letters, digits, _ - .).
     pub name: String,
     pub imperfect: sim_stub::imperfect::Imperfections,
+    /// The held-out worlds it applies to (empty: all of them).
+    #[serde(default)]
+    pub worlds: Vec<String>,
 }
 
 /// One held-out evaluation: a world, under a condition (`None`: as trained).
@@ -218,7 +221,12 @@ impl ExperimentConfig {
             .iter()
             .flat_map(|w| {
                 std::iter::once(None)
-                    .chain(self.conditions.iter().map(Some))
+                    .chain(
+                        self.conditions
+                            .iter()
+                            .filter(move |c| c.worlds.is_empty() || c.worlds.contains(w))
+                            .map(Some),
+                    )
                     .map(move |condition| HeldOutCase {
                         world: w.as_str(),
                         condition,
@@ -293,6 +301,13 @@ impl ExperimentConfig {
             c.imperfect
                 .validate()
                 .map_err(|(f, why)| format!("`conditions[{i}].imperfect.{f}`: {why}"))?;
+            for w in &c.worlds {
+                check(
+                    self.held_out.contains(w),
+                    &format!("conditions[{i}].worlds"),
+                    &format!("{w:?} is not one of the held-out worlds"),
+                )?;
+            }
         }
         check(
             self.conditions.is_empty() || !self.held_out.is_empty(),
@@ -390,6 +405,8 @@ mod tests {
                 dir.join("table2.yaml"),
                 dir.join("generalisation.yaml"),
                 dir.join("generalisation_400k.yaml"),
+                dir.join("movers.yaml"),
+                dir.join("mapless.yaml"),
             ]);
         for path in files {
             let c = ExperimentConfig::from_file(&path).unwrap();
@@ -404,6 +421,36 @@ mod tests {
                 }
             }
         }
+    }
+
+    #[test]
+    fn a_condition_applies_to_the_worlds_it_names() {
+        let text = GOOD.replace(
+            "jobs: 1",
+            "jobs: 1\nheld_out: [paper, empty]\nconditions:\n  - {name: noisy, imperfect: {lidar_bias: 0.01}, worlds: [empty]}\n  - {name: late, imperfect: {command_latency: 1}}",
+        );
+        let c = parse(&text).unwrap();
+        let cases: Vec<(String, String)> = c
+            .held_out_cases()
+            .into_iter()
+            .map(|k| (k.world.to_string(), k.condition_name().to_string()))
+            .collect();
+        let cases: Vec<(&str, &str)> = cases
+            .iter()
+            .map(|(w, k)| (w.as_str(), k.as_str()))
+            .collect();
+        assert_eq!(
+            cases,
+            [
+                ("paper", ""),
+                ("paper", "late"),
+                ("empty", ""),
+                ("empty", "noisy"),
+                ("empty", "late")
+            ]
+        );
+        let e = parse(&text.replace("worlds: [empty]", "worlds: [rooms]")).unwrap_err();
+        assert!(e.contains("conditions[0].worlds"), "{e}");
     }
 
     #[test]

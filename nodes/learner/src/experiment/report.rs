@@ -502,6 +502,103 @@ impl Report {
         out
     }
 
+    /// The robustness table: each policy's success on each held-out world as trained and
+    /// under each condition, and what each condition costs it (per seed, against its own
+    /// clean run; mean with a 95 % bootstrap interval, in points).
+    fn robustness_markdown(&self) -> String {
+        let c = &self.config;
+        if c.conditions.is_empty() {
+            return String::new();
+        }
+        let mut out = String::from(
+            "\n## Robustness: success % as trained and under each perturbation\n\n\
+             Each cell: success % (mean over seeds), then its change from the same policy's \
+             clean score on the same pairs, in points (per seed, mean with a 95 % bootstrap \
+             interval). A* + DWA: one run.\n",
+        );
+        for world in &c.held_out {
+            let conditions: Vec<&super::config::Condition> = c
+                .conditions
+                .iter()
+                .filter(|k| k.worlds.is_empty() || k.worlds.contains(world))
+                .collect();
+            if conditions.is_empty() {
+                continue;
+            }
+            out += &format!("\n### `{world}`\n\n| policy | clean |");
+            for k in &conditions {
+                out += &format!(" {} |", k.name);
+            }
+            out += "\n|---|---|";
+            out += &"---|".repeat(conditions.len());
+            out += "\n";
+            let base = |name: &str| {
+                self.held_out_baselines
+                    .iter()
+                    .find(|b| b.summary.world == *world && b.condition == name)
+                    .map(|b| b.summary.success_rate)
+            };
+            if let Some(clean) = base("") {
+                out += &format!("| A* + DWA (classical) | {clean:.1} |");
+                for k in &conditions {
+                    out += &base(&k.name).map_or_else(
+                        || " – |".to_string(),
+                        |x| format!(" {x:.1} ({:+.1}) |", x - clean),
+                    );
+                }
+                out += "\n";
+            }
+            let mut groups: Vec<(Method, &str)> = vec![];
+            for r in self.held_out.iter().filter(|r| r.world == *world) {
+                if !groups.contains(&(r.method, r.variant.as_str())) {
+                    groups.push((r.method, r.variant.as_str()));
+                }
+            }
+            for (h, (method, variant)) in groups.into_iter().enumerate() {
+                let row = |condition: &str| {
+                    self.held_out.iter().find(|r| {
+                        r.world == *world
+                            && r.method == method
+                            && r.variant == variant
+                            && r.condition == condition
+                    })
+                };
+                let Some(clean) = row("") else { continue };
+                let label = if variant.is_empty() {
+                    method.label().to_string()
+                } else {
+                    format!("{} `{variant}`", method.label())
+                };
+                out += &format!("| {label} | {} |", num(clean.success_mean.value, 1));
+                for (j, k) in conditions.iter().enumerate() {
+                    out += &row(&k.name).map_or_else(
+                        || " – |".to_string(),
+                        |r| {
+                            // Paired by seed: the same policy, clean and perturbed.
+                            let change: Vec<f64> = r
+                                .seeds
+                                .iter()
+                                .zip(&r.success)
+                                .filter_map(|(seed, x)| {
+                                    let i = clean.seeds.iter().position(|s| s == seed)?;
+                                    Some(x - clean.success[i])
+                                })
+                                .collect();
+                            let change = stats::bootstrap(
+                                &change,
+                                stats::mean,
+                                7000 + 100 * h as u64 + j as u64,
+                            );
+                            format!(" {} ({}) |", num(r.success_mean.value, 1), change.show(1))
+                        },
+                    );
+                }
+                out += "\n";
+            }
+        }
+        out
+    }
+
     /// Effect sizes between the paper's methods.
     fn effects_markdown(&self) -> String {
         let mut out = String::from(
@@ -552,6 +649,7 @@ impl Report {
             c.eval_trials,
         );
         out += &self.held_out_markdown();
+        out += &self.robustness_markdown();
         let mut by_world: BTreeMap<usize, Vec<&MethodSummary>> = BTreeMap::new();
         for m in &self.methods {
             let w = c.worlds.iter().position(|w| *w == m.world).unwrap_or(0);

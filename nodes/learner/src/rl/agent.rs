@@ -532,7 +532,7 @@ impl Agent {
         // a* and its value at every position: the online net picks (DDQN), the target net
         // values; both from the same stored state.
         let next_value = tch::no_grad(|| {
-            let next_target = target.unroll(&observations, &h0, &batch.burn_in);
+            let next_target = target.unroll_values(&observations, &h0);
             match self.config.algorithm {
                 Algorithm::Dqn => next_target.max_dim(2, false).0,
                 Algorithm::Ddqn => next_target

@@ -61,31 +61,67 @@ impl RecurrentQNetwork {
     }
 
     /// A stored sequence: observations `[B, T, D]` from states `h0` `[B, H]` → Q `[B, T, A]`.
-    /// Row i's first `burn_in[i]` steps only warm its state up: no gradient flows through
-    /// them (R2D2's burn-in), so the loss on the steps after trains from a state the
-    /// current θ produced but does not chase it.
+    /// Row i's first `burn_in[i]` steps only warm its state up (R2D2's burn-in): they run
+    /// without gradient, so the loss on the steps after trains from a state the current θ
+    /// produced but does not chase it, and their Q-values (never trained on, never a
+    /// target) are left at zero.
     pub fn unroll(&self, observations: &Tensor, h0: &Tensor, burn_in: &[i64]) -> Tensor {
-        let t_len = observations.size()[1];
-        let x = observations.apply(&self.fc).relu(); // [B, T, H]
+        let (b, t_len) = (observations.size()[0], observations.size()[1]);
+        let burn_in: Vec<i64> = burn_in.iter().map(|&k| k.clamp(0, t_len - 1)).collect();
         let longest = burn_in.iter().copied().max().unwrap_or(0);
-        let device = observations.device();
-        let mut h = h0.shallow_clone();
-        let mut qs = Vec::with_capacity(t_len as usize);
-        for t in 0..t_len {
-            let nn::GRUState(next) = self
-                .gru
-                .step(&x.select(1, t), &nn::GRUState(h.unsqueeze(0)));
-            let mut next = next.squeeze_dim(0); // [B, H]
-            if t < longest {
-                // m_i = 1 while row i is still burning in: its state is taken, not trained.
-                let m: Vec<f32> = burn_in.iter().map(|&b| f32::from(t < b)).collect();
-                let m = Tensor::from_slice(&m).to_device(device).view([-1, 1]);
-                next = &m * next.detach() + (1.0 - &m) * &next;
-            }
-            qs.push(self.q_of(&next));
-            h = next;
-        }
-        Tensor::stack(&qs, 1) // [B, T, A]
+        let shortest = burn_in.iter().copied().min().unwrap_or(0);
+        let (device, width) = (observations.device(), self.hidden);
+        let x = observations.apply(&self.fc).relu(); // [B, T, H]
+        // Each row's state at the end of its burn-in, in one fused call without gradient.
+        let start = if longest == 0 {
+            h0.shallow_clone()
+        } else {
+            tch::no_grad(|| {
+                let warm = x.narrow(1, 0, longest).detach();
+                let (out, _) = self.gru.seq_init(&warm, &nn::GRUState(h0.unsqueeze(0)));
+                let states = Tensor::cat(&[h0.unsqueeze(1), out], 1); // [B, longest + 1, H]
+                let at = Tensor::from_slice(&burn_in)
+                    .to_device(device)
+                    .view([b, 1, 1])
+                    .expand([b, 1, width], false);
+                states.gather(1, &at, false).squeeze_dim(1)
+            })
+        };
+        // The trained part of every row, shifted to the front (zeros after its end), in one
+        // fused call with gradient; then back in place.
+        let steps = t_len - shortest;
+        let zeros = |n: i64, w: i64| Tensor::zeros([n, w], (Kind::Float, device));
+        let shifted: Vec<Tensor> = (0..b)
+            .map(|i| {
+                let k = burn_in[i as usize];
+                let row = x.get(i).narrow(0, k, t_len - k);
+                Tensor::cat(&[row, zeros(k - shortest, width)], 0)
+            })
+            .collect();
+        let (out, _) = self.gru.seq_init(
+            &Tensor::stack(&shifted, 0),
+            &nn::GRUState(start.unsqueeze(0)),
+        );
+        let q = self.q_of(&out); // [B, T − shortest, A]
+        let n_actions = q.size()[2];
+        let placed: Vec<Tensor> = (0..b)
+            .map(|i| {
+                let k = burn_in[i as usize];
+                Tensor::cat(&[zeros(k, n_actions), q.get(i).narrow(0, 0, t_len - k)], 0)
+            })
+            .collect();
+        debug_assert_eq!(steps, q.size()[1]);
+        Tensor::stack(&placed, 0) // [B, T, A]
+    }
+
+    /// [`RecurrentQNetwork::unroll`] without gradient (the target network's values): one
+    /// fused GRU call over the whole sequence.
+    pub fn unroll_values(&self, observations: &Tensor, h0: &Tensor) -> Tensor {
+        tch::no_grad(|| {
+            let x = observations.apply(&self.fc).relu();
+            let (out, _) = self.gru.seq_init(&x, &nn::GRUState(h0.unsqueeze(0)));
+            self.q_of(&out)
+        })
     }
 }
 
@@ -101,12 +137,24 @@ mod tests {
         let q = RecurrentQNetwork::new(&vs.root(), 5, 3, 8, false);
         let xs = Tensor::randn([2, 4, 5], (Kind::Float, Device::Cpu));
         let h0 = Tensor::randn([2, 8], (Kind::Float, Device::Cpu));
-        let unrolled = q.unroll(&xs, &h0, &[2, 0]);
-        let mut h = h0;
+        let burn_in = [2, 0];
+        let unrolled = q.unroll(&xs, &h0, &burn_in);
+        let values = q.unroll_values(&xs, &h0);
+        let mut h = h0.shallow_clone();
         for t in 0..4 {
             let (qt, next) = q.step(&xs.select(1, t), &h);
-            let gap = (qt - unrolled.select(1, t)).abs().max().double_value(&[]);
-            assert!(gap < 1e-5, "step {t}: {gap}");
+            let gap = (&qt - values.select(1, t)).abs().max().double_value(&[]);
+            assert!(gap < 1e-5, "values, step {t}: {gap}");
+            for (row, &k) in burn_in.iter().enumerate() {
+                let got = unrolled.get(row as i64).get(t);
+                let want = if t < k {
+                    qt.get(row as i64).zeros_like()
+                } else {
+                    qt.get(row as i64)
+                };
+                let gap = (got - want).abs().max().double_value(&[]);
+                assert!(gap < 1e-5, "row {row}, step {t}: {gap}");
+            }
             h = next;
         }
         // The state carries: the same observation after another history gives other values.
@@ -115,7 +163,7 @@ mod tests {
             &Tensor::zeros([2, 8], (Kind::Float, Device::Cpu)),
         );
         assert!(
-            (a - unrolled.select(1, 0)).abs().max().double_value(&[]) > 1e-4,
+            (a - values.select(1, 0)).abs().max().double_value(&[]) > 1e-4,
             "h0 must matter"
         );
     }

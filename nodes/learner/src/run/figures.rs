@@ -43,7 +43,31 @@ pub(crate) fn atomic_png(
     std::fs::rename(&tmp, path).map_err(|e| format!("{}: {e}", path.display()))
 }
 
-/// The recorded paths of `trials` on the map of `world`, coloured by outcome.
+/// Time as colour along viridis (purple early, teal, yellow late), `t` in [0, 1].
+pub(crate) fn time_colour(t: f64) -> RGBColor {
+    const STOPS: [(f64, f64, f64); 3] = [
+        (68.0, 1.0, 84.0),
+        (33.0, 145.0, 140.0),
+        (253.0, 231.0, 37.0),
+    ];
+    let t = if t.is_finite() {
+        t.clamp(0.0, 1.0)
+    } else {
+        0.0
+    };
+    let (i, f) = if t < 0.5 {
+        (0, 2.0 * t)
+    } else {
+        (1, 2.0 * t - 1.0)
+    };
+    let (a, b) = (STOPS[i], STOPS[i + 1]);
+    let mix = |x: f64, y: f64| (x + (y - x) * f).round() as u8;
+    RGBColor(mix(a.0, b.0), mix(a.1, b.1), mix(a.2, b.2))
+}
+
+/// The recorded paths of `trials` on the map of `world`, coloured by outcome; where the
+/// world has movers, each trial's mover tracks under them, time as colour (viridis: purple
+/// at the trial's start, yellow at its end).
 ///
 /// # Errors
 /// The world cannot be read, or the PNG cannot be drawn or written.
@@ -91,6 +115,16 @@ pub fn trials_on_map(
                 Rectangle::new([(x, y), (x + res, y + res)], RGBColor(90, 90, 90).filled())
             }))
             .map_err(draw_err)?;
+        for t in trials.iter().filter(|t| !t.result.movers.is_empty()) {
+            let steps = t.result.movers.len().max(2) - 1;
+            chart
+                .draw_series(t.result.movers.iter().enumerate().flat_map(|(k, at)| {
+                    let c = time_colour(k as f64 / steps as f64);
+                    at.iter()
+                        .map(move |p| Circle::new((p[0], p[1]), 2, c.mix(0.6).filled()))
+                }))
+                .map_err(draw_err)?;
+        }
         for t in trials.iter().filter(|t| !t.result.path.is_empty()) {
             let c = match t.result.outcome {
                 Some(Outcome::Goal) => RGBColor(30, 150, 60),

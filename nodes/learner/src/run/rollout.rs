@@ -76,6 +76,10 @@ pub struct EpisodeResult {
     /// Where the robot ended (odom frame).
     #[serde(default)]
     pub final_position: [f64; 2],
+    /// Each mover's position at each recorded position of `path` (worlds with movers, when
+    /// the path is kept), for drawing their tracks.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub movers: Vec<Vec<[f64; 2]>>,
 }
 
 fn observe(
@@ -187,6 +191,10 @@ impl Running {
         };
         if spec.record_path {
             result.path.push([position.x, position.y]);
+            let movers = transport.movers();
+            if !movers.is_empty() {
+                result.movers.push(movers);
+            }
         }
         Ok(Self {
             index,
@@ -341,6 +349,10 @@ impl Running {
         self.position = p;
         if self.record_path {
             result.path.push([p.x, p.y]);
+            let movers = transport.movers();
+            if !movers.is_empty() {
+                result.movers.push(movers);
+            }
         }
         let observation = std::mem::replace(&mut self.observation, next);
         let n = spec.n_step.max(1) as usize;

@@ -111,6 +111,10 @@ impl Transport for InProc {
     /// The world rasterised and sent through the OccupancyGrid message exactly as
     /// sim_stub publishes it (the resolution goes through f32), so a policy planned on it
     /// here sees the waypoints it will see on `/map`. Map and odom coincide.
+    fn movers(&self) -> Vec<[f64; 2]> {
+        self.sim.movers().iter().map(|m| m.position()).collect()
+    }
+
     fn map(&mut self) -> Result<Option<Located<OccupancyMap>>, TransportError> {
         let world = self.sim.world();
         if self.map.is_none() || self.map_world != world.spec.name {

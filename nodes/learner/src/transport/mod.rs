@@ -75,6 +75,12 @@ pub trait Transport {
     /// No fresh observation arrived, or no command was sent.
     fn receive(&mut self) -> Result<Sensed, TransportError>;
 
+    /// Where the world's moving obstacles are now: ground truth for figures, never an
+    /// input to a policy (in-process only; empty elsewhere).
+    fn movers(&self) -> Vec<[f64; 2]> {
+        Vec::new()
+    }
+
     /// The newest map to plan the route on (`route.source: map`), `None` until one came.
     ///
     /// # Errors

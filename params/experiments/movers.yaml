@@ -2,18 +2,20 @@
 # DDQN+PER that sees time (the last 4 observations and the actions between them), trained
 # on the procedural mix with 4 movers a world (a new world and new movers every episode),
 # against A* + DWA (static map, dynamic window on the live scan, so it sees movers) on the
-# same trials: `paper` and generated `barn` worlds with 0, 4 and 8 movers, each as trained
-# and again with an imperfect robot (the TurtleBot3 LDS-01 lidar, dropped beams, odometry
-# drift, one control period of command latency, actuation noise).
+# same trials: `paper` and generated `barn` worlds with 0, 4 and 8 movers; then `paper` and
+# `barn` again under each perturbation of the robot alone, and all of them at once.
 #
-#   learner experiment --config params/experiments/dynamic.yaml           # ≈ 35 min on 2 cores (15 runs)
-#   learner experiment --config params/experiments/dynamic.yaml --quick   # ≈ 1 min
+#   learner experiment --config params/experiments/movers.yaml           # ≈ 80 min on 2 cores (20 runs)
+#   learner experiment --config params/experiments/movers.yaml --quick   # ≈ 2 min
 #
 # Rows: success with CIs, collisions (those with movers apart), time against A* + DWA
-# paired trial by trial, T / OT and the BARN score. The ablations set the history back to
-# one observation, and drop the route waypoint (lidar and goal only; the reward still uses
-# the map in training: a training-time signal).
-name: dynamic
+# paired trial by trial, T / OT and the BARN score; then the robustness table (each policy
+# under each perturbation, its change from its own clean score per seed). The ablations:
+# the current observation only (history 1); a recurrent Q-network instead of the stack
+# (GRU, trained on stored sequences, R2D2-style); and no route waypoint (lidar, goal and
+# velocity only, history 4; the reward still uses the map in training, a training-time
+# signal).
+name: movers
 profile: tuned
 worlds: [gen:mix:movers=4]
 methods: [ddqn_per]
@@ -24,9 +26,16 @@ eval_trials: 200
 eval_seed: 20261218
 held_out: [paper, paper:movers=4, paper:movers=8, gen:barn, gen:barn:movers=4, gen:barn:movers=8]
 conditions:
-  - name: imperfect
-    imperfect: {lidar_profile: lds01, lidar_dropout: 0.05, odom_drift: 0.02, command_latency: 1, actuation_noise: 0.05}
-policy: ddqn_per_dynamic
+  - {name: lds01, imperfect: {lidar_profile: lds01}, worlds: [paper, gen:barn]}
+  - {name: dropout, imperfect: {lidar_dropout: 0.05}, worlds: [paper, gen:barn]}
+  - {name: bias, imperfect: {lidar_bias: 0.02}, worlds: [paper, gen:barn]}
+  - {name: drift, imperfect: {odom_drift: 0.02}, worlds: [paper, gen:barn]}
+  - {name: latency, imperfect: {command_latency: 1}, worlds: [paper, gen:barn]}
+  - {name: actuation, imperfect: {actuation_noise: 0.05}, worlds: [paper, gen:barn]}
+  - name: all
+    imperfect: {lidar_profile: lds01, lidar_dropout: 0.05, lidar_bias: 0.02, odom_drift: 0.02, command_latency: 1, actuation_noise: 0.05}
+    worlds: [paper, gen:barn]
+policy: ddqn_per_movers
 jobs: 2
 trajectories: 8
 train:
@@ -43,6 +52,9 @@ ablations:
   - name: no_history
     description: "the current observation only (history 1)"
     train: {observation: {history: 1}}
+  - name: recurrent
+    description: "a recurrent Q-network (GRU 128, sequences of 8 burn-in + 8 trained steps) on the current observation, instead of the stack"
+    train: {observation: {history: 1}, agent: {recurrent: true}}
   - name: mapless
     description: "no route waypoint: lidar, goal and velocity only (history 4)"
     train: {observation: {waypoint: false}}
@@ -51,5 +63,6 @@ quick:
   eval_trials: 20
   ablations: []
   held_out: [paper:movers=4, gen:barn:movers=8]
+  conditions: []
   train:
     steps: 20000

@@ -196,6 +196,8 @@ pub struct QuickConfig {
     pub ablations: Option<Vec<Ablation>>,
     /// Replaces `held_out`.
     pub held_out: Option<Vec<String>>,
+    /// Replaces `conditions` (`[]`: none).
+    pub conditions: Option<Vec<Condition>>,
     /// Laid over `train`.
     #[serde(default)]
     pub train: Mapping,
@@ -243,6 +245,7 @@ impl ExperimentConfig {
             self.worlds = q.worlds.unwrap_or(self.worlds);
             self.ablations = q.ablations.unwrap_or(self.ablations);
             self.held_out = q.held_out.unwrap_or(self.held_out);
+            self.conditions = q.conditions.unwrap_or(self.conditions);
             merge(&mut self.train, &q.train);
         }
         self.name = format!("{}-quick", self.name);

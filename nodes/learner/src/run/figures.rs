@@ -96,9 +96,14 @@ pub fn trials_on_map(
         }
         y += res;
     }
+    let caption = if trials.iter().any(|t| !t.result.movers.is_empty()) {
+        format!("{caption}; movers: purple → yellow over time")
+    } else {
+        caption.to_string()
+    };
     atomic_png(path, size, |root| {
         let mut chart = ChartBuilder::on(root)
-            .caption(caption, ("sans-serif", 15))
+            .caption(&caption, ("sans-serif", 15))
             .margin(10)
             .x_label_area_size(30)
             .y_label_area_size(40)

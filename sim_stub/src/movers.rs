@@ -149,15 +149,19 @@ impl Movers {
     }
 
     /// Every mover at a phase drawn from `seed`: a point on its path and a direction, away
-    /// from `robot` (a disc `(centre, radius)`) by `clearance` where a draw allows.
-    pub fn reset(&mut self, seed: u64, robot: (Point2, f64), clearance: f64) {
+    /// from `robot` (a disc `(centre, radius)`) and from the robot's disc at `goal` by
+    /// `clearance` where a draw allows (else as far as the draws found).
+    pub fn reset(&mut self, seed: u64, robot: (Point2, f64), goal: Point2, clearance: f64) {
         self.rng = ChaCha8Rng::seed_from_u64(seed ^ 0x6d6f_7665_7273);
         for m in &mut self.movers {
             let mut best = (f64::NEG_INFINITY, 0.0, 1.0);
             for _ in 0..PHASE_TRIES {
                 let s = self.rng.random_range(0.0..=m.length());
                 let direction = if self.rng.random_bool(0.5) { 1.0 } else { -1.0 };
-                let gap = m.gap_to_disc(m.point_at(s), robot.0, robot.1);
+                let at = m.point_at(s);
+                let gap = m
+                    .gap_to_disc(at, robot.0, robot.1)
+                    .min(m.gap_to_disc(at, goal, robot.1));
                 if gap > best.0 {
                     best = (gap, s, direction);
                 }

@@ -466,6 +466,7 @@ impl Simulator {
         self.movers.reset(
             self.mover_seed,
             (start, self.world.spec.robot.radius),
+            self.episode.goal,
             clearance,
         );
     }

@@ -179,6 +179,23 @@ fn a_mover_starts_clear_of_the_robot() {
 }
 
 #[test]
+fn a_mover_starts_clear_of_the_goal() {
+    // The path runs through the goal region (and far from the start): the drawn phase keeps
+    // it off the goal, so no trial begins with its goal under a mover.
+    let world = room("{circle: {radius: 0.1}, path: [[2.0, 2.55], [3.8, 2.55]], speed: 0.2}");
+    for seed in 0..50 {
+        let mut sim = Simulator::new(world.clone(), 0, 50.0).unwrap();
+        let episode = sim.reset_episode_random(Some(seed)).unwrap();
+        let m = sim.movers().iter().next().unwrap().position();
+        let g = episode.goal;
+        assert!(
+            (m[0] - g[0]).hypot(m[1] - g[1]) > 0.105 + 0.1 + 0.3,
+            "seed {seed}: mover at {m:?}, goal at {g:?}"
+        );
+    }
+}
+
+#[test]
 fn bad_movers_are_named() {
     for (mover, field) in [
         ("{path: [[1, 1], [2, 1]], speed: 0.2}", "movers[0].circle"),

@@ -59,7 +59,11 @@ pub struct Simulator {
     physics_dt: f64,
     episode: Episode,
     episode_rng: ChaCha8Rng,
-    noise_rng: ChaCha8Rng,
+    /// The seed the scan's random draws (range noise, dropped beams) are keyed on, with
+    /// the episode and the sim time: a scan taken twice at one instant is the same scan,
+    /// so a node that publishes extra scans (sim_stub at a reset) and the in-process
+    /// simulator that does not see the same noise at the same step.
+    scan_seed: u64,
     /// Distance driven this episode, metres.
     path_length: f64,
     /// A lower bound on the robot's clearance (0: unknown, query before moving).
@@ -73,10 +77,10 @@ pub struct Simulator {
     movers: Movers,
     mover_seed: u64,
     /// Sensor and actuation imperfections (all off by default), the control period the
-    /// command latency counts in, and one stream each for dropout, drift and actuation.
+    /// command latency counts in, and one stream each for drift and actuation (drawn once
+    /// per physics substep, the same count everywhere).
     imperfect: Imperfections,
     latency_ns: i64,
-    dropout_rng: ChaCha8Rng,
     drift_rng: ChaCha8Rng,
     actuation_rng: ChaCha8Rng,
     /// Commands waiting out the latency: (sim time it takes effect, command).
@@ -111,7 +115,7 @@ impl Simulator {
                 goal,
             },
             episode_rng,
-            noise_rng: ChaCha8Rng::seed_from_u64(seed ^ 0x006e_6f69_7365),
+            scan_seed: seed,
             path_length: 0.0,
             free_radius: 0.0,
             family: None,
@@ -120,7 +124,6 @@ impl Simulator {
             mover_seed: 0,
             imperfect: Imperfections::default(),
             latency_ns: 0,
-            dropout_rng: ChaCha8Rng::seed_from_u64(seed ^ 0x6472_6f70),
             drift_rng: ChaCha8Rng::seed_from_u64(seed ^ 0x0064_7269_6674),
             actuation_rng: ChaCha8Rng::seed_from_u64(seed ^ 0x6163_7475_6174),
             pending: VecDeque::new(),
@@ -431,14 +434,27 @@ impl Simulator {
 
     /// The current scan into `ranges` (REP 117 values).
     pub fn scan_into(&mut self, ranges: &mut Vec<f32>) {
-        self.lidar.scan_into(
-            &self.world,
-            &self.movers,
-            self.pose,
-            &mut self.noise_rng,
-            ranges,
-        );
-        self.lidar.drop_beams(ranges, &mut self.dropout_rng);
+        let key = self.scan_key();
+        let mut noise = ChaCha8Rng::seed_from_u64(key ^ 0x006e_6f69_7365);
+        self.lidar
+            .scan_into(&self.world, &self.movers, self.pose, &mut noise, ranges);
+        let mut dropout = ChaCha8Rng::seed_from_u64(key ^ 0x6472_6f70);
+        self.lidar.drop_beams(ranges, &mut dropout);
+    }
+
+    /// The scan's draws' key: the seed, this episode (its start and goal) and the sim time.
+    fn scan_key(&self) -> u64 {
+        let e = &self.episode;
+        [
+            e.start.x.to_bits(),
+            e.start.y.to_bits(),
+            e.start.yaw.to_bits(),
+            e.goal[0].to_bits(),
+            e.goal[1].to_bits(),
+            self.time_ns as u64,
+        ]
+        .into_iter()
+        .fold(self.scan_seed, |h, v| splitmix(h ^ v))
     }
 
     pub fn scan(&mut self) -> Vec<f32> {
@@ -544,4 +560,12 @@ impl Simulator {
 /// mean no episode can be drawn).
 fn generated(family: crate::world::Recipe, world_seed: u64) -> Result<World, EpisodeError> {
     crate::world::generate::world(family, world_seed).map_err(|_| EpisodeError::Exhausted(0))
+}
+
+/// One step of splitmix64 (Steele et al. 2014): a cheap, well-mixed hash of a u64.
+fn splitmix(x: u64) -> u64 {
+    let mut z = x.wrapping_add(0x9e37_79b9_7f4a_7c15);
+    z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+    z ^ (z >> 31)
 }

@@ -63,6 +63,8 @@ fn dropped_beams_read_nan_or_inf_at_the_rate() {
         assert!(exact.iter().filter(|r| r.is_finite()).count() > 300);
         let (mut dropped, mut total) = (0, 0);
         for _ in 0..50 {
+            // The robot at rest: each step's scan draws anew.
+            s.step(PERIOD);
             let scan = s.scan();
             for (r, e) in scan.iter().zip(&exact).filter(|(_, e)| e.is_finite()) {
                 total += 1;
@@ -76,6 +78,31 @@ fn dropped_beams_read_nan_or_inf_at_the_rate() {
         let rate = f64::from(dropped) / f64::from(total);
         assert!((rate - 0.2).abs() < 0.01, "{value:?}: rate {rate}");
     }
+}
+
+#[test]
+fn a_scan_is_the_same_at_one_instant_and_new_at_the_next() {
+    // What makes sim_stub (which also scans at a reset) and the in-process simulator see
+    // the same noise: the draws follow the episode and the sim time, not how often the
+    // lidar was read.
+    let imperfect = Imperfections {
+        lidar_dropout: 0.3,
+        ..Default::default()
+    };
+    let mut s = sim(imperfect.clone());
+    let first = s.scan();
+    let again = s.scan();
+    assert_eq!(format!("{first:?}"), format!("{again:?}"));
+    s.step(PERIOD);
+    let next = s.scan();
+    assert_ne!(format!("{first:?}"), format!("{next:?}"));
+    // A simulator that read its lidar ten more times sees the same scan at the next step.
+    let mut t = sim(imperfect);
+    for _ in 0..10 {
+        t.scan();
+    }
+    t.step(PERIOD);
+    assert_eq!(format!("{next:?}"), format!("{:?}", t.scan()));
 }
 
 #[test]
@@ -140,7 +167,10 @@ fn the_lds01_profile_has_its_geometry_rate_and_range_dependent_noise() {
     };
     let spread = |sim: &mut Simulator, exact: &[f32], beam: usize| {
         let errors: Vec<f64> = (0..400)
-            .map(|_| f64::from(sim.scan()[beam] - exact[beam]))
+            .map(|_| {
+                sim.step(PERIOD);
+                f64::from(sim.scan()[beam] - exact[beam])
+            })
             .collect();
         let mean = errors.iter().sum::<f64>() / errors.len() as f64;
         (errors.iter().map(|e| (e - mean).powi(2)).sum::<f64>() / errors.len() as f64).sqrt()

@@ -314,3 +314,36 @@ def test_a_simulator_stepping_a_shorter_period_than_the_learners_is_named(tmp_pa
     said = [line for line in done.stderr.splitlines() if "advanced 0.100 s of sim time" in line]
     assert len(said) == 1, done.stderr[-3000:]
     assert "control_period is 0.250 s" in said[0] and "control_period:=0.25" in said[0]
+
+
+def test_movers_imperfections_and_a_recurrent_policy_over_dds_equal_in_process(tmp_path):
+    """Issue 21's pieces together: a new generated world with movers each episode, every
+    kind of imperfection, and a recurrent policy that also stacks two observations. Over
+    DDS (sim_stub applies the imperfections) and in-process (the learner's simulator does),
+    the same seed gives the same episodes and learning curve, to the last digit."""
+    imperfect = ["imperfect.lidar_profile:=lds01", "imperfect.lidar_dropout:=0.05", "imperfect.lidar_bias:=0.01",
+                 "imperfect.odom_drift:=0.02",
+                 "imperfect.command_latency:=1", "imperfect.actuation_noise:=0.05"]
+    domain = random_domain()
+    sim = Node([binary("sim_stub"), "--world", "gen:barn:movers=3", "--mode", "lockstep", "--domain-id", domain,
+                "--ros-args", "-p", "control_period:=0.25", *(a for p in imperfect for a in ("-p", p))], domain,
+               tmp_path / "sim.log")
+    args = ("-p", "world:=gen:barn:movers=3", "-p", "route.source:=map", "-p", "eval_every:=6",
+            "-p", "reward.max_steps:=40", "-p", "agent.recurrent:=true", "-p", "agent.recurrent_hidden:=32",
+            "-p", "agent.burn_in:=2", "-p", "agent.unroll:=4", "-p", "observation.history:=2")
+    try:
+        over_dds = subprocess.run(train_args(tmp_path / "ros2", "ros2", 12, *args),
+                                  env={"ROS_DOMAIN_ID": str(domain)}, capture_output=True, text=True, timeout=300)
+        assert over_dds.returncode == 0, over_dds.stderr[-3000:]
+    finally:
+        assert sim.stop() == 0, sim.output()
+    inproc = subprocess.run(train_args(tmp_path / "inproc", "inproc", 12, *args,
+                                       *(a for p in imperfect for a in ("-p", p))),
+                            capture_output=True, text=True, timeout=300)
+    assert inproc.returncode == 0, inproc.stderr[-3000:]
+    a, b = rows(tmp_path / "ros2" / "metrics.csv"), rows(tmp_path / "inproc" / "metrics.csv")
+    assert len(a) == 13
+    assert int(a[-1].split(",")[9]) > 0, "gradient steps were taken (on sequences)"
+    assert a == b
+    assert without_wall_time(tmp_path / "ros2" / "validation.csv") == \
+        without_wall_time(tmp_path / "inproc" / "validation.csv")

@@ -486,39 +486,6 @@ fn the_failure_report_places_an_untrained_policys_crashes() {
     )
     .unwrap();
     let world = sim_stub::World::load("paper").unwrap();
-    // Recorded trials keep the mover's track beside the robot's path, step for step: it
-    // paces the line x = 2.
-    for t in &trials {
-        assert_eq!(t.result.movers.len(), t.result.path.len());
-        assert!(
-            t.result
-                .movers
-                .iter()
-                .all(|at| at.len() == 1 && (at[0][0] - 2.0).abs() < 1e-9)
-        );
-        let ys: Vec<f64> = t.result.movers.iter().map(|at| at[0][1]).collect();
-        assert!(
-            ys.iter().any(|y| (y - ys[0]).abs() > 0.05),
-            "the mover moved"
-        );
-    }
-    // The trajectory figure draws the tracks (time as colour) under the paths.
-    let with =
-        std::env::temp_dir().join(format!("pernav-crossing-{}-with.png", std::process::id()));
-    let without = with.with_file_name(format!(
-        "pernav-crossing-{}-without.png",
-        std::process::id()
-    ));
-    learner::run::figures::trials_on_map(&with, &config.world, "with movers", &trials[..4])
-        .unwrap();
-    let mut bare = trials[..4].to_vec();
-    bare.iter_mut().for_each(|t| t.result.movers.clear());
-    learner::run::figures::trials_on_map(&without, &config.world, "with movers", &bare).unwrap();
-    assert_ne!(
-        std::fs::read(&with).unwrap(),
-        std::fs::read(&without).unwrap()
-    );
-    let _ = (std::fs::remove_file(&with), std::fs::remove_file(&without));
     let report = learner::failures::FailureReport::new(&world, &config, &trials);
     assert_eq!(report.collisions, summary.collisions);
     assert_eq!(report.timeouts, summary.timeouts);
@@ -711,6 +678,39 @@ fn the_failure_report_tells_mover_collisions_from_static_ones() {
         40,
     )
     .unwrap();
+    // Recorded trials keep the mover's track beside the robot's path, step for step: it
+    // paces the line x = 2.
+    for t in &trials {
+        assert_eq!(t.result.movers.len(), t.result.path.len());
+        assert!(
+            t.result
+                .movers
+                .iter()
+                .all(|at| at.len() == 1 && (at[0][0] - 2.0).abs() < 1e-9)
+        );
+        let ys: Vec<f64> = t.result.movers.iter().map(|at| at[0][1]).collect();
+        assert!(
+            ys.iter().any(|y| (y - ys[0]).abs() > 0.05),
+            "the mover moved"
+        );
+    }
+    // The trajectory figure draws the tracks (time as colour) under the paths.
+    let with =
+        std::env::temp_dir().join(format!("pernav-crossing-{}-with.png", std::process::id()));
+    let without = with.with_file_name(format!(
+        "pernav-crossing-{}-without.png",
+        std::process::id()
+    ));
+    learner::run::figures::trials_on_map(&with, &config.world, "with movers", &trials[..4])
+        .unwrap();
+    let mut bare = trials[..4].to_vec();
+    bare.iter_mut().for_each(|t| t.result.movers.clear());
+    learner::run::figures::trials_on_map(&without, &config.world, "with movers", &bare).unwrap();
+    assert_ne!(
+        std::fs::read(&with).unwrap(),
+        std::fs::read(&without).unwrap()
+    );
+    let _ = (std::fs::remove_file(&with), std::fs::remove_file(&without));
     let report = learner::failures::FailureReport::new(&world, &config, &trials);
     assert_eq!(report.collisions, summary.collisions);
     assert!(report.mover_collisions > 0, "{}", summary.table());

@@ -204,6 +204,20 @@ fn run_err(id: &RunId) -> impl Fn(&dyn std::fmt::Display) -> ExperimentError + '
     }
 }
 
+/// The settings a policy is evaluated with on the held-out `world`: the world, and where
+/// it has no one file (a generated family, a new world every trial) the route from the map
+/// the in-process simulator rasterises, as a robot's would come from its `/map`.
+pub(crate) fn held_out_config(trained: &TrainConfig, world: &str) -> TrainConfig {
+    let mut eval = trained.clone();
+    eval.world = world.to_string();
+    if sim_stub::world::WorldSource::is_per_episode(world)
+        && eval.route.source == crate::env::RouteSource::World
+    {
+        eval.route.source = crate::env::RouteSource::Map;
+    }
+    eval
+}
+
 /// Trains (or resumes) and evaluates one run; returns what `result.json` holds.
 ///
 /// # Errors
@@ -260,12 +274,12 @@ pub fn run_one(
     } else {
         "checkpoint"
     };
-    let (agent, mut eval_config) =
+    let (agent, trained) =
         checkpoint::load_agent(&dir.join(policy), tch::Device::Cpu).map_err(|e| err(&e))?;
     let mut held_out = vec![];
     for case in config.held_out_cases() {
         let world = case.world;
-        eval_config.world = world.to_string();
+        let mut eval_config = held_out_config(&trained, world);
         eval_config.imperfect = case.imperfect().unwrap_or_else(|| train.imperfect.clone());
         let mut envs = eval_config.inproc_envs().map_err(|e| err(&e))?;
         // Paths for the figures: fixed worlds, as trained.
@@ -305,6 +319,7 @@ pub fn run_one(
             paths,
         });
     }
+    let mut eval_config = trained;
     eval_config.world = train.world.clone();
     eval_config.imperfect = train.imperfect.clone();
     let (summary, trials) = eval::evaluate(
@@ -402,8 +417,7 @@ pub fn run_all(
         // route from the map, not a world file).
         let train = train_config(config, id).map_err(|e| run_err(id)(&e))?;
         for case in config.held_out_cases() {
-            let mut eval = train.clone();
-            eval.world = case.world.to_string();
+            let eval = held_out_config(&train, case.world);
             crate::run::planner::RoutePlanner::new(&eval)
                 .map_err(|e| run_err(id)(&format!("held-out world {:?}: {e}", case.world)))?;
         }
@@ -477,4 +491,26 @@ pub fn run(
         path: output.to_path_buf(),
         reason,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_generated_held_out_world_takes_its_route_from_the_map() {
+        let trained = TrainConfig::profile(crate::config::Profile::Tuned);
+        assert_eq!(trained.route.source, crate::env::RouteSource::World);
+        let on_barn = held_out_config(&trained, "gen:barn");
+        assert_eq!(on_barn.world, "gen:barn");
+        assert_eq!(on_barn.route.source, crate::env::RouteSource::Map);
+        crate::run::planner::RoutePlanner::new(&on_barn).unwrap();
+        // A world with one file keeps what the policy trained with.
+        let on_paper = held_out_config(&trained, "paper:movers=4");
+        assert_eq!(on_paper.route.source, crate::env::RouteSource::World);
+        assert_eq!(
+            held_out_config(&trained, "gen:barn:7").route.source,
+            crate::env::RouteSource::World
+        );
+    }
 }

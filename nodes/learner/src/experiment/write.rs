@@ -49,13 +49,17 @@ fn classical(
     ),
     String,
 > {
+    // The first training world's settings, laid onto `world` as a held-out policy's are.
     let id = RunId {
-        world: world.to_string(),
+        world: config
+            .worlds
+            .first()
+            .map_or_else(|| world.to_string(), Clone::clone),
         method: Method::DdqnPer,
         seed: config.first_seed,
         variant: String::new(),
     };
-    let mut train = train_config(config, &id)?;
+    let mut train = super::held_out_config(&train_config(config, &id)?, world);
     if let Some(imperfect) = imperfect {
         train.imperfect = imperfect;
     }

@@ -249,8 +249,10 @@ impl Running {
             let end = full.min(taken);
             let first = start - shape.burn_in.min(start);
             let steps = &self.trace[first..end];
-            let mut observations: Vec<f32> =
-                steps.iter().flat_map(|s| s.features.clone()).collect();
+            let mut observations: Vec<f32> = steps
+                .iter()
+                .flat_map(|s| s.features.iter().copied())
+                .collect();
             match self.trace.get(end) {
                 Some(next) => observations.extend_from_slice(&next.features),
                 None => observations.extend_from_slice(&self.observation.features),

@@ -335,14 +335,10 @@ impl Agent {
         device: Device,
         seed: u64,
     ) -> Result<Self, tch::TchError> {
-        // libtorch's generator is process-global: hold it from seeding to the last weight
-        // drawn, or an agent built at the same time on another thread (another test, an eval
-        // beside a trainer) would interleave its draws and the same seed would give other weights.
-        static INIT: std::sync::Mutex<()> = std::sync::Mutex::new(());
-        let _guard = INIT.lock().unwrap_or_else(|poisoned| poisoned.into_inner());
         // Before this thread's first libtorch parallel region, so its workers inherit it.
         crate::optim::flush_denormals();
-        tch::manual_seed(seed as i64);
+        // Held to the last weight drawn (an eval beside a trainer builds agents at once).
+        let _generator = crate::rl::seeded(seed as i64);
         let (obs_dim, n_actions) = (obs_dim as i64, n_actions as i64);
         let online_vars = nn::VarStore::new(device);
         let online = Net::new(&online_vars.root(), obs_dim, n_actions, &config);

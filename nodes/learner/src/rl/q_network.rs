@@ -73,7 +73,7 @@ mod tests {
 
     #[test]
     fn forward_and_backward_on_cpu_change_the_prediction() {
-        tch::manual_seed(7);
+        let _generator = crate::rl::seeded(7);
         let vs = nn::VarStore::new(Device::Cpu);
         let q = QNetwork::new(&vs.root(), 17, 25);
         assert_eq!(vs.variables().len(), 6);
@@ -107,7 +107,7 @@ mod tests {
 
     #[test]
     fn dueling_q_is_value_plus_centred_advantage() {
-        tch::manual_seed(3);
+        let _generator = crate::rl::seeded(3);
         let vs = nn::VarStore::new(Device::Cpu);
         let q = QNetwork::with_head(&vs.root(), 5, 4, true);
         assert_eq!(vs.variables().len(), 8);

@@ -132,7 +132,7 @@ mod tests {
 
     #[test]
     fn the_unroll_is_the_steps_one_after_another() {
-        tch::manual_seed(11);
+        let _generator = crate::rl::seeded(11);
         let vs = nn::VarStore::new(Device::Cpu);
         let q = RecurrentQNetwork::new(&vs.root(), 5, 3, 8, false);
         let xs = Tensor::randn([2, 4, 5], (Kind::Float, Device::Cpu));
@@ -170,7 +170,7 @@ mod tests {
 
     #[test]
     fn burn_in_steps_pass_no_gradient() {
-        tch::manual_seed(2);
+        let _generator = crate::rl::seeded(2);
         let vs = nn::VarStore::new(Device::Cpu);
         let q = RecurrentQNetwork::new(&vs.root(), 3, 2, 4, false);
         let xs = Tensor::randn([1, 3, 3], (Kind::Float, Device::Cpu)).set_requires_grad(true);

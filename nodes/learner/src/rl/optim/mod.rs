@@ -105,10 +105,7 @@ pub(crate) mod testing {
     use tch::{Device, Kind, Tensor, nn, nn::VarStore};
 
     pub fn problem(seed: i64) -> (VarStore, nn::Linear, Tensor, Tensor) {
-        // libtorch's generator is global: hold it from seeding to the last draw.
-        static SEEDING: std::sync::Mutex<()> = std::sync::Mutex::new(());
-        let _guard = SEEDING.lock().unwrap_or_else(|p| p.into_inner());
-        tch::manual_seed(seed);
+        let _generator = crate::rl::seeded(seed);
         let vs = VarStore::new(Device::Cpu);
         let layer = nn::linear(vs.root() / "l", 8, 3, Default::default());
         let x = Tensor::randn([16, 8], (Kind::Float, Device::Cpu));

@@ -19,8 +19,9 @@ methods: [ddqn_per]
 seeds: 5
 first_seed: 0
 eval_trials: 200
-# Held apart: not used for tuning (the probes use 777001).
-eval_seed: 20261218
+# Held apart: not used for tuning (the probes use 777001). A new one since the first run
+# (20261218, route from the map), whose results were seen before this file changed.
+eval_seed: 20261219
 held_out: [gen:barn, gen:clutter, gen:rooms]
 policy: ddqn_per_mapless
 jobs: 2
@@ -32,9 +33,10 @@ train:
   threads: 1
   eval_every: 100
   eval_trials: 50
-  # Geodesic progress on the map the in-process simulator rasterises, so generated
-  # held-out worlds (which have no file) score the same way.
-  route: {source: map}
+  # Geodesic progress on the world file's own distance field, not on the 5 cm grid
+  # (probe, validation seed 777001, seed 0: 99.0 % against 81.5 % with `source: map`).
+  # Held-out generated worlds, which have no file, take their route from the map.
+  route: {source: world}
   observation: {history: 4, waypoint: false}
 quick:
   seeds: 1

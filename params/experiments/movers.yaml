@@ -5,7 +5,7 @@
 # same trials: `paper` and generated `barn` worlds with 0, 4 and 8 movers; then `paper` and
 # `barn` again under each perturbation of the robot alone, and all of them at once.
 #
-#   learner experiment --config params/experiments/movers.yaml           # ≈ 80 min on 2 cores (20 runs)
+#   learner experiment --config params/experiments/movers.yaml           # ≈ 100 min on 2 cores (25 runs)
 #   learner experiment --config params/experiments/movers.yaml --quick   # ≈ 2 min
 #
 # Rows: success with CIs, collisions (those with movers apart), time against A* + DWA
@@ -14,7 +14,9 @@
 # the current observation only (history 1); a recurrent Q-network instead of the stack
 # (GRU, trained on stored sequences, R2D2-style); and no route waypoint (lidar, goal and
 # velocity only, history 4; the reward still uses the map in training, a training-time
-# signal).
+# signal); and `perturbed` (trained with every perturbation on, domain randomisation's
+# simplest form; every row is evaluated on the experiment's own robot, clean, and under
+# each condition).
 name: movers
 profile: tuned
 worlds: [gen:mix:movers=4]
@@ -58,6 +60,10 @@ ablations:
   - name: mapless
     description: "no route waypoint: lidar, goal and velocity only (history 4)"
     train: {observation: {waypoint: false}}
+  - name: perturbed
+    description: "trained on the imperfect robot: every perturbation of `all` on in training (evaluated, like every row, on the clean robot and under each condition)"
+    train:
+      imperfect: {lidar_profile: lds01, lidar_dropout: 0.05, lidar_bias: 0.02, odom_drift: 0.02, command_latency: 1, actuation_noise: 0.05}
 quick:
   seeds: 1
   eval_trials: 20

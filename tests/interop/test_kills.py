@@ -66,12 +66,16 @@ def test_a_kill_at_any_moment_leaves_a_loadable_checkpoint(tmp_path):
     for k in range(6):
         # Each start after the first resumes from what the previous kill left.
         node = Node(train(out, 400, *args, resume=k > 0), 0, tmp_path / f"run{k}.log")
+        # Started: the first run has written a checkpoint, a resumed one has read it (reading
+        # a replay buffer can take longer than the kill delay on a busy machine).
         end = time.monotonic() + 60
-        while time.monotonic() < end and not (out / "checkpoint" / "state.json").exists():
+        while time.monotonic() < end and node.proc.poll() is None and not (
+                "resumed" in node.output() if k > 0 else (out / "checkpoint" / "state.json").exists()):
             time.sleep(0.01)
+        assert node.proc.poll() is None, node.output()[-2000:]
+        assert "resumed" in node.output() or k == 0, node.output()[-2000:]
         time.sleep(rng.uniform(0.3, 1.5))
         node.stop(signal.SIGKILL)
-        assert "resumed" in node.output() or k == 0, node.output()[-2000:]
         ok, err = loadable(out / "checkpoint")
         assert ok, f"kill {k}: {err}"
         episodes.append(checkpoint_episode(out))

@@ -776,7 +776,7 @@ fn a_policy_that_stacks_observations_learns_the_corridor_and_reloads() {
     assert_eq!(g[frame..2 * frame], f[..frame]);
     assert_eq!(
         g[3 * frame..3 * frame + 2],
-        learner::rollout::scaled_action(&spec, 3)
+        learner::rollout::scaled_action(spec.actions, spec.observation, 3)
     );
 
     let dir = scratch("history");

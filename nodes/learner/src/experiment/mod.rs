@@ -218,6 +218,20 @@ pub(crate) fn held_out_config(trained: &TrainConfig, world: &str) -> TrainConfig
     eval
 }
 
+/// The robot every row meets on a held-out world without a condition: the experiment's own
+/// `train.imperfect`, not the run's. An ablation that trains on an imperfect robot is still
+/// evaluated on the same robot and trials as every other row and as A* + DWA.
+pub(crate) fn evaluation_imperfections(
+    config: &ExperimentConfig,
+    id: &RunId,
+) -> Result<sim_stub::imperfect::Imperfections, String> {
+    let base = RunId {
+        variant: String::new(),
+        ..id.clone()
+    };
+    Ok(train_config(config, &base)?.imperfect)
+}
+
 /// Trains (or resumes) and evaluates one run; returns what `result.json` holds.
 ///
 /// # Errors
@@ -276,11 +290,12 @@ pub fn run_one(
     };
     let (agent, trained) =
         checkpoint::load_agent(&dir.join(policy), tch::Device::Cpu).map_err(|e| err(&e))?;
+    let robot = evaluation_imperfections(config, id).map_err(|e| err(&e))?;
     let mut held_out = vec![];
     for case in config.held_out_cases() {
         let world = case.world;
         let mut eval_config = held_out_config(&trained, world);
-        eval_config.imperfect = case.imperfect().unwrap_or_else(|| train.imperfect.clone());
+        eval_config.imperfect = case.imperfect().unwrap_or_else(|| robot.clone());
         let mut envs = eval_config.inproc_envs().map_err(|e| err(&e))?;
         // Paths for the figures: fixed worlds, as trained.
         let fixed =
@@ -512,5 +527,33 @@ mod tests {
             held_out_config(&trained, "gen:barn:7").route.source,
             crate::env::RouteSource::World
         );
+    }
+
+    #[test]
+    fn an_ablation_trained_on_a_late_robot_is_evaluated_on_the_experiments_robot() {
+        let path = std::env::temp_dir().join(format!("pernav-late-{}.yaml", std::process::id()));
+        std::fs::write(
+            &path,
+            "name: t\nprofile: tuned\nworlds: [corridor]\nmethods: [ddqn_per]\nseeds: 1\n\
+             eval_trials: 4\neval_seed: 1\njobs: 1\ntrajectories: 0\nheld_out: [empty]\n\
+             train: {episodes: 2, imperfect: {lidar_bias: 0.01}}\n\
+             ablations:\n  - {name: late, description: d, train: {imperfect: {command_latency: 2}}}\n",
+        )
+        .unwrap();
+        let config = ExperimentConfig::from_file(&path);
+        let _ = std::fs::remove_file(&path);
+        let config = config.unwrap();
+        let late = RunId {
+            world: "corridor".into(),
+            method: Method::DdqnPer,
+            seed: 0,
+            variant: "late".into(),
+        };
+        // Trained late and biased (the ablation's map is laid over the experiment's) ...
+        let trained = train_config(&config, &late).unwrap().imperfect;
+        assert_eq!((trained.command_latency, trained.lidar_bias), (2, 0.01));
+        // ... and evaluated, like every row, on the experiment's robot: biased, on time.
+        let robot = evaluation_imperfections(&config, &late).unwrap();
+        assert_eq!((robot.command_latency, robot.lidar_bias), (0, 0.01));
     }
 }

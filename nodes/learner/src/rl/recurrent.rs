@@ -89,7 +89,6 @@ impl RecurrentQNetwork {
         };
         // The trained part of every row, shifted to the front (zeros after its end), in one
         // fused call with gradient; then back in place.
-        let steps = t_len - shortest;
         let zeros = |n: i64, w: i64| Tensor::zeros([n, w], (Kind::Float, device));
         let shifted: Vec<Tensor> = (0..b)
             .map(|i| {
@@ -110,7 +109,7 @@ impl RecurrentQNetwork {
                 Tensor::cat(&[zeros(k, n_actions), q.get(i).narrow(0, 0, t_len - k)], 0)
             })
             .collect();
-        debug_assert_eq!(steps, q.size()[1]);
+        debug_assert_eq!(t_len - shortest, q.size()[1]);
         Tensor::stack(&placed, 0) // [B, T, A]
     }
 

@@ -197,12 +197,12 @@ pub async fn drive(
                         memory_goal = Some(target);
                     }
                     let action = agent.greedy_batch_within(&observation.features, &mut memory, allowed.as_deref())[0];
-                    let twist = config.actions.twist(action);
-                    last_action = Some([
-                        (twist.linear.x / config.observation.max_linear) as f32,
-                        (twist.angular.z / config.observation.max_angular) as f32,
-                    ]);
-                    let _ = cmd.publish(twist);
+                    last_action = Some(crate::rollout::scaled_action(
+                        &config.actions,
+                        &config.observation,
+                        action,
+                    ));
+                    let _ = cmd.publish(config.actions.twist(action));
                     stopped = false;
                 }
             }

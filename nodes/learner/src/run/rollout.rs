@@ -152,11 +152,16 @@ pub struct Running {
 }
 
 /// An action as the history stacks it: its command over the observation's speed scales.
-pub fn scaled_action(spec: &EpisodeSpec, action: i64) -> [f32; 2] {
-    let twist = spec.actions.twist(action);
+/// (`drive` stacks the same, so a deployed policy sees what it trained on.)
+pub fn scaled_action(
+    actions: &ActionTable,
+    observation: &ObservationConfig,
+    action: i64,
+) -> [f32; 2] {
+    let twist = actions.twist(action);
     [
-        (twist.linear.x / spec.observation.max_linear) as f32,
-        (twist.angular.z / spec.observation.max_angular) as f32,
+        (twist.linear.x / observation.max_linear) as f32,
+        (twist.angular.z / observation.max_angular) as f32,
     ]
 }
 
@@ -339,7 +344,10 @@ impl Running {
         }
         let mut next = observe(&sensed, self.goal, spec.observation, self.route.as_ref())?;
         if let Some(h) = &mut self.history {
-            h.push(scaled_action(spec, action), &next.features);
+            h.push(
+                scaled_action(spec.actions, spec.observation, action),
+                &next.features,
+            );
             next.features = h.features();
         }
         let result = &mut self.result;

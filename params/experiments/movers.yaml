@@ -5,16 +5,17 @@
 # same trials: `paper` and generated `barn` worlds with 0, 4 and 8 movers; then `paper` and
 # `barn` again under each perturbation of the robot alone, and all of them at once.
 #
-#   learner experiment --config params/experiments/movers.yaml           # ≈ 100 min on 2 cores (25 runs)
+#   learner experiment --config params/experiments/movers.yaml           # ≈ 110 min on 2 cores (30 runs)
 #   learner experiment --config params/experiments/movers.yaml --quick   # ≈ 2 min
 #
 # Rows: success with CIs, collisions (those with movers apart), time against A* + DWA
 # paired trial by trial, T / OT and the BARN score; then the robustness table (each policy
 # under each perturbation, its change from its own clean score per seed). The ablations:
 # the current observation only (history 1); a recurrent Q-network instead of the stack
-# (GRU, trained on stored sequences, R2D2-style); and no route waypoint (lidar, goal and
+# (GRU, trained on stored sequences, R2D2-style); no route waypoint (lidar, goal and
 # velocity only, history 4; the reward still uses the map in training, a training-time
-# signal); and `perturbed` (trained with every perturbation on, domain randomisation's
+# signal); `late_shield` (the shield allows for one period of actuation delay); and
+# `perturbed` (trained with every perturbation on, domain randomisation's
 # simplest form; every row is evaluated on the experiment's own robot, clean, and under
 # each condition).
 name: movers
@@ -60,6 +61,9 @@ ablations:
   - name: mapless
     description: "no route waypoint: lidar, goal and velocity only (history 4)"
     train: {observation: {waypoint: false}}
+  - name: late_shield
+    description: "the shield checks each action's arc also from where the last command leaves the robot after one control period (`shield.latency: 1`, a robot with a known actuation delay)"
+    train: {shield: {latency: 1}}
   - name: perturbed
     description: "trained on the imperfect robot: every perturbation of `all` on in training (evaluated, like every row, on the clean robot and under each condition)"
     train:

@@ -325,16 +325,22 @@ impl TrainConfig {
     }
 
     /// The shield's mask for each robot's scan, if the shield masks this kind of stepping
-    /// (`training`: the learner's and actors' steps; else greedy ones).
+    /// (`training`: the learner's and actors' steps; else greedy ones); `last[i]` is the
+    /// command robot i was last sent in this episode.
     pub fn shield_masks<'a>(
         &self,
         training: bool,
         scans: impl IntoIterator<Item = &'a LaserScan>,
+        last: &[Option<i64>],
     ) -> Option<Vec<Vec<bool>>> {
         self.shield.active(training).then(|| {
             scans
                 .into_iter()
-                .map(|scan| (self.shield).safe(&self.actions, scan, self.reward.collision_distance))
+                .enumerate()
+                .map(|(i, scan)| {
+                    let late = (last.get(i).copied().flatten(), self.control_period);
+                    (self.shield).safe(&self.actions, scan, self.reward.collision_distance, late)
+                })
                 .collect()
         })
     }

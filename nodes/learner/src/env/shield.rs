@@ -24,6 +24,10 @@ pub struct ShieldConfig {
     /// An action is unsafe when its predicted centre comes within the collision rule's
     /// distance plus this margin of a scan point, metres.
     pub margin: f64,
+    /// Control periods a command may take to act (a robot's known actuation delay). Each
+    /// action's arc is then checked twice: starting now, and after the last command has
+    /// run this long; it is safe only if both keep clear. 0 checks the first only.
+    pub latency: u32,
 }
 
 impl Default for ShieldConfig {
@@ -33,6 +37,7 @@ impl Default for ShieldConfig {
             training: false,
             horizon: 0.5,
             margin: 0.07,
+            latency: 0,
         }
     }
 }
@@ -61,19 +66,40 @@ impl ShieldConfig {
                 self.margin
             ));
         }
+        if self.latency > sim_stub::imperfect::MAX_LATENCY {
+            return Err(format!(
+                "`shield.latency` must be at most {} control periods, got {}",
+                sim_stub::imperfect::MAX_LATENCY,
+                self.latency
+            ));
+        }
         Ok(())
     }
 
     /// Per action: does its arc keep every predicted centre `collision_distance + margin`
-    /// away from the scan?
+    /// away from the scan? `late` is the command the robot may still be executing (the
+    /// last one sent; `None`: at rest) and how long a control period is, seconds.
     pub fn safe(
         &self,
         actions: &ActionTable,
         scan: &LaserScan,
         collision_distance: f64,
+        late: (Option<i64>, f64),
     ) -> Vec<bool> {
         let clearance = collision_distance + self.margin;
-        let gaps = self.gaps(actions, scan, clearance);
+        let mut gaps = self.gaps(actions, scan, clearance, None);
+        if self.latency > 0 {
+            let (last, control_period) = late;
+            let last = last.map_or((0.0, 0.0), |a| {
+                let t = actions.twist(a);
+                (t.linear.x, t.angular.z)
+            });
+            let delay = (last, f64::from(self.latency) * control_period);
+            let delayed = self.gaps(actions, scan, clearance, Some(delay));
+            for (g, d) in gaps.iter_mut().zip(delayed) {
+                *g = g.min(d);
+            }
+        }
         if gaps.iter().all(|&g| g < clearance) {
             // Nothing keeps clear: allow only the action that stays farthest from the scan.
             let best = gaps.iter().copied().fold(f64::NEG_INFINITY, f64::max);
@@ -86,9 +112,19 @@ impl ShieldConfig {
     /// frame: the lidar sits at the centre, facing +x). Non-finite ranges carry no point:
     /// +inf is nothing in range, and −inf (below range_min) is inside the collision rule's
     /// distance already, which ends the episode.
-    fn gaps(&self, actions: &ActionTable, scan: &LaserScan, clearance: f64) -> Vec<f64> {
+    ///
+    /// `delay`: a command `(v, ω)` run for a time first; the arc starts where it ends (the
+    /// way there is the same for every action, so it tells them nothing apart).
+    fn gaps(
+        &self,
+        actions: &ActionTable,
+        scan: &LaserScan,
+        clearance: f64,
+        delay: Option<((f64, f64), f64)>,
+    ) -> Vec<f64> {
         let top_speed = actions.linear.iter().fold(0.0_f64, |m, v| m.max(v.abs()));
-        let reach = top_speed * self.horizon + clearance;
+        let delay_time = delay.map_or(0.0, |(_, t)| t);
+        let reach = top_speed * (self.horizon + delay_time) + clearance;
         let points: Vec<[f64; 2]> = scan
             .ranges
             .iter()
@@ -99,10 +135,18 @@ impl ShieldConfig {
                 [f64::from(r) * angle.cos(), f64::from(r) * angle.sin()]
             })
             .collect();
-        let samples = (self.horizon * SAMPLES_PER_SECOND).ceil().max(1.0) as u32;
+        let samples = |t: f64| (t * SAMPLES_PER_SECOND).ceil().max(1.0) as u32;
+        let start = match delay {
+            Some((command, t)) if t > 0.0 => {
+                predict_arc(Pose2::default(), command, t, samples(t), &points).1
+            }
+            _ => Pose2::default(),
+        };
         actions
             .commands()
-            .map(|command| predict_arc(Pose2::default(), command, self.horizon, samples, &points).0)
+            .map(|command| {
+                predict_arc(start, command, self.horizon, samples(self.horizon), &points).0
+            })
             .collect()
     }
 }
@@ -165,7 +209,7 @@ mod tests {
         };
         let actions = ActionTable::default();
         // 0.2 m ahead: full speed straight on comes within 0.09 m of it in 0.5 s.
-        let safe = shield.safe(&actions, &scan(0.2, 3.0), 0.13);
+        let safe = shield.safe(&actions, &scan(0.2, 3.0), 0.13, (None, 0.1));
         let straight_fast = 4 * 5 + 2;
         assert!(!safe[straight_fast]);
         assert!(safe[2], "standing still is safe");
@@ -173,9 +217,46 @@ mod tests {
         // Open space: everything is safe.
         assert!(
             shield
-                .safe(&actions, &scan(3.0, 3.0), 0.13)
+                .safe(&actions, &scan(3.0, 3.0), 0.13, (None, 0.1))
                 .iter()
                 .all(|&s| s)
+        );
+    }
+
+    #[test]
+    fn a_late_robot_is_checked_where_its_last_command_leaves_it() {
+        let actions = ActionTable::default();
+        let straight_fast = 4 * 5 + 2_usize;
+        let still = 2;
+        // 0.35 m ahead: full speed for the 0.5 s horizon ends 0.24 m off, clear of 0.20.
+        let wall = scan(0.35, 3.0);
+        let on_time = ShieldConfig::default();
+        let late = ShieldConfig {
+            latency: 1,
+            ..ShieldConfig::default()
+        };
+        let moving = (Some(straight_fast as i64), 0.25);
+        assert!(on_time.safe(&actions, &wall, 0.13, moving)[straight_fast]);
+        // One period (0.25 s) more of full speed first: it would end 0.185 m off.
+        let safe = late.safe(&actions, &wall, 0.13, moving);
+        assert!(!safe[straight_fast]);
+        assert!(
+            safe[still],
+            "stopping where the last command leaves it is clear"
+        );
+        // Sent from rest, the late robot stays where it is: as on time.
+        assert_eq!(
+            late.safe(&actions, &wall, 0.13, (None, 0.25)),
+            on_time.safe(&actions, &wall, 0.13, (None, 0.25))
+        );
+        assert!(
+            ShieldConfig {
+                latency: 1000,
+                ..ShieldConfig::default()
+            }
+            .validate()
+            .unwrap_err()
+            .contains("shield.latency")
         );
     }
 
@@ -183,7 +264,7 @@ mod tests {
     fn with_nothing_safe_only_the_farthest_arc_is_allowed() {
         let shield = ShieldConfig::default();
         let actions = ActionTable::default();
-        let safe = shield.safe(&actions, &scan(0.1, 0.1), 0.13);
+        let safe = shield.safe(&actions, &scan(0.1, 0.1), 0.13, (None, 0.1));
         assert!(safe.iter().filter(|&&s| s).count() >= 1);
         assert!(!safe[4 * 5 + 2]);
     }

@@ -123,8 +123,14 @@ impl<T: Transport> Steps<T> for Acting<'_> {
         }
     }
 
-    fn act(&mut self, features: &[f32], memory: &mut [f32], scans: &[&LaserScan]) -> Vec<i64> {
-        let allowed = self.config.shield_masks(true, scans.iter().copied());
+    fn act(
+        &mut self,
+        features: &[f32],
+        memory: &mut [f32],
+        scans: &[&LaserScan],
+        last: &[Option<i64>],
+    ) -> Vec<i64> {
+        let allowed = self.config.shield_masks(true, scans.iter().copied(), last);
         self.agent.act_batch_within(
             features,
             memory,

@@ -94,6 +94,7 @@ pub async fn drive(
         // The stacked observations toward the current goal, and the last command sent.
         let mut history: Option<(Point, History)> = None;
         let mut last_action: Option<[f32; 2]> = None;
+        let mut last_command: Option<i64> = None;
         // A recurrent policy's state, and the goal it has run toward (restarted as the stack is).
         let mut memory = vec![0.0f32; agent.memory_width()];
         let mut memory_goal: Option<Point> = None;
@@ -191,7 +192,9 @@ pub async fn drive(
                         }
                         continue;
                     }
-                    let allowed = config.shield_masks(false, [s]);
+                    // A stop left the robot at rest; else it may still run the last command.
+                    let last = if stopped { None } else { last_command };
+                    let allowed = config.shield_masks(false, [s], &[last]);
                     if memory_goal != Some(target) || stopped {
                         memory.fill(0.0);
                         memory_goal = Some(target);
@@ -202,6 +205,7 @@ pub async fn drive(
                         &config.observation,
                         action,
                     ));
+                    last_command = Some(action);
                     let _ = cmd.publish(config.actions.twist(action));
                     stopped = false;
                 }

@@ -149,8 +149,14 @@ impl<T: Transport> Steps<T> for Greedy<'_> {
         Ok(Some((running, ())))
     }
 
-    fn act(&mut self, features: &[f32], memory: &mut [f32], scans: &[&LaserScan]) -> Vec<i64> {
-        let allowed = self.config.shield_masks(false, scans.iter().copied());
+    fn act(
+        &mut self,
+        features: &[f32],
+        memory: &mut [f32],
+        scans: &[&LaserScan],
+        last: &[Option<i64>],
+    ) -> Vec<i64> {
+        let allowed = self.config.shield_masks(false, scans.iter().copied(), last);
         self.agent
             .greedy_batch_within(features, memory, allowed.as_deref())
     }

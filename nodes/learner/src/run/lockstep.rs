@@ -35,8 +35,15 @@ pub trait Steps<T: Transport> {
     /// The action of every episode in flight, in slot order: `features` holds their
     /// network inputs one after another, `memory` a recurrent policy's states before them
     /// (to be left holding the states after; empty for a feed-forward one), `scans` their
-    /// latest scans.
-    fn act(&mut self, features: &[f32], memory: &mut [f32], scans: &[&LaserScan]) -> Vec<i64>;
+    /// latest scans, `last` the action each was last sent in its episode (the shield's
+    /// view of a late robot).
+    fn act(
+        &mut self,
+        features: &[f32],
+        memory: &mut [f32],
+        scans: &[&LaserScan],
+        last: &[Option<i64>],
+    ) -> Vec<i64>;
 
     /// A finished transition: learn from it, send it on, or let it go.
     ///
@@ -128,8 +135,14 @@ impl<Tag> Lockstep<Tag> {
             .flatten()
             .map(|(r, _)| &r.sensed().scan)
             .collect();
+        let last: Vec<Option<i64>> = self
+            .slots
+            .iter()
+            .flatten()
+            .map(|(r, _)| r.last_sent())
+            .collect();
         let mut actions = steps
-            .act(&self.features, &mut self.memory, &scans)
+            .act(&self.features, &mut self.memory, &scans, &last)
             .into_iter();
         let width = spec.memory;
         if width > 0 {

@@ -137,6 +137,8 @@ pub struct Running {
     pending: VecDeque<(Vec<f32>, i64, f64)>,
     /// The action sent and not yet answered.
     sent: Option<i64>,
+    /// The last action sent in this episode.
+    last_sent: Option<i64>,
     /// Whether the spec it started with keeps the driven path.
     record_path: bool,
     /// The stacked observations and actions (`observation.history` > 1).
@@ -213,6 +215,7 @@ impl Running {
             result,
             pending: VecDeque::new(),
             sent: None,
+            last_sent: None,
             record_path: spec.record_path,
             history,
             memory: vec![0.0; spec.memory],
@@ -318,7 +321,13 @@ impl Running {
     ) -> Result<(), RolloutError> {
         transport.send(&spec.actions.twist(action))?;
         self.sent = Some(action);
+        self.last_sent = Some(action);
         Ok(())
+    }
+
+    /// The last action sent in this episode (`None` before the first).
+    pub fn last_sent(&self) -> Option<i64> {
+        self.last_sent
     }
 
     /// Receives what the sent action did, judges the step and hands finished transitions

@@ -127,10 +127,16 @@ impl<T: Transport> Steps<T> for Learning<'_> {
         Ok(Some((running, t.config.epsilon(t.env_steps))))
     }
 
-    fn act(&mut self, features: &[f32], memory: &mut [f32], scans: &[&LaserScan]) -> Vec<i64> {
+    fn act(
+        &mut self,
+        features: &[f32],
+        memory: &mut [f32],
+        scans: &[&LaserScan],
+        last: &[Option<i64>],
+    ) -> Vec<i64> {
         let t = &mut *self.trainer;
         let epsilon = t.config.epsilon(t.env_steps);
-        let allowed = t.config.shield_masks(true, scans.iter().copied());
+        let allowed = t.config.shield_masks(true, scans.iter().copied(), last);
         t.agent
             .act_batch_within(features, memory, epsilon, &mut t.rng, allowed.as_deref())
     }

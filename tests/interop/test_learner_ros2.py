@@ -318,7 +318,8 @@ def test_a_simulator_stepping_a_shorter_period_than_the_learners_is_named(tmp_pa
 
 def test_movers_imperfections_and_a_recurrent_policy_over_dds_equal_in_process(tmp_path):
     """Issue 21's pieces together: a new generated world with movers each episode, every
-    kind of imperfection, and a recurrent policy that also stacks two observations. Over
+    kind of imperfection, a recurrent policy that also stacks two observations, and a shield
+    that allows for the late commands (it reads the last command sent per episode). Over
     DDS (sim_stub applies the imperfections) and in-process (the learner's simulator does),
     the same seed gives the same episodes and learning curve, to the last digit."""
     imperfect = ["imperfect.lidar_profile:=lds01", "imperfect.lidar_dropout:=0.05", "imperfect.lidar_bias:=0.01",
@@ -330,7 +331,8 @@ def test_movers_imperfections_and_a_recurrent_policy_over_dds_equal_in_process(t
                tmp_path / "sim.log")
     args = ("-p", "world:=gen:barn:movers=3", "-p", "route.source:=map", "-p", "eval_every:=6",
             "-p", "reward.max_steps:=40", "-p", "agent.recurrent:=true", "-p", "agent.recurrent_hidden:=32",
-            "-p", "agent.burn_in:=2", "-p", "agent.unroll:=4", "-p", "observation.history:=2")
+            "-p", "agent.burn_in:=2", "-p", "agent.unroll:=4", "-p", "observation.history:=2",
+            "-p", "shield.latency:=1")
     try:
         over_dds = subprocess.run(train_args(tmp_path / "ros2", "ros2", 12, *args),
                                   env={"ROS_DOMAIN_ID": str(domain)}, capture_output=True, text=True, timeout=300)

@@ -373,12 +373,10 @@ mod tests {
     use super::*;
 
     fn parse(text: &str) -> Result<ExperimentConfig, String> {
-        let dir = std::env::temp_dir().join(format!("pernav-exp-{}", std::process::id()));
-        std::fs::create_dir_all(&dir).unwrap();
         // A file per call: tests run in parallel, and texts of one length are common.
         static CALLS: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
         let n = CALLS.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
-        let path = dir.join(format!("{n}.yaml"));
+        let path = std::env::temp_dir().join(format!("pernav-exp-{}-{n}.yaml", std::process::id()));
         std::fs::write(&path, text).unwrap();
         let r = ExperimentConfig::from_file(&path);
         let _ = std::fs::remove_file(&path);

@@ -65,6 +65,14 @@ pub(crate) fn time_colour(t: f64) -> RGBColor {
     RGBColor(mix(a.0, b.0), mix(a.1, b.1), mix(a.2, b.2))
 }
 
+/// The caption's font size, 15 px at most, smaller where the caption would not fit the
+/// figure's width (plotters draws a caption on one line and clips it at the edges).
+fn caption_font(caption: &str, width: u32) -> f64 {
+    // A sans-serif glyph averages about 0.55 em.
+    let fit = f64::from(width.saturating_sub(20)) / (0.55 * caption.chars().count().max(1) as f64);
+    fit.clamp(9.0, 15.0)
+}
+
 /// The recorded paths of `trials` on the map of `world`, coloured by outcome; where the
 /// world has movers, each trial's mover tracks under them, time as colour (viridis: purple
 /// at the trial's start, yellow at its end).
@@ -101,9 +109,10 @@ pub fn trials_on_map(
     } else {
         caption.to_string()
     };
+    let font = caption_font(&caption, size.0);
     atomic_png(path, size, |root| {
         let mut chart = ChartBuilder::on(root)
-            .caption(&caption, ("sans-serif", 15))
+            .caption(&caption, ("sans-serif", font))
             .margin(10)
             .x_label_area_size(30)
             .y_label_area_size(40)
@@ -157,4 +166,18 @@ pub fn trials_on_map(
         }
         Ok(())
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::caption_font;
+
+    #[test]
+    fn a_long_caption_is_set_smaller_to_fit_and_a_short_one_is_not() {
+        assert_eq!(caption_font("Fig. 3", 880), 15.0);
+        let long = "x".repeat(130);
+        let font = caption_font(&long, 880);
+        assert!(font < 15.0 && 0.55 * font * 130.0 <= 860.0 + 1e-9, "{font}");
+        assert_eq!(caption_font(&"x".repeat(1000), 880), 9.0);
+    }
 }

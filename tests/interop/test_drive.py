@@ -11,19 +11,30 @@ from peer import LATCHED, Node, Peer, random_domain, wait_for
 from ros_types import Header, MapMetaData, OccupancyGrid, Odometry, Path, Point, Pose, PoseStamped, Quaternion, Twist
 
 
-@pytest.mark.parametrize("policy", ["drive_checkpoint", "drive_history_checkpoint", "drive_recurrent_checkpoint"])
-def test_drive_brings_the_robot_to_the_goal_and_stops(policy, request, tmp_path):
+LATE = ["--ros-args", "-p", "imperfect.command_latency:=1"]
+
+
+@pytest.mark.parametrize("policy,sim_args,drive_args", [
+    ("drive_checkpoint", [], []),
+    ("drive_history_checkpoint", [], []),
+    ("drive_recurrent_checkpoint", [], []),
+    ("drive_checkpoint", LATE, ["--ros-args", "-p", "shield.latency:=1"]),
+], ids=["mlp", "history", "recurrent", "late_robot_late_shield"])
+def test_drive_brings_the_robot_to_the_goal_and_stops(policy, sim_args, drive_args, request, tmp_path):
     """Also with a policy that stacks observations, and a recurrent one: drive keeps the
-    stack, or the network's state, across ticks."""
+    stack, or the network's state, across ticks; and on a robot whose commands act a
+    period late, with the shield that allows for it (it checks arcs from where the last
+    command sent leaves the robot)."""
     drive_checkpoint = request.getfixturevalue(policy)
     domain = random_domain()
-    sim = Node([binary("sim_stub"), "--world", "empty", "--mode", "realtime", "--domain-id", domain], domain,
-               tmp_path / "sim.log")
+    sim = Node([binary("sim_stub"), "--world", "empty", "--mode", "realtime", "--domain-id", domain, *sim_args],
+               domain, tmp_path / "sim.log")
     peer = Peer(domain)
     goals = peer.reader("rt/goal_pose", PoseStamped, LATCHED)
     odoms = peer.reader("rt/odom", Odometry)
     cmds = peer.reader("rt/cmd_vel", Twist)
-    drive = Node([binary("learner"), "drive", "--checkpoint", drive_checkpoint, "--max-goals", "1"], domain, tmp_path / "drive.log")
+    drive = Node([binary("learner"), "drive", "--checkpoint", drive_checkpoint, "--max-goals", "1", *drive_args],
+                 domain, tmp_path / "drive.log")
     try:
         goal = wait_for(goals, 10.0)
         assert goal is not None, sim.output()

@@ -7,8 +7,8 @@
 # The reward still uses the map in training: progress is measured along the shortest
 # route on the map (geodesic), a training-time signal the policy never sees.
 #
-#   learner experiment --config params/experiments/mapless.yaml           # ≈ 45 min on 2 cores (5 runs)
-#   learner experiment --config params/experiments/mapless.yaml --quick   # ≈ 2 min
+#   learner experiment --config params/experiments/mapless.yaml           # ≈ 30 min on 2 cores (5 runs)
+#   learner experiment --config params/experiments/mapless.yaml --quick   # ≈ 20 s
 #
 # Trained on `paper`; evaluated on `paper`'s held-out pairs, and on generated worlds of
 # three families it never saw (a new world every trial).

@@ -30,25 +30,35 @@ def without_wall_time(path):
     return [line.rsplit(",", 1)[0] for line in rows(path)]
 
 
-def test_lockstep_training_over_dds_equals_in_process(tmp_path):
-    domain = random_domain()
-    sim = sim_stub(domain, tmp_path / "sim.log")
+def train_both(tmp_path, sim, domain, episodes, dds_args, inproc_args=None):
+    """Trains over DDS against the running `sim` (stopped after, cleanly), then in-process
+    with the same seed and `inproc_args` (default: the same as over DDS). Both must finish,
+    and give the same metrics rows and validation curve to the last digit; returns the DDS
+    run and its rows."""
     try:
-        over_dds = subprocess.run(train_args(tmp_path / "ros2", "ros2", 20, "-p", "eval_every:=10"),
+        over_dds = subprocess.run(train_args(tmp_path / "ros2", "ros2", episodes, *dds_args),
                                   env={"ROS_DOMAIN_ID": str(domain)}, capture_output=True, text=True, timeout=300)
         assert over_dds.returncode == 0, over_dds.stderr[-3000:]
     finally:
         assert sim.stop() == 0, sim.output()
-    inproc = subprocess.run(train_args(tmp_path / "inproc", "inproc", 20, "-p", "eval_every:=10"),
+    inproc = subprocess.run(train_args(tmp_path / "inproc", "inproc", episodes,
+                                       *(dds_args if inproc_args is None else inproc_args)),
                             capture_output=True, text=True, timeout=300)
     assert inproc.returncode == 0, inproc.stderr[-3000:]
     a, b = rows(tmp_path / "ros2" / "metrics.csv"), rows(tmp_path / "inproc" / "metrics.csv")
-    assert len(a) == 21
-    assert int(a[-1].split(",")[9]) > 0, "gradient steps were taken"
-    # Same seed: the same episodes, actions, rewards and learning curve, to the last digit.
     assert a == b
     assert without_wall_time(tmp_path / "ros2" / "validation.csv") == \
         without_wall_time(tmp_path / "inproc" / "validation.csv")
+    return over_dds, a
+
+
+def test_lockstep_training_over_dds_equals_in_process(tmp_path):
+    domain = random_domain()
+    sim = sim_stub(domain, tmp_path / "sim.log")
+    # Same seed: the same episodes, actions, rewards and learning curve, to the last digit.
+    _, a = train_both(tmp_path, sim, domain, 20, ("-p", "eval_every:=10"))
+    assert len(a) == 21
+    assert int(a[-1].split(",")[9]) > 0, "gradient steps were taken"
 
 
 def test_learner_survives_a_killed_and_restarted_simulator(tmp_path):
@@ -211,26 +221,15 @@ def test_n_robots_over_dds_train_exactly_as_n_in_process_environments(tmp_path):
     domain = random_domain()
     sim = Node([binary("sim_stub"), "--world", "corridor", "--mode", "lockstep", "--robots", "4", "--domain-id", domain,
                 "--ros-args", "-p", "control_period:=0.25"], domain, tmp_path / "sim.log")
-    try:
-        over_dds = subprocess.run(train_args(tmp_path / "ros2", "ros2", 24, "-p", "eval_every:=12", "-p", "ros2.robots:=4"),
-                                  env={"ROS_DOMAIN_ID": str(domain)}, capture_output=True, text=True, timeout=300)
-        assert over_dds.returncode == 0, over_dds.stderr[-3000:]
-    finally:
-        assert sim.stop() == 0, sim.output()
-    inproc = subprocess.run(train_args(tmp_path / "inproc", "inproc", 24, "-p", "eval_every:=12", "-p", "envs:=4"),
-                            capture_output=True, text=True, timeout=300)
-    assert inproc.returncode == 0, inproc.stderr[-3000:]
+    # Four robots over DDS are four in-process environments: the same episodes on the same
+    # slots, the same batched actions, the same learning curve, to the last digit.
+    _, a = train_both(tmp_path, sim, domain, 24, ("-p", "eval_every:=12", "-p", "ros2.robots:=4"),
+                      ("-p", "eval_every:=12", "-p", "envs:=4"))
+    assert len(a) == 25
     # Every robot was driven: each of the four served a reset.
     log = sim.output()
     for i in range(4):
         assert f"robot={i}" in log, log[-3000:]
-    a, b = rows(tmp_path / "ros2" / "metrics.csv"), rows(tmp_path / "inproc" / "metrics.csv")
-    assert len(a) == 25
-    # Four robots over DDS are four in-process environments: the same episodes on the same
-    # slots, the same batched actions, the same learning curve, to the last digit.
-    assert a == b
-    assert without_wall_time(tmp_path / "ros2" / "validation.csv") == \
-        without_wall_time(tmp_path / "inproc" / "validation.csv")
 
 
 def test_training_on_the_map_topic_over_dds_equals_in_process_on_the_rasterised_world(tmp_path):
@@ -238,21 +237,9 @@ def test_training_on_the_map_topic_over_dds_equals_in_process_on_the_rasterised_
     in-process: the same waypoints and progress, so the same episodes to the last digit."""
     domain = random_domain()
     sim = sim_stub(domain, tmp_path / "sim.log")
-    on_map = ("-p", "route.source:=map", "-p", "eval_every:=10")
-    try:
-        over_dds = subprocess.run(train_args(tmp_path / "ros2", "ros2", 20, *on_map),
-                                  env={"ROS_DOMAIN_ID": str(domain)}, capture_output=True, text=True, timeout=300)
-        assert over_dds.returncode == 0, over_dds.stderr[-3000:]
-    finally:
-        assert sim.stop() == 0, sim.output()
+    over_dds, a = train_both(tmp_path, sim, domain, 20, ("-p", "route.source:=map", "-p", "eval_every:=10"))
     assert "new map" in over_dds.stdout + over_dds.stderr, "the route came from /map"
-    inproc = subprocess.run(train_args(tmp_path / "inproc", "inproc", 20, *on_map),
-                            capture_output=True, text=True, timeout=300)
-    assert inproc.returncode == 0, inproc.stderr[-3000:]
-    a, b = rows(tmp_path / "ros2" / "metrics.csv"), rows(tmp_path / "inproc" / "metrics.csv")
-    assert len(a) == 21 and a == b
-    assert without_wall_time(tmp_path / "ros2" / "validation.csv") == \
-        without_wall_time(tmp_path / "inproc" / "validation.csv")
+    assert len(a) == 21
 
 
 def test_without_a_map_the_learner_waits_and_says_so(tmp_path):
@@ -276,22 +263,11 @@ def test_a_new_world_each_episode_over_dds_equals_in_process(tmp_path):
     sim = Node([binary("sim_stub"), "--world", "gen:clutter", "--mode", "lockstep", "--domain-id", domain,
                 "--ros-args", "-p", "control_period:=0.25"], domain, tmp_path / "sim.log")
     args = ("-p", "world:=gen:clutter", "-p", "route.source:=map", "-p", "eval_every:=6", "-p", "reward.max_steps:=40")
-    try:
-        over_dds = subprocess.run(train_args(tmp_path / "ros2", "ros2", 12, *args),
-                                  env={"ROS_DOMAIN_ID": str(domain)}, capture_output=True, text=True, timeout=300)
-        assert over_dds.returncode == 0, over_dds.stderr[-3000:]
-    finally:
-        assert sim.stop() == 0, sim.output()
-    inproc = subprocess.run(train_args(tmp_path / "inproc", "inproc", 12, *args),
-                            capture_output=True, text=True, timeout=300)
-    assert inproc.returncode == 0, inproc.stderr[-3000:]
-    a, b = rows(tmp_path / "ros2" / "metrics.csv"), rows(tmp_path / "inproc" / "metrics.csv")
-    assert len(a) == 13 and a == b
+    over_dds, a = train_both(tmp_path, sim, domain, 12, args)
+    assert len(a) == 13
     # A new world each episode: goals spread over distinct worlds, and a map for each.
     assert len({tuple(r.split(",")[-2:]) for r in a[1:]}) == 12
     assert (over_dds.stdout + over_dds.stderr).count("new map") >= 12
-    assert without_wall_time(tmp_path / "ros2" / "validation.csv") == \
-        without_wall_time(tmp_path / "inproc" / "validation.csv")
 
 
 def test_a_new_world_each_episode_needs_the_map_route(tmp_path):
@@ -333,19 +309,6 @@ def test_movers_imperfections_and_a_recurrent_policy_over_dds_equal_in_process(t
             "-p", "reward.max_steps:=40", "-p", "agent.recurrent:=true", "-p", "agent.recurrent_hidden:=32",
             "-p", "agent.burn_in:=2", "-p", "agent.unroll:=4", "-p", "observation.history:=2",
             "-p", "shield.latency:=1")
-    try:
-        over_dds = subprocess.run(train_args(tmp_path / "ros2", "ros2", 12, *args),
-                                  env={"ROS_DOMAIN_ID": str(domain)}, capture_output=True, text=True, timeout=300)
-        assert over_dds.returncode == 0, over_dds.stderr[-3000:]
-    finally:
-        assert sim.stop() == 0, sim.output()
-    inproc = subprocess.run(train_args(tmp_path / "inproc", "inproc", 12, *args,
-                                       *(a for p in imperfect for a in ("-p", p))),
-                            capture_output=True, text=True, timeout=300)
-    assert inproc.returncode == 0, inproc.stderr[-3000:]
-    a, b = rows(tmp_path / "ros2" / "metrics.csv"), rows(tmp_path / "inproc" / "metrics.csv")
+    _, a = train_both(tmp_path, sim, domain, 12, args, (*args, *(a for p in imperfect for a in ("-p", p))))
     assert len(a) == 13
     assert int(a[-1].split(",")[9]) > 0, "gradient steps were taken (on sequences)"
-    assert a == b
-    assert without_wall_time(tmp_path / "ros2" / "validation.csv") == \
-        without_wall_time(tmp_path / "inproc" / "validation.csv")

@@ -93,7 +93,6 @@ pub async fn drive(
         let mut stopped = true;
         // The stacked observations toward the current goal, and the last command sent.
         let mut history: Option<(Point, History)> = None;
-        let mut last_action: Option<[f32; 2]> = None;
         let mut last_command: Option<i64> = None;
         // A recurrent policy's state, and the goal it has run toward (restarted as the stack is).
         let mut memory = vec![0.0f32; agent.memory_width()];
@@ -174,8 +173,11 @@ pub async fn drive(
                     // The stack runs on while the robot drives to one goal; a stop or a new
                     // goal starts it afresh, as an episode's start does.
                     if config.observation.history > 1 {
-                        match (&mut history, last_action) {
-                            (Some((g, h)), Some(a)) if *g == target && !stopped => h.push(a, &observation.features),
+                        match (&mut history, last_command) {
+                            (Some((g, h)), Some(a)) if *g == target && !stopped => h.push(
+                                crate::rollout::scaled_action(&config.actions, &config.observation, a),
+                                &observation.features,
+                            ),
                             _ => history = Some((target, History::start(config.observation.history, &observation.features))),
                         }
                         if let Some((_, h)) = &history {
@@ -200,11 +202,6 @@ pub async fn drive(
                         memory_goal = Some(target);
                     }
                     let action = agent.greedy_batch_within(&observation.features, &mut memory, allowed.as_deref())[0];
-                    last_action = Some(crate::rollout::scaled_action(
-                        &config.actions,
-                        &config.observation,
-                        action,
-                    ));
                     last_command = Some(action);
                     let _ = cmd.publish(config.actions.twist(action));
                     stopped = false;

@@ -11,6 +11,7 @@ pub mod geometry_msgs;
 pub mod nav_msgs;
 pub mod pernav_msgs;
 pub mod rosgraph_msgs;
+pub mod schema;
 pub mod sensor_msgs;
 pub mod std_msgs;
 pub mod std_srvs;

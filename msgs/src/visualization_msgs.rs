@@ -57,6 +57,8 @@ ros_message!(Marker, "visualization_msgs/msg/Marker");
 impl Marker {
     pub const CUBE: i32 = 1;
     pub const CYLINDER: i32 = 3;
+    pub const LINE_STRIP: i32 = 4;
+    pub const LINE_LIST: i32 = 5;
     pub const ADD: i32 = 0;
     pub const DELETEALL: i32 = 3;
 }

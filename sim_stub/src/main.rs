@@ -40,6 +40,13 @@ struct Cli {
     /// Robots served, each in its own copy of the world under `/robot_i` (default 1: no prefix).
     #[arg(long)]
     robots: Option<u32>,
+    /// Record every published message (and every command obeyed) to FILE.mcap, in
+    /// rosbag2's MCAP layout.
+    #[arg(long, value_name = "FILE.mcap")]
+    record: Option<std::path::PathBuf>,
+    /// Serve a Foxglove WebSocket live view on HOST:PORT (e.g. 127.0.0.1:8765).
+    #[arg(long, value_name = "HOST:PORT")]
+    foxglove: Option<String>,
     /// Print the resolved configuration and exit.
     #[arg(long)]
     print_config: bool,
@@ -96,9 +103,11 @@ fn main() -> Result<()> {
         }
     };
     tracing::info!(world = %name, mode = config.mode.as_str(), domain = setup.domain_id, node = %setup.names.node_fqn(), "starting");
+    // The live view starts its own runtime: before ours, outside any async context.
+    let tap = pernav_node::Tap::new(cli.record.as_deref(), cli.foxglove.as_deref())?;
     let runtime = tokio::runtime::Builder::new_multi_thread()
         .worker_threads(2)
         .enable_all()
         .build()?;
-    runtime.block_on(node::run(setup, config, world))
+    runtime.block_on(node::run(setup, config, world, tap))
 }

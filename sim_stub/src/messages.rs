@@ -14,7 +14,11 @@ use pernav_msgs::{
     visualization_msgs::{Marker, MarkerArray},
 };
 
-use crate::{Simulator, kinematics::Pose2};
+use crate::{
+    Simulator, World,
+    kinematics::Pose2,
+    world::spec::{Obstacle, Wall},
+};
 
 /// Frame ids of the published messages (REP 105: map → odom → base_footprint → base_scan).
 #[derive(Clone, Debug)]
@@ -107,6 +111,113 @@ pub fn movers(sim: &Simulator, frames: &Frames) -> MarkerArray {
     MarkerArray {
         markers: std::iter::once(clear).chain(markers).collect(),
     }
+}
+
+/// The world's walls and obstacles in the map frame, for viewers (`/map` is what planners
+/// read): walls as one line list, boxes and discs as solids 0.5 m tall, polygons as
+/// closed outlines.
+pub fn obstacles(world: &World, frames: &Frames, stamp: Time) -> MarkerArray {
+    let header = Header::new(stamp, frames.map.clone());
+    let grey = ColorRGBA {
+        r: 0.4,
+        g: 0.4,
+        b: 0.45,
+        a: 1.0,
+    };
+    let point = |p: [f64; 2]| Point {
+        x: p[0],
+        y: p[1],
+        z: 0.0,
+    };
+    let marker = |id: usize, kind: i32, at: Pose, scale: Vector3, points: Vec<Point>| Marker {
+        header: header.clone(),
+        ns: "obstacles".into(),
+        id: id as i32,
+        kind,
+        action: Marker::ADD,
+        pose: at,
+        scale,
+        color: grey.clone(),
+        points,
+        ..Default::default()
+    };
+    let line = Vector3 {
+        x: 0.03,
+        y: 0.0,
+        z: 0.0,
+    };
+    let mut walls = Vec::new();
+    for wall in &world.spec.walls {
+        let corners: &[[f64; 2]] = match wall {
+            Wall::Segment(s) => s,
+            Wall::Polyline(p) => p,
+        };
+        for pair in corners.windows(2) {
+            walls.extend([point(pair[0]), point(pair[1])]);
+        }
+    }
+    let mut markers = vec![Marker {
+        header: header.clone(),
+        ns: "obstacles".into(),
+        action: Marker::DELETEALL,
+        pose: pose(Pose2::default()),
+        ..Default::default()
+    }];
+    markers.push(marker(
+        0,
+        Marker::LINE_LIST,
+        pose(Pose2::default()),
+        line.clone(),
+        walls,
+    ));
+    for (i, obstacle) in world.spec.obstacles.iter().enumerate() {
+        let id = i + 1;
+        let solid = |centre: [f64; 2], yaw: f64| {
+            let mut at = pose(Pose2 {
+                x: centre[0],
+                y: centre[1],
+                yaw,
+            });
+            at.position.z = 0.25;
+            at
+        };
+        markers.push(match obstacle {
+            Obstacle::Box { center, size, yaw } => marker(
+                id,
+                Marker::CUBE,
+                solid(*center, *yaw),
+                Vector3 {
+                    x: size[0],
+                    y: size[1],
+                    z: 0.5,
+                },
+                vec![],
+            ),
+            Obstacle::Circle { center, radius } => marker(
+                id,
+                Marker::CYLINDER,
+                solid(*center, 0.0),
+                Vector3 {
+                    x: 2.0 * radius,
+                    y: 2.0 * radius,
+                    z: 0.5,
+                },
+                vec![],
+            ),
+            Obstacle::Polygon { points } => marker(
+                id,
+                Marker::LINE_STRIP,
+                pose(Pose2::default()),
+                line.clone(),
+                points
+                    .iter()
+                    .chain(points.first())
+                    .map(|p| point(*p))
+                    .collect(),
+            ),
+        });
+    }
+    MarkerArray { markers }
 }
 
 pub fn pose(p: Pose2) -> Pose {

@@ -5,7 +5,7 @@ use std::time::Duration;
 use anyhow::{Context as _, Result};
 use futures::{FutureExt, StreamExt, pin_mut};
 use pernav_msgs::{
-    RosService,
+    RosMessage, RosService,
     geometry_msgs::PoseStamped,
     geometry_msgs::{Pose, Twist},
     nav_msgs::{OccupancyGrid, Odometry},
@@ -17,11 +17,11 @@ use pernav_msgs::{
     visualization_msgs::MarkerArray,
 };
 use pernav_node::{
-    NameResolver, NodeSetup,
+    NameResolver, NodeSetup, Tap,
     names::to_ros2_name,
     ros::{self, CLOCK, COMMAND, LATCHED, MAP, SENSOR_PUBLISHER, SERVICE, TF},
 };
-use ros2_client::{Node, Publisher, Server, Subscription, service::RmwRequestId};
+use ros2_client::{Node, Publisher, QosProfile, Server, Subscription, service::RmwRequestId};
 use sim_stub::{
     Pose2, Simulator, Velocity,
     messages::{self, Frames},
@@ -72,54 +72,137 @@ struct Outputs {
     movers: Option<Publisher<MarkerArray>>,
     frames: Frames,
     scan_time: f32,
+    /// `--record` / `--foxglove`: every message published, and every command obeyed.
+    tap: Tap,
+    /// This robot's resolved topic names, as the tap names its channels.
+    topics: Topics,
+}
+
+/// Resolved names of one robot's topics (under `/robot_i` with several).
+struct Topics {
+    scan: String,
+    odom: String,
+    cmd_vel: String,
+    goal: String,
+    map: String,
+    tf: String,
+    tf_static: String,
+    movers: String,
+    obstacles: String,
+}
+
+impl Topics {
+    fn resolve(names: &NameResolver) -> Result<Self> {
+        let r = |name: &str| names.resolve(name).map_err(anyhow::Error::from);
+        Ok(Self {
+            scan: r("scan")?,
+            odom: r("odom")?,
+            cmd_vel: r("cmd_vel")?,
+            goal: r("goal_pose")?,
+            map: r("map")?,
+            tf: r("tf")?,
+            tf_static: r("tf_static")?,
+            movers: r("movers")?,
+            obstacles: r("obstacles")?,
+        })
+    }
+}
+
+/// Publishes `message` and hands it to the tap.
+fn send<M: RosMessage>(
+    publisher: &Publisher<M>,
+    tap: &Tap,
+    topic: &str,
+    qos: &QosProfile,
+    sim: &Simulator,
+    message: M,
+) {
+    tap.log(topic, qos, sim.time_ns(), &message);
+    if let Err(e) = publisher.publish(message) {
+        warn!("publishing {topic}: {e:?}");
+    }
 }
 
 impl Outputs {
     fn clock(&self, sim: &Simulator) {
-        if let Some(clock) = &self.clock
-            && let Err(e) = clock.publish(Clock {
+        if let Some(clock) = &self.clock {
+            let message = Clock {
                 clock: messages::stamp(sim),
-            })
-        {
-            warn!("publishing /clock: {e:?}");
+            };
+            send(clock, &self.tap, "/clock", &CLOCK, sim, message);
         }
     }
     /// Odometry and the TF of the same stamp.
     fn odom(&self, sim: &Simulator) {
-        if let Err(e) = self.odom.publish(messages::odometry(sim, &self.frames)) {
-            warn!("publishing odometry: {e:?}");
-        }
-        if let Err(e) = self.tf.publish(messages::tf(sim, &self.frames)) {
-            warn!("publishing /tf: {e:?}");
-        }
+        let (tap, t) = (&self.tap, &self.topics);
+        let odometry = messages::odometry(sim, &self.frames);
+        send(&self.odom, tap, &t.odom, &SENSOR_PUBLISHER, sim, odometry);
+        send(
+            &self.tf,
+            tap,
+            &t.tf,
+            &TF,
+            sim,
+            messages::tf(sim, &self.frames),
+        );
     }
     /// The world's map and the static frames (transient local: late joiners get both).
     fn map(&self, sim: &Simulator) {
+        let (tap, t) = (&self.tap, &self.topics);
         let mut map = OccupancyMap::of_world(sim.world(), sim_stub::world::map::RESOLUTION);
         map.frame_id = self.frames.map.clone();
-        if let Err(e) = self.map.publish(map.to_msg(messages::stamp(sim))) {
-            warn!("publishing /map: {e:?}");
-        }
-        if let Err(e) = self.tf_static.publish(messages::tf_static(&self.frames)) {
-            warn!("publishing /tf_static: {e:?}");
+        let stamp = messages::stamp(sim);
+        send(&self.map, tap, &t.map, &MAP, sim, map.to_msg(stamp));
+        let frames = messages::tf_static(&self.frames);
+        send(&self.tf_static, tap, &t.tf_static, &MAP, sim, frames);
+        if tap.is_on() {
+            let obstacles = messages::obstacles(sim.world(), &self.frames, stamp);
+            tap.log(&t.obstacles, &MAP, sim.time_ns(), &obstacles);
         }
     }
     fn scan(&self, sim: &mut Simulator) {
-        if let Err(e) = self
-            .scan
-            .publish(messages::scan(sim, &self.frames, self.scan_time))
-        {
-            warn!("publishing scan: {e:?}");
-        }
-        if let Some(movers) = &self.movers
-            && let Err(e) = movers.publish(messages::movers(sim, &self.frames))
-        {
-            warn!("publishing movers: {e:?}");
+        let (tap, t) = (&self.tap, &self.topics);
+        let scan = messages::scan(sim, &self.frames, self.scan_time);
+        send(&self.scan, tap, &t.scan, &SENSOR_PUBLISHER, sim, scan);
+        if let Some(movers) = &self.movers {
+            let markers = messages::movers(sim, &self.frames);
+            send(movers, tap, &t.movers, &SENSOR_PUBLISHER, sim, markers);
         }
     }
     fn goal(&self, sim: &Simulator) {
-        if let Err(e) = self.goal.publish(messages::goal(sim, &self.frames)) {
-            warn!("publishing goal: {e:?}");
+        let goal = messages::goal(sim, &self.frames);
+        send(
+            &self.goal,
+            &self.tap,
+            &self.topics.goal,
+            &LATCHED,
+            sim,
+            goal,
+        );
+    }
+    /// A command as it arrived, at the sim time it arrived.
+    fn command(&self, sim: &Simulator, twist: &Twist) {
+        self.tap
+            .log(&self.topics.cmd_vel, &COMMAND, sim.time_ns(), twist);
+    }
+    /// A new episode: its index, start and goal, as a metadata record of the recording.
+    fn episode(&self, sim: &Simulator, robot: usize) {
+        if self.tap.is_on() {
+            let e = sim.episode();
+            self.tap.episode(std::collections::BTreeMap::from([
+                ("robot".to_string(), robot.to_string()),
+                ("index".to_string(), e.index.to_string()),
+                ("start_ns".to_string(), sim.time_ns().to_string()),
+                ("world".to_string(), sim.world().spec.name.clone()),
+                (
+                    "start".to_string(),
+                    format!("[{}, {}, {}]", e.start.x, e.start.y, e.start.yaw),
+                ),
+                (
+                    "goal".to_string(),
+                    format!("[{}, {}]", e.goal[0], e.goal[1]),
+                ),
+            ]));
         }
     }
     /// Everything, stamped with the current sim time (after a step or a reset).
@@ -218,8 +301,11 @@ impl Robot {
         mapping: ros2_client::ServiceMapping,
         with_clock: bool,
         with_movers: bool,
+        tap: &Tap,
     ) -> Result<Self> {
         let out = Outputs {
+            tap: tap.clone(),
+            topics: Topics::resolve(names)?,
             scan: ros::publisher(node, names, "scan", SENSOR_PUBLISHER)?,
             odom: ros::publisher(node, names, "odom", SENSOR_PUBLISHER)?,
             clock: if with_clock {
@@ -295,7 +381,7 @@ fn robot_names(names: &NameResolver, robots: u32, i: usize) -> Result<NameResolv
     }
 }
 
-pub async fn run(setup: NodeSetup, config: SimConfig, world: WorldSource) -> Result<()> {
+pub async fn run(setup: NodeSetup, config: SimConfig, world: WorldSource, tap: Tap) -> Result<()> {
     // Robot i's episode stream and lidar noise are seeded `seed + i`.
     let mut sims = (0..u64::from(config.robots))
         .map(|i| {
@@ -334,10 +420,12 @@ pub async fn run(setup: NodeSetup, config: SimConfig, world: WorldSource) -> Res
                 mapping,
                 config.robots == 1,
                 with_movers,
+                &tap,
             )
         })
         .collect::<Result<Vec<_>>>()?;
-    for (robot, sim) in robots.iter().zip(sims.iter_mut()) {
+    for (i, (robot, sim)) in robots.iter().zip(sims.iter_mut()).enumerate() {
+        robot.out.episode(sim, i);
         robot.out.map(sim);
         robot.out.goal(sim);
         robot.out.all(sim);
@@ -375,6 +463,7 @@ pub async fn run(setup: NodeSetup, config: SimConfig, world: WorldSource) -> Res
                 event = events.next() => match event {
                     Some(Event::Command(i, Some(twist))) => {
                         let (sim, out) = (&mut sims[i], &robots[i].out);
+                        out.command(sim, &twist);
                         let velocity = Velocity { linear: twist.linear.x, angular: twist.angular.z };
                         // A non-finite command stops the robot (counted, logged at a bounded
                         // rate); a huge finite one is clamped to the drive limits.
@@ -412,6 +501,7 @@ pub async fn run(setup: NodeSetup, config: SimConfig, world: WorldSource) -> Res
                         if response.success {
                             // A new world (gen:<family>): its map first, stamped with the
                             // episode's start, so a planner can tell it from the last one's.
+                            robot.out.episode(sim, i);
                             if sim.world().spec.name != before {
                                 robot.out.map(sim);
                             }
@@ -459,5 +549,20 @@ pub async fn run(setup: NodeSetup, config: SimConfig, world: WorldSource) -> Res
     let _ = tokio::time::timeout(Duration::from_secs(1), spinner).await;
     drop(context);
     tokio::time::sleep(Duration::from_millis(50)).await;
+    finish_recording(tap)
+}
+
+/// Closes the recording and says what it holds; a failed write is the node's error.
+pub fn finish_recording(tap: Tap) -> Result<()> {
+    if let Some((path, r)) = tap.finish()? {
+        info!(
+            messages = r.messages,
+            episodes = r.episodes,
+            dropped = r.dropped,
+            bytes = r.bytes,
+            "recorded {}",
+            path.display()
+        );
+    }
     Ok(())
 }

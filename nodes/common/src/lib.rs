@@ -3,18 +3,22 @@
 //! domain, and logging.
 
 pub mod drops;
+pub mod live;
 pub mod names;
 pub mod params;
+pub mod record;
 pub mod ros;
 pub mod ros_args;
 pub mod security;
 pub mod setup;
+pub mod tap;
 
 pub use drops::Drops;
 pub use names::NameResolver;
 pub use params::{ParamError, Parameters};
 pub use ros_args::{RosArgs, RosArgsError};
 pub use setup::{CommonArgs, NodeSetup, SetupError, split_args};
+pub use tap::Tap;
 
 /// Highest domain id whose RTPS ports (7400 + 250·d + offsets) fit below 65536.
 pub const MAX_DOMAIN_ID: u16 = 232;

@@ -6,6 +6,7 @@ pub mod drops;
 pub mod live;
 pub mod names;
 pub mod params;
+pub mod playback;
 pub mod record;
 pub mod ros;
 pub mod ros_args;

@@ -42,6 +42,19 @@ pub struct Tap {
     inner: Option<Arc<Inner>>,
 }
 
+impl std::fmt::Debug for Tap {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let inner = self.inner.as_ref();
+        f.debug_struct("Tap")
+            .field(
+                "record",
+                &inner.and_then(|i| i.recorder.as_ref().map(Recorder::path)),
+            )
+            .field("live", &self.live_port())
+            .finish()
+    }
+}
+
 impl Tap {
     /// Records to `record` and/or serves `foxglove` (`HOST:PORT`); neither: a tap that is off.
     ///

@@ -48,9 +48,122 @@ enum Command {
     Experiment(ExperimentArgs),
     /// The classical baseline (A* + dynamic-window follower) on the same trials as `eval`.
     Baseline(BaselineArgs),
+    /// Draw a recorded episode (`--record FILE.mcap`) as a PNG strip and an animated GIF.
+    Replay(ReplayArgs),
     /// An Ape-X actor: drive robots over ROS 2 with the learner's newest weights and send
     /// the transitions to `learner train --transport actors`.
     Actor(ActorArgs),
+}
+
+#[derive(Debug, Args)]
+struct ReplayArgs {
+    /// A recording from `sim_stub --record` or `learner train|eval|drive --record`.
+    file: PathBuf,
+    /// Which of the selected episodes (0: the first).
+    #[arg(long, default_value_t = 0)]
+    episode: usize,
+    /// Only episodes that ended so: goal, collision or timeout (e.g. the first collision:
+    /// `--outcome collision`).
+    #[arg(long)]
+    outcome: Option<String>,
+    /// Only this robot's episodes (several robots record under /robot_i).
+    #[arg(long)]
+    robot: Option<usize>,
+    /// Snapshots in the PNG strip.
+    #[arg(long, default_value_t = 6)]
+    strip: usize,
+    /// Where the PNG and GIF go [default: beside the recording, in <FILE>_replay/].
+    #[arg(long)]
+    output: Option<PathBuf>,
+}
+
+fn replay(args: ReplayArgs) -> Result<()> {
+    if let Some(o) = &args.outcome
+        && !["goal", "collision", "timeout"].contains(&o.as_str())
+    {
+        bail!("--outcome {o:?}: expected goal, collision or timeout");
+    }
+    if args.strip == 0 || args.strip > 50 {
+        bail!("--strip {}: expected 1 to 50 snapshots", args.strip);
+    }
+    let output = args.output.clone().unwrap_or_else(|| {
+        let stem = args
+            .file
+            .file_stem()
+            .map_or_else(|| "recording".into(), |s| s.to_string_lossy().into_owned());
+        args.file.with_file_name(format!("{stem}_replay"))
+    });
+    let options = learner::run::replay::ReplayOptions {
+        index: args.episode,
+        outcome: args.outcome,
+        robot: args.robot,
+        output,
+        strip: args.strip,
+    };
+    let done = learner::run::replay::replay(&args.file, &options)?;
+    if let Some(d) = &done.damage {
+        tracing::warn!(
+            "{} is damaged {d}; the episodes before the damage were read",
+            args.file.display()
+        );
+    }
+    println!(
+        "episode {} of robot {} ({}, {} frames)",
+        done.episode.get("index").map_or("?", String::as_str),
+        done.episode.get("robot").map_or("0", String::as_str),
+        done.episode
+            .get("outcome")
+            .map_or("outcome not recorded", String::as_str),
+        done.frames
+    );
+    println!("strip: {}", done.png.display());
+    println!("gif: {}", done.gif.display());
+    Ok(())
+}
+
+/// Where a run's messages go besides the robot: a recording and/or a live view.
+#[derive(Debug, Args)]
+struct TapArgs {
+    /// Record what the learner receives and sends (and, in-process, the map, obstacles and
+    /// movers) to FILE.mcap, in rosbag2's MCAP layout, with an `episode` metadata record
+    /// per episode saying how it ended.
+    #[arg(long, value_name = "FILE.mcap")]
+    record: Option<PathBuf>,
+    /// Serve a Foxglove WebSocket live view on HOST:PORT (e.g. 127.0.0.1:8765).
+    #[arg(long, value_name = "HOST:PORT")]
+    foxglove: Option<String>,
+}
+
+impl TapArgs {
+    fn open(&self) -> Result<pernav_node::Tap> {
+        Ok(pernav_node::Tap::new(
+            self.record.as_deref(),
+            self.foxglove.as_deref(),
+        )?)
+    }
+}
+
+/// Closes a run's recording and says where it is; a failed write fails the command (after
+/// everything else was saved).
+fn finish_tap(tap: pernav_node::Tap) -> Result<()> {
+    if let Some((path, r)) = tap.finish()? {
+        tracing::info!(
+            messages = r.messages,
+            episodes = r.episodes,
+            dropped = r.dropped,
+            bytes = r.bytes,
+            "recorded"
+        );
+        if r.dropped > 0 {
+            tracing::warn!(
+                dropped = r.dropped,
+                "the recording fell behind: {} messages were dropped",
+                r.dropped
+            );
+        }
+        println!("recording: {}", path.display());
+    }
+    Ok(())
 }
 
 #[derive(Debug, Args)]
@@ -236,10 +349,14 @@ struct TrainArgs {
     /// Print the resolved configuration and exit.
     #[arg(long)]
     print_config: bool,
+    #[command(flatten)]
+    tap: TapArgs,
 }
 
 #[derive(Debug, Args)]
 struct EvalArgs {
+    #[command(flatten)]
+    tap: TapArgs,
     /// Checkpoint directory (e.g. runs/train/checkpoint).
     #[arg(long)]
     checkpoint: PathBuf,
@@ -270,6 +387,8 @@ struct EvalArgs {
 struct DriveArgs {
     #[arg(long)]
     checkpoint: PathBuf,
+    #[command(flatten)]
+    tap: TapArgs,
     /// Control rate, Hz (default: 1 / the control period the policy was trained with).
     #[arg(long)]
     rate: Option<f64>,
@@ -315,12 +434,14 @@ fn drive(setup: &NodeSetup, args: DriveArgs) -> Result<()> {
         silence: std::time::Duration::from_secs_f64(args.silence),
         goal,
         max_goals: args.max_goals,
+        tap: args.tap.open()?,
     };
     tracing::info!(period, "driving");
     let runtime = tokio::runtime::Builder::new_multi_thread()
         .worker_threads(2)
         .enable_all()
         .build()?;
+    let tap = options.tap.clone();
     let reached = runtime.block_on(learner::drive::drive(
         &agent,
         &c,
@@ -329,7 +450,7 @@ fn drive(setup: &NodeSetup, args: DriveArgs) -> Result<()> {
         options,
     ))?;
     tracing::info!(reached, "drive finished");
-    Ok(())
+    finish_tap(tap)
 }
 
 #[derive(Debug, Args)]
@@ -383,14 +504,32 @@ fn progress_bar(len: u64, what: &str) -> indicatif::ProgressBar {
     }
 }
 
-/// `config.envs` in-process simulators, or `config.ros2.robots` robots over ROS 2.
+/// `config.envs` in-process simulators, or `config.ros2.robots` robots over ROS 2, each
+/// recorded to `tap` when it is on.
 fn connect(
     setup: &NodeSetup,
     config: &TrainConfig,
     kind: TransportKind,
+    tap: &pernav_node::Tap,
 ) -> Result<Vec<Box<dyn Transport>>> {
-    learner::transport::connect(setup.domain_id, &setup.names, config, kind)
-        .context("connecting to the environments")
+    let envs = learner::transport::connect(setup.domain_id, &setup.names, config, kind)
+        .context("connecting to the environments")?;
+    if !tap.is_on() {
+        return Ok(envs);
+    }
+    let n = envs.len();
+    Ok(envs
+        .into_iter()
+        .enumerate()
+        .map(|(i, env)| {
+            Box::new(learner::transport::record::Recording::new(
+                env,
+                tap.clone(),
+                i,
+                n,
+            )) as Box<dyn Transport>
+        })
+        .collect())
 }
 
 fn train(setup: &NodeSetup, args: TrainArgs) -> Result<()> {
@@ -433,14 +572,15 @@ fn train(setup: &NodeSetup, args: TrainArgs) -> Result<()> {
     )?;
     tracing::info!("configuration:\n{}", serde_yaml_ng::to_string(&config)?);
     // Ape-X: the actors bring the transitions; the learner validates in-process.
+    let tap = args.tap.open()?;
     let (mut envs, link) = if config.transport == TransportKind::Actors {
-        let envs = connect(setup, &config, TransportKind::Inproc)?;
+        let envs = connect(setup, &config, TransportKind::Inproc, &tap)?;
         let link =
             learner::transport::apex::LearnerLink::new(setup.domain_id, &setup.names, &config.apex)
                 .context("listening for actors over ROS 2")?;
         (envs, Some(link))
     } else {
-        (connect(setup, &config, config.transport)?, None)
+        (connect(setup, &config, config.transport, &tap)?, None)
     };
     // The bar runs over the budget that binds: environment steps if set, else episodes.
     let by_steps = config.steps > 0;
@@ -488,7 +628,8 @@ fn train(setup: &NodeSetup, args: TrainArgs) -> Result<()> {
         "training done"
     );
     println!("checkpoint: {}", args.output.join("checkpoint").display());
-    Ok(())
+    drop(envs);
+    finish_tap(tap)
 }
 
 fn evaluate(setup: &NodeSetup, args: EvalArgs) -> Result<()> {
@@ -503,7 +644,8 @@ fn evaluate(setup: &NodeSetup, args: EvalArgs) -> Result<()> {
         config.world = w;
     }
     tch::set_num_threads(config.threads);
-    let mut envs = connect(setup, &config, args.transport)?;
+    let tap = args.tap.open()?;
+    let mut envs = connect(setup, &config, args.transport, &tap)?;
     let bar = progress_bar(u64::from(args.trials), "eval");
     let (summary, trials) = eval::evaluate(
         &agent,
@@ -534,7 +676,8 @@ fn evaluate(setup: &NodeSetup, args: EvalArgs) -> Result<()> {
     eval::write_results(&out, &summary, &trials)?;
     print!("{}", summary.table());
     println!("results: {}", out.display());
-    Ok(())
+    drop(envs);
+    finish_tap(tap)
 }
 
 fn experiment(args: ExperimentArgs) -> Result<()> {
@@ -598,5 +741,6 @@ fn main() -> Result<()> {
         Command::Drive(args) => drive(&setup, args),
         Command::Actor(args) => actor(&setup, args),
         Command::Experiment(args) => experiment(args),
+        Command::Replay(args) => replay(args),
     }
 }

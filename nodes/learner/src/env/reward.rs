@@ -78,6 +78,15 @@ pub enum Outcome {
 }
 
 impl Outcome {
+    /// The name recordings and reports use.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Outcome::Running => "running",
+            Outcome::Goal => "goal",
+            Outcome::Collision => "collision",
+            Outcome::Timeout => "timeout",
+        }
+    }
     /// Terminal for bootstrapping: goal and collision end the MDP; a timeout does not.
     pub fn is_terminal(self) -> bool {
         matches!(self, Outcome::Goal | Outcome::Collision)

@@ -34,6 +34,12 @@ pub struct DriveOptions {
     pub goal: Option<Point>,
     /// Exit after reaching this many goals (0: run until SIGINT/SIGTERM).
     pub max_goals: u32,
+    /// `--record` / `--foxglove`: what arrived and what was sent.
+    pub tap: pernav_node::Tap,
+}
+
+fn stamp_ns(t: &pernav_msgs::builtin_interfaces::Time) -> i64 {
+    i64::from(t.sec) * 1_000_000_000 + i64::from(t.nanosec)
 }
 
 #[derive(Debug, thiserror::Error)]
@@ -70,6 +76,22 @@ pub async fn drive(
         ros::subscription::<PoseStamped>(&mut node, names, "goal_pose", LATCHED).map_err(err)?;
     let cmd = ros::publisher::<Twist>(&mut node, names, "cmd_vel", COMMAND).map_err(err)?;
     let mut topics = RouteTopics::new(&mut node, names, config.route.source).map_err(err)?;
+    let tap = &options.tap;
+    let name = |n: &str| names.resolve(n).map_err(err);
+    let (scan_topic, odom_topic, goal_topic, cmd_topic) = (
+        name("scan")?,
+        name("odom")?,
+        name("goal_pose")?,
+        name("cmd_vel")?,
+    );
+    // Sim (or robot) time of the newest odometry: commands carry no stamp of their own.
+    let now_ns = std::cell::Cell::new(0i64);
+    let send = |twist: Twist| {
+        tap.log(&cmd_topic, &COMMAND, now_ns.get(), &twist);
+        let _ = cmd.publish(twist);
+    };
+    // Where the drive to the current goal began: (goal number, start time, goal).
+    let mut toward: Option<(u32, i64, Point)> = None;
 
     let reached = {
         let (scan_stream, odom_stream, goal_stream) = (
@@ -101,7 +123,7 @@ pub async fn drive(
         let mut holding: Option<String> = None;
         let stop = |stopped: &mut bool| {
             if !*stopped {
-                let _ = cmd.publish(Twist::default());
+                send(Twist::default());
                 *stopped = true;
             }
         };
@@ -109,11 +131,14 @@ pub async fn drive(
             tokio::select! {
                 _ = &mut shutdown => break,
                 Some(Ok((s, _))) = scan_stream.next() => {
+                    tap.log(&scan_topic, &SENSOR_SUBSCRIBER, stamp_ns(&s.header.stamp), &s);
                     if let Some(s) = guard.scan(s) {
                         scan = Some((s, Instant::now()));
                     }
                 }
                 Some(Ok((o, _))) = odom_stream.next() => {
+                    now_ns.set(stamp_ns(&o.header.stamp));
+                    tap.log(&odom_topic, &RELIABLE_SUBSCRIBER, now_ns.get(), &o);
                     if let Some(o) = guard.odom(o) {
                         odom = Some((o, Instant::now()));
                     }
@@ -121,6 +146,7 @@ pub async fn drive(
                 Some(Ok((g, _))) = goal_stream.next() => {
                     if options.goal.is_none() && g.pose.position.x.is_finite() && g.pose.position.y.is_finite() {
                         tracing::info!(x = g.pose.position.x, y = g.pose.position.y, frame = g.header.frame_id, "new goal");
+                        tap.log(&goal_topic, &LATCHED, now_ns.get(), &g);
                         goal = Some(g.pose.position);
                         goal_frame = g.header.frame_id;
                     }
@@ -184,8 +210,21 @@ pub async fn drive(
                             observation.features = h.features();
                         }
                     }
+                    if toward.is_none_or(|(_, _, g)| g != target) {
+                        toward = Some((reached, now_ns.get(), target));
+                    }
                     if observation.goal_distance < config.reward.goal_distance {
                         stop(&mut stopped);
+                        if let Some((index, start_ns, g)) = toward.take() {
+                            tap.episode(std::collections::BTreeMap::from([
+                                ("robot".to_string(), "0".to_string()),
+                                ("index".to_string(), index.to_string()),
+                                ("outcome".to_string(), "goal".to_string()),
+                                ("start_ns".to_string(), start_ns.to_string()),
+                                ("end_ns".to_string(), now_ns.get().to_string()),
+                                ("goal".to_string(), format!("[{}, {}]", g.x, g.y)),
+                            ]));
+                        }
                         reached += 1;
                         tracing::info!(reached, "goal reached");
                         goal = None;
@@ -203,13 +242,13 @@ pub async fn drive(
                     }
                     let action = agent.greedy_batch_within(&observation.features, &mut memory, allowed.as_deref())[0];
                     last_command = Some(action);
-                    let _ = cmd.publish(config.actions.twist(action));
+                    send(config.actions.twist(action));
                     stopped = false;
                 }
             }
         }
         // Always leave the robot at rest.
-        let _ = cmd.publish(Twist::default());
+        send(Twist::default());
         guard.drops.flush();
         tokio::time::sleep(Duration::from_millis(50)).await;
         reached

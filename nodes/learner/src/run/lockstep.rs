@@ -178,6 +178,9 @@ impl<Tag> Lockstep<Tag> {
                 Ok(done) => {
                     steps.stepped();
                     if let Some(result) = done {
+                        if let Some(outcome) = result.outcome {
+                            env.ended(outcome.as_str());
+                        }
                         let (running, tag) = slot.take().expect("slot in flight");
                         ended.push(Ended {
                             index: running.index,

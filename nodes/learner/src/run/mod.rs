@@ -12,5 +12,6 @@ pub mod failures;
 pub mod figures;
 pub mod lockstep;
 pub mod planner;
+pub mod replay;
 pub mod rollout;
 pub mod train;

@@ -135,6 +135,10 @@ impl Transport for InProc {
         }))
     }
 
+    fn simulator(&self) -> Option<&Simulator> {
+        Some(&self.sim)
+    }
+
     fn receive(&mut self) -> Result<Sensed, TransportError> {
         let command = self
             .pending

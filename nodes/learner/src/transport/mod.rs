@@ -10,6 +10,7 @@ use pernav_msgs::{
 pub mod apex;
 pub mod guard;
 pub mod inproc;
+pub mod record;
 pub mod ros2;
 pub mod route_topics;
 pub mod tf;
@@ -101,6 +102,17 @@ pub trait Transport {
         ))
     }
 
+    /// The simulator itself, when it runs in this process (for recording what a viewer
+    /// would see: obstacles and movers). Never an input to a policy.
+    fn simulator(&self) -> Option<&sim_stub::Simulator> {
+        None
+    }
+
+    /// The episode in flight ended (`goal`, `collision`, `timeout`): a recording marks it.
+    fn ended(&mut self, outcome: &str) {
+        let _ = outcome;
+    }
+
     /// Sends one command and returns the state one control period later.
     ///
     /// # Errors
@@ -126,6 +138,15 @@ impl<T: Transport + ?Sized> Transport for Box<T> {
     }
     fn plan(&mut self) -> Result<Option<Located<crate::env::PlannedPath>>, TransportError> {
         (**self).plan()
+    }
+    fn movers(&self) -> Vec<[f64; 2]> {
+        (**self).movers()
+    }
+    fn simulator(&self) -> Option<&sim_stub::Simulator> {
+        (**self).simulator()
+    }
+    fn ended(&mut self, outcome: &str) {
+        (**self).ended(outcome);
     }
 }
 

@@ -37,6 +37,10 @@ pub struct Recording<T> {
     world: String,
     episode: Option<Started>,
     episodes: u64,
+    /// Log times start here: one past where the last episode ended, so a new episode that
+    /// starts at the instant the last one ended (a reset takes no sim time) never shares a
+    /// log time with it.
+    floor_ns: i64,
 }
 
 struct Started {
@@ -63,6 +67,7 @@ impl<T: Transport> Recording<T> {
             world: String::new(),
             episode: None,
             episodes: 0,
+            floor_ns: 0,
         }
     }
 
@@ -74,7 +79,8 @@ impl<T: Transport> Recording<T> {
     /// and (in-process) the movers.
     fn sensed(&mut self, sensed: &Sensed) {
         let stamp = &sensed.odom.header.stamp;
-        let t = i64::from(stamp.sec) * 1_000_000_000 + i64::from(stamp.nanosec);
+        let t =
+            (i64::from(stamp.sec) * 1_000_000_000 + i64::from(stamp.nanosec)).max(self.floor_ns);
         self.time_ns = t;
         let tap = &self.tap;
         tap.log(&self.topic("odom"), &SENSOR_PUBLISHER, t, &sensed.odom);
@@ -206,6 +212,7 @@ impl<T: Transport> Transport for Recording<T> {
             ("prefix", self.prefix.clone()),
         ];
         self.episodes += 1;
+        self.floor_ns = self.time_ns + 1;
         self.tap.episode(
             fields
                 .into_iter()

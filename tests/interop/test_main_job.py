@@ -4,6 +4,7 @@ error, from our nodes or from the DDS stack underneath."""
 import os
 import re
 import subprocess
+from pathlib import Path
 
 from conftest import ROOT, random_domain
 
@@ -19,5 +20,8 @@ def test_main_job_prints_no_warning_or_error(tmp_path):
     assert done.returncode == 0, out[-4000:]
     assert "| corridor | 100 |" in out, out[-2000:]
     assert (tmp_path / "main/report/trajectories.png").exists()
+    # It points at the GIF of one evaluation episode, drawn from its recording with the map.
+    gif = next(line.split("gif: ", 1)[1] for line in done.stdout.splitlines() if line.startswith("gif: "))
+    assert Path(gif).stat().st_size > 10_000 and (tmp_path / "main/eval.mcap").exists()
     noisy = [line for line in out.splitlines() if NOISE.search(line)]
     assert not noisy, "\n".join(noisy[:20])

@@ -512,24 +512,8 @@ fn connect(
     kind: TransportKind,
     tap: &pernav_node::Tap,
 ) -> Result<Vec<Box<dyn Transport>>> {
-    let envs = learner::transport::connect(setup.domain_id, &setup.names, config, kind)
-        .context("connecting to the environments")?;
-    if !tap.is_on() {
-        return Ok(envs);
-    }
-    let n = envs.len();
-    Ok(envs
-        .into_iter()
-        .enumerate()
-        .map(|(i, env)| {
-            Box::new(learner::transport::record::Recording::new(
-                env,
-                tap.clone(),
-                i,
-                n,
-            )) as Box<dyn Transport>
-        })
-        .collect())
+    learner::transport::connect(setup.domain_id, &setup.names, config, kind, tap)
+        .context("connecting to the environments")
 }
 
 fn train(setup: &NodeSetup, args: TrainArgs) -> Result<()> {

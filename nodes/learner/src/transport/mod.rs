@@ -175,7 +175,9 @@ pub enum ConnectError {
 }
 
 /// `config.envs` in-process simulators, or `config.ros2.robots` robots over ROS 2 (each
-/// taking a new map every episode when the world changes every episode).
+/// taking a new map every episode when the world changes every episode), each recorded to
+/// `tap` when it is on (over ROS 2 the recording then reads `/map` too, whatever the route's
+/// source, so that a replay has the map).
 ///
 /// # Errors
 /// A world that cannot be loaded, a participant that cannot start, or `actors`.
@@ -184,6 +186,28 @@ pub fn connect(
     names: &pernav_node::NameResolver,
     config: &crate::config::TrainConfig,
     kind: crate::config::TransportKind,
+    tap: &pernav_node::Tap,
+) -> Result<Vec<Box<dyn Transport>>, ConnectError> {
+    let envs = connect_bare(domain, names, config, kind, tap.is_on())?;
+    if !tap.is_on() {
+        return Ok(envs);
+    }
+    let n = envs.len();
+    Ok(envs
+        .into_iter()
+        .enumerate()
+        .map(|(i, env)| {
+            Box::new(record::Recording::new(env, tap.clone(), i, n)) as Box<dyn Transport>
+        })
+        .collect())
+}
+
+fn connect_bare(
+    domain: u16,
+    names: &pernav_node::NameResolver,
+    config: &crate::config::TrainConfig,
+    kind: crate::config::TransportKind,
+    read_map: bool,
 ) -> Result<Vec<Box<dyn Transport>>, ConnectError> {
     use crate::config::TransportKind;
     Ok(match kind {
@@ -207,7 +231,12 @@ pub fn connect(
                 config.ros2.clone(),
                 config.control_period,
                 config.observation.sectors,
-                config.route.source,
+                // Only which topics are read: the route is planned per `config.route`.
+                if read_map && config.route.source == crate::env::RouteSource::World {
+                    crate::env::RouteSource::Map
+                } else {
+                    config.route.source
+                },
             )?
             .into_iter()
             .map(|mut robot| {

@@ -326,6 +326,8 @@ fn write_all<W: Write + Seek>(
             .library(concat!("pernav ", env!("CARGO_PKG_VERSION")))
             .compression(Some(mcap::Compression::Zstd))
             .compression_threads(0)
+            // zstd's fastest level: scans compress about as well, at a fraction of the CPU.
+            .compression_level(1)
             .chunk_size(Some(CHUNK_SIZE))
             .create(&mut file)?;
         let mut sequence = 0u32;

@@ -33,7 +33,8 @@ struct Outlet {
 struct Inner {
     recorder: Option<Recorder>,
     live: Option<Live>,
-    outlets: Mutex<HashMap<(String, &'static str), Arc<Outlet>>>,
+    /// By topic, then type: looked up by `&str` with no allocation per message.
+    outlets: Mutex<HashMap<String, HashMap<&'static str, Arc<Outlet>>>>,
 }
 
 /// A shared handle; the default one goes nowhere and costs a branch per message.
@@ -142,7 +143,7 @@ impl Tap {
 impl Inner {
     fn outlet<M: RosMessage>(&self, topic: &str, qos: &QosProfile) -> Option<Arc<Outlet>> {
         let mut outlets = self.outlets.lock().unwrap_or_else(|e| e.into_inner());
-        if let Some(o) = outlets.get(&(topic.to_string(), M::ROS_TYPE)) {
+        if let Some(o) = outlets.get(topic).and_then(|t| t.get(M::ROS_TYPE)) {
             return Some(o.clone());
         }
         let definition = pernav_msgs::schema::definition(M::ROS_TYPE)?;
@@ -162,7 +163,10 @@ impl Inner {
             live,
             latched: qos.durability == ros2_client::qos::Durability::TransientLocal,
         });
-        outlets.insert((topic.to_string(), M::ROS_TYPE), outlet.clone());
+        outlets
+            .entry(topic.to_string())
+            .or_default()
+            .insert(M::ROS_TYPE, outlet.clone());
         Some(outlet)
     }
 }

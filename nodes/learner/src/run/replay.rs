@@ -231,7 +231,9 @@ fn gather(bag: &Bag, episode: &BTreeMap<String, String>) -> (Scene, Vec<Frame>) 
     let mut latest_movers = Vec::new();
     for m in &bag.messages {
         let t = m.log_time;
-        if *m.topic == *map && t <= end {
+        // The newest map by the episode's end, else the first after it (over ROS 2 a
+        // transient-local map can come in after the first episode began).
+        if *m.topic == *map && (t <= end || scene.map.is_none()) {
             scene.map = decode::<OccupancyGrid>(m).or(scene.map.take());
         }
         if t < start || t > end {
@@ -260,6 +262,10 @@ fn gather(bag: &Bag, episode: &BTreeMap<String, String>) -> (Scene, Vec<Frame>) 
                         )
                     })
                     .collect();
+                // Movers follow the odometry and scan of the same stamp.
+                if let Some(f) = frames.last_mut() {
+                    f.movers.clone_from(&latest_movers);
+                }
             }
         } else if *m.topic == *odom
             && let Some(o) = decode::<Odometry>(m)

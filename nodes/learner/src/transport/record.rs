@@ -41,7 +41,21 @@ pub struct Recording<T> {
     /// starts at the instant the last one ended (a reset takes no sim time) never shares a
     /// log time with it.
     floor_ns: i64,
+    /// Each topic's full name under `prefix`, made once.
+    topics: Vec<(&'static str, String)>,
 }
+
+const TOPICS: [&str; 9] = [
+    "odom",
+    "tf",
+    "scan",
+    "movers",
+    "obstacles",
+    "tf_static",
+    "map",
+    "goal_pose",
+    "cmd_vel",
+];
 
 struct Started {
     seed: u64,
@@ -52,15 +66,17 @@ struct Started {
 
 impl<T: Transport> Recording<T> {
     pub fn new(inner: T, tap: Tap, robot: usize, robots: usize) -> Self {
+        let prefix = if robots > 1 {
+            format!("/robot_{robot}")
+        } else {
+            String::new()
+        };
         Self {
             inner,
             tap,
             robot,
-            prefix: if robots > 1 {
-                format!("/robot_{robot}")
-            } else {
-                String::new()
-            },
+            topics: TOPICS.map(|n| (n, format!("{prefix}/{n}"))).to_vec(),
+            prefix,
             frames: Frames::default(),
             time_ns: 0,
             map_version: None,
@@ -71,8 +87,11 @@ impl<T: Transport> Recording<T> {
         }
     }
 
-    fn topic(&self, name: &str) -> String {
-        format!("{}/{name}", self.prefix)
+    fn topic(&self, name: &'static str) -> &str {
+        self.topics
+            .iter()
+            .find(|(n, _)| *n == name)
+            .map_or("", |(_, t)| t.as_str())
     }
 
     /// A state as sim_stub would have published it: odometry, its TF, the scan, the clock
@@ -83,7 +102,7 @@ impl<T: Transport> Recording<T> {
             (i64::from(stamp.sec) * 1_000_000_000 + i64::from(stamp.nanosec)).max(self.floor_ns);
         self.time_ns = t;
         let tap = &self.tap;
-        tap.log(&self.topic("odom"), &SENSOR_PUBLISHER, t, &sensed.odom);
+        tap.log(self.topic("odom"), &SENSOR_PUBLISHER, t, &sensed.odom);
         let p = &sensed.odom.pose.pose;
         let pose = Pose2 {
             x: p.position.x,
@@ -101,8 +120,8 @@ impl<T: Transport> Recording<T> {
                 ),
             ],
         };
-        tap.log(&self.topic("tf"), &TF, t, &tf);
-        tap.log(&self.topic("scan"), &SENSOR_PUBLISHER, t, &sensed.scan);
+        tap.log(self.topic("tf"), &TF, t, &tf);
+        tap.log(self.topic("scan"), &SENSOR_PUBLISHER, t, &sensed.scan);
         if self.prefix.is_empty() {
             tap.log("/clock", &CLOCK, t, &Clock { clock: *stamp });
         }
@@ -110,7 +129,7 @@ impl<T: Transport> Recording<T> {
             && !sim.movers().is_empty()
         {
             let movers = messages::movers(sim, &self.frames);
-            tap.log(&self.topic("movers"), &SENSOR_PUBLISHER, t, &movers);
+            tap.log(self.topic("movers"), &SENSOR_PUBLISHER, t, &movers);
         }
     }
 
@@ -123,9 +142,9 @@ impl<T: Transport> Recording<T> {
         {
             self.world.clone_from(&sim.world().spec.name);
             let obstacles = messages::obstacles(sim.world(), &self.frames, stamp);
-            self.tap.log(&self.topic("obstacles"), &MAP, t, &obstacles);
+            self.tap.log(self.topic("obstacles"), &MAP, t, &obstacles);
             let frames = messages::tf_static(&self.frames);
-            self.tap.log(&self.topic("tf_static"), &MAP, t, &frames);
+            self.tap.log(self.topic("tf_static"), &MAP, t, &frames);
         }
         if let Ok(Some(Located { version, value, .. })) = self.inner.map()
             && self.map_version != Some(version)
@@ -136,7 +155,7 @@ impl<T: Transport> Recording<T> {
                 map.frame_id.clone_from(&self.frames.map);
             }
             self.tap
-                .log(&self.topic("map"), &MAP, t, &map.to_msg(stamp));
+                .log(self.topic("map"), &MAP, t, &map.to_msg(stamp));
         }
     }
 }
@@ -161,14 +180,14 @@ impl<T: Transport> Transport for Recording<T> {
             },
         };
         self.tap
-            .log(&self.topic("goal_pose"), &LATCHED, self.time_ns, &message);
+            .log(self.topic("goal_pose"), &LATCHED, self.time_ns, &message);
         Ok((sensed, goal))
     }
 
     fn send(&mut self, command: &Twist) -> Result<(), TransportError> {
         self.inner.send(command)?;
         self.tap
-            .log(&self.topic("cmd_vel"), &COMMAND, self.time_ns, command);
+            .log(self.topic("cmd_vel"), &COMMAND, self.time_ns, command);
         Ok(())
     }
 

@@ -137,7 +137,7 @@ pub fn obstacles(world: &World, frames: &Frames, stamp: Time) -> MarkerArray {
         action: Marker::ADD,
         pose: at,
         scale,
-        color: grey.clone(),
+        color: grey,
         points,
         ..Default::default()
     };
@@ -167,7 +167,7 @@ pub fn obstacles(world: &World, frames: &Frames, stamp: Time) -> MarkerArray {
         0,
         Marker::LINE_LIST,
         pose(Pose2::default()),
-        line.clone(),
+        line,
         walls,
     ));
     for (i, obstacle) in world.spec.obstacles.iter().enumerate() {
@@ -208,7 +208,7 @@ pub fn obstacles(world: &World, frames: &Frames, stamp: Time) -> MarkerArray {
                 id,
                 Marker::LINE_STRIP,
                 pose(Pose2::default()),
-                line.clone(),
+                line,
                 points
                     .iter()
                     .chain(points.first())

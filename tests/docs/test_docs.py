@@ -135,5 +135,5 @@ def test_the_foxglove_layout_shows_topics_the_nodes_publish():
     for config in panels.values():
         named |= set(config.get("topics", {}))
         named |= {p["value"].split(".")[0] for p in config.get("paths", [])}
-    recorded = {"/scan", "/odom", "/cmd_vel", "/goal_pose", "/map", "/tf", "/tf_static", "/movers", "/obstacles"}
+    recorded = {"/scan", "/odom", "/cmd_vel", "/goal_pose", "/map", "/tf", "/tf_static", "/movers", "/obstacles", "/trajectory"}
     assert named and named <= recorded, named - recorded

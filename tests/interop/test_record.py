@@ -209,7 +209,7 @@ def test_replay_draws_the_first_collision_and_names_the_byte_of_a_cut_file(learn
         try:
             for record in StreamReader(f).records:
                 n += isinstance(record, McapMessage)
-        except EndOfFile:
+        except (EndOfFile, struct.error):  # where the cut falls decides which
             pass
     assert n > 1000
     # Not an MCAP file at all.

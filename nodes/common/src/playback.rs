@@ -253,12 +253,21 @@ mod tests {
     fn garbage_is_refused_at_byte_zero_and_a_flipped_byte_is_named() {
         assert_eq!(Bag::parse(b"hello world").unwrap_err().offset, 0);
         let mut bytes = recording(100);
-        // The first chunk's compressed body, past its header: decompression fails there.
-        let at = bytes.len() / 4;
+        // Flip bytes in the middle of the first chunk's compressed body.
+        let mut at = MAGIC.len();
+        let chunk = loop {
+            let len = u64::from_le_bytes(bytes[at + 1..at + 9].try_into().unwrap()) as usize;
+            if bytes[at] == 0x06 {
+                break at;
+            }
+            at += 9 + len;
+        };
+        let len = u64::from_le_bytes(bytes[chunk + 1..chunk + 9].try_into().unwrap()) as usize;
+        let at = chunk + 9 + len / 2;
         bytes[at] ^= 0xff;
         bytes[at + 1] ^= 0xff;
         let bag = Bag::parse(&bytes).unwrap();
         let damage = bag.damage.expect("damage");
-        assert!(damage.offset > 8 && damage.offset <= at as u64, "{damage}");
+        assert_eq!(damage.offset, chunk as u64, "{damage}");
     }
 }

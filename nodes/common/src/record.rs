@@ -604,6 +604,61 @@ mod tests {
         assert!(read > 1000 && read < sent, "{read} of {sent}");
     }
 
+    /// A disk that stalls on its first write (the file's header) until the gate opens.
+    struct StallingDisk {
+        gate: Option<mpsc::Receiver<()>>,
+        data: Cursor<Vec<u8>>,
+    }
+
+    impl Write for StallingDisk {
+        fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+            if let Some(gate) = self.gate.take() {
+                // Bounded, so a logger that wrongly waited for the disk fails the test
+                // (nothing dropped) instead of hanging it.
+                let _ = gate.recv_timeout(Duration::from_secs(30));
+            }
+            self.data.write(buf)
+        }
+        fn flush(&mut self) -> std::io::Result<()> {
+            Ok(())
+        }
+    }
+
+    impl Seek for StallingDisk {
+        fn seek(&mut self, pos: SeekFrom) -> std::io::Result<u64> {
+            self.data.seek(pos)
+        }
+    }
+
+    #[test]
+    fn a_disk_that_falls_behind_costs_dropped_messages_never_a_wait() {
+        let (open, gate) = mpsc::channel();
+        let recorder = Recorder::to_writer(
+            Path::new("slow.mcap"),
+            StallingDisk {
+                gate: Some(gate),
+                data: Cursor::new(Vec::new()),
+            },
+        );
+        let cmd = recorder
+            .channel::<Twist>("/cmd_vel", &crate::ros::COMMAND)
+            .unwrap();
+        let n = 3 * QUEUE as u64;
+        for i in 0..n {
+            recorder.log(&cmd, i, &Twist::planar(i as f64, 0.0));
+        }
+        // All logged while the disk was stalled: what did not fit the queue was dropped.
+        assert!(
+            recorder.dropped() >= n - QUEUE as u64,
+            "{}",
+            recorder.dropped()
+        );
+        open.send(()).unwrap();
+        let recorded = recorder.finish().unwrap();
+        assert_eq!(recorded.messages + recorded.dropped, n);
+        assert!(recorded.messages >= QUEUE as u64 - 1);
+    }
+
     #[test]
     fn offered_qos_reads_as_rosbag2_writes_it() {
         let yaml = offered_qos_yaml(&crate::ros::LATCHED);

@@ -111,6 +111,30 @@ impl Tap {
         }
     }
 
+    /// Sends `message` to the live view only: what changes too often to be worth a file
+    /// (the path so far, every step).
+    pub fn log_live<M: RosMessage>(
+        &self,
+        topic: &str,
+        qos: &QosProfile,
+        time_ns: i64,
+        message: &M,
+    ) {
+        let Some(inner) = &self.inner else { return };
+        let Some(live) = &inner.live else { return };
+        let Some(outlet) = inner.outlet::<M>(topic, qos) else {
+            return;
+        };
+        if let (Some(channel), Ok(data)) = (&outlet.live, pernav_msgs::cdr::encode(message)) {
+            live.log(channel, u64::try_from(time_ns).unwrap_or(0), &data, false);
+        }
+    }
+
+    /// Whether a live view is served.
+    pub fn is_live(&self) -> bool {
+        self.inner.as_ref().is_some_and(|i| i.live.is_some())
+    }
+
     /// An episode boundary: an `episode` metadata record in the recording.
     pub fn episode(&self, fields: BTreeMap<String, String>) {
         if let Some(recorder) = self.inner.as_ref().and_then(|i| i.recorder.as_ref()) {

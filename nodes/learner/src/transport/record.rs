@@ -8,6 +8,7 @@ use std::collections::BTreeMap;
 
 use pernav_msgs::{
     geometry_msgs::{Point, Pose, PoseStamped, Twist},
+    nav_msgs::Path,
     rosgraph_msgs::Clock,
     std_msgs::Header,
     tf2_msgs::TFMessage,
@@ -41,11 +42,15 @@ pub struct Recording<T> {
     /// starts at the instant the last one ended (a reset takes no sim time) never shares a
     /// log time with it.
     floor_ns: i64,
+    /// The episode's path so far (`trajectory`, nav_msgs/Path in odom): live every step,
+    /// recorded once at the episode's end.
+    trail: Vec<PoseStamped>,
     /// Each topic's full name under `prefix`, made once.
     topics: Vec<(&'static str, String)>,
 }
 
-const TOPICS: [&str; 9] = [
+const TOPICS: [&str; 10] = [
+    "trajectory",
     "odom",
     "tf",
     "scan",
@@ -84,6 +89,7 @@ impl<T: Transport> Recording<T> {
             episode: None,
             episodes: 0,
             floor_ns: 0,
+            trail: Vec::new(),
         }
     }
 
@@ -122,6 +128,13 @@ impl<T: Transport> Recording<T> {
         };
         tap.log(self.topic("tf"), &TF, t, &tf);
         tap.log(self.topic("scan"), &SENSOR_PUBLISHER, t, &sensed.scan);
+        self.trail.push(PoseStamped {
+            header: Header::new(*stamp, self.frames.odom.clone()),
+            pose: sensed.odom.pose.pose,
+        });
+        if tap.is_live() {
+            tap.log_live(self.topic("trajectory"), &LATCHED, t, &self.trajectory());
+        }
         if self.prefix.is_empty() {
             tap.log("/clock", &CLOCK, t, &Clock { clock: *stamp });
         }
@@ -130,6 +143,17 @@ impl<T: Transport> Recording<T> {
         {
             let movers = messages::movers(sim, &self.frames);
             tap.log(self.topic("movers"), &SENSOR_PUBLISHER, t, &movers);
+        }
+    }
+
+    fn trajectory(&self) -> Path {
+        Path {
+            header: self
+                .trail
+                .last()
+                .map(|p| p.header.clone())
+                .unwrap_or_default(),
+            poses: self.trail.clone(),
         }
     }
 
@@ -154,8 +178,7 @@ impl<T: Transport> Recording<T> {
             if map.frame_id.is_empty() {
                 map.frame_id.clone_from(&self.frames.map);
             }
-            self.tap
-                .log(self.topic("map"), &MAP, t, &map.to_msg(stamp));
+            self.tap.log(self.topic("map"), &MAP, t, &map.to_msg(stamp));
         }
     }
 }
@@ -163,6 +186,7 @@ impl<T: Transport> Recording<T> {
 impl<T: Transport> Transport for Recording<T> {
     fn reset(&mut self, episode_seed: u64) -> Result<(Sensed, Point), TransportError> {
         let (sensed, goal) = self.inner.reset(episode_seed)?;
+        self.trail.clear();
         self.sensed(&sensed);
         self.world();
         let p = &sensed.odom.pose.pose;
@@ -215,6 +239,9 @@ impl<T: Transport> Transport for Recording<T> {
 
     fn ended(&mut self, outcome: &str) {
         let Some(e) = self.episode.take() else { return };
+        let path = self.trajectory();
+        self.tap
+            .log(self.topic("trajectory"), &LATCHED, self.time_ns, &path);
         let fields = [
             ("robot", self.robot.to_string()),
             ("index", self.episodes.to_string()),

@@ -5,6 +5,7 @@ corrupt files."""
 
 import asyncio
 import json
+import re
 import math
 import socket
 import struct
@@ -277,3 +278,48 @@ def test_the_foxglove_live_view_serves_map_and_scans_a_client_can_decode(tmp_pat
     assert scan.header.frame_id == "base_scan" and len(scan.ranges) > 0
     assert t == scan.header.stamp.sec * 10**9 + scan.header.stamp.nanosec
     assert got["/odom"][1].child_frame_id == "base_footprint"
+
+
+def test_drive_records_what_it_received_and_sent(drive_checkpoint, tmp_path):
+    import sys
+    sys.path.insert(0, str(ROOT / "tests/interop"))
+    from peer import Peer, wait_for, LATCHED
+    from ros_types import PoseStamped, Twist
+
+    domain = random_domain()
+    sim = Node([binary("sim_stub"), "--world", "empty", "--mode", "realtime"], domain, tmp_path / "sim.log")
+    peer = Peer(domain)
+    goals = peer.reader("rt/goal_pose", PoseStamped, LATCHED)
+    cmds = peer.reader("rt/cmd_vel", Twist)
+    path = tmp_path / "drive.mcap"
+    drive = Node([binary("learner"), "drive", "--checkpoint", drive_checkpoint, "--max-goals", "1", "--record", path],
+                 domain, tmp_path / "drive.log")
+    try:
+        assert wait_for(goals, 10.0) is not None, sim.output()
+        drive.proc.wait(timeout=120)
+        assert drive.proc.returncode == 0, drive.output()[-3000:]
+        seen = [(c.linear.x, c.angular.z) for c in cmds.take(N=10000)]
+    finally:
+        drive.stop()
+        sim.stop()
+    assert f"recording: {path}" in drive.output()
+    messages = decoded(path)
+    kinds = Counter(t for t, _, _ in messages)
+    assert kinds["/scan"] > 10 and kinds["/odom"] > 10 and kinds["/goal_pose"] == 1, kinds
+    sent = [(m.linear.x, m.angular.z) for t, _, m in messages if t == "/cmd_vel"]
+    assert sent[-1] == (0.0, 0.0) and any(v > 0 for v, _ in sent)
+    assert seen and set(seen) <= set(sent), "what went over DDS is what was recorded"
+    [mark] = episodes(path)
+    assert mark["outcome"] == "goal" and int(mark["end_ns"]) > int(mark["start_ns"])
+
+
+def test_a_full_disk_is_an_error_naming_the_file_and_byte_and_the_run_still_saves(tmp_path):
+    """/dev/full takes the file but refuses every byte (ENOSPC)."""
+    run = tmp_path / "run"
+    done = subprocess.run([binary("learner"), "train", "--params", ROOT / "params/learner_corridor.yaml",
+                           "--episodes", "5", "--output", run, "--record", "/dev/full"],
+                          capture_output=True, text=True, timeout=300)
+    assert done.returncode != 0
+    assert re.search(r"recording /dev/full stopped at byte \d+: No space left on device", done.stderr), done.stderr[-2000:]
+    assert "panicked" not in done.stderr
+    assert (run / "checkpoint" / "state.json").exists(), "the run's results were saved first"

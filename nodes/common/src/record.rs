@@ -133,8 +133,8 @@ impl Recorder {
         ))
     }
 
-    /// Records to any seekable writer; `path` names it in messages and in the bag's
-    /// metadata.
+    /// Records to any seekable writer (buffered here); `path` names it in messages and in
+    /// the bag's metadata.
     pub fn to_writer<W: Write + Seek + Send + 'static>(path: &Path, out: W) -> Self {
         let (queue, items) = mpsc::sync_channel(QUEUE);
         let dropped = Arc::new(AtomicU64::new(0));
@@ -313,10 +313,14 @@ fn write_all<W: Write + Seek>(
     items: &mpsc::Receiver<Item>,
     dropped: &AtomicU64,
 ) -> Result<Recorded, RecordError> {
-    let mut file = Counted {
-        inner: out,
-        position: 0,
-    };
+    // Counted under the buffer: a failure's offset is what the file itself took.
+    let mut file = BufWriter::with_capacity(
+        1 << 16,
+        Counted {
+            inner: out,
+            position: 0,
+        },
+    );
     let mut topics: BTreeMap<u16, TopicCount> = BTreeMap::new();
     let mut recorded = Recorded::default();
     let mut bounds: Option<(u64, u64)> = None;
@@ -423,8 +427,9 @@ fn write_all<W: Write + Seek>(
         Ok(())
     })();
     let flushed = file.flush();
+    let position = file.get_ref().position;
     recorded.dropped = dropped.load(Ordering::Relaxed);
-    recorded.bytes = file.position;
+    recorded.bytes = position;
     let failure = match (result, flushed) {
         (Ok(()), Ok(())) => None,
         (Err(mcap::McapError::Io(e)), _) | (Ok(()), Err(e)) => Some(e.to_string()),
@@ -435,7 +440,7 @@ fn write_all<W: Write + Seek>(
         Some(reason) => {
             let error = RecordError::Write {
                 path: path.to_path_buf(),
-                offset: file.position,
+                offset: position,
                 reason,
             };
             tracing::error!("{error}");

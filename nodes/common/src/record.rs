@@ -108,10 +108,13 @@ enum Item {
     },
 }
 
-/// A recording in progress: cheap to share between the threads that log to it.
+/// A recording in progress: shared by the threads that log to it.
 pub struct Recorder {
     path: PathBuf,
     queue: mpsc::SyncSender<Item>,
+    /// New channels, unbounded: never dropped and never waited for. The writer takes all
+    /// of them before each message, so a channel is in the file before its first message.
+    registrations: mpsc::Sender<Item>,
     channels: Mutex<Vec<(Arc<str>, &'static str, u16)>>,
     dropped: Arc<AtomicU64>,
     writer: Mutex<Option<thread::JoinHandle<Result<Recorded, RecordError>>>>,
@@ -137,16 +140,18 @@ impl Recorder {
     /// the bag's metadata.
     pub fn to_writer<W: Write + Seek + Send + 'static>(path: &Path, out: W) -> Self {
         let (queue, items) = mpsc::sync_channel(QUEUE);
+        let (channels, registered) = mpsc::channel();
         let dropped = Arc::new(AtomicU64::new(0));
         let thread_path = path.to_path_buf();
         let thread_dropped = dropped.clone();
         let writer = thread::Builder::new()
             .name("mcap-writer".into())
-            .spawn(move || write_all(&thread_path, out, &items, &thread_dropped))
+            .spawn(move || write_all(&thread_path, out, &items, &registered, &thread_dropped))
             .expect("spawning the recording thread");
         Self {
             path: path.to_path_buf(),
             queue,
+            registrations: channels,
             channels: Mutex::new(Vec::new()),
             dropped,
             writer: Mutex::new(Some(writer)),
@@ -184,8 +189,7 @@ impl Recorder {
         let id = u16::try_from(channels.len() + 1).unwrap_or(u16::MAX);
         let topic: Arc<str> = topic.into();
         channels.push((topic.clone(), M::ROS_TYPE, id));
-        // A channel must reach the file before its messages: this one send may wait.
-        let _ = self.queue.send(Item::Channel {
+        let _ = self.registrations.send(Item::Channel {
             id,
             topic: topic.clone(),
             ros_type: M::ROS_TYPE,
@@ -240,10 +244,11 @@ impl Recorder {
         let Self {
             path,
             queue,
+            registrations,
             writer,
             ..
         } = self;
-        drop(queue);
+        drop((queue, registrations));
         let handle = writer.lock().unwrap_or_else(|e| e.into_inner()).take();
         match handle.map(thread::JoinHandle::join) {
             Some(Ok(result)) => result,
@@ -311,6 +316,7 @@ fn write_all<W: Write + Seek>(
     path: &Path,
     out: W,
     items: &mpsc::Receiver<Item>,
+    registered: &mpsc::Receiver<Item>,
     dropped: &AtomicU64,
 ) -> Result<Recorded, RecordError> {
     // Counted under the buffer: a failure's offset is what the file itself took.
@@ -350,60 +356,44 @@ fn write_all<W: Write + Seek>(
                 }
                 Err(mpsc::RecvTimeoutError::Disconnected) => break,
             };
-            match item {
-                Item::Channel {
-                    id,
-                    topic,
-                    ros_type,
-                    definition,
-                    qos,
-                } => {
-                    let schema = writer.add_schema(ros_type, "ros2msg", definition.as_bytes())?;
-                    let metadata =
-                        BTreeMap::from([("offered_qos_profiles".to_string(), qos.clone())]);
-                    writer.add_channel_with_id(id, schema, &topic, "cdr", &metadata)?;
-                    topics.insert(
-                        id,
-                        TopicCount {
-                            topic,
-                            ros_type,
-                            qos,
-                            messages: 0,
-                        },
-                    );
-                }
-                Item::Message {
-                    channel,
-                    log_time,
-                    data,
-                } => {
-                    sequence = sequence.wrapping_add(1);
-                    writer.write_to_known_channel(
-                        &mcap::records::MessageHeader {
-                            channel_id: channel,
-                            sequence,
-                            log_time,
-                            publish_time: log_time,
-                        },
-                        &data,
-                    )?;
-                    recorded.messages += 1;
-                    if let Some(t) = topics.get_mut(&channel) {
-                        t.messages += 1;
+            for item in registered.try_iter().chain(std::iter::once(item)) {
+                match item {
+                    channel @ Item::Channel { .. } => {
+                        add_channel(&mut writer, &mut topics, channel)?
                     }
-                    bounds = Some(bounds.map_or((log_time, log_time), |(a, b)| {
-                        (a.min(log_time), b.max(log_time))
-                    }));
-                    unflushed = true;
-                }
-                Item::Metadata { name, fields } => {
-                    if name == "episode" {
-                        recorded.episodes += 1;
+                    Item::Message {
+                        channel,
+                        log_time,
+                        data,
+                    } => {
+                        sequence = sequence.wrapping_add(1);
+                        writer.write_to_known_channel(
+                            &mcap::records::MessageHeader {
+                                channel_id: channel,
+                                sequence,
+                                log_time,
+                                publish_time: log_time,
+                            },
+                            &data,
+                        )?;
+                        recorded.messages += 1;
+                        if let Some(t) = topics.get_mut(&channel) {
+                            t.messages += 1;
+                        }
+                        bounds = Some(bounds.map_or((log_time, log_time), |(a, b)| {
+                            (a.min(log_time), b.max(log_time))
+                        }));
+                        unflushed = true;
                     }
-                    writer.write_metadata(&mcap::records::Metadata {
-                        name,
-                        metadata: fields,
-                    })?;
+                    Item::Metadata { name, fields } => {
+                        if name == "episode" {
+                            recorded.episodes += 1;
+                        }
+                        writer.write_metadata(&mcap::records::Metadata {
+                            name,
+                            metadata: fields,
+                        })?;
+                    }
                 }
             }
             if unflushed && last_flush.elapsed() >= FLUSH_EVERY {
@@ -411,6 +401,10 @@ fn write_all<W: Write + Seek>(
                 unflushed = false;
                 last_flush = Instant::now();
             }
+        }
+        // Channels that never carried a message still go in, as rosbag2 lists every topic.
+        for channel in registered.try_iter() {
+            add_channel(&mut writer, &mut topics, channel)?;
         }
         let file_name = path
             .file_name()
@@ -450,6 +444,37 @@ fn write_all<W: Write + Seek>(
             Err(error)
         }
     }
+}
+
+/// A channel's schema and channel records (anything but an [`Item::Channel`] is ignored).
+fn add_channel<W: Write + Seek>(
+    writer: &mut mcap::Writer<W>,
+    topics: &mut BTreeMap<u16, TopicCount>,
+    item: Item,
+) -> Result<(), mcap::McapError> {
+    let Item::Channel {
+        id,
+        topic,
+        ros_type,
+        definition,
+        qos,
+    } = item
+    else {
+        return Ok(());
+    };
+    let schema = writer.add_schema(ros_type, "ros2msg", definition.as_bytes())?;
+    let metadata = BTreeMap::from([("offered_qos_profiles".to_string(), qos.clone())]);
+    writer.add_channel_with_id(id, schema, &topic, "cdr", &metadata)?;
+    topics.insert(
+        id,
+        TopicCount {
+            topic,
+            ros_type,
+            qos,
+            messages: 0,
+        },
+    );
+    Ok(())
 }
 
 /// rosbag2's `rosbag2_bagfile_information` (version 9) for a one-file bag.
@@ -653,15 +678,20 @@ mod tests {
             recorder.log(&cmd, i, &Twist::planar(i as f64, 0.0));
         }
         // All logged while the disk was stalled: what did not fit the queue was dropped.
-        assert!(
-            recorder.dropped() >= n - QUEUE as u64,
-            "{}",
-            recorder.dropped()
-        );
+        let dropped = recorder.dropped();
         open.send(()).unwrap();
         let recorded = recorder.finish().unwrap();
+        assert_eq!(
+            recorded.dropped, dropped,
+            "nothing lost once the disk came back"
+        );
         assert_eq!(recorded.messages + recorded.dropped, n);
-        assert!(recorded.messages >= QUEUE as u64 - 1);
+        // The queue's worth (and at most one more, in the writer's hands) got through.
+        assert!(
+            (QUEUE as u64 - 1..=QUEUE as u64 + 1).contains(&recorded.messages),
+            "{}",
+            recorded.messages
+        );
     }
 
     #[test]

@@ -31,7 +31,7 @@ train:
   eval_trials: 50
   route: {source: map}
   # Time is where learning should win, so the reward asks for it (probes on 200 new worlds
-  # a family, validation seed 777001, README): a time term of −1 a step instead of −0.02
+  # a family, validation seed 777001, docs/src/exp-generalisation.md): a time term of −1 a step instead of −0.02
   # (the progress reward alone pays the same whether the robot is fast or slow), and a
   # proximity warning and route inflation that start at 0.25 m instead of 0.35 m (the
   # wide ones kept the robot on longer paths than A* + DWA's).

@@ -1,5 +1,5 @@
 # The generalist's main row at twice the budget (400 k environment steps a run), to see
-# whether the time gap to A* + DWA closes with training (README, "Experiment: a generalist").
+# whether the time gap to A* + DWA closes with training (docs/src/exp-generalisation.md).
 # Everything else is generalisation.yaml's: the same reward, seeds and held-out trials.
 #
 #   learner experiment --config params/experiments/generalisation_400k.yaml   # ≈ 20 min on 2 cores
@@ -26,7 +26,7 @@ train:
   eval_trials: 50
   route: {source: map}
   # Time is where learning should win, so the reward asks for it (probes on 200 new worlds
-  # a family, validation seed 777001, README): a time term of −1 a step instead of −0.02
+  # a family, validation seed 777001, docs/src/exp-generalisation.md): a time term of −1 a step instead of −0.02
   # (the progress reward alone pays the same whether the robot is fast or slow), and a
   # proximity warning and route inflation that start at 0.25 m instead of 0.35 m (the
   # wide ones kept the robot on longer paths than A* + DWA's).

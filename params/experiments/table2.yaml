@@ -9,7 +9,7 @@
 #   learner experiment --config params/experiments/table2.yaml --quick   # ≈ 3.5 min
 #
 # `train` is laid over the `tuned` profile; each entry is one of the learner's parameters.
-# Everything that differs from Table I is a deviation, with the reason in the README.
+# Everything that differs from Table I is a deviation, with the reason in docs/src/exp-table2.md.
 name: table2
 profile: tuned
 worlds: [paper, deadzones]

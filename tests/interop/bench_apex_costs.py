@@ -1,7 +1,7 @@
 """What one environment step costs an Ape-X actor and its share of sim_stub, in CPU
 seconds, with no learner in the loop: one `sim_stub --robots R` and one `learner actor
 --robots R --max-steps STEPS`, lockstep on `paper`. With the learner's cost per gradient
-step (from bench_robots.py's in-process rows) this gives the projection in the README.
+step (from bench_robots.py's in-process rows) this gives the projection in the manual (docs/src/scale-out.md).
 A benchmark, not a test:
 
     .venv/bin/python tests/interop/bench_apex_costs.py [STEPS] [ROBOTS ...]    # 20000 1 2 4 8

@@ -1,6 +1,6 @@
 """Hostile topic data and requests, from an independent peer (PyPI cyclonedds), against
 both nodes: no panic, nothing non-finite learnt from, drops counted and logged at a bounded
-rate (the rules: README, "Hostile input")."""
+rate (the rules: docs/src/hostile-input.md)."""
 
 import json
 import math

@@ -1,7 +1,7 @@
 """Who may command the robot (issue 13, item 7), as far as it holds today: nothing on
 another ROS_DOMAIN_ID is heard or obeyed, and the SROS2 variables are read as rcl reads
 them. (DDS Security itself is off by default: rustdds 0.15.1's security fails against our
-own nodes and against Cyclone DDS; README "Security".)"""
+own nodes and against Cyclone DDS; docs/src/security.md.)"""
 
 import os
 import subprocess

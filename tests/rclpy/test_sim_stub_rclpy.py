@@ -274,10 +274,11 @@ def test_reset_services_from_rclpy(nodes, ros):
     assert "related_sample_identity" not in sim.output(), "rmw_fastrtps requests carry their identity"
 
 
-def test_the_readme_example_calls_reset_episode(nodes, tmp_path):
-    """examples/reset_episode.py, as the README prints it, run as a user runs it."""
+def test_the_manual_example_calls_reset_episode(nodes, tmp_path):
+    """examples/reset_episode.py, as the manual prints it, run as a user runs it."""
     example = ROOT / "examples/reset_episode.py"
-    assert example.read_text().strip() in (ROOT / "README.md").read_text(), "README shows the example verbatim"
+    manual = (ROOT / "docs/src/rclpy.md").read_text()
+    assert example.read_text().strip() in manual, "docs/src/rclpy.md shows the example verbatim"
     domain = random_domain()
     nodes("sim_stub", "--world", "paper", "--mode", "lockstep", domain=domain)
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain))

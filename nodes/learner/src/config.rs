@@ -41,7 +41,7 @@ pub enum TransportKind {
 pub enum Profile {
     /// Table I as printed: ε 0.05, γ 0.99, learning rate 0.03, β 0.1, 2500 episodes, buffer 3000.
     Paper,
-    /// Settings that learn reliably here (see README).
+    /// Settings that learn reliably here (docs/src/learner.md).
     Tuned,
 }
 

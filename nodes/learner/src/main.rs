@@ -16,7 +16,7 @@ use learner::{
 use pernav_node::{CommonArgs, NodeSetup, Parameters, split_args};
 
 /// mimalloc rather than glibc's malloc: over DDS, glibc's heap swung between 270 and
-/// 660 MB resident with a live heap of about 110 MB (README, "Soak"), where mimalloc
+/// 660 MB resident with a live heap of about 110 MB (docs/src/faults.md, "Soak"), where mimalloc
 /// returns what is freed.
 #[global_allocator]
 static GLOBAL: mimalloc::MiMalloc = mimalloc::MiMalloc;

@@ -3,7 +3,7 @@
 //! a refused message is dropped and counted ([`Drops`]), never turned into an observation,
 //! so nothing non-finite reaches a transition.
 //!
-//! Rules (README, "Hostile input"):
+//! Rules (docs/src/hostile-input.md):
 //! - LaserScan, dropped: fewer beams than the observation has sectors (none included);
 //!   `angle_increment` zero or non-finite; `range_min` negative or non-finite, `range_max`
 //!   non-finite or not above `range_min`; a stamp with `nanosec` ≥ 10⁹.

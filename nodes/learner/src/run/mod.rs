@@ -10,6 +10,7 @@ pub mod drive;
 pub mod eval;
 pub mod failures;
 pub mod figures;
+pub mod gym;
 pub mod lockstep;
 pub mod planner;
 pub mod replay;

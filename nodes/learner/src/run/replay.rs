@@ -488,6 +488,66 @@ fn strip(
     publish(&tmp, path)
 }
 
+/// One picture of a simulator now, as RGB bytes (width × height × 3) with its size: the
+/// map, movers, `trail` (the path so far), the scan and the goal, drawn as `replay` draws a
+/// frame. For `pernav_gym`'s `render()`.
+///
+/// # Errors
+/// Drawing failed.
+pub fn render_rgb(
+    sim: &sim_stub::Simulator,
+    scan: Option<&LaserScan>,
+    trail: &[[f64; 3]],
+    title: &str,
+) -> Result<(Vec<u8>, u32, u32), String> {
+    font();
+    let grid =
+        sim_stub::world::OccupancyMap::of_world(sim.world(), sim_stub::world::map::RESOLUTION)
+            .to_msg(Default::default());
+    let (r, o) = (f64::from(grid.info.resolution), grid.info.origin.position);
+    let scene = Scene {
+        bounds: [
+            o.x,
+            o.y,
+            o.x + r * f64::from(grid.info.width),
+            o.y + r * f64::from(grid.info.height),
+        ],
+        goal: Some(sim.episode().goal),
+        map: Some(grid),
+    };
+    let p = sim.pose();
+    let mut frames: Vec<Frame> = trail
+        .iter()
+        .map(|t| Frame {
+            time: 0.0,
+            pose: *t,
+            scan: None,
+            movers: Vec::new(),
+        })
+        .collect();
+    frames.push(Frame {
+        time: sim.time(),
+        pose: [p.x, p.y, p.yaw],
+        scan: scan.cloned(),
+        movers: sim
+            .movers()
+            .iter()
+            .map(|m| {
+                let [hx, hy] = m.spec.half_extents();
+                (m.position(), [2.0 * hx, 2.0 * hy])
+            })
+            .collect(),
+    });
+    let (w, h) = panel_size(&scene);
+    let mut buffer = vec![255u8; (w * h * 3) as usize];
+    {
+        let root = BitMapBackend::with_buffer(&mut buffer, (w, h)).into_drawing_area();
+        draw_frame(&root, &scene, &frames, frames.len() - 1, title)?;
+        root.present().map_err(draw_err)?;
+    }
+    Ok((buffer, w, h))
+}
+
 /// Every frame (every few, past 200), at the pace they were recorded.
 fn animation(path: &Path, scene: &Scene, frames: &[Frame], title: &str) -> Result<(), ReplayError> {
     font();

@@ -7,6 +7,9 @@ use std::{collections::BTreeMap, path::Path, sync::Arc};
 /// The first 8 bytes (and the last 8) of every MCAP file.
 const MAGIC: &[u8; 8] = b"\x89MCAP0\r\n";
 
+/// The largest uncompressed chunk read (pernav writes 1 MiB ones; rosbag2 a few MiB).
+const MAX_CHUNK: u64 = 1 << 30;
+
 /// Why a file cannot be read at all.
 #[derive(Debug, thiserror::Error)]
 pub enum ReadError {
@@ -182,6 +185,13 @@ impl Reader {
                 });
             }
             Record::Chunk { header, data } => {
+                // A corrupt header must not make the reader allocate what it claims.
+                if header.uncompressed_size > MAX_CHUNK {
+                    return Err(format!(
+                        "a chunk claims {} bytes uncompressed (at most {MAX_CHUNK} are read)",
+                        header.uncompressed_size
+                    ));
+                }
                 let inner = mcap::read::ChunkReader::new(header, &data)
                     .map_err(|e| format!("chunk: {e}"))?;
                 for record in inner {
@@ -269,5 +279,12 @@ mod tests {
         let bag = Bag::parse(&bytes).unwrap();
         let damage = bag.damage.expect("damage");
         assert_eq!(damage.offset, chunk as u64, "{damage}");
+        // A chunk header claiming 2^62 bytes: refused at that chunk, nothing allocated.
+        let mut bytes = recording(100);
+        // Chunk body: start time, end time (8 + 8), then the uncompressed size.
+        bytes[chunk + 9 + 16..chunk + 9 + 24].copy_from_slice(&(1u64 << 62).to_le_bytes());
+        let damage = Bag::parse(&bytes).unwrap().damage.expect("damage");
+        assert_eq!(damage.offset, chunk as u64, "{damage}");
+        assert!(damage.reason.contains("uncompressed"), "{damage}");
     }
 }

@@ -3,32 +3,24 @@
 //! and `MSG: package/Name`. Only the types pernav records; the suite checks each against
 //! `rosbags`' own definition for Jazzy.
 
-/// The `ros2msg` definition of `ros_type` (`sensor_msgs/msg/LaserScan`), if pernav records
-/// that type.
-pub fn definition(ros_type: &str) -> Option<&'static str> {
-    macro_rules! table {
-        ($($ty:literal),* $(,)?) => {
+/// Lists every recorded type once: [`RECORDED_TYPES`] and [`definition`] both come from it.
+macro_rules! recorded {
+    ($($ty:literal),* $(,)?) => {
+        /// Every type [`definition`] knows.
+        pub const RECORDED_TYPES: [&str; [$($ty),*].len()] = [$($ty),*];
+
+        /// The `ros2msg` definition of `ros_type` (`sensor_msgs/msg/LaserScan`), if pernav
+        /// records that type.
+        pub fn definition(ros_type: &str) -> Option<&'static str> {
             match ros_type {
                 $($ty => Some(include_str!(concat!("../schemas/", $ty, ".msg"))),)*
                 _ => None,
             }
-        };
-    }
-    table!(
-        "sensor_msgs/msg/LaserScan",
-        "nav_msgs/msg/Odometry",
-        "nav_msgs/msg/OccupancyGrid",
-        "nav_msgs/msg/Path",
-        "geometry_msgs/msg/Twist",
-        "geometry_msgs/msg/PoseStamped",
-        "rosgraph_msgs/msg/Clock",
-        "tf2_msgs/msg/TFMessage",
-        "visualization_msgs/msg/MarkerArray",
-    )
+        }
+    };
 }
 
-/// Every type [`definition`] knows.
-pub const RECORDED_TYPES: [&str; 9] = [
+recorded!(
     "sensor_msgs/msg/LaserScan",
     "nav_msgs/msg/Odometry",
     "nav_msgs/msg/OccupancyGrid",
@@ -38,7 +30,7 @@ pub const RECORDED_TYPES: [&str; 9] = [
     "rosgraph_msgs/msg/Clock",
     "tf2_msgs/msg/TFMessage",
     "visualization_msgs/msg/MarkerArray",
-];
+);
 
 #[cfg(test)]
 mod tests {

@@ -114,7 +114,7 @@ pub struct TrainConfig {
 }
 
 /// What a trained policy sees and does: fixed by its checkpoint.
-pub const POLICY_FIELDS: [&str; 7] = [
+pub const POLICY_FIELDS: [&str; 8] = [
     "observation",
     "actions",
     "control_period",
@@ -122,6 +122,7 @@ pub const POLICY_FIELDS: [&str; 7] = [
     "agent.algorithm",
     "agent.recurrent",
     "agent.recurrent_hidden",
+    "agent.hidden",
 ];
 
 fn lookup<'a>(value: &'a serde_yaml_ng::Value, path: &[&str]) -> Option<&'a serde_yaml_ng::Value> {
@@ -569,6 +570,11 @@ impl TrainConfig {
             self.agent.grad_clip_norm.is_finite() && self.agent.grad_clip_norm >= 0.0,
             "agent.grad_clip_norm",
             "must be zero or positive",
+        )?;
+        check(
+            (1..=4096).contains(&self.agent.hidden),
+            "agent.hidden",
+            "must be in 1..=4096",
         )?;
         if self.agent.recurrent {
             check(

@@ -8,6 +8,7 @@ use tch::{Device, Kind, Reduction, Tensor, nn, nn::Module, nn::OptimizerConfig};
 
 use crate::{
     QNetwork,
+    q_network::HIDDEN,
     optim::{AdamConfig, FusedAdam, OptimError, RmsProp, RmsPropConfig},
     recurrent::RecurrentQNetwork,
     replay::{Batch, SequenceBatch},
@@ -116,6 +117,9 @@ pub struct AgentConfig {
     pub tau: f64,
     /// The dueling head (Wang et al. 2016) instead of the paper's plain linear head.
     pub dueling: bool,
+    /// Width of the feed-forward network's two hidden layers (the paper's 512; a policy
+    /// exported from Stable-Baselines3's default `[64, 64]` has 64).
+    pub hidden: i64,
     /// n of n-step returns (1: the paper's one-step target). PER's priorities are then the
     /// n-step TD errors.
     pub n_step: u32,
@@ -149,6 +153,7 @@ impl Default for AgentConfig {
             target_update_every: 500,
             tau: 0.005,
             dueling: false,
+            hidden: HIDDEN,
             n_step: 1,
             learning_rate_end: 0.0,
             recurrent: false,
@@ -184,6 +189,7 @@ impl Net {
                 obs_dim,
                 n_actions,
                 config.dueling,
+                config.hidden,
             ))
         }
     }

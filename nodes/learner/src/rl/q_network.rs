@@ -1,10 +1,10 @@
-//! The paper's Q-network (Sec. II-A): two fully connected layers of 512 with ReLU, then a
+//! The paper's Q-network (Sec. II-A): two fully connected layers of 512 (`agent.hidden`) with ReLU, then a
 //! linear head with one Q-value per discrete action; optionally the dueling head of Wang et
 //! al. 2016, Q(s, a) = V(s) + A(s, a) − mean_a' A(s, a').
 
 use tch::{Device, Kind, Tensor, nn, nn::Module};
 
-/// Hidden width of both fully connected layers (paper: "two FC layers of size 512").
+/// Default hidden width of both fully connected layers (paper: "two FC layers of size 512").
 pub const HIDDEN: i64 = 512;
 
 /// Q(s, ·; θ): observation `[B, obs_dim]` → action values `[B, n_actions]`.
@@ -23,18 +23,24 @@ pub struct QNetwork {
 impl QNetwork {
     /// Builds the layers under `path` (whose var store holds θ).
     pub fn new(path: &nn::Path, obs_dim: i64, n_actions: i64) -> Self {
-        Self::with_head(path, obs_dim, n_actions, false)
+        Self::with_head(path, obs_dim, n_actions, false, HIDDEN)
     }
 
-    /// As [`QNetwork::new`], with the dueling head when `dueling`.
-    pub fn with_head(path: &nn::Path, obs_dim: i64, n_actions: i64, dueling: bool) -> Self {
+    /// As [`QNetwork::new`], with the dueling head when `dueling` and `hidden` units a layer.
+    pub fn with_head(
+        path: &nn::Path,
+        obs_dim: i64,
+        n_actions: i64,
+        dueling: bool,
+        hidden: i64,
+    ) -> Self {
         let linear =
             |name: &str, from: i64, to: i64| nn::linear(path / name, from, to, Default::default());
         Self {
-            fc1: linear("fc1", obs_dim, HIDDEN),
-            fc2: linear("fc2", HIDDEN, HIDDEN),
-            head: linear("head", HIDDEN, n_actions),
-            value: dueling.then(|| linear("value", HIDDEN, 1)),
+            fc1: linear("fc1", obs_dim, hidden),
+            fc2: linear("fc2", hidden, hidden),
+            head: linear("head", hidden, n_actions),
+            value: dueling.then(|| linear("value", hidden, 1)),
             obs_dim,
             n_actions,
         }
@@ -51,7 +57,7 @@ impl QNetwork {
 
 impl Module for QNetwork {
     fn forward(&self, observations: &Tensor) -> Tensor {
-        let hidden = observations.apply(&self.fc1).relu().apply(&self.fc2).relu(); // [B, 512]
+        let hidden = observations.apply(&self.fc1).relu().apply(&self.fc2).relu(); // [B, hidden]
         let head = hidden.apply(&self.head); // [B, A]
         match &self.value {
             None => head,
@@ -109,7 +115,7 @@ mod tests {
     fn dueling_q_is_value_plus_centred_advantage() {
         let _generator = crate::rl::seeded(3);
         let vs = nn::VarStore::new(Device::Cpu);
-        let q = QNetwork::with_head(&vs.root(), 5, 4, true);
+        let q = QNetwork::with_head(&vs.root(), 5, 4, true, HIDDEN);
         assert_eq!(vs.variables().len(), 8);
         let x = Tensor::randn([3, 5], (Kind::Float, Device::Cpu));
         let out = q.forward(&x); // [3, 4]

@@ -4,7 +4,6 @@
 
 use std::{
     cell::RefCell,
-    rc::Rc,
     sync::Arc,
     time::{Duration, Instant},
 };
@@ -34,8 +33,9 @@ pub struct RoutePlanner {
     /// `world`: the world file's free space.
     world: Option<FreeSpace>,
     /// `map`: the free space of the last map planned on (the N environments of a run
-    /// share one world, so one entry serves them all).
-    cache: RefCell<Option<(Arc<OccupancyMap>, Rc<FreeSpace>)>>,
+    /// share one world, so one entry serves them all). `Arc`, so a planner can move to
+    /// another thread with its world (pernav_gym's vector steps worlds on several).
+    cache: RefCell<Option<(Arc<OccupancyMap>, Arc<FreeSpace>)>>,
 }
 
 impl RoutePlanner {
@@ -244,14 +244,14 @@ impl RoutePlanner {
         })
     }
 
-    fn space(&self, map: &Arc<OccupancyMap>) -> Rc<FreeSpace> {
+    fn space(&self, map: &Arc<OccupancyMap>) -> Arc<FreeSpace> {
         let mut cache = self.cache.borrow_mut();
         if let Some((m, space)) = cache.as_ref()
             && (Arc::ptr_eq(m, map) || **m == **map)
         {
             return space.clone();
         }
-        let space = Rc::new(FreeSpace::from_map(map, self.clearance));
+        let space = Arc::new(FreeSpace::from_map(map, self.clearance));
         *cache = Some((map.clone(), space.clone()));
         space
     }

@@ -10,6 +10,8 @@ use crate::{
     transport::InProc,
 };
 
+pub mod vector;
+
 /// Why the environment cannot be made or stepped.
 #[derive(Debug, thiserror::Error)]
 pub enum GymError {
@@ -67,6 +69,8 @@ pub struct GymEnv {
     episodes: u32,
     /// The robot's poses this episode, for `render`.
     trail: Vec<[f64; 3]>,
+    /// The stream [`GymEnv::next_episode_seed`] draws from: its seed and the next index.
+    stream: (u64, u64),
 }
 
 impl GymEnv {
@@ -101,6 +105,7 @@ impl GymEnv {
             ended: None,
             episodes: 0,
             trail: Vec::new(),
+            stream: (0, 0),
         })
     }
 
@@ -116,6 +121,20 @@ impl GymEnv {
     /// Length of the observation vector.
     pub fn observation_size(&self) -> usize {
         self.config.observation.dim()
+    }
+
+    /// Restarts the stream of episode seeds: after `seed(s)`, the k-th call of
+    /// [`GymEnv::next_episode_seed`] gives `episode_seed(s, k)`, so a Gymnasium
+    /// `reset(seed=s)` fixes every episode that follows, in one world as in a vector of them.
+    pub fn seed(&mut self, seed: u64) {
+        self.stream = (seed, 0);
+    }
+
+    /// The next episode seed of the stream [`GymEnv::seed`] started.
+    pub fn next_episode_seed(&mut self) -> u64 {
+        let (seed, index) = self.stream;
+        self.stream.1 += 1;
+        crate::transport::episode_seed(seed, index)
     }
 
     /// Starts the episode of `seed` (the same start and goal `learner eval --seed` would

@@ -57,7 +57,7 @@ def parse_args():
     p.add_argument("--beta-start", type=float, default=0.4, help="PER importance-sampling exponent, annealed to 1")
     p.add_argument("--per-epsilon", type=float, default=1e-3)
     p.add_argument("--hidden", type=int, default=512)
-    p.add_argument("--eval-every", type=int, default=5_000, help="environment steps between validations")
+    p.add_argument("--eval-every", type=int, default=2_000, help="environment steps between validations")
     p.add_argument("--eval-trials", type=int, default=50)
     p.add_argument("--threads", type=int, default=1)
     return p.parse_args()
@@ -143,6 +143,8 @@ def validate(q, env, seed, trials):
 def main():
     args = parse_args()
     torch.set_num_threads(args.threads)
+    # As the learner does: denormal gradients and Adam moments otherwise slow the CPU's steps.
+    torch.set_flush_denormal(True)
     random.seed(args.seed)
     np.random.seed(args.seed)
     torch.manual_seed(args.seed)

@@ -36,9 +36,10 @@ METHODS = {
 
 def train_command(method, seed, out, steps, eval_every):
     if method == "learner_ddqn_per":
-        # Validation every ≈ eval_every steps (episodes average ≈ 140 steps in `paper`).
+        # Validation every ≈ eval_every steps (episodes average ≈ 140 steps in `paper`); its
+        # wall time includes its validations (the scripts' leave theirs out).
         return [LEARNER, "train", "--seed", str(seed), "--steps", str(steps), "--output", out,
-                "-p", "threads:=1", "-p", f"eval_every:={max(1, eval_every // 140)}", "-p", "checkpoint_every:=0"]
+                "--ros-args", "-p", "threads:=1", "-p", f"eval_every:={max(1, eval_every // 140)}", "-p", "checkpoint_every:=0"]
     if method == "cleanrl_ddqn_per":
         return [PY, ROOT / "scripts/compare/ddqn_per.py", "--seed", str(seed), "--output", out,
                 "--total-timesteps", str(steps), "--eval-every", str(eval_every)]
@@ -58,7 +59,7 @@ def run(method, seed, runs, steps, eval_every):
     if done.returncode != 0:
         raise SystemExit(f"{method} seed {seed}: training failed, see {out / 'train.log'}")
     done = subprocess.run([str(LEARNER), "eval", "--checkpoint", str(out / "best"), "--trials", "100", "--seed",
-                           str(EVAL_SEED), "--output", str(out / "eval.json"), "-p", "threads:=1"],
+                           str(EVAL_SEED), "--output", str(out / "eval.json"), "--ros-args", "-p", "threads:=1"],
                           capture_output=True, text=True, env=_env())
     if done.returncode != 0:
         raise SystemExit(f"{method} seed {seed}: learner eval failed: {done.stderr[-2000:]}")
@@ -122,7 +123,7 @@ def main():
     steps = args.steps or (30_000 if args.quick else 100_000)
     output = args.output or ROOT / ("runs/python-quick" if args.quick else "results/python")
     runs = ROOT / "runs" / ("python-quick" if args.quick else "python")
-    eval_every = 5_000
+    eval_every = 2_000
     if not LEARNER.exists():
         raise SystemExit(f"{LEARNER} missing: cargo build --release first")
 

@@ -12,7 +12,8 @@ Presets:
             512], Adam at 5e-4 decaying linearly to 5e-5, buffer 100,000, batch 64,
             learning from step 500, one gradient step per 4 environment steps, a target
             copy every 250 gradient steps (1,000 environment steps), 3-step returns, ε 1 →
-            0.05 over 50,000 steps, gradient norm clip 10, Huber loss. SB3's DQN has no
+            0.05 over 50,000 steps, gradient norm clip 10, Huber loss, denormals
+            flushed to zero (as the learner does). SB3's DQN has no
             prioritized replay, no Double-DQN target and no action mask, so it trains
             without the shield (the evaluation's greedy shield is the same for every row).
 
@@ -123,13 +124,15 @@ def main():
                    help="one environment parameter, as learner's -p")
     p.add_argument("--output", type=Path, required=True)
     p.add_argument("--total-timesteps", type=int, default=100_000)
-    p.add_argument("--eval-every", type=int, default=5_000)
+    p.add_argument("--eval-every", type=int, default=2_000)
     p.add_argument("--eval-trials", type=int, default=50)
     p.add_argument("--threads", type=int, default=1)
     args = p.parse_args()
     torch.set_num_threads(args.threads)
     args.output.mkdir(parents=True, exist_ok=True)
     preset = PRESETS[args.preset]
+    if args.preset == "tuned":
+        torch.set_flush_denormal(True)  # as the learner does
 
     params = parameters(args.params, args.param)
     env_kwargs = dict(world=args.world or params.pop("world", "paper"), params=params)

@@ -1,7 +1,8 @@
 """Environment steps per second from Python: pernav_gym one world (through `gym.make`, as
 a user gets it), Gymnasium's SyncVectorEnv over it (a Python loop), NavigateVectorEnv with
 1, 16 and 64 worlds (one call, no Python loop), and IR-SIM on the same room
-(irsim_paper.yaml). Random actions, episodes reset as they end; each figure is the median
+(irsim_paper.yaml). The shield's action masks are computed (as `info["action_mask"]`)
+unless the case says otherwise. Random actions, episodes reset as they end; each figure is the median
 of `--repeats` runs of `--seconds` each. The Rust loop without Python is
 `cargo bench -p learner --bench learner -- gym_vector_step`.
 
@@ -57,8 +58,8 @@ def sync_vector(world, worlds):
     return step
 
 
-def vector(world, worlds, threads):
-    env = NavigateVectorEnv(worlds, world=world, threads=threads)
+def vector(world, worlds, threads, masks=True):
+    env = NavigateVectorEnv(worlds, world=world, threads=threads, action_masks=masks)
     env.reset(seed=0)
     rng = np.random.default_rng(0)
     n = env.single_action_space.n
@@ -99,6 +100,7 @@ def main():
         "pernav_gym, NavigateVectorEnv, 16 worlds, 2 threads": lambda: vector(args.world, 16, 2),
         "pernav_gym, NavigateVectorEnv, 64 worlds, 1 thread": lambda: vector(args.world, 64, 1),
         "pernav_gym, NavigateVectorEnv, 64 worlds, 2 threads": lambda: vector(args.world, 64, 2),
+        "pernav_gym, NavigateVectorEnv, 64 worlds, 2 threads, no masks": lambda: vector(args.world, 64, 2, False),
         "IR-SIM 2.12.0, 1 world (the same room and lidar)": irsim,
     }
     results = {}

@@ -108,7 +108,8 @@ struct VectorEnv {
 type Reset<'py> = (Bound<'py, PyBytes>, Vec<u64>);
 
 /// `(observations, rewards, terminated, truncated, outcomes, final observations (N × size,
-/// zero where none), has final, episode seeds (0 where none), has episode seed)`.
+/// zero where none), has final, episode seeds (0 where none), has episode seed, masks
+/// (N × actions, empty when not asked for))`.
 type VectorStep<'py> = (
     Bound<'py, PyBytes>,
     Bound<'py, PyBytes>,
@@ -119,11 +120,13 @@ type VectorStep<'py> = (
     Bound<'py, PyBytes>,
     Vec<u64>,
     Bound<'py, PyBytes>,
+    Bound<'py, PyBytes>,
 );
 
 #[pymethods]
 impl VectorEnv {
-    /// `autoreset`: `next_step` or `same_step`; `threads` 0: one per core.
+    /// `autoreset`: `next_step` or `same_step`; `threads` 0: one per core; `masks`: each
+    /// step also gives the shield's masks.
     #[new]
     fn new(
         profile: &str,
@@ -131,6 +134,7 @@ impl VectorEnv {
         num_envs: usize,
         autoreset: &str,
         threads: usize,
+        masks: bool,
     ) -> PyResult<Self> {
         let autoreset = match autoreset {
             "next_step" => Autoreset::NextStep,
@@ -141,8 +145,15 @@ impl VectorEnv {
                 )));
             }
         };
-        let inner = GymVectorEnv::new(parse_profile(profile)?, &params, num_envs, autoreset, threads)
-            .map_err(value_error)?;
+        let inner = GymVectorEnv::new(
+            parse_profile(profile)?,
+            &params,
+            num_envs,
+            autoreset,
+            threads,
+            masks,
+        )
+        .map_err(value_error)?;
         Ok(Self { inner })
     }
 
@@ -182,6 +193,15 @@ impl VectorEnv {
             flags(&|s| s.final_observation.is_some()),
             steps.iter().map(|s| s.episode_seed.unwrap_or(0)).collect(),
             flags(&|s| s.episode_seed.is_some()),
+            PyBytes::new(
+                py,
+                &steps
+                    .iter()
+                    .filter_map(|s| s.action_mask.as_deref())
+                    .flatten()
+                    .map(|&m| u8::from(m))
+                    .collect::<Vec<u8>>(),
+            ),
         ))
     }
 

@@ -108,7 +108,8 @@ class NavigateEnv(gym.Env):
             episode_seed = int(options["episode_seed"])
         self._episode_seed = episode_seed
         obs = self._obs(self._env.reset(episode_seed))
-        return obs, {"episode_seed": episode_seed, "action_mask": np.array(self._env.action_mask())}
+        # uint64: episode seeds use all 64 bits (Gymnasium's vector info arrays take the dtype).
+        return obs, {"episode_seed": np.uint64(episode_seed), "action_mask": np.array(self._env.action_mask())}
 
     def render(self):
         """The world now (map, movers, path so far, scan, goal) as an RGB array."""
@@ -130,18 +131,22 @@ class NavigateVectorEnv(VectorEnv):
     end starts the next one and its action is not taken) or ``SAME_STEP`` (the ending step
     starts the next one; ``infos["final_obs"]`` holds the last observation, where
     ``infos["_final_obs"]``). ``infos`` always holds ``outcome`` (``running``, ``goal``,
-    ``collision`` or ``timeout``) and ``action_mask`` (the shield's, num_envs × n), and
-    ``episode_seed`` where ``_episode_seed`` (worlds that started an episode)."""
+    ``collision`` or ``timeout``), ``action_mask`` (the shield's, num_envs × n; leave it out
+    with ``action_masks=False``, a fifth of a step's cost), and ``episode_seed`` where
+    ``_episode_seed`` (worlds that started an episode)."""
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 4, "autoreset_mode": AutoresetMode.NEXT_STEP}
 
     def __init__(self, num_envs: int = 1, world: str = "paper", profile: str = "tuned", params: dict | None = None,
-                 render_mode: str | None = None, autoreset_mode=AutoresetMode.NEXT_STEP, threads: int = 0, **kwargs):
+                 render_mode: str | None = None, autoreset_mode=AutoresetMode.NEXT_STEP, threads: int = 0,
+                 action_masks: bool = True, **kwargs):
         mode = AutoresetMode(autoreset_mode)
         core_mode = {AutoresetMode.NEXT_STEP: "next_step", AutoresetMode.SAME_STEP: "same_step"}.get(mode)
         if core_mode is None:
             raise ValueError(f"autoreset_mode {mode.value!r}: expected NextStep or SameStep")
-        self._env = _VectorEnv(profile, _params(world, params, kwargs), int(num_envs), core_mode, int(threads))
+        self._env = _VectorEnv(profile, _params(world, params, kwargs), int(num_envs), core_mode, int(threads),
+                               bool(action_masks))
+        self._with_masks = bool(action_masks)
         self.num_envs = int(num_envs)
         self.metadata = {**self.metadata, "autoreset_mode": mode}
         probe = _Env(profile, _params(world, params, kwargs))
@@ -156,8 +161,9 @@ class NavigateVectorEnv(VectorEnv):
     def _obs(self, raw: bytes) -> np.ndarray:
         return np.frombuffer(raw, dtype="<f4").reshape(self.num_envs, self._size).astype(np.float32)
 
-    def _masks(self) -> np.ndarray:
-        return np.frombuffer(self._env.action_masks(), dtype=np.bool_).reshape(self.num_envs, self._actions).copy()
+    def _masks(self, raw: bytes | None = None) -> np.ndarray:
+        raw = self._env.action_masks() if raw is None else raw
+        return np.frombuffer(raw, dtype=np.bool_).reshape(self.num_envs, self._actions).copy()
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         if seed is None and not hasattr(self, "_seeded"):
@@ -166,19 +172,21 @@ class NavigateVectorEnv(VectorEnv):
             raise ValueError("seed: give one int (world i gets seed + i), not a list")
         self._seeded = True
         raw, seeds = self._env.reset(None if seed is None else int(seed))
-        infos = {"episode_seed": np.array(seeds, dtype=np.uint64), "_episode_seed": np.ones(self.num_envs, bool),
-                 "action_mask": self._masks(), "_action_mask": np.ones(self.num_envs, bool)}
+        infos = {"episode_seed": np.array(seeds, dtype=np.uint64), "_episode_seed": np.ones(self.num_envs, bool)}
+        if self._with_masks:
+            infos.update(action_mask=self._masks(), _action_mask=np.ones(self.num_envs, bool))
         return self._obs(raw), infos
 
     def step(self, actions):
         actions = np.asarray(actions).reshape(-1)
         (raw, rewards, terminated, truncated, outcomes, finals, has_final,
-         seeds, has_seed) = self._env.step(actions.astype(np.int64).tolist())
+         seeds, has_seed, masks) = self._env.step(actions.astype(np.int64).tolist())
         every = np.ones(self.num_envs, bool)
         infos = {"outcome": np.array(outcomes, dtype=object), "_outcome": every,
-                 "action_mask": self._masks(), "_action_mask": every,
                  "episode_seed": np.array(seeds, dtype=np.uint64),
                  "_episode_seed": np.frombuffer(has_seed, dtype=np.bool_).copy()}
+        if self._with_masks:
+            infos.update(action_mask=self._masks(masks), _action_mask=every)
         if self.metadata["autoreset_mode"] == AutoresetMode.SAME_STEP:
             infos["final_obs"] = self._obs(finals)
             infos["_final_obs"] = np.frombuffer(has_final, dtype=np.bool_).copy()

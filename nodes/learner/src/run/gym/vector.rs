@@ -22,6 +22,9 @@ pub struct WorldStep {
     pub final_observation: Option<Vec<f32>>,
     /// The episode seed of the episode this call started, if it started one.
     pub episode_seed: Option<u64>,
+    /// The shield's mask after the step ([`GymEnv::action_mask`]), when asked for: computed
+    /// on the world's own thread, since it costs a fifth of a step.
+    pub action_mask: Option<Vec<bool>>,
 }
 
 /// Worlds per thread below which one thread steps them all (a spawn costs about as much
@@ -35,10 +38,12 @@ pub struct GymVectorEnv {
     ended: Vec<bool>,
     autoreset: Autoreset,
     threads: usize,
+    masks: bool,
 }
 
 impl GymVectorEnv {
-    /// `n` worlds as [`GymEnv::new`] makes one; `threads` 0 means one per core.
+    /// `n` worlds as [`GymEnv::new`] makes one; `threads` 0 means one per core; `masks`:
+    /// each step also gives each world's shield mask.
     ///
     /// # Errors
     /// `n` is 0, or [`GymEnv::new`] refused the parameters.
@@ -48,6 +53,7 @@ impl GymVectorEnv {
         n: usize,
         autoreset: Autoreset,
         threads: usize,
+        masks: bool,
     ) -> Result<Self, GymError> {
         if n == 0 {
             return Err(GymError::Config("num_envs: 0 is not at least 1".into()));
@@ -65,6 +71,7 @@ impl GymVectorEnv {
             worlds,
             autoreset,
             threads,
+            masks,
         })
     }
 
@@ -122,7 +129,7 @@ impl GymVectorEnv {
         {
             return Err(in_world(i, GymError::Action { action, actions: n }));
         }
-        let autoreset = self.autoreset;
+        let (autoreset, masks) = (self.autoreset, self.masks);
         let chunk = self
             .len()
             .div_ceil(self.threads.min(self.len().div_ceil(WORLDS_PER_THREAD)).max(1));
@@ -135,13 +142,13 @@ impl GymVectorEnv {
             .zip(actions.chunks(chunk));
         if one_thread {
             for ((worlds, ended), actions) in parts {
-                results.extend(step_all(worlds, ended, actions, autoreset));
+                results.extend(step_all(worlds, ended, actions, autoreset, masks));
             }
         } else {
             std::thread::scope(|scope| {
                 let handles: Vec<_> = parts
                     .map(|((worlds, ended), actions)| {
-                        scope.spawn(move || step_all(worlds, ended, actions, autoreset))
+                        scope.spawn(move || step_all(worlds, ended, actions, autoreset, masks))
                     })
                     .collect();
                 for h in handles {
@@ -171,12 +178,17 @@ fn step_all(
     ended: &mut [bool],
     actions: &[i64],
     autoreset: Autoreset,
+    masks: bool,
 ) -> Vec<Result<WorldStep, GymError>> {
     worlds
         .iter_mut()
         .zip(ended.iter_mut())
         .zip(actions)
-        .map(|((world, ended), &action)| step_one(world, ended, action, autoreset))
+        .map(|((world, ended), &action)| {
+            let mut s = step_one(world, ended, action, autoreset)?;
+            s.action_mask = masks.then(|| world.action_mask());
+            Ok(s)
+        })
         .collect()
 }
 
@@ -201,6 +213,7 @@ fn step_one(
             },
             final_observation: None,
             episode_seed: Some(episode_seed),
+            action_mask: None,
         });
     }
     let mut step = world.step(action)?;
@@ -209,6 +222,7 @@ fn step_one(
             step,
             final_observation: None,
             episode_seed: None,
+            action_mask: None,
         });
     }
     match autoreset {
@@ -218,6 +232,7 @@ fn step_one(
                 step,
                 final_observation: None,
                 episode_seed: None,
+                action_mask: None,
             })
         }
         Autoreset::SameStep => {
@@ -228,6 +243,7 @@ fn step_one(
                 step,
                 final_observation: Some(last),
                 episode_seed: Some(episode_seed),
+                action_mask: None,
             })
         }
     }
@@ -251,7 +267,7 @@ mod tests {
             (Autoreset::SameStep, 2),
         ] {
             let n = 20;
-            let mut v = GymVectorEnv::new(Profile::Tuned, &params(), n, mode, threads).unwrap();
+            let mut v = GymVectorEnv::new(Profile::Tuned, &params(), n, mode, threads, true).unwrap();
             let mut singles: Vec<GymEnv> = (0..n)
                 .map(|i| {
                     let mut w = GymEnv::new(Profile::Tuned, &params()).unwrap();
@@ -270,7 +286,8 @@ mod tests {
                 let actions: Vec<i64> = (0..n as i64).map(|i| (i * 7 + t * 3) % 20).collect();
                 let got = v.step(&actions).unwrap();
                 for (i, w) in singles.iter_mut().enumerate() {
-                    let want = step_one(w, &mut single_ended[i], actions[i], mode).unwrap();
+                    let mut want = step_one(w, &mut single_ended[i], actions[i], mode).unwrap();
+                    want.action_mask = Some(w.action_mask());
                     assert_eq!(got[i], want, "world {i} step {t} ({mode:?}, {threads} threads)");
                     episodes += usize::from(want.episode_seed.is_some());
                 }
@@ -285,13 +302,13 @@ mod tests {
             ("world".into(), "corridor".into()),
             ("reward.max_steps".into(), "3".into()),
         ];
-        let mut v = GymVectorEnv::new(Profile::Tuned, &p, 2, Autoreset::SameStep, 1).unwrap();
+        let mut v = GymVectorEnv::new(Profile::Tuned, &p, 2, Autoreset::SameStep, 1, false).unwrap();
         v.reset(Some(0)).unwrap();
         let ends: Vec<_> = (0..3).map(|_| v.step(&[2, 2]).unwrap()).collect();
         let last = &ends[2][0];
         assert!(last.step.truncated && last.final_observation.is_some());
         assert!(last.episode_seed.is_some());
-        let mut v = GymVectorEnv::new(Profile::Tuned, &p, 2, Autoreset::NextStep, 1).unwrap();
+        let mut v = GymVectorEnv::new(Profile::Tuned, &p, 2, Autoreset::NextStep, 1, false).unwrap();
         v.reset(Some(0)).unwrap();
         for _ in 0..3 {
             v.step(&[2, 2]).unwrap();

@@ -7,14 +7,16 @@ and validation pairs; each policy scored by `learner eval` on the same 100 unsee
     .venv/bin/python scripts/compare/run.py --quick    # 2 seeds, 30,000 steps, ≈ 6 min
 
 Writes results/python/{results.json,python.md} (with --quick: runs/python-quick/).
-Two runs at a time, one thread each.
+Two runs at a time, one thread each. A run that already has its evaluation is not run
+again (delete its directory under runs/ to redo it). Wall times are training time with
+validation left out, for every method.
 """
 
 import argparse
 import json
+import shutil
 import subprocess
 import sys
-import time
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
@@ -49,13 +51,15 @@ def train_command(method, seed, out, steps, eval_every):
 
 
 def run(method, seed, runs, steps, eval_every):
+    """Trains and evaluates one run, unless it already has its evaluation (a rerun resumes)."""
     out = runs / method / str(seed)
-    out.mkdir(parents=True, exist_ok=True)
-    t0 = time.perf_counter()
+    if (out / "eval.json").exists():
+        return
+    shutil.rmtree(out, ignore_errors=True)
+    out.mkdir(parents=True)
     with open(out / "train.log", "w") as log:
         done = subprocess.run([str(c) for c in train_command(method, seed, out, steps, eval_every)],
                               stdout=log, stderr=subprocess.STDOUT, env={**_env(), "OMP_NUM_THREADS": "1"})
-    wall = time.perf_counter() - t0
     if done.returncode != 0:
         raise SystemExit(f"{method} seed {seed}: training failed, see {out / 'train.log'}")
     done = subprocess.run([str(LEARNER), "eval", "--checkpoint", str(out / "best"), "--trials", "100", "--seed",
@@ -63,7 +67,14 @@ def run(method, seed, runs, steps, eval_every):
                           capture_output=True, text=True, env=_env())
     if done.returncode != 0:
         raise SystemExit(f"{method} seed {seed}: learner eval failed: {done.stderr[-2000:]}")
-    return method, seed, wall
+
+
+def training_wall(out):
+    """Seconds of training, validation left out: the learner's final checkpoint's, the
+    scripts' summary's."""
+    if (out / "summary.json").exists():
+        return json.loads((out / "summary.json").read_text())["wall_time"]
+    return json.loads((out / "checkpoint" / "state.json").read_text())["wall_time"]
 
 
 def _env():
@@ -117,19 +128,21 @@ def main():
     p.add_argument("--steps", type=int)
     p.add_argument("--methods", nargs="+", choices=list(METHODS), default=list(METHODS))
     p.add_argument("--jobs", type=int, default=2)
-    p.add_argument("--output", type=Path)
+    p.add_argument("--output", type=Path, help="where results.json and python.md go")
+    p.add_argument("--runs", type=Path, help="where the runs go (default runs/python or runs/python-quick)")
+    p.add_argument("--eval-every", type=int, default=2_000, help="environment steps between validations")
     args = p.parse_args()
     seeds = args.seeds or (2 if args.quick else 5)
     steps = args.steps or (30_000 if args.quick else 100_000)
     output = args.output or ROOT / ("runs/python-quick" if args.quick else "results/python")
-    runs = ROOT / "runs" / ("python-quick" if args.quick else "python")
-    eval_every = 2_000
+    runs = args.runs or ROOT / "runs" / ("python-quick" if args.quick else "python")
+    eval_every = args.eval_every
     if not LEARNER.exists():
         raise SystemExit(f"{LEARNER} missing: cargo build --release first")
 
     jobs = [(m, s) for s in range(seeds) for m in args.methods]
     with ThreadPoolExecutor(args.jobs) as pool:
-        walls = {(m, s): w for m, s, w in pool.map(lambda j: run(*j, runs, steps, eval_every), jobs)}
+        list(pool.map(lambda j: run(*j, runs, steps, eval_every), jobs))
 
     rng = np.random.default_rng(0)
     results = {"steps": steps, "seeds": seeds, "eval_seed": EVAL_SEED, "eval_trials": 100, "target": TARGET,
@@ -144,7 +157,7 @@ def main():
             per_seed.append({"seed": s, "success": ev["success_rate"], "collisions": ev["collisions"],
                              "timeouts": ev["timeouts"], "mean_time": ev["mean_time"],
                              "steps_to_target": hit[0] if hit else None, "wall_to_target": hit[2] if hit else None,
-                             "wall": walls[(m, s)], "update_time": update_cost(m, out)})
+                             "wall": training_wall(out), "update_time": update_cost(m, out)})
         row = {"description": METHODS[m], "seeds": per_seed}
         for key in ("success", "collisions", "timeouts", "mean_time", "steps_to_target", "wall_to_target", "wall",
                     "update_time"):

@@ -35,6 +35,24 @@ def test_gymnasiums_checker_passes():
     assert ((frame[:, :, 2] > 200) & (frame[:, :, 0] < 60)).any()
 
 
+@pytest.mark.parametrize("params,bound", [({}, 1.0), ({"observation.pose": True}, 2.0),
+                                          ({"observation.history": 3, "actions.linear": [0.1, 0.33]}, 1.5)])
+def test_the_observation_box_is_finite_and_holds_every_observation(params, bound):
+    env = NavigateEnv(world="paper", params=params)
+    assert (env.observation_space.high == bound).all() and (env.observation_space.low == -bound).all()
+    rng = np.random.default_rng(4)
+    obs, _ = env.reset(seed=2)
+    seen = [obs]
+    for _ in range(400):
+        obs, _, terminated, truncated, _ = env.step(int(rng.integers(env.action_space.n)))
+        seen.append(obs)
+        if terminated or truncated:
+            seen.append(env.reset()[0])
+    seen = np.array(seen)
+    assert all(env.observation_space.contains(o) for o in seen)
+    assert np.abs(seen).max() > 0.9 * min(bound, 1.0), "the bound is not loose everywhere"
+
+
 def rollout(env, seed, actions):
     obs, info = env.reset(seed=seed)
     seen = [obs]

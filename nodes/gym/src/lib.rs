@@ -50,6 +50,11 @@ impl Env {
         self.inner.observation_size()
     }
 
+    #[getter]
+    fn observation_bound(&self) -> f32 {
+        self.inner.observation_bound()
+    }
+
     fn reset<'py>(&mut self, py: Python<'py>, seed: u64) -> PyResult<Bound<'py, PyBytes>> {
         let obs = self.inner.reset(seed).map_err(value_error)?;
         Ok(bytes(py, &obs))

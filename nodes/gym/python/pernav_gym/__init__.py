@@ -72,8 +72,8 @@ def parameters(path=None, overrides=()) -> dict:
 
 
 def _spaces(core):
-    n = core.observation_size
-    return (spaces.Box(low=-np.inf, high=np.inf, shape=(n,), dtype=np.float32),
+    n, bound = core.observation_size, core.observation_bound
+    return (spaces.Box(low=-bound, high=bound, shape=(n,), dtype=np.float32),
             spaces.Discrete(core.actions))
 
 

@@ -263,6 +263,9 @@ pub struct Trainer {
     /// Gradient steps owed (`replay_ratio` accrues per environment step).
     pub update_credit: f64,
     clock: std::time::Instant,
+    /// Seconds this process spent validating: not training time, so `wall_time` leaves
+    /// them out (Python libraries' timings leave out their evaluation callbacks too).
+    validating: f64,
     // Per-episode accumulators.
     losses: Vec<f64>,
     qs: Vec<f64>,
@@ -316,6 +319,7 @@ impl Trainer {
             wall_time_before: 0.0,
             update_credit: 0.0,
             clock: std::time::Instant::now(),
+            validating: 0.0,
             losses: vec![],
             qs: vec![],
             drops: pernav_node::Drops::new("learner replay"),
@@ -369,9 +373,9 @@ impl Trainer {
         Checkpoint::capture(&self.config, progress, &self.agent, replay)
     }
 
-    /// Wall-clock seconds spent training this run, across resumes.
+    /// Wall-clock seconds spent training this run, across resumes, validation left out.
     pub fn wall_time(&self) -> f64 {
-        self.wall_time_before + self.clock.elapsed().as_secs_f64()
+        self.wall_time_before + self.clock.elapsed().as_secs_f64() - self.validating
     }
 
     /// PER state for checkpoints.
@@ -817,6 +821,7 @@ impl Trainer {
     /// (later policies win ties: they have trained longer).
     fn validate<T: Transport>(&mut self, envs: &mut [T], dir: &Path) -> Result<(), TrainError> {
         let seed = self.config.seed ^ VALIDATION_STREAM;
+        let started = std::time::Instant::now();
         let (summary, _) = crate::eval::evaluate(
             &self.agent,
             &self.config,
@@ -826,6 +831,7 @@ impl Trainer {
             0,
             |_| {},
         )?;
+        self.validating += started.elapsed().as_secs_f64();
         tracing::debug!(
             episode = self.episode,
             success = summary.success_rate,

@@ -123,6 +123,21 @@ impl GymEnv {
         self.config.observation.dim()
     }
 
+    /// Every feature lies in ±this: ranges, distances, headings and speeds are scaled to
+    /// ±1, positions clipped to ±2, and a stacked action is its (v, ω) over the
+    /// observation's limits, which an action table may exceed.
+    pub fn observation_bound(&self) -> f32 {
+        let o = &self.config.observation;
+        let mut bound: f32 = if o.pose { 2.0 } else { 1.0 };
+        if o.history > 1 {
+            for a in 0..self.actions() as i64 {
+                let [v, w] = crate::rollout::scaled_action(&self.config.actions, o, a);
+                bound = bound.max(v.abs()).max(w.abs());
+            }
+        }
+        bound
+    }
+
     /// Restarts the stream of episode seeds: after `seed(s)`, the k-th call of
     /// [`GymEnv::next_episode_seed`] gives `episode_seed(s, k)`, so a Gymnasium
     /// `reset(seed=s)` fixes every episode that follows, in one world as in a vector of them.

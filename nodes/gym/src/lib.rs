@@ -163,11 +163,15 @@ impl VectorEnv {
     }
 
     fn reset<'py>(&mut self, py: Python<'py>, seed: Option<u64>) -> PyResult<Reset<'py>> {
-        let started = py
-            .detach(|| self.inner.reset(seed))
-            .map_err(value_error)?;
-        let obs: Vec<f32> = started.iter().flat_map(|(o, _)| o.iter().copied()).collect();
-        Ok((bytes(py, &obs), started.into_iter().map(|(_, s)| s).collect()))
+        let started = py.detach(|| self.inner.reset(seed)).map_err(value_error)?;
+        let obs: Vec<f32> = started
+            .iter()
+            .flat_map(|(o, _)| o.iter().copied())
+            .collect();
+        Ok((
+            bytes(py, &obs),
+            started.into_iter().map(|(_, s)| s).collect(),
+        ))
     }
 
     fn step<'py>(&mut self, py: Python<'py>, actions: Vec<i64>) -> PyResult<VectorStep<'py>> {
@@ -186,7 +190,10 @@ impl VectorEnv {
             }
         }
         let flags = |f: &dyn Fn(&learner::run::gym::vector::WorldStep) -> bool| {
-            PyBytes::new(py, &steps.iter().map(|s| u8::from(f(s))).collect::<Vec<u8>>())
+            PyBytes::new(
+                py,
+                &steps.iter().map(|s| u8::from(f(s))).collect::<Vec<u8>>(),
+            )
         };
         Ok((
             bytes(py, &obs),
@@ -225,7 +232,10 @@ impl VectorEnv {
     /// World i now, as `Env.render`.
     fn render<'py>(&self, py: Python<'py>, i: usize) -> PyResult<(Bound<'py, PyBytes>, u32, u32)> {
         if i >= self.inner.len() {
-            return Err(value_error(format!("world {i}: there are {}", self.inner.len())));
+            return Err(value_error(format!(
+                "world {i}: there are {}",
+                self.inner.len()
+            )));
         }
         let (rgb, w, h) = self.inner.world(i).render().map_err(value_error)?;
         Ok((PyBytes::new(py, &rgb), w, h))

@@ -16,9 +16,15 @@ use rand_chacha::ChaCha8Rng;
 
 fn rate(worlds: usize, threads: usize, masks: bool) -> f64 {
     let params = [("world".to_owned(), "paper".to_owned())];
-    let mut env =
-        GymVectorEnv::new(Profile::Tuned, &params, worlds, Autoreset::NextStep, threads, masks)
-            .unwrap();
+    let mut env = GymVectorEnv::new(
+        Profile::Tuned,
+        &params,
+        worlds,
+        Autoreset::NextStep,
+        threads,
+        masks,
+    )
+    .unwrap();
     env.reset(Some(0)).unwrap();
     let mut rng = ChaCha8Rng::seed_from_u64(0);
     let mut runs: Vec<f64> = (0..3)

@@ -6,13 +6,15 @@ PyTorch out of the box (for-loop Adam, denormals on), and with what the Rust lea
 
     .venv/bin/python nodes/learner/benches/update_step.py
 """
+import os
 import subprocess
 import sys
 import time
 
 import torch
 
-torch.set_num_threads(2)
+THREADS = int(os.environ.get("BENCH_THREADS", "2"))  # as the Rust bench reads it
+torch.set_num_threads(THREADS)
 torch.set_flush_denormal(sys.argv[2:3] == ["flush"])
 torch.manual_seed(0)
 B, BATCHES = 64, 256
@@ -54,7 +56,7 @@ def bench(fused, flush):
         runs.append((time.perf_counter() - t) / 500)
     runs.sort()
     name = ("fused Adam" if fused else "default Adam") + (", flush denormals" if flush else "")
-    print(f"pytorch ddqn update (batch 64, 2 threads, {name}): median {runs[3] * 1e6:.0f} us = "
+    print(f"pytorch ddqn update (batch 64, {THREADS} threads, {name}): median {runs[3] * 1e6:.0f} us = "
           f"{1 / runs[3]:.0f} updates/s (min {runs[0] * 1e6:.0f}, max {runs[-1] * 1e6:.0f})")
 
 

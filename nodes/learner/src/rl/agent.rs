@@ -8,8 +8,8 @@ use tch::{Device, Kind, Reduction, Tensor, nn, nn::Module, nn::OptimizerConfig};
 
 use crate::{
     QNetwork,
-    q_network::HIDDEN,
     optim::{AdamConfig, FusedAdam, OptimError, RmsProp, RmsPropConfig},
+    q_network::HIDDEN,
     recurrent::RecurrentQNetwork,
     replay::{Batch, SequenceBatch},
 };

@@ -130,9 +130,11 @@ impl GymVectorEnv {
             return Err(in_world(i, GymError::Action { action, actions: n }));
         }
         let (autoreset, masks) = (self.autoreset, self.masks);
-        let chunk = self
-            .len()
-            .div_ceil(self.threads.min(self.len().div_ceil(WORLDS_PER_THREAD)).max(1));
+        let chunk = self.len().div_ceil(
+            self.threads
+                .min(self.len().div_ceil(WORLDS_PER_THREAD))
+                .max(1),
+        );
         let one_thread = chunk >= self.len();
         let mut results: Vec<Result<WorldStep, GymError>> = Vec::with_capacity(self.len());
         let parts = self
@@ -267,7 +269,8 @@ mod tests {
             (Autoreset::SameStep, 2),
         ] {
             let n = 20;
-            let mut v = GymVectorEnv::new(Profile::Tuned, &params(), n, mode, threads, true).unwrap();
+            let mut v =
+                GymVectorEnv::new(Profile::Tuned, &params(), n, mode, threads, true).unwrap();
             let mut singles: Vec<GymEnv> = (0..n)
                 .map(|i| {
                     let mut w = GymEnv::new(Profile::Tuned, &params()).unwrap();
@@ -288,7 +291,10 @@ mod tests {
                 for (i, w) in singles.iter_mut().enumerate() {
                     let mut want = step_one(w, &mut single_ended[i], actions[i], mode).unwrap();
                     want.action_mask = Some(w.action_mask());
-                    assert_eq!(got[i], want, "world {i} step {t} ({mode:?}, {threads} threads)");
+                    assert_eq!(
+                        got[i], want,
+                        "world {i} step {t} ({mode:?}, {threads} threads)"
+                    );
                     episodes += usize::from(want.episode_seed.is_some());
                 }
             }
@@ -302,13 +308,15 @@ mod tests {
             ("world".into(), "corridor".into()),
             ("reward.max_steps".into(), "3".into()),
         ];
-        let mut v = GymVectorEnv::new(Profile::Tuned, &p, 2, Autoreset::SameStep, 1, false).unwrap();
+        let mut v =
+            GymVectorEnv::new(Profile::Tuned, &p, 2, Autoreset::SameStep, 1, false).unwrap();
         v.reset(Some(0)).unwrap();
         let ends: Vec<_> = (0..3).map(|_| v.step(&[2, 2]).unwrap()).collect();
         let last = &ends[2][0];
         assert!(last.step.truncated && last.final_observation.is_some());
         assert!(last.episode_seed.is_some());
-        let mut v = GymVectorEnv::new(Profile::Tuned, &p, 2, Autoreset::NextStep, 1, false).unwrap();
+        let mut v =
+            GymVectorEnv::new(Profile::Tuned, &p, 2, Autoreset::NextStep, 1, false).unwrap();
         v.reset(Some(0)).unwrap();
         for _ in 0..3 {
             v.step(&[2, 2]).unwrap();

@@ -182,7 +182,7 @@ def main():
         lines.append(f"| {row['description']} | {show(row['success'])} | {show(row['collisions'])} | "
                      f"{show(row['timeouts'])} | {show(row['mean_time'])} | {show(row['steps_to_target'], 0)} | "
                      f"{show(row['wall_to_target'])} | {show(row['wall'])} | "
-                     f"{'see the note' if ms is None else show(ms, 2)} |")
+                     f"{'cargo bench (docs: python.md)' if ms is None else show(ms, 2)} |")
     (output / "python.md").write_text("\n".join(lines) + "\n")
     print("\n".join(lines))
 

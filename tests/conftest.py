@@ -22,11 +22,16 @@ def random_domain() -> int:
     return random.SystemRandom().randint(1, 200)
 
 
+# The environment under which sim_stub logs each reset (`new episode robot=i`, at debug).
+SAYS_RESETS = {"RUST_LOG": "info,sim_stub=debug,rustdds=warn,ros2_client=warn"}
+
+
 class Node:
     """A managed child process (sim_stub, learner): stopped on exit, SIGTERM then SIGKILL."""
 
-    def __init__(self, argv, domain: int, log_path):
-        env = dict(os.environ, ROS_DOMAIN_ID=str(domain), RUST_LOG=os.environ.get("RUST_LOG", "info,rustdds=warn,ros2_client=warn"))
+    def __init__(self, argv, domain: int, log_path, env=None):
+        env = {**os.environ, "ROS_DOMAIN_ID": str(domain),
+               "RUST_LOG": os.environ.get("RUST_LOG", "info,rustdds=warn,ros2_client=warn"), **(env or {})}
         self.log_path = log_path
         self.log = open(log_path, "w")
         self.proc = subprocess.Popen([str(a) for a in argv], env=env, stdout=self.log, stderr=subprocess.STDOUT)

@@ -8,37 +8,25 @@ Writes `metrics.csv` (one row per validation), `best/` and `checkpoint/` (pernav
 checkpoints, for `learner eval` and `learner drive`) and `summary.json`.
 """
 
-import argparse
 import collections
 import json
 import random
 import time
-from pathlib import Path
 
 import numpy as np
 import torch
 import torch.nn as nn
 import torch.nn.functional as F
 
-import pernav_gym
 from pernav_gym import NavigateEnv, NavigateVectorEnv
-from pernav_gym import parameters
 from pernav_gym.export import save_checkpoint, torch_layers
 from gymnasium.vector import AutoresetMode
 
-# The learner's validation pairs for a seed: trial seeds of (seed ^ this), as train.rs draws them.
-VALIDATION_STREAM = 0x7A11_DA7E_0000_0000
+import common
 
 
 def parse_args():
-    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--world", help="default: the parameter file's, else paper")
-    p.add_argument("--params", type=Path, help="a learner parameter file for the environment (reward, observation, ...)")
-    p.add_argument("-p", dest="param", action="append", default=[], metavar="NAME:=VALUE",
-                   help="one environment parameter, as learner's -p")
-    p.add_argument("--output", type=Path, required=True)
-    p.add_argument("--total-timesteps", type=int, default=100_000, help="environment steps, all worlds together")
+    p = common.parser(__doc__)
     p.add_argument("--num-envs", type=int, default=16)
     p.add_argument("--buffer-size", type=int, default=100_000)
     p.add_argument("--batch-size", type=int, default=64)
@@ -57,9 +45,6 @@ def parse_args():
     p.add_argument("--beta-start", type=float, default=0.4, help="PER importance-sampling exponent, annealed to 1")
     p.add_argument("--per-epsilon", type=float, default=1e-3)
     p.add_argument("--hidden", type=int, default=512)
-    p.add_argument("--eval-every", type=int, default=2_000, help="environment steps between validations")
-    p.add_argument("--eval-trials", type=int, default=50)
-    p.add_argument("--threads", type=int, default=1)
     return p.parse_args()
 
 
@@ -124,22 +109,6 @@ def masked(values, mask):
     return np.where(mask, values, -np.inf)
 
 
-def validate(q, env, seed, trials):
-    """Greedy success rate on the learner's validation pairs for `seed`, under the shield."""
-    goals = 0
-    for i in range(trials):
-        obs, info = env.reset(options={"episode_seed": pernav_gym.trial_seed(seed ^ VALIDATION_STREAM, i)})
-        while True:
-            with torch.no_grad():
-                values = q(torch.as_tensor(obs)[None]).numpy()
-            action = int(np.argmax(masked(values, info["action_mask"][None])))
-            obs, _, terminated, truncated, info = env.step(action)
-            if terminated or truncated:
-                goals += info["outcome"] == "goal"
-                break
-    return 100.0 * goals / trials
-
-
 def main():
     args = parse_args()
     torch.set_num_threads(args.threads)
@@ -151,8 +120,7 @@ def main():
     rng = np.random.default_rng(args.seed)
     args.output.mkdir(parents=True, exist_ok=True)
 
-    params = parameters(args.params, args.param)
-    env_kwargs = dict(world=args.world or params.pop("world", "paper"), params=params)
+    env_kwargs = common.env_kwargs(args)
     # N worlds; the ending step starts the next episode and hands back the last observation.
     envs = NavigateVectorEnv(args.num_envs, **env_kwargs, autoreset_mode=AutoresetMode.SAME_STEP, threads=1)
     probe = NavigateEnv(**env_kwargs)
@@ -241,7 +209,7 @@ def main():
         if global_step >= next_eval or global_step >= vector_steps * args.num_envs:
             next_eval += args.eval_every
             wall = time.perf_counter() - start
-            success = validate(q, probe, args.seed, args.eval_trials)
+            success = common.validate(q, probe, args.seed, args.eval_trials)
             start += time.perf_counter() - start - wall  # validation time is not training time
             rows.append((global_step, updates, success, round(wall, 2)))
             print(f"step {global_step} updates {updates} validation {success:.0f} % wall {wall:.1f} s", flush=True)

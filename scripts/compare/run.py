@@ -39,7 +39,7 @@ METHODS = {
 def train_command(method, seed, out, steps, eval_every):
     if method == "learner_ddqn_per":
         # Validation every ≈ eval_every steps (episodes average ≈ 140 steps in `paper`); its
-        # wall time includes its validations (the scripts' leave theirs out).
+        # wall time leaves its validations out, as the scripts' do.
         return [LEARNER, "train", "--seed", str(seed), "--steps", str(steps), "--output", out,
                 "--ros-args", "-p", "threads:=1", "-p", f"eval_every:={max(1, eval_every // 140)}", "-p", "checkpoint_every:=0"]
     if method == "cleanrl_ddqn_per":

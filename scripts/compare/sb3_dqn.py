@@ -21,23 +21,18 @@ Writes `metrics.csv` (one row per validation), `best/` and `checkpoint/` (pernav
 checkpoints) and `summary.json`.
 """
 
-import argparse
 import json
 import time
-from pathlib import Path
 
-import numpy as np
 import torch
 from stable_baselines3 import DQN
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.env_util import make_vec_env
 
-import pernav_gym
 from pernav_gym import NavigateEnv
-from pernav_gym import parameters
 from pernav_gym.export import save_checkpoint, sb3_layers
 
-VALIDATION_STREAM = 0x7A11_DA7E_0000_0000
+import common
 
 PRESETS = {
     "defaults": dict(n_envs=1, kwargs={}),
@@ -49,23 +44,6 @@ PRESETS = {
         exploration_fraction=0.5, exploration_initial_eps=1.0, exploration_final_eps=0.05,
         max_grad_norm=10.0, policy_kwargs=dict(net_arch=[512, 512]))),
 }
-
-
-def validate(model, env, seed, trials):
-    """Greedy success rate on the learner's validation pairs for `seed`, under the shield."""
-    q = model.q_net
-    goals = 0
-    for i in range(trials):
-        obs, info = env.reset(options={"episode_seed": pernav_gym.trial_seed(seed ^ VALIDATION_STREAM, i)})
-        while True:
-            with torch.no_grad():
-                values = q(torch.as_tensor(obs)[None]).numpy()[0]
-            mask = info["action_mask"] if info["action_mask"].any() else np.ones_like(info["action_mask"])
-            obs, _, terminated, truncated, info = env.step(int(np.argmax(np.where(mask, values, -np.inf))))
-            if terminated or truncated:
-                goals += info["outcome"] == "goal"
-                break
-    return 100.0 * goals / trials
 
 
 class Validation(BaseCallback):
@@ -98,7 +76,7 @@ class Validation(BaseCallback):
     def check(self):
         t0 = time.perf_counter()
         wall = self.wall()
-        success = validate(self.model, self.probe, self.args.seed, self.args.eval_trials)
+        success = common.validate(self.model.q_net, self.probe, self.args.seed, self.args.eval_trials)
         updates = int(self.model._n_updates)
         self.rows.append((self.num_timesteps, updates, success, round(wall, 2)))
         print(f"step {self.num_timesteps} updates {updates} validation {success:.0f} % wall {wall:.1f} s", flush=True)
@@ -115,18 +93,8 @@ class Validation(BaseCallback):
 
 
 def main():
-    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p = common.parser(__doc__)
     p.add_argument("--preset", choices=sorted(PRESETS), default="defaults")
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--world", help="default: the parameter file's, else paper")
-    p.add_argument("--params", type=Path, help="a learner parameter file for the environment (reward, observation, ...)")
-    p.add_argument("-p", dest="param", action="append", default=[], metavar="NAME:=VALUE",
-                   help="one environment parameter, as learner's -p")
-    p.add_argument("--output", type=Path, required=True)
-    p.add_argument("--total-timesteps", type=int, default=100_000)
-    p.add_argument("--eval-every", type=int, default=2_000)
-    p.add_argument("--eval-trials", type=int, default=50)
-    p.add_argument("--threads", type=int, default=1)
     args = p.parse_args()
     torch.set_num_threads(args.threads)
     args.output.mkdir(parents=True, exist_ok=True)
@@ -134,8 +102,7 @@ def main():
     if args.preset == "tuned":
         torch.set_flush_denormal(True)  # as the learner does
 
-    params = parameters(args.params, args.param)
-    env_kwargs = dict(world=args.world or params.pop("world", "paper"), params=params)
+    env_kwargs = common.env_kwargs(args)
     env = make_vec_env(NavigateEnv, n_envs=preset["n_envs"], seed=args.seed, env_kwargs=env_kwargs)
     probe = NavigateEnv(**env_kwargs)
     model = DQN("MlpPolicy", env, seed=args.seed, device="cpu", **preset["kwargs"])

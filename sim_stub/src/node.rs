@@ -27,7 +27,7 @@ use sim_stub::{
     messages::{self, Frames},
     world::{OccupancyMap, WorldSource},
 };
-use tracing::{info, warn};
+use tracing::{debug, info, warn};
 
 use sim_stub::config::{Mode, SimConfig};
 
@@ -507,7 +507,7 @@ pub async fn run(setup: NodeSetup, config: SimConfig, world: WorldSource, tap: T
                             }
                             robot.out.goal(sim);
                             robot.out.all(sim);
-                            info!(robot = i, episode = response.episode, "new episode");
+                            debug!(robot = i, episode = response.episode, "new episode");
                         } else {
                             warn!(robot = i, "reset_episode refused: {}", response.message);
                         }

@@ -12,7 +12,7 @@ from cyclonedds.sub import DataReader
 from cyclonedds.topic import Topic
 from cyclonedds.util import duration
 
-from conftest import Node, random_domain  # noqa: F401  (re-exported for the tests)
+from conftest import Node, binary, random_domain  # noqa: F401  (re-exported for the tests)
 
 RELIABLE = Qos(Policy.Reliability.Reliable(duration(seconds=1)), Policy.History.KeepLast(5))
 BEST_EFFORT = Qos(Policy.Reliability.BestEffort, Policy.History.KeepLast(5))
@@ -81,6 +81,40 @@ class ServiceClient:
         self.seq += 1
         self.writer.write(self.request_cls(client_guid=self.guid, sequence_number=self.seq, **fields))
         return wait_for(self.reader, timeout, lambda r: r.client_guid == self.guid and r.sequence_number == self.seq)
+
+
+def drive_to_one_goal(checkpoint, log_dir, sim_args=(), drive_args=()):
+    """`learner drive --max-goals 1` against a realtime sim_stub on `empty`: waits for the
+    latched goal, asserts drive exits 0 saying so and the robot ends within 0.3 m of it;
+    gives back the commands it sent and what drive printed, for the caller's own checks."""
+    from ros_types import Odometry, PoseStamped, Twist
+
+    domain = random_domain()
+    sim = Node([binary("sim_stub"), "--world", "empty", "--mode", "realtime", "--domain-id", domain, *sim_args],
+               domain, log_dir / "sim.log")
+    peer = Peer(domain)
+    goals = peer.reader("rt/goal_pose", PoseStamped, LATCHED)
+    odoms = peer.reader("rt/odom", Odometry)
+    cmds = peer.reader("rt/cmd_vel", Twist)
+    drive = Node([binary("learner"), "drive", "--checkpoint", checkpoint, "--max-goals", "1", *drive_args],
+                 domain, log_dir / "drive.log")
+    try:
+        goal = wait_for(goals, 10.0)
+        assert goal is not None, sim.output()
+        drive.proc.wait(timeout=120)
+        assert drive.proc.returncode == 0, drive.output()[-3000:]
+        assert "goal reached" in drive.output()
+        time.sleep(0.3)
+        last = None
+        for o in odoms.take(N=1000):
+            last = o
+        assert last is not None, "no odometry after the drive"
+        gap = math.hypot(last.pose.pose.position.x - goal.pose.position.x, last.pose.pose.position.y - goal.pose.position.y)
+        assert gap < 0.3, f"robot ended {gap:.2f} m from the goal"
+        return cmds.take(N=10000), drive.output()
+    finally:
+        drive.stop()
+        sim.stop()
 
 
 def yaw(q) -> float:

@@ -7,7 +7,7 @@ import time
 import pytest
 
 from conftest import binary
-from peer import LATCHED, Node, Peer, random_domain, wait_for
+from peer import LATCHED, Node, Peer, drive_to_one_goal, random_domain, wait_for
 from ros_types import Header, MapMetaData, OccupancyGrid, Odometry, Path, Point, Pose, PoseStamped, Quaternion, Twist
 
 
@@ -25,65 +25,17 @@ def test_drive_brings_the_robot_to_the_goal_and_stops(policy, sim_args, drive_ar
     stack, or the network's state, across ticks; and on a robot whose commands act a
     period late, with the shield that allows for it (it checks arcs from where the last
     command sent leaves the robot)."""
-    drive_checkpoint = request.getfixturevalue(policy)
-    domain = random_domain()
-    sim = Node([binary("sim_stub"), "--world", "empty", "--mode", "realtime", "--domain-id", domain, *sim_args],
-               domain, tmp_path / "sim.log")
-    peer = Peer(domain)
-    goals = peer.reader("rt/goal_pose", PoseStamped, LATCHED)
-    odoms = peer.reader("rt/odom", Odometry)
-    cmds = peer.reader("rt/cmd_vel", Twist)
-    drive = Node([binary("learner"), "drive", "--checkpoint", drive_checkpoint, "--max-goals", "1", *drive_args],
-                 domain, tmp_path / "drive.log")
-    try:
-        goal = wait_for(goals, 10.0)
-        assert goal is not None, sim.output()
-        drive.proc.wait(timeout=120)
-        assert drive.proc.returncode == 0, drive.output()[-3000:]
-        assert "goal reached" in drive.output()
-        time.sleep(0.3)
-        last = None
-        for o in odoms.take(N=1000):
-            last = o
-        assert last is not None
-        gap = math.hypot(last.pose.pose.position.x - goal.pose.position.x, last.pose.pose.position.y - goal.pose.position.y)
-        assert gap < 0.3, f"robot ended {gap:.2f} m from the goal"
-        sent = cmds.take(N=10000)
-        assert sent and sent[-1].linear.x == 0.0 and sent[-1].angular.z == 0.0, "the last command is a stop"
-        assert any(c.linear.x > 0 for c in sent), "it drove"
-    finally:
-        drive.stop()
-        sim.stop()
+    sent, _ = drive_to_one_goal(request.getfixturevalue(policy), tmp_path, sim_args, drive_args)
+    assert sent and sent[-1].linear.x == 0.0 and sent[-1].angular.z == 0.0, "the last command is a stop"
+    assert any(c.linear.x > 0 for c in sent), "it drove"
 
 
 def test_a_lidar_only_policy_drives_with_no_map_or_plan(drive_mapless_checkpoint, tmp_path):
     """The paper's claim at deployment: the route comes from `/plan`, which nobody
     publishes, and a policy without the waypoint feature needs none of it (a waypoint
     policy holds the robot here: test_drive_holds_the_robot_on_bad_plans_and_says_why)."""
-    domain = random_domain()
-    sim = Node([binary("sim_stub"), "--world", "empty", "--mode", "realtime", "--domain-id", domain], domain,
-               tmp_path / "sim.log")
-    peer = Peer(domain)
-    goals = peer.reader("rt/goal_pose", PoseStamped, LATCHED)
-    odoms = peer.reader("rt/odom", Odometry)
-    drive = Node([binary("learner"), "drive", "--checkpoint", drive_mapless_checkpoint, "--max-goals", "1",
-                  "--ros-args", "-p", "route.source:=plan"], domain, tmp_path / "drive.log")
-    try:
-        goal = wait_for(goals, 10.0)
-        assert goal is not None, sim.output()
-        drive.proc.wait(timeout=120)
-        assert drive.proc.returncode == 0, drive.output()[-3000:]
-        assert "goal reached" in drive.output()
-        assert "holding the robot" not in drive.output(), drive.output()[-3000:]
-        time.sleep(0.3)
-        last = None
-        for o in odoms.take(N=1000):
-            last = o
-        gap = math.hypot(last.pose.pose.position.x - goal.pose.position.x, last.pose.pose.position.y - goal.pose.position.y)
-        assert gap < 0.3, f"robot ended {gap:.2f} m from the goal"
-    finally:
-        drive.stop()
-        sim.stop()
+    _, said = drive_to_one_goal(drive_mapless_checkpoint, tmp_path, drive_args=["--ros-args", "-p", "route.source:=plan"])
+    assert "holding the robot" not in said, said[-3000:]
 
 
 def test_drive_stops_the_robot_when_the_sensors_go_silent(drive_checkpoint, tmp_path):

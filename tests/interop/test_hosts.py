@@ -9,7 +9,7 @@ import subprocess
 
 import pytest
 
-from conftest import ROOT, binary
+from conftest import ROOT, SAYS_RESETS, binary
 from peer import Node, random_domain
 
 CORRIDOR = ROOT / "params/learner_corridor.yaml"
@@ -79,7 +79,7 @@ def run_three_hosts(h, tmp_path, peers=None):
 
     def start(i, argv, log):
         env_prefix = ["env", f"ROS_STATIC_PEERS={extra[i]}"] if peers is not None else []
-        node = Node(["ip", "netns", "exec", h.names[i], *env_prefix, *argv], domain, tmp_path / log)
+        node = Node(["ip", "netns", "exec", h.names[i], *env_prefix, *argv], domain, tmp_path / log, env=SAYS_RESETS)
         started.append(node)
         return node
 
@@ -119,7 +119,7 @@ def test_three_hosts_without_multicast_discover_each_other_through_static_peers(
     # The control: without peers the actor on b never reaches the simulator on a.
     domain = random_domain()
     sim = Node(["ip", "netns", "exec", h.names[0], binary("sim_stub"), "--world", "corridor", "--mode", "lockstep"],
-               domain, tmp_path / "alone_sim.log")
+               domain, tmp_path / "alone_sim.log", env=SAYS_RESETS)
     actor = Node(["ip", "netns", "exec", h.names[1], binary("learner"), "actor", "--params", CORRIDOR,
                   "--ros-args", "-p", "ros2.wait_warn_every:=1.0"], domain, tmp_path / "alone_actor.log")
     try:

@@ -4,7 +4,7 @@ import signal
 import subprocess
 import time
 
-from conftest import ROOT, binary
+from conftest import ROOT, SAYS_RESETS, binary
 from peer import Node, random_domain
 
 CORRIDOR = ROOT / "params/learner_corridor.yaml"
@@ -220,7 +220,7 @@ def test_std_srvs_resets_take_goals_from_the_parameter(tmp_path):
 def test_n_robots_over_dds_train_exactly_as_n_in_process_environments(tmp_path):
     domain = random_domain()
     sim = Node([binary("sim_stub"), "--world", "corridor", "--mode", "lockstep", "--robots", "4", "--domain-id", domain,
-                "--ros-args", "-p", "control_period:=0.25"], domain, tmp_path / "sim.log")
+                "--ros-args", "-p", "control_period:=0.25"], domain, tmp_path / "sim.log", env=SAYS_RESETS)
     # Four robots over DDS are four in-process environments: the same episodes on the same
     # slots, the same batched actions, the same learning curve, to the last digit.
     _, a = train_both(tmp_path, sim, domain, 24, ("-p", "eval_every:=12", "-p", "ros2.robots:=4"),

@@ -1,5 +1,6 @@
 """The main job (scripts/run) as a new user sees it: a healthy run prints no warning and no
-error, from our nodes or from the DDS stack underneath."""
+error, from our nodes or from the DDS stack underneath, and no line per episode (the
+terminal holds the configuration, the progress and the final table)."""
 
 import os
 import re
@@ -25,3 +26,6 @@ def test_main_job_prints_no_warning_or_error(tmp_path):
     assert Path(gif).stat().st_size > 10_000 and (tmp_path / "main/eval.mcap").exists()
     noisy = [line for line in out.splitlines() if NOISE.search(line)]
     assert not noisy, "\n".join(noisy[:20])
+    # Some 130 episodes run (training, validation, evaluation); sim_stub says each at debug.
+    logged = [line for line in out.splitlines() if " INFO " in line]
+    assert not any("new episode" in line for line in logged) and len(logged) < 30, "\n".join(logged[:40])

@@ -253,10 +253,17 @@ fn trial_seed(seed: u64, index: u32) -> u64 {
     learner::eval::trial_seed(seed, index)
 }
 
+/// The `trial_seed` seed of the pairs `learner train --seed seed` validates on.
+#[pyfunction]
+fn validation_seed(seed: u64) -> u64 {
+    learner::train::validation_seed(seed)
+}
+
 #[pymodule]
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<Env>()?;
     m.add_class::<VectorEnv>()?;
     m.add_function(wrap_pyfunction!(trial_seed, m)?)?;
+    m.add_function(wrap_pyfunction!(validation_seed, m)?)?;
     Ok(())
 }

@@ -25,9 +25,11 @@ from gymnasium.vector.utils import batch_space
 
 from pernav_gym._core import Env as _Env
 from pernav_gym._core import VectorEnv as _VectorEnv
-from pernav_gym._core import trial_seed
+from pernav_gym._core import trial_seed, validation_seed
+from pernav_gym.evaluate import greedy_outcomes
 
-__all__ = ["NavigateEnv", "NavigateVectorEnv", "parameters", "params_file", "trial_seed"]
+__all__ = ["NavigateEnv", "NavigateVectorEnv", "greedy_outcomes", "parameters", "params_file", "trial_seed",
+           "validation_seed"]
 
 
 def _yaml(value) -> str:

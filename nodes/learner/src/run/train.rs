@@ -820,7 +820,7 @@ impl Trainer {
     /// Greedy validation; saves `dir/best` when the success rate is at least the best so far
     /// (later policies win ties: they have trained longer).
     fn validate<T: Transport>(&mut self, envs: &mut [T], dir: &Path) -> Result<(), TrainError> {
-        let seed = self.config.seed ^ VALIDATION_STREAM;
+        let seed = validation_seed(self.config.seed);
         let started = std::time::Instant::now();
         let (summary, _) = crate::eval::evaluate(
             &self.agent,
@@ -870,6 +870,12 @@ impl Trainer {
 
 /// Validation start/goal pairs: a stream apart from training and evaluation.
 const VALIDATION_STREAM: u64 = 0x7a11_da7e_0000_0000;
+
+/// The `learner eval --seed` whose pairs are the ones a run trained with `seed` validates
+/// on, so a Python trainer can validate on the same pairs (`pernav_gym.validation_seed`).
+pub fn validation_seed(seed: u64) -> u64 {
+    seed ^ VALIDATION_STREAM
+}
 
 /// Keeps the header and the rows of episodes before `episode` (a resumed run rewrites the rest).
 fn truncate_metrics(path: &Path, episode: u32) -> std::io::Result<()> {

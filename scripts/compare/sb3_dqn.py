@@ -28,6 +28,7 @@ import torch
 from stable_baselines3 import DQN
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.env_util import make_vec_env
+from stable_baselines3.common.logger import Logger
 
 from pernav_gym import NavigateEnv
 from pernav_gym.export import save_checkpoint, sb3_layers
@@ -106,6 +107,7 @@ def main():
     env = make_vec_env(NavigateEnv, n_envs=preset["n_envs"], seed=args.seed, env_kwargs=env_kwargs)
     probe = NavigateEnv(**env_kwargs)
     model = DQN("MlpPolicy", env, seed=args.seed, device="cpu", **preset["kwargs"])
+    model.set_logger(Logger(None, []))  # SB3's own would leave an empty /tmp/SB3-<time> behind
     callback = Validation(args, probe)
     model.learn(total_timesteps=args.total_timesteps, callback=callback)
     if not callback.rows or callback.rows[-1][0] != model.num_timesteps:

@@ -78,10 +78,12 @@ def test_an_sb3_dqn_policy_is_exported_and_evaluated_as_sb3_predicts(tmp_path):
     """SB3's own greedy `predict` and `learner eval` on the exported checkpoint (shield off:
     SB3 knows none) agree trial for trial; a short run, so they agree on failures too."""
     from stable_baselines3 import DQN
+    from stable_baselines3.common.logger import Logger
     from pernav_gym.export import sb3_layers
 
     env = NavigateEnv(world="corridor")
     model = DQN("MlpPolicy", env, seed=3, learning_starts=200, device="cpu")  # SB3's [64, 64]
+    model.set_logger(Logger(None, []))  # SB3's own would leave an empty /tmp/SB3-<time> behind
     model.learn(total_timesteps=1500)
     checkpoint = save_checkpoint(tmp_path / "sb3", sb3_layers(model), env.config, algorithm="dqn",
                                  env_steps=model.num_timesteps)

@@ -118,3 +118,18 @@ def test_a_learner_without_actors_waits_and_logs_no_error(tmp_path):
     finally:
         train.stop()
     assert "ERROR" not in train.output(), train.output()[-2000:]
+
+
+def test_an_actor_whose_simulator_is_gone_stops_on_sigterm(tmp_path):
+    """Its lockstep step re-sends until a simulator answers, so it never reaches the stop
+    flag; the signal still ends it, after a short grace, with code 0."""
+    domain = random_domain()
+    actor = Node([binary("learner"), "actor", "--params", CORRIDOR, "--ros-args", "-p", "ros2.wait_warn_every:=1.0"],
+                 domain, tmp_path / "actor.log")
+    try:
+        assert actor.wait_for_output("simulator not answering", 15), actor.output()[-2000:]
+        actor.proc.send_signal(signal.SIGTERM)
+        assert actor.proc.wait(timeout=10) == 0, actor.output()[-2000:]
+        assert "exiting" in actor.output()
+    finally:
+        actor.stop()

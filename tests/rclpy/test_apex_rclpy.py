@@ -14,19 +14,21 @@ def test_rclpy_reads_the_weights_and_the_transitions(nodes, ros, tmp_path):
     domain = random_domain()
     nodes("sim_stub", "--world", "corridor", "--mode", "lockstep", "--robots", "2", "--ros-args", "-p",
           "control_period:=0.25", domain=domain)
-    # A budget the test outlives, and weights that stay put: a 1.1 MB sample replaced
-    # while a Fast DDS reader still asks for missing fragments is never completed (rustdds
-    # 0.15 answers those requests with an error, not a GAP; Kilted's reader missed every
-    # version replaced each 5 s in one CI run). So the first version is the only one.
+    # A budget the test outlives, and the weights at their default rate (every 100 updates,
+    # a 1.1 MB sample every 1–2 s): a Fast DDS reader must repair the fragments it lost
+    # before KeepLast replaces the version (patches/rustdds answers its NACK_FRAGs whole,
+    # packed), or it sees almost none.
     learner = nodes("learner", "train", "--params", CORRIDOR, "--transport", "actors", "--output", tmp_path / "run",
-                    "--ros-args", "-p", "steps:=10000000", "-p", "apex.weights_every:=100000000", "-p",
-                    "apex.max_backlog:=0", domain=domain)
+                    "--ros-args", "-p", "steps:=10000000", "-p", "apex.max_backlog:=0", domain=domain)
     actor = nodes("learner", "actor", "--params", CORRIDOR, "--robots", "2", domain=domain)
     r = ros(domain)
     weights = r.collect(Weights, "/pernav/weights", LATCHED)
     batches = r.collect(TransitionBatch, "/pernav/transitions", RELIABLE)
-    assert r.spin_until(lambda: weights and batches, 30.0), \
-        f"{len(weights)} Weights, {len(batches)} TransitionBatches\n" + learner.output()[-2000:] + actor.output()[-2000:]
+    versions = lambda: len({w.version for w in weights})  # noqa: E731
+    assert r.spin_until(lambda: versions() >= 3 and batches, 60.0), \
+        f"{versions()} Weights versions, {len(batches)} TransitionBatches\n" + learner.output()[-2000:] + \
+        actor.output()[-2000:]
+    assert "ERROR" not in learner.output(), learner.output()[-3000:]
     w = weights[-1]
     assert w.version >= 1 and len(w.names) == len(w.ranks) > 0
     assert sum(w.ranks) == len(w.shapes)

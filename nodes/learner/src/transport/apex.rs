@@ -95,6 +95,9 @@ pub struct ActorLink {
     participant: Participant,
 }
 
+/// How long an actor may take to stop after SIGINT or SIGTERM.
+const STOP_GRACE: std::time::Duration = std::time::Duration::from_secs(3);
+
 impl ActorLink {
     /// # Errors
     /// DDS entities cannot be created or a name is invalid.
@@ -167,6 +170,17 @@ impl ActorLink {
         self.participant.runtime.spawn(async move {
             ros::shutdown_signal().await;
             set.store(true, std::sync::atomic::Ordering::Relaxed);
+            // The loop sees the flag at its next step; a lockstep step that waits for a
+            // simulator that is gone (it re-sends until one answers) never would, so a second
+            // signal, or a grace period, ends the process.
+            tokio::select! {
+                _ = ros::shutdown_signal() => {}
+                _ = tokio::time::sleep(STOP_GRACE) => {}
+            }
+            tracing::warn!(
+                "stop signal: no step finished within {STOP_GRACE:?} (no simulator?); exiting"
+            );
+            std::process::exit(0);
         });
         flag
     }

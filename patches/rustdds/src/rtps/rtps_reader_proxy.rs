@@ -584,6 +584,11 @@ impl RtpsReaderProxy {
     }
   }
 
+  /// Drops every fragment request for `seq_num` (the sample is answered by a GAP).
+  pub fn forget_frags_requested(&mut self, seq_num: SequenceNumber) {
+    self.frags_requested.remove(&seq_num);
+  }
+
   // Note: The current implementation produces an iterator that iterates only
   // over one fragmented sample, but the upper layer should detect that
   // there are still other fragmented samples requested (if any)

@@ -1582,74 +1582,131 @@ impl Writer {
     reader_proxy: &mut RtpsReaderProxy, /* This is mutable proxy temporarily detached from the
                                          * set of reader proxies */
   ) {
-    // Decide the (max) number of frags to be sent
-    let max_send_count = 8;
+    // Up to one NACK_FRAG's worth of fragments a round (its bitmap holds 256).
+    // Eight a round, one a datagram, repaired a 1 MB sample (4,400 fragments)
+    // at 800 fragments per second: a reader that lost the first burst needed
+    // over 5 s, and a KeepLast sample replaced every second never arrived.
+    let max_send_count = 256;
 
     let reader_guid = reader_proxy.remote_reader_guid;
 
-    // Get (an iterator to) frags requested but not yet sent
-    // reader_proxy.
-    // Iterate over frags to be sent
-    for (seq_num, frag_num) in reader_proxy.frags_requested_iterator().take(max_send_count) {
-      // Sanity check request
-      // ^^^ TODO
+    // Frags requested but not yet sent, of one sample (the iterator covers one).
+    let requested: Vec<(SequenceNumber, FragmentNumber)> = reader_proxy
+      .frags_requested_iterator()
+      .take(max_send_count)
+      .collect();
+    let Some(&(seq_num, _)) = requested.first() else {
+      return;
+    };
 
-      if let Some(cache_change) = self.send_buffer.get_by_sn(seq_num) {
-        // If the data is meant for a single reader only, make sure it is the one we're
-        // about to send frags to.
-        if let Some(single_reader_guid) = cache_change.write_options.to_single_reader() {
-          if single_reader_guid != reader_guid {
-            error!(
-              "We were asked to send datafrags meant for the reader {single_reader_guid:?} to a \
-               different reader {reader_guid:?}. Not gonna happen."
-            );
-            return;
-          }
-        }
-
-        // Generate datafrag message
-        let mut message_builder = MessageBuilder::new();
-        if let Some(src_ts) = cache_change.write_options.source_timestamp() {
-          message_builder = message_builder.ts_msg(self.endianness, Some(src_ts));
-        }
-
-        let fragment_size: u32 = FRAGMENT_SIZE as u32;
-        let data_size: u32 = cache_change.data_value.payload_size() as u32; // TODO: overflow check
-
-        message_builder = message_builder.data_frag_msg(
-          &cache_change,
-          reader_guid.entity_id, // reader
-          self.my_guid,          // writer
-          frag_num,
-          // Repair responds to specifically-NACKed fragment numbers (possibly
-          // non-contiguous), so retransmit one fragment per submessage.
-          1,
-          fragment_size as u16, // TODO: overflow check
-          data_size,
+    let Some(cache_change) = self.send_buffer.get_by_sn(seq_num) else {
+      // The sample is gone (KeepLast replaced it, or it was acked by all and
+      // cleaned). Its fragments can never be sent, so tell the reader it is
+      // irrelevant (RTPS v2.5 8.4.7.1.2: a writer answers a request for a
+      // change it no longer has with a GAP), or the reader keeps asking and
+      // never moves past it.
+      debug!(
+        "handle_repair_frags_send_worker: {seq_num:?} no longer in the send buffer, sending \
+         GAP. topic={:?}",
+        self.my_topic_name
+      );
+      let gap_message = MessageBuilder::new()
+        .gap_msg(
+          &BTreeSet::from([seq_num]),
+          self.my_guid.entity_id,
           self.endianness,
-          self.security_plugins.as_ref(),
-        );
+          reader_guid,
+        )
+        .add_header_and_build(self.my_guid.prefix);
+      self.send_control_to_readers(
+        DeliveryMode::Unicast,
+        gap_message,
+        &mut std::iter::once(&*reader_proxy),
+      );
+      reader_proxy.forget_frags_requested(seq_num);
+      return;
+    };
 
-        // Repair frags are a reliability action (response to a NACK_FRAG), so
-        // they must actually reach the reader. Use the never-dropped `Control`
-        // queue: dropping repair on WouldBlock livelocks under sustained send
-        // congestion (reader re-NACKs, retransmit dropped again, forever).
-        let _blocked = self.send_message_to_readers(
-          DeliveryMode::Unicast,
-          message_builder.add_header_and_build(self.my_guid.prefix),
-          &mut std::iter::once(&*reader_proxy),
-          TrafficClass::Control,
-        );
-      } else {
+    // If the data is meant for a single reader only, make sure it is the one we're
+    // about to send frags to.
+    if let Some(single_reader_guid) = cache_change.write_options.to_single_reader() {
+      if single_reader_guid != reader_guid {
         error!(
-          "handle_repair_frags_send_worker: {:?} missing from send buffer. topic={:?}",
-          seq_num, self.my_topic_name
+          "We were asked to send datafrags meant for the reader {single_reader_guid:?} to a \
+           different reader {reader_guid:?}. Not gonna happen."
         );
-        // TODO: Should we send a GAP message then?
+        return;
+      }
+    }
+
+    let fragment_size = FRAGMENT_SIZE as u16;
+    let data_size = cache_change.data_value.payload_size();
+    let Ok(sample_size) = u32::try_from(data_size) else {
+      error!("handle_repair_frags_send_worker: data_size {data_size} does not fit in u32");
+      reader_proxy.forget_frags_requested(seq_num);
+      return;
+    };
+    let num_frags = sample_size.div_ceil(u32::from(fragment_size));
+    let budget = self.datagram_budget(Some(&*reader_proxy));
+
+    // Each run of contiguous requested fragments goes out in as few DATAFRAG
+    // submessages as the reader's datagram budget allows, as a first send does.
+    let mut i = 0;
+    while i < requested.len() {
+      let start = u32::from(requested[i].1);
+      if start == 0 || start > num_frags {
+        // Not a fragment of this sample: nothing to send.
+        reader_proxy.mark_frag_sent(seq_num, &requested[i].1);
+        i += 1;
+        continue;
+      }
+      let mut run = 1;
+      while i + run < requested.len() && u32::from(requested[i + run].1) == start + run as u32 {
+        run += 1;
       }
 
-      reader_proxy.mark_frag_sent(seq_num, &frag_num);
-    } // for
+      let mut message_builder = MessageBuilder::new();
+      if let Some(src_ts) = cache_change.write_options.source_timestamp() {
+        message_builder = message_builder.ts_msg(self.endianness, Some(src_ts));
+      }
+      let k = frags_per_datafrag(
+        message_builder.len_serialized(),
+        budget,
+        start,
+        num_frags,
+        fragment_size,
+        data_size,
+      )
+      .min(run as u32);
+
+      message_builder = message_builder.data_frag_msg(
+        &cache_change,
+        reader_guid.entity_id, // reader
+        self.my_guid,          // writer
+        FragmentNumber::new(start),
+        k as u16,
+        fragment_size,
+        sample_size,
+        self.endianness,
+        self.security_plugins.as_ref(),
+      );
+
+      // Repair frags are a reliability action (response to a NACK_FRAG), so
+      // they must actually reach the reader. Use the never-dropped `Control`
+      // queue: dropping repair on WouldBlock livelocks under sustained send
+      // congestion (reader re-NACKs, retransmit dropped again, forever).
+      let _blocked = self.send_message_to_readers(
+        DeliveryMode::Unicast,
+        message_builder.add_header_and_build(self.my_guid.prefix),
+        &mut std::iter::once(&*reader_proxy),
+        TrafficClass::Control,
+      );
+
+      for f in start..start + k {
+        reader_proxy.mark_frag_sent(seq_num, &FragmentNumber::new(f));
+      }
+      i += k as usize;
+    }
   } // fn
 
   /// Removes permanently cacheChanges from DDSCache.

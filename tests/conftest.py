@@ -17,9 +17,31 @@ ROOT = Path(__file__).resolve().parents[1]
 BIN_DIR = Path(os.environ.get("PERNAV_BIN_DIR", ROOT / "target" / "release"))
 
 
+def own_domains() -> list[int]:
+    """The domains this test process may use (0 is left to real ROS graphs).
+
+    Under pytest-xdist each worker has its own residue class, so two tests running at once
+    never share a domain; PERNAV_DOMAIN_SLOT=i/n does the same for suites run side by side
+    (scripts/test runs the rclpy suites of two distributions at once)."""
+    slot, slots = 0, 1
+    if "/" in os.environ.get("PERNAV_DOMAIN_SLOT", ""):
+        slot, slots = (int(x) for x in os.environ["PERNAV_DOMAIN_SLOT"].split("/"))
+    worker = os.environ.get("PYTEST_XDIST_WORKER", "gw0")
+    workers = int(os.environ.get("PYTEST_XDIST_WORKER_COUNT", "1"))
+    slot, slots = slot * workers + int(worker.removeprefix("gw")), slots * workers
+    # Domains 1..200; 200 also keeps every port DDS derives below 65535.
+    return [d for d in range(1, 201) if d % slots == slot]
+
+
 def random_domain() -> int:
-    """A domain no parallel test uses (0 is left to real ROS graphs)."""
-    return random.SystemRandom().randint(1, 200)
+    """A domain no parallel test uses."""
+    return random.SystemRandom().choice(own_domains())
+
+
+def another_domain(domain: int) -> int:
+    """A second domain of this process's own, for a test that needs two."""
+    mine = own_domains()
+    return mine[(mine.index(domain) + 1) % len(mine)]
 
 
 # The environment under which sim_stub logs each reset (`new episode robot=i`, at debug).

@@ -1,14 +1,18 @@
 """Lockstep steps/s over DDS with extra peers on /scan and /odom: none, ten subscriber
 participants that read everything (polling every 1 ms, or every 10 ms as a 100 Hz rclpy
-timer would, which leaves the two cores to the nodes), and one that stalls (SIGSTOPped after matching). The
-client is the ros2-client bench (`cargo bench -p sim_stub --bench lockstep_dds --attach`).
-A benchmark, not a test:
+timer would, or every 1 ms under SCHED_IDLE, where they get only the CPU the nodes leave,
+as on another machine), and one that stalls (SIGSTOPped after matching). The client is the
+ros2-client bench (`cargo bench -p sim_stub --bench lockstep_dds --attach`). Each row also
+gives the CPU time per 1,000 steps of sim_stub, of the client and of the subscribers'
+process, so the nodes' own cost of serving more readers shows apart from the CPU the
+readers take from them on a two-core machine. A benchmark, not a test:
 
     .venv/bin/python tests/interop/bench_peers.py [STEPS] [ROUNDS]
 """
 
 import os
 import re
+import resource
 import signal
 import subprocess
 import sys
@@ -21,7 +25,18 @@ sys.path.insert(0, str(HERE.parent))
 from conftest import ROOT, Node, binary, random_domain  # noqa: E402
 
 
-def run(steps, subscribers, stall, poll_ms=1):
+def cpu_seconds(pid):
+    """User + system CPU time of a live process and its threads."""
+    fields = open(f"/proc/{pid}/stat").read().rsplit(")", 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
+def children_cpu():
+    usage = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return usage.ru_utime + usage.ru_stime
+
+
+def run(steps, subscribers, stall, poll_ms=1, idle=False):
     domain = random_domain()
     logs = Path(tempfile.mkdtemp())
     sim = Node([binary("sim_stub"), "--world", "paper", "--mode", "lockstep", "--domain-id", domain], domain,
@@ -30,19 +45,25 @@ def run(steps, subscribers, stall, poll_ms=1):
     try:
         if subscribers:
             args = [sys.executable, HERE / "subscribers.py", domain, subscribers, "--poll-ms", poll_ms] + \
-                (["--stall"] if stall else [])
+                (["--stall"] if stall else []) + (["--idle"] if idle else [])
             peers = Node(args, domain, logs / "peers.log")
             peers.wait_for_output("ready", 30)
             if stall:
                 os.kill(peers.proc.pid, signal.SIGSTOP)
         env = dict(os.environ, ROS_DOMAIN_ID=str(domain), RUST_LOG="error")
+        def cpu():  # sim_stub, the client (with cargo's start), the subscribers
+            return cpu_seconds(sim.proc.pid), children_cpu(), cpu_seconds(peers.proc.pid) if peers else 0.0
+
+        before = cpu()
         done = subprocess.run(["cargo", "bench", "-q", "-p", "sim_stub", "--bench", "lockstep_dds", "--", str(steps),
                                "--attach"], cwd=ROOT, env=env, capture_output=True, text=True, timeout=600)
+        after = cpu()
         m = re.search(r"= (\d+) steps/s; command-to-scan p50 ([\d.]+\S+) p99 ([\d.]+\S+)", done.stdout)
         if not m:
             print(done.stdout[-1500:], done.stderr[:1500], peers.output() if peers else "", file=sys.stderr)
-            return "failed", "", ""
-        return m.groups()
+            return "failed", "", "", ""
+        per_1000 = " / ".join(f"{(a - b) * 1000 / steps:.2f}" for a, b in zip(after, before))
+        return (*m.groups(), per_1000)
     finally:
         if peers:
             os.kill(peers.proc.pid, signal.SIGCONT)
@@ -54,11 +75,14 @@ def main():
     steps = int(sys.argv[1]) if len(sys.argv) > 1 else 5000
     rounds = int(sys.argv[2]) if len(sys.argv) > 2 else 2
     for _ in range(rounds):
-        for name, n, stall, poll in [("no extra peers", 0, False, 1), ("10 subscribers reading", 10, False, 1),
-                                     ("10 subscribers polling at 100 Hz", 10, False, 10),
-                                     ("1 stalled reliable subscriber", 1, True, 1)]:
-            rate, p50, p99 = run(steps, n, stall, poll)
-            print(f"{name:32s} {rate:>6} steps/s  p50 {p50}  p99 {p99}", flush=True)
+        for name, n, stall, poll, idle in [("no extra peers", 0, False, 1, False),
+                                           ("10 subscribers reading", 10, False, 1, False),
+                                           ("10 subscribers polling at 100 Hz", 10, False, 10, False),
+                                           ("10 subscribers reading, SCHED_IDLE", 10, False, 1, True),
+                                           ("1 stalled reliable subscriber", 1, True, 1, False)]:
+            rate, p50, p99, cpu = run(steps, n, stall, poll, idle)
+            print(f"{name:36s} {rate:>6} steps/s  p50 {p50}  p99 {p99}  CPU s/1000 steps (sim/client/peers) {cpu}",
+                  flush=True)
 
 
 if __name__ == "__main__":

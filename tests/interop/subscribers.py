@@ -3,13 +3,15 @@ participants (PyPI cyclonedds), each with a reliable reader on rt/scan and rt/od
 read everything, or, with --stall, never read at all (a stalled process: the same as
 SIGSTOP, which the caller may also send).
 
-    python subscribers.py DOMAIN N [--stall] [--best-effort] [--poll-ms MS]
+    python subscribers.py DOMAIN N [--stall] [--best-effort] [--poll-ms MS] [--idle]
 
 They poll every MS milliseconds (default 1: every sample read at once, at the price of a
 busy Python process; 10 is a typical rclpy spin on a 100 Hz timer, and leaves the cores to
-the nodes under test).
+the nodes under test). With --idle the process and its threads run under SCHED_IDLE: they
+get the CPU only when the nodes leave it, as if they ran on another machine.
 """
 
+import os
 import sys
 import time
 from pathlib import Path
@@ -29,6 +31,9 @@ def main():
     stall = "--stall" in sys.argv
     qos = BEST_EFFORT if "--best-effort" in sys.argv else RELIABLE
     poll = float(sys.argv[sys.argv.index("--poll-ms") + 1]) / 1000 if "--poll-ms" in sys.argv else 0.001
+    if "--idle" in sys.argv:
+        # Before any participant exists, so Cyclone's threads inherit it.
+        os.sched_setscheduler(0, os.SCHED_IDLE, os.sched_param(0))
     readers = []
     for _ in range(n):
         dp = DomainParticipant(domain)

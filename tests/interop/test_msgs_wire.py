@@ -25,9 +25,10 @@ from conftest import ROOT, binary
 SAMPLES_PER_TYPE = 40
 
 
-class Yaml12Loader(yaml.SafeLoader):
+class Yaml12Loader(yaml.CSafeLoader):
     """PyYAML speaks YAML 1.1, where `1e26` (no dot) is a string and `4_`, `1:20`, `yes` and
-    `off` are numbers or booleans; serde_yaml_ng writes YAML 1.2 and leaves those unquoted."""
+    `off` are numbers or booleans; serde_yaml_ng writes YAML 1.2 and leaves those unquoted.
+    On libyaml's parser (the pure-Python one took three quarters of this file's time)."""
 
 
 # YAML 1.1's int, float and bool resolvers out, and its `=` (the "value" key, which 1.2
@@ -212,7 +213,8 @@ def test_bytes_equal_rosbags_and_values_round_trip(ros_type, typestore, cdr_tool
     default = typestore.types[name](**{f: gen.field(n)[1] for f, n in typestore.fielddefs[name][1]})
     samples.append((to_plain(default, typestore), default))
 
-    ours = cdr_tool("encode", ros_type, yaml.safe_dump_all([p for p, _ in samples], allow_unicode=True))
+    text = yaml.dump_all([p for p, _ in samples], Dumper=yaml.CSafeDumper, allow_unicode=True)
+    ours = cdr_tool("encode", ros_type, text)
     ours = [bytes.fromhex(h) for h in ours.split()]
     assert len(ours) == len(samples)
     for i, ((plain, obj), our_bytes) in enumerate(zip(samples, ours)):

@@ -7,14 +7,14 @@ import os
 import subprocess
 import time
 
-from conftest import binary
+from conftest import another_domain, binary
 from peer import Node, Peer, random_domain
 from ros_types import LaserScan, Odometry, Twist, Vector3
 
 
 def test_nothing_on_another_domain_is_heard_or_obeyed(tmp_path):
     domain = random_domain()
-    other = domain % 200 + 1
+    other = another_domain(domain)  # not the other pytest worker's: it would hear that worker's nodes
     sim = Node([binary("sim_stub"), "--world", "empty", "--mode", "realtime", "--domain-id", domain], domain,
                tmp_path / "sim.log")
     try:

@@ -1254,19 +1254,7 @@ impl Writer {
         // See if we need to respond by GAP message
         if let Some(reader_proxy) = self.readers.get(&reader_guid) {
           if !reader_proxy.get_pending_gap().is_empty() {
-            let gap_message = MessageBuilder::new()
-              .gap_msg(
-                reader_proxy.get_pending_gap(),
-                self.my_guid.entity_id,
-                self.endianness,
-                reader_guid,
-              )
-              .add_header_and_build(self.my_guid.prefix);
-            self.send_control_to_readers(
-              DeliveryMode::Unicast,
-              gap_message,
-              &mut std::iter::once(reader_proxy),
-            );
+            self.send_gap(reader_proxy.get_pending_gap(), reader_proxy);
           }
 
           // An ACKNACK that requests nothing although the reader has not acknowledged
@@ -1610,19 +1598,7 @@ impl Writer {
          GAP. topic={:?}",
         self.my_topic_name
       );
-      let gap_message = MessageBuilder::new()
-        .gap_msg(
-          &BTreeSet::from([seq_num]),
-          self.my_guid.entity_id,
-          self.endianness,
-          reader_guid,
-        )
-        .add_header_and_build(self.my_guid.prefix);
-      self.send_control_to_readers(
-        DeliveryMode::Unicast,
-        gap_message,
-        &mut std::iter::once(&*reader_proxy),
-      );
+      self.send_gap(&BTreeSet::from([seq_num]), reader_proxy);
       reader_proxy.forget_frags_requested(seq_num);
       return;
     };
@@ -1982,6 +1958,23 @@ impl Writer {
     readers: &mut dyn Iterator<Item = &RtpsReaderProxy>,
   ) {
     let _ = self.send_message_to_readers(preferred_mode, message, readers, TrafficClass::Control);
+  }
+
+  // Tells one reader that these changes are irrelevant to it (RTPS v2.5 8.3.7.4).
+  fn send_gap(&self, irrelevant: &BTreeSet<SequenceNumber>, reader_proxy: &RtpsReaderProxy) {
+    let gap_message = MessageBuilder::new()
+      .gap_msg(
+        irrelevant,
+        self.my_guid.entity_id,
+        self.endianness,
+        reader_proxy.remote_reader_guid,
+      )
+      .add_header_and_build(self.my_guid.prefix);
+    self.send_control_to_readers(
+      DeliveryMode::Unicast,
+      gap_message,
+      &mut std::iter::once(reader_proxy),
+    );
   }
 
   #[allow(dead_code)] // symmetry with send_control_to_readers; reserved for future direct bulk sends

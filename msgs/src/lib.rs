@@ -16,6 +16,7 @@ pub mod sensor_msgs;
 pub mod std_msgs;
 pub mod std_srvs;
 pub mod tf2_msgs;
+pub mod type_hash;
 pub mod visualization_msgs;
 
 pub use ros2_client::Message;

@@ -52,10 +52,10 @@ fn main() -> anyhow::Result<()> {
 }
 
 async fn run(domain: u16, steps: usize) -> anyhow::Result<()> {
-    let context = ros::context(domain)?;
+    let context = pernav_node::middleware::Context::new(domain)?;
     let names = NameResolver::new("/", "lockstep_bench", &[])?;
     let mut node = ros::node(&context, &names)?;
-    let spinner = tokio::spawn(node.spinner().map_err(|e| anyhow::anyhow!("{e:?}"))?.spin());
+    let spinner = tokio::spawn(node.spinner().map_err(anyhow::Error::msg)?);
     let scans = ros::subscription::<LaserScan>(&mut node, &names, "/scan", RELIABLE_SUBSCRIBER)?;
     let cmd = ros::publisher::<Twist>(&mut node, &names, "/cmd_vel", COMMAND)?;
     let result = measure(&scans, &cmd, steps).await;
@@ -67,8 +67,8 @@ async fn run(domain: u16, steps: usize) -> anyhow::Result<()> {
 }
 
 async fn measure(
-    scans: &ros2_client::Subscription<LaserScan>,
-    cmd: &ros2_client::Publisher<Twist>,
+    scans: &pernav_node::middleware::Subscription<LaserScan>,
+    cmd: &pernav_node::middleware::Publisher<Twist>,
     steps: usize,
 ) -> anyhow::Result<()> {
     let stream = scans.async_stream();

@@ -16,12 +16,13 @@ use pernav_msgs::{
     tf2_msgs::TFMessage,
     visualization_msgs::MarkerArray,
 };
+use pernav_node::middleware::{self, Node, Publisher, Server, Subscription};
 use pernav_node::{
     NameResolver, NodeSetup, Tap,
     names::to_ros2_name,
     ros::{self, CLOCK, COMMAND, LATCHED, MAP, SENSOR_PUBLISHER, SERVICE, TF},
 };
-use ros2_client::{Node, Publisher, QosProfile, Server, Subscription, service::RmwRequestId};
+use ros2_client::{QosProfile, RmwRequestId, dds::ServiceMapping};
 use sim_stub::{
     Pose2, Simulator, Velocity,
     messages::{self, Frames},
@@ -218,18 +219,17 @@ impl Outputs {
 fn server<S: RosService>(
     node: &mut Node,
     names: &NameResolver,
-    mapping: ros2_client::ServiceMapping,
+    mapping: ServiceMapping,
     name: &str,
-) -> Result<ros2_client::Server<S::Request, S::Response>> {
+) -> Result<Server<S::Request, S::Response>> {
     let resolved = names.resolve(name)?;
     node.create_server::<S::Request, S::Response>(
         mapping,
         &to_ros2_name(&resolved)?,
         &S::type_name(),
         SERVICE,
-        SERVICE,
     )
-    .map_err(|e| anyhow::anyhow!("creating service {resolved}: {e:?}"))
+    .map_err(|e| anyhow::anyhow!("creating service {resolved}: {e}"))
 }
 
 fn pose2(pose: &Pose) -> Pose2 {
@@ -298,7 +298,7 @@ impl Robot {
         node: &mut Node,
         names: &NameResolver,
         config: &SimConfig,
-        mapping: ros2_client::ServiceMapping,
+        mapping: ServiceMapping,
         with_clock: bool,
         with_movers: bool,
         tap: &Tap,
@@ -406,9 +406,9 @@ pub async fn run(setup: NodeSetup, config: SimConfig, world: WorldSource, tap: T
         WorldSource::PerEpisode(recipe) => recipe.movers > 0,
     };
 
-    let context = ros::context(setup.domain_id)?;
+    let context = middleware::Context::new(setup.domain_id)?;
     let mut node = ros::node(&context, &setup.names)?;
-    let spinner = tokio::spawn(node.spinner().map_err(|e| anyhow::anyhow!("{e:?}"))?.spin());
+    let spinner = tokio::spawn(node.spinner().map_err(anyhow::Error::msg)?);
 
     let robots = (0..sims.len())
         .map(|i| {

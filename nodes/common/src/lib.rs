@@ -4,6 +4,7 @@
 
 pub mod drops;
 pub mod live;
+pub mod middleware;
 pub mod names;
 pub mod params;
 pub mod playback;
@@ -13,6 +14,8 @@ pub mod ros_args;
 pub mod security;
 pub mod setup;
 pub mod tap;
+#[cfg(feature = "zenoh")]
+pub mod zenoh_session;
 
 pub use drops::Drops;
 pub use names::NameResolver;

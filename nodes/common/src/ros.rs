@@ -3,13 +3,18 @@
 //! best effort).
 
 use ros2_client::{
-    Context, Node, NodeName, NodeOptions, QosProfile, ServiceMapping,
+    NodeName, NodeOptions, QosProfile,
+    dds::{Context, ServiceMapping},
     qos::{Durability, History, WhenFull},
 };
 
 use pernav_msgs::RosMessage;
 
-use crate::{NameResolver, names::to_ros2_name};
+use crate::{
+    NameResolver,
+    middleware::{self, Node, Publisher, Subscription},
+    names::to_ros2_name,
+};
 
 /// `/scan` and `/odom` publishers: reliable, keep last 5.
 pub const SENSOR_PUBLISHER: QosProfile = QosProfile::publisher_default()
@@ -59,6 +64,11 @@ pub enum RosError {
         "unknown service_mapping {0:?}: expected `enhanced` (rmw_fastrtps), `cyclone` (rmw_cyclonedds) or `basic`"
     )]
     ServiceMapping(String),
+    #[error(
+        "RMW_IMPLEMENTATION={0:?} is not a middleware this build has: expected rmw_fastrtps_cpp, rmw_cyclonedds_cpp (DDS, the default){zenoh}",
+        zenoh = if cfg!(feature = "zenoh") { " or rmw_zenoh_cpp" } else { "; rmw_zenoh_cpp needs a build with the `zenoh` feature" }
+    )]
+    Middleware(String),
 }
 
 /// A DDS participant on `domain` (ros2-client's `Context::new` ignores ROS_DOMAIN_ID),
@@ -119,7 +129,7 @@ pub fn static_peers(value: Option<&str>) -> Result<Vec<std::net::IpAddr>, String
 ///
 /// # Errors
 /// ros2-client refuses the name or cannot create its entities.
-pub fn node(context: &Context, names: &NameResolver) -> Result<Node, RosError> {
+pub fn node(context: &middleware::Context, names: &NameResolver) -> Result<Node, RosError> {
     let err = |reason: String| RosError::Node {
         node: names.node_fqn(),
         reason,
@@ -128,59 +138,53 @@ pub fn node(context: &Context, names: &NameResolver) -> Result<Node, RosError> {
         NodeName::new(names.namespace(), names.node_name()).map_err(|e| err(format!("{e:?}")))?;
     context
         .new_node(name, NodeOptions::new().enable_rosout(false))
-        .map_err(|e| err(format!("{e:?}")))
+        .map_err(err)
 }
 
-/// The topic `name` (resolved with the node's namespace and remaps) for message type `M`.
-fn topic<M: RosMessage>(
-    node: &mut Node,
-    names: &NameResolver,
-    name: &str,
-    qos: &QosProfile,
-) -> Result<rustdds::Topic, RosError> {
+/// The ROS 2 name of `name` resolved with the node's namespace and remaps.
+fn resolve(names: &NameResolver, name: &str) -> Result<(String, ros2_client::Name), RosError> {
     let err = |name: &str, reason: String| RosError::Entity {
         name: name.into(),
         reason,
     };
     let resolved = names.resolve(name).map_err(|e| err(name, e.to_string()))?;
     let ros_name = to_ros2_name(&resolved).map_err(|e| err(&resolved, e.to_string()))?;
-    node.create_topic(&ros_name, M::type_name(), qos)
-        .map_err(|e| err(&resolved, format!("creating topic: {e:?}")))
+    Ok((resolved, ros_name))
 }
 
 /// A subscription to `name` (resolved), topic and reader both with `qos`.
 ///
 /// # Errors
-/// A bad name, or DDS refusing the entity.
+/// A bad name, or the middleware refusing the entity.
 pub fn subscription<M: RosMessage>(
     node: &mut Node,
     names: &NameResolver,
     name: &str,
     qos: QosProfile,
-) -> Result<ros2_client::Subscription<M>, RosError> {
-    let topic = topic::<M>(node, names, name, &qos)?;
-    node.create_subscription(&topic, Some(qos))
-        .map_err(|e| RosError::Entity {
-            name: name.into(),
-            reason: format!("creating subscription: {e:?}"),
+) -> Result<Subscription<M>, RosError> {
+    let (resolved, ros_name) = resolve(names, name)?;
+    node.create_subscription(&ros_name, qos)
+        .map_err(|reason| RosError::Entity {
+            name: resolved,
+            reason: format!("creating subscription: {reason}"),
         })
 }
 
 /// A publisher on `name` (resolved), topic and writer both with `qos`.
 ///
 /// # Errors
-/// A bad name, or DDS refusing the entity.
+/// A bad name, or the middleware refusing the entity.
 pub fn publisher<M: RosMessage>(
     node: &mut Node,
     names: &NameResolver,
     name: &str,
     qos: QosProfile,
-) -> Result<ros2_client::Publisher<M>, RosError> {
-    let topic = topic::<M>(node, names, name, &qos)?;
-    node.create_publisher(&topic, Some(qos))
-        .map_err(|e| RosError::Entity {
-            name: name.into(),
-            reason: format!("creating publisher: {e:?}"),
+) -> Result<Publisher<M>, RosError> {
+    let (resolved, ros_name) = resolve(names, name)?;
+    node.create_publisher(&ros_name, qos)
+        .map_err(|reason| RosError::Entity {
+            name: resolved,
+            reason: format!("creating publisher: {reason}"),
         })
 }
 

@@ -15,7 +15,7 @@ use pernav_msgs::{
     std_srvs::{Empty, EmptyRequest, EmptyResponse},
 };
 use pernav_node::{names::to_ros2_name, ros};
-use ros2_client::{NodeName, NodeOptions, ServiceMapping};
+use ros2_client::{NodeName, NodeOptions, dds::ServiceMapping};
 
 struct Counting;
 static LIVE: AtomicIsize = AtomicIsize::new(0);

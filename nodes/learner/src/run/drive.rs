@@ -65,9 +65,9 @@ pub async fn drive(
     // `/plan` (route.source).
     let planner = RoutePlanner::new(config).map_err(err)?;
     let mut planned: Option<(Point, Planned)> = None;
-    let context = ros::context(domain).map_err(err)?;
+    let context = pernav_node::middleware::Context::new(domain).map_err(err)?;
     let mut node = ros::node(&context, names).map_err(err)?;
-    let spinner = tokio::spawn(node.spinner().map_err(err)?.spin());
+    let spinner = tokio::spawn(node.spinner().map_err(err)?);
     let scans =
         ros::subscription::<LaserScan>(&mut node, names, "scan", SENSOR_SUBSCRIBER).map_err(err)?;
     let odoms = ros::subscription::<Odometry>(&mut node, names, "odom", RELIABLE_SUBSCRIBER)

@@ -7,12 +7,13 @@
 use std::time::Duration;
 
 use pernav_msgs::pernav_msgs::{TransitionBatch, Weights};
+use pernav_node::middleware::{Publisher, Subscription};
 use pernav_node::{
     NameResolver,
     ros::{self, LATCHED},
 };
 use ros2_client::{
-    Publisher, QosProfile, Subscription,
+    QosProfile,
     qos::{History, WhenFull},
 };
 use serde::{Deserialize, Serialize};

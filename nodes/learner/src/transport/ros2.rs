@@ -22,12 +22,12 @@ use pernav_msgs::{
     sensor_msgs::LaserScan,
     std_srvs::{Empty, EmptyRequest, EmptyResponse},
 };
+use pernav_node::middleware::{self, Client, Publisher, Subscription};
 use pernav_node::{
     NameResolver,
     names::to_ros2_name,
     ros::{self, COMMAND, LATCHED, RELIABLE_SUBSCRIBER, SENSOR_SUBSCRIBER, SERVICE},
 };
-use ros2_client::{Client, Publisher, Subscription};
 use serde::{Deserialize, Serialize};
 
 use crate::transport::{Sensed, Transport, TransportError};
@@ -123,7 +123,7 @@ struct Endpoints {
 
 impl Endpoints {
     fn new(
-        node: &mut ros2_client::Node,
+        node: &mut middleware::Node,
         names: &NameResolver,
         config: &Ros2Config,
         route: crate::env::RouteSource,
@@ -146,15 +146,14 @@ impl Endpoints {
             .map_err(create("reset service name"))?;
         let service = to_ros2_name(&reset_service).map_err(create("reset service name"))?;
         fn client<S: RosService>(
-            node: &mut ros2_client::Node,
-            mapping: ros2_client::ServiceMapping,
+            node: &mut middleware::Node,
+            mapping: ros2_client::dds::ServiceMapping,
             service: &ros2_client::Name,
         ) -> Result<Client<S::Request, S::Response>, TransportError> {
             node.create_client::<S::Request, S::Response>(
                 mapping,
                 service,
                 &S::type_name(),
-                SERVICE,
                 SERVICE,
             )
             .map_err(create("reset client"))
@@ -183,9 +182,9 @@ impl Endpoints {
 pub(super) struct Participant {
     // Drop order (fields drop top to bottom): the node (which tells its spinner to stop),
     // the runtime (ending the spinner and its readers), then the context.
-    pub(super) node: ros2_client::Node,
+    pub(super) node: middleware::Node,
     pub(super) runtime: tokio::runtime::Runtime,
-    _context: ros2_client::Context,
+    _context: middleware::Context,
 }
 
 impl Participant {
@@ -197,9 +196,9 @@ impl Participant {
             .enable_all()
             .build()
             .map_err(create("runtime"))?;
-        let context = ros::context(domain).map_err(create("context"))?;
+        let context = middleware::Context::new(domain).map_err(create("context"))?;
         let mut node = ros::node(&context, names).map_err(create("node"))?;
-        runtime.spawn(node.spinner().map_err(create("spinner"))?.spin());
+        runtime.spawn(node.spinner().map_err(create("spinner"))?);
         Ok(Self {
             node,
             runtime,

@@ -9,11 +9,11 @@ use pernav_msgs::{
     nav_msgs::{OccupancyGrid, Path},
     tf2_msgs::TFMessage,
 };
+use pernav_node::middleware::{self, Subscription};
 use pernav_node::{
     NameResolver,
     ros::{self, MAP, RELIABLE_SUBSCRIBER, TF},
 };
-use ros2_client::Subscription;
 use sim_stub::world::OccupancyMap;
 
 use super::{Located, TransportError, ros2::create, tf::TfTree};
@@ -44,7 +44,7 @@ impl RouteTopics {
     /// # Errors
     /// DDS refused an entity or a name is invalid.
     pub fn new(
-        node: &mut ros2_client::Node,
+        node: &mut middleware::Node,
         names: &NameResolver,
         source: RouteSource,
     ) -> Result<Self, TransportError> {

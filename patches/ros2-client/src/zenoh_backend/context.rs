@@ -161,6 +161,17 @@ impl Context {
     self.wait_for(EntityKind::Subscription, topic).await
   }
 
+  /// Resolve once at least one server of `service` (fully-qualified) is
+  /// discovered — immediately if one already exists.
+  pub async fn wait_for_service_server(&self, service: &str) {
+    self.wait_for(EntityKind::ServiceServer, service).await
+  }
+
+  /// Number of servers currently discovered for `service` (fully-qualified).
+  pub fn service_server_count(&self, service: &str) -> usize {
+    self.inner.graph_cache.count_kind_on_topic(EntityKind::ServiceServer, service)
+  }
+
   async fn wait_for(&self, kind: EntityKind, name: &str) {
     // Subscribe *before* checking the current count, so an entity that appears
     // between the check and the subscription is not missed.

@@ -205,7 +205,7 @@ impl Node {
       &topic.dds_type_name,
       sender_hash,
     );
-    let zenoh_publisher = self.context.session().declare_publisher(key).wait()?;
+    let zenoh_publisher = super::pubsub::declare_publisher(self.context.session(), key, &qos)?;
 
     let entity_id = self.next_entity_id.fetch_add(1, Ordering::Relaxed);
     let liveliness_key = self.entity_liveliness_key(
@@ -242,7 +242,7 @@ impl Node {
       &topic.dds_type_name,
       type_hash::WILDCARD,
     );
-    let zenoh_subscriber = self.context.session().declare_subscriber(key).wait()?;
+    let zenoh_subscriber = super::pubsub::declare_subscriber(self.context.session(), key, &qos)?;
 
     // The liveliness token, unlike the data key, is concrete
     // (real-or-placeholder hash) — it describes this entity for discovery.

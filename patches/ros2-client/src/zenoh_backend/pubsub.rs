@@ -16,20 +16,112 @@ use std::{
 use futures::stream::{self, FusedStream, StreamExt};
 use serde::{Serialize, de::DeserializeOwned};
 use zenoh::{
-  Wait,
+  Session, Wait,
   handlers::FifoChannelHandler,
+  key_expr::KeyExpr,
   liveliness::LivelinessToken,
-  pubsub::{Publisher as ZenohPublisher, Subscriber},
+  qos::{CongestionControl, Reliability as ZenohReliability},
   sample::Sample,
+};
+use zenoh_ext::{
+  AdvancedPublisher, AdvancedPublisherBuilderExt, AdvancedSubscriber, AdvancedSubscriberBuilderExt,
+  CacheConfig, HistoryConfig, MissDetectionConfig, RecoveryConfig,
 };
 
 use super::{attachment::AttachmentData, cdr, node::Node};
 use crate::{
+  QosProfile,
   error::{ReadError, ReadResult, WriteResult, write_middleware, write_serialization},
   gid::Gid,
   message_info::MessageInfo,
+  qos::{Durability, History, Reliability},
   ros_time::ROSTime,
 };
+
+/// How often a reliable transient-local publisher announces its last sequence number,
+/// so that subscribers can fetch what they missed from its cache (rmw_zenoh's value).
+const SAMPLE_MISS_HEARTBEAT: std::time::Duration = std::time::Duration::from_millis(500);
+
+/// The history depth a QoS profile keeps (KeepAll: zenoh-ext's default, unbounded).
+fn depth(qos: &QosProfile) -> Option<usize> {
+  match qos.history {
+    History::KeepLast { depth } => Some(depth.max(1)),
+    History::KeepAll => None,
+  }
+}
+
+fn transient_local(qos: &QosProfile) -> bool {
+  qos.durability == Durability::TransientLocal
+}
+
+fn reliable(qos: &QosProfile) -> bool {
+  matches!(qos.reliability, Reliability::Reliable { .. })
+}
+
+/// A publisher as rmw_zenoh declares it for `qos`: reliable or best effort; congestion
+/// control `Block` only for reliable keep-all; for transient local, a cache of the
+/// history depth that late-joining subscribers query, publisher detection and (when
+/// reliable) sample-miss heartbeats.
+pub(crate) fn declare_publisher(
+  session: &Session,
+  key: String,
+  qos: &QosProfile,
+) -> zenoh::Result<AdvancedPublisher<'static>> {
+  let key: KeyExpr<'static> = KeyExpr::try_from(key)?;
+  let keep_all = qos.history == History::KeepAll;
+  let builder = session
+    .declare_publisher(key)
+    .reliability(if reliable(qos) {
+      ZenohReliability::Reliable
+    } else {
+      ZenohReliability::BestEffort
+    })
+    .congestion_control(if reliable(qos) && keep_all {
+      CongestionControl::Block
+    } else {
+      CongestionControl::Drop
+    });
+  if !transient_local(qos) {
+    return builder.advanced().wait();
+  }
+  let cache = match depth(qos) {
+    Some(d) => CacheConfig::default().max_samples(d),
+    None => CacheConfig::default(),
+  };
+  let mut builder = builder.cache(cache).publisher_detection();
+  if reliable(qos) {
+    builder = builder
+      .sample_miss_detection(MissDetectionConfig::default().sporadic_heartbeat(SAMPLE_MISS_HEARTBEAT));
+  }
+  builder.wait()
+}
+
+/// A subscriber as rmw_zenoh declares it for `qos`: for transient local, one that queries
+/// the history of every publisher it detects, late joiners included, and (when reliable)
+/// recovers missed samples on the publishers' heartbeats.
+pub(crate) fn declare_subscriber(
+  session: &Session,
+  key: String,
+  qos: &QosProfile,
+) -> zenoh::Result<AdvancedSubscriber<FifoChannelHandler<Sample>>> {
+  let key: KeyExpr<'static> = KeyExpr::try_from(key)?;
+  let builder = session.declare_subscriber(key).advanced();
+  if !transient_local(qos) {
+    return builder.wait();
+  }
+  let mut history = HistoryConfig::default().detect_late_publishers();
+  if let Some(d) = depth(qos) {
+    history = history.max_samples(d);
+  }
+  let mut builder = builder
+    .history(history)
+    .subscriber_detection()
+    .query_timeout(std::time::Duration::MAX);
+  if reliable(qos) {
+    builder = builder.recovery(RecoveryConfig::default().heartbeat());
+  }
+  builder.wait()
+}
 
 fn now_nanos() -> i64 {
   SystemTime::now()
@@ -40,7 +132,7 @@ fn now_nanos() -> i64 {
 
 /// A ROS 2 publisher over Zenoh.
 pub struct Publisher<M> {
-  zenoh_publisher: ZenohPublisher<'static>,
+  zenoh_publisher: AdvancedPublisher<'static>,
   seq: AtomicI64,
   source_gid: [u8; 16],
   // Kept alive so the entity stays discoverable; dropped => token undeclared.
@@ -54,7 +146,7 @@ pub struct Publisher<M> {
 
 impl<M: Serialize> Publisher<M> {
   pub(crate) fn new(
-    zenoh_publisher: ZenohPublisher<'static>,
+    zenoh_publisher: AdvancedPublisher<'static>,
     source_gid: [u8; 16],
     liveliness_token: Option<LivelinessToken>,
     topic_fqn: String,
@@ -137,7 +229,7 @@ impl<M: Serialize> Publisher<M> {
 
 /// A ROS 2 subscription over Zenoh.
 pub struct Subscription<M> {
-  zenoh_subscriber: Subscriber<FifoChannelHandler<Sample>>,
+  zenoh_subscriber: AdvancedSubscriber<FifoChannelHandler<Sample>>,
   // Kept alive so the entity stays discoverable; dropped => token undeclared.
   _liveliness_token: Option<LivelinessToken>,
   // The topic's fully-qualified name; see `Publisher::topic_fqn`.
@@ -147,7 +239,7 @@ pub struct Subscription<M> {
 
 impl<M: DeserializeOwned> Subscription<M> {
   pub(crate) fn new(
-    zenoh_subscriber: Subscriber<FifoChannelHandler<Sample>>,
+    zenoh_subscriber: AdvancedSubscriber<FifoChannelHandler<Sample>>,
     liveliness_token: Option<LivelinessToken>,
     topic_fqn: String,
   ) -> Self {

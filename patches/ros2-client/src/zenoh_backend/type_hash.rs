@@ -79,6 +79,43 @@ lazy_static::lazy_static! {
   };
 }
 
+/// Hashes an application registered for types this crate has no description of.
+static REGISTERED: std::sync::LazyLock<
+  std::sync::RwLock<std::collections::HashMap<String, &'static str>>,
+> = std::sync::LazyLock::new(Default::default);
+
+/// Why a hash was not registered.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct InvalidTypeHash(pub String);
+
+impl std::fmt::Display for InvalidTypeHash {
+  fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+    write!(f, "not a REP-2016 type hash (RIHS01_ and 64 lowercase hex digits): {:?}", self.0)
+  }
+}
+
+impl std::error::Error for InvalidTypeHash {}
+
+/// Tells the Zenoh backend the REP-2016 hash of a type it cannot compute one for (its
+/// generated code does, as `rosidl` writes it to `share/<pkg>/msg/<Type>.json`), so that
+/// its publishers, clients and servers use the key expressions rmw_zenoh peers match on.
+/// `dds_type_name` is the DDS form (`sensor_msgs::msg::dds_::LaserScan_`). A later call
+/// for the same type replaces the hash.
+///
+/// # Errors
+/// `hash` is not `RIHS01_` followed by 64 lowercase hex digits.
+pub fn register_type_hash(dds_type_name: &str, hash: &str) -> Result<(), InvalidTypeHash> {
+  let digits = hash.strip_prefix("RIHS01_").unwrap_or("");
+  if digits.len() != 64 || !digits.bytes().all(|b| b.is_ascii_digit() || (b'a'..=b'f').contains(&b)) {
+    return Err(InvalidTypeHash(hash.to_string()));
+  }
+  REGISTERED
+    .write()
+    .unwrap_or_else(std::sync::PoisonError::into_inner)
+    .insert(dds_type_name.to_string(), Box::leak(hash.to_string().into_boxed_str()));
+  Ok(())
+}
+
 /// Look up the REP-2016 type hash for a DDS-form type name
 /// (e.g. `std_msgs::msg::dds_::String_`).
 ///
@@ -86,6 +123,13 @@ lazy_static::lazy_static! {
 /// messages ([`STD_MSGS_SCALAR_HASHES`]). Returns `None` for anything else;
 /// callers then fall back to a wildcard/placeholder for the send direction.
 pub fn known_type_hash(dds_type_name: &str) -> Option<&'static str> {
+  if let Some(hash) = REGISTERED
+    .read()
+    .unwrap_or_else(std::sync::PoisonError::into_inner)
+    .get(dds_type_name)
+  {
+    return Some(hash);
+  }
   if dds_type_name == "std_msgs::msg::dds_::String_" {
     return Some("RIHS01_df668c740482bbd48fb39d76a70dfd4bd59db1288021743503259e948f6b1a18");
   }
@@ -122,6 +166,19 @@ mod tests {
       known_type_hash("example_interfaces::srv::dds_::AddTwoInts_"),
       Some("RIHS01_e118de6bf5eeb66a2491b5bda11202e7b68f198d6f67922cf30364858239c81a")
     );
+  }
+
+  #[test]
+  fn registered_hashes_are_used_and_bad_ones_refused() {
+    let hash = "RIHS01_64ce7f3b5e1a4a3c8e2d1f0a9b8c7d6e5f4a3b2c1d0e9f8a7b6c5d4e3f2a1b0c";
+    assert_eq!(known_type_hash("pkg::msg::dds_::Registered_"), None);
+    register_type_hash("pkg::msg::dds_::Registered_", hash).unwrap();
+    assert_eq!(known_type_hash("pkg::msg::dds_::Registered_"), Some(hash));
+    assert_eq!(sender_hash("pkg::msg::dds_::Registered_"), hash);
+    for bad in ["", "RIHS01_", "RIHS02_64ce7f3b5e1a4a3c8e2d1f0a9b8c7d6e5f4a3b2c1d0e9f8a7b6c5d4e3f2a1b0c",
+                "RIHS01_64CE7F3B5E1A4A3C8E2D1F0A9B8C7D6E5F4A3B2C1D0E9F8A7B6C5D4E3F2A1B0C"] {
+      assert!(register_type_hash("pkg::msg::dds_::Bad_", bad).is_err(), "{bad}");
+    }
   }
 
   #[test]

@@ -1,0 +1,90 @@
+//! REP-2016 type hashes (`RIHS01_…`) of the types pernav's topics and services carry, as
+//! rosidl writes them for ROS 2 Jazzy into `share/<pkg>/msg|srv/<Type>.json`. rmw_zenoh
+//! puts the hash into every key expression, so an rmw_zenoh peer matches a publisher,
+//! client or server of ours only when it names the same one. The rclpy suite checks each
+//! against the ROS packages' own files (tests/rclpy/test_type_hashes.py).
+
+/// `(ROS type, hash)`; a type missing here is sent with ros2-client's placeholder hash.
+pub const JAZZY: &[(&str, &str)] = &[
+    (
+        "sensor_msgs/msg/LaserScan",
+        "RIHS01_64c191398013af96509d518dac71d5164f9382553fce5c1f8cca5be7924bd828",
+    ),
+    (
+        "nav_msgs/msg/Odometry",
+        "RIHS01_3cc97dc7fb7502f8714462c526d369e35b603cfc34d946e3f2eda2766dfec6e0",
+    ),
+    (
+        "geometry_msgs/msg/Twist",
+        "RIHS01_9c45bf16fe0983d80e3cfe750d6835843d265a9a6c46bd2e609fcddde6fb8d2a",
+    ),
+    (
+        "geometry_msgs/msg/PoseStamped",
+        "RIHS01_10f3786d7d40fd2b54367835614bff85d4ad3b5dab62bf8bca0cc232d73b4cd8",
+    ),
+    (
+        "nav_msgs/msg/OccupancyGrid",
+        "RIHS01_8d348150c12913a31ee0ec170fbf25089e4745d17035792a1ba94d6f0bc0cfc7",
+    ),
+    (
+        "nav_msgs/msg/Path",
+        "RIHS01_1957a5bb3cee5da65c4e52e52b65a93df227efce4c20f8458b36e73066ca334b",
+    ),
+    (
+        "tf2_msgs/msg/TFMessage",
+        "RIHS01_e369d0f05a23ae52508854b66f6aa0437f3449d652e8cbf22d5abe85d020f087",
+    ),
+    (
+        "rosgraph_msgs/msg/Clock",
+        "RIHS01_692f7a66e93a3c83e71765d033b60349ba68023a8c689a79e48078bcb5c58564",
+    ),
+    (
+        "std_srvs/srv/Empty",
+        "RIHS01_5888399dedec5ccc85ea6451949fd2c9f97bfdf963f9a588821639fcd31b5d19",
+    ),
+    (
+        "pernav_msgs/srv/ResetEpisode",
+        "RIHS01_c099fdf587cf283f8637aff3966a6b01210bc5770d6d4c27b680b72bf72af225",
+    ),
+    (
+        "pernav_msgs/msg/TransitionBatch",
+        "RIHS01_d9ee257acadba7b7117f357155ba9fa5a0a5efdd063eb0376b431708645cdbce",
+    ),
+    (
+        "pernav_msgs/msg/Weights",
+        "RIHS01_cbbf59d1ecc970a84463a534f3d71d540895c0069f3445293fecff5ddc76989a",
+    ),
+];
+
+/// The DDS form of a ROS type name, as rmw_zenoh's key expressions spell it:
+/// `sensor_msgs/msg/LaserScan` → `sensor_msgs::msg::dds_::LaserScan_`.
+pub fn dds_type_name(ros_type: &str) -> String {
+    match ros_type.rsplit_once('/') {
+        Some((prefix, name)) => format!("{}::dds_::{name}_", prefix.replace('/', "::")),
+        None => ros_type.to_string(),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn names_take_the_dds_form_and_hashes_are_well_formed() {
+        assert_eq!(
+            dds_type_name("sensor_msgs/msg/LaserScan"),
+            "sensor_msgs::msg::dds_::LaserScan_"
+        );
+        assert_eq!(
+            dds_type_name("std_srvs/srv/Empty"),
+            "std_srvs::srv::dds_::Empty_"
+        );
+        for (ros, hash) in JAZZY {
+            let digits = hash.strip_prefix("RIHS01_").unwrap();
+            assert!(
+                digits.len() == 64 && digits.bytes().all(|b| b.is_ascii_hexdigit()),
+                "{ros}"
+            );
+        }
+    }
+}

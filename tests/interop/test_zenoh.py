@@ -2,6 +2,7 @@
 and PyPI eclipse-zenoh as a peer nobody here wrote, reading and commanding by rmw_zenoh's
 key expressions."""
 
+import json
 import socket
 import subprocess
 import threading
@@ -158,6 +159,118 @@ def test_a_foreign_peer_commands_the_robot_over_zenoh(tmp_path, router):
         stop.set()
         sub.undeclare()
         session.close()
+        assert sim.stop() == 0, sim.output()
+
+
+def train_both(tmp_path, router, sim, domain, episodes, zenoh_args, inproc_args):
+    """Trains over Zenoh against `sim` (then stops it), then in-process with `inproc_args`;
+    both runs must give the same metrics and validation rows. Returns the Zenoh run."""
+    try:
+        over = subprocess.run(train_args(tmp_path / "zenoh", "ros2", episodes, *zenoh_args),
+                              env={"ROS_DOMAIN_ID": str(domain), **node_env(router)},
+                              capture_output=True, text=True, timeout=300)
+        assert over.returncode == 0, over.stderr[-3000:]
+    finally:
+        assert sim.stop() == 0, sim.output()
+    inproc = subprocess.run(train_args(tmp_path / "inproc", "inproc", episodes, *inproc_args),
+                            capture_output=True, text=True, timeout=300)
+    assert inproc.returncode == 0, inproc.stderr[-3000:]
+    assert rows(tmp_path / "zenoh" / "metrics.csv") == rows(tmp_path / "inproc" / "metrics.csv")
+    assert without_wall_time(tmp_path / "zenoh" / "validation.csv") == \
+        without_wall_time(tmp_path / "inproc" / "validation.csv")
+    assert "on Zenoh" in over.stderr
+    return over
+
+
+def test_many_robots_over_zenoh_train_as_many_in_process_environments(tmp_path, router):
+    domain = random_domain()
+    sim = sim_on_zenoh(router, domain, tmp_path / "sim.log", "--mode", "lockstep", "--robots", "3")
+    train_both(tmp_path, router, sim, domain, 18, ("-p", "eval_every:=9", "-p", "ros2.robots:=3"),
+               ("-p", "eval_every:=9", "-p", "envs:=3"))
+
+
+def test_std_srvs_resets_over_zenoh(tmp_path, router):
+    """Gazebo-style resets (std_srvs/Empty on /reset_world), the goal from goal_pose."""
+    domain = random_domain()
+    sim = sim_on_zenoh(router, domain, tmp_path / "sim.log", "--mode", "lockstep")
+    learner = Node(train_args(tmp_path / "out", "ros2", 4, "-p", "ros2.reset:=std_srvs",
+                              "-p", "ros2.reset_service:=/reset_world"), domain, tmp_path / "learner.log",
+                   env=node_env(router))
+    try:
+        learner.proc.wait(timeout=120)
+        assert learner.proc.returncode == 0, learner.output()[-3000:]
+        assert len(rows(tmp_path / "out" / "metrics.csv")) == 5
+    finally:
+        learner.stop()
+        assert sim.stop() == 0, sim.output()
+
+
+def test_eval_and_drive_over_zenoh(drive_checkpoint, tmp_path, router):
+    """`learner eval` over Zenoh gives the in-process trials; `learner drive` takes the
+    robot to sim_stub's goal, and /odom (read by the foreign peer) shows it there."""
+    domain = random_domain()
+    sim = sim_on_zenoh(router, domain, tmp_path / "sim.log", "--mode", "lockstep")
+    try:
+        over = subprocess.run([binary("learner"), "eval", "--checkpoint", drive_checkpoint, "--world", "corridor",
+                               "--trials", "5", "--transport", "ros2", "--output", tmp_path / "zenoh.json"],
+                              env={"ROS_DOMAIN_ID": str(domain), **node_env(router)}, capture_output=True, text=True,
+                              timeout=300)
+        assert over.returncode == 0, over.stderr[-3000:]
+    finally:
+        assert sim.stop() == 0, sim.output()
+    inproc = subprocess.run([binary("learner"), "eval", "--checkpoint", drive_checkpoint, "--world", "corridor",
+                             "--trials", "5", "--output", tmp_path / "inproc.json"], capture_output=True, text=True,
+                            timeout=300)
+    assert inproc.returncode == 0, inproc.stderr[-3000:]
+    trials = [json.loads((tmp_path / f"{k}.json").read_text())["trials"] for k in ("zenoh", "inproc")]
+    assert [(t["outcome"], t["steps"]) for t in trials[0]] == [(t["outcome"], t["steps"]) for t in trials[1]]
+
+    session = foreign_session(router)
+    goals, odoms = [], []
+    subs = [session.declare_subscriber(f"{domain}/goal_pose/geometry_msgs::msg::dds_::PoseStamped_/*",
+                                       lambda s: goals.append(TYPES.deserialize_cdr(s.payload.to_bytes(),
+                                                                                    "geometry_msgs/msg/PoseStamped"))),
+            session.declare_subscriber(f"{domain}/odom/nav_msgs::msg::dds_::Odometry_/*",
+                                       lambda s: odoms.append(TYPES.deserialize_cdr(s.payload.to_bytes(),
+                                                                                    "nav_msgs/msg/Odometry")))]
+    sim = Node([binary("sim_stub"), "--world", "empty", "--mode", "realtime", "--domain-id", domain], domain,
+               tmp_path / "sim2.log", env=node_env(router))
+    drive = Node([binary("learner"), "drive", "--checkpoint", drive_checkpoint, "--max-goals", "1"], domain,
+                 tmp_path / "drive.log", env=node_env(router))
+    try:
+        drive.proc.wait(timeout=120)
+        assert drive.proc.returncode == 0 and "goal reached" in drive.output(), drive.output()[-3000:]
+        time.sleep(0.3)
+        assert goals and odoms, sim.output()[-2000:]
+        g, p = goals[-1].pose.position, odoms[-1].pose.pose.position
+        assert ((g.x - p.x) ** 2 + (g.y - p.y) ** 2) ** 0.5 < 0.3
+    finally:
+        drive.stop()
+        for s in subs:
+            s.undeclare()
+        session.close()
+        assert sim.stop() == 0, sim.output()
+
+
+def test_apex_actors_feed_a_learner_over_zenoh(tmp_path, router):
+    """An Ape-X actor drives two robots and feeds the learner (TransitionBatch up, Weights
+    down, the latter transient local), all on Zenoh."""
+    domain = random_domain()
+    env = node_env(router)
+    sim = sim_on_zenoh(router, domain, tmp_path / "sim.log", "--mode", "lockstep", "--robots", "2")
+    out = tmp_path / "run"
+    actor = Node([binary("learner"), "actor", "--params", CORRIDOR, "--index", 0, "--actors", 1, "--robots", 2,
+                  "--domain-id", domain], domain, tmp_path / "actor.log", env=env)
+    learner = Node([binary("learner"), "train", "--params", CORRIDOR, "--transport", "actors", "--output", out,
+                    "--domain-id", domain, "--episodes", "40"], domain, tmp_path / "learner.log", env=env)
+    try:
+        learner.proc.wait(timeout=240)
+        assert learner.proc.returncode == 0, learner.output()[-3000:]
+        assert "training done" in learner.output()
+        assert actor.wait_for_output("first weights from the learner", 1.0), actor.output()[-2000:]
+    finally:
+        learner.stop()
+        actor.stop()
         assert sim.stop() == 0, sim.output()
 
 

@@ -17,7 +17,7 @@ use futures::stream::{self, FusedStream, StreamExt};
 use serde::{Serialize, de::DeserializeOwned};
 use zenoh::{
   Session, Wait,
-  handlers::FifoChannelHandler,
+  handlers::{FifoChannel, FifoChannelHandler, RingChannel, RingChannelHandler},
   key_expr::KeyExpr,
   liveliness::LivelinessToken,
   qos::{CongestionControl, Reliability as ZenohReliability},
@@ -96,31 +96,74 @@ pub(crate) fn declare_publisher(
   builder.wait()
 }
 
-/// A subscriber as rmw_zenoh declares it for `qos`: for transient local, one that queries
-/// the history of every publisher it detects, late joiners included, and (when reliable)
-/// recovers missed samples on the publishers' heartbeats.
+/// Samples a keep-all subscription holds before the session's receive path waits for the
+/// application (keep-all asks for no loss; rmw_zenoh's queue is unbounded there).
+const KEEP_ALL_QUEUE: usize = 1 << 16;
+
+/// Where a subscription's samples wait to be taken: keep-last drops the oldest past the
+/// depth, as DDS and rmw_zenoh do. (A bounded FIFO that nobody drains would instead block
+/// zenoh's receive path, and with it every other subscription of the session.)
+pub(crate) enum Queue {
+  KeepLast(AdvancedSubscriber<RingChannelHandler<Sample>>),
+  KeepAll(AdvancedSubscriber<FifoChannelHandler<Sample>>),
+}
+
+impl Queue {
+  async fn recv_async(&self) -> zenoh::Result<Sample> {
+    match self {
+      Self::KeepLast(s) => s.recv_async().await,
+      Self::KeepAll(s) => s.recv_async().await.map_err(Into::into),
+    }
+  }
+
+  fn try_recv(&self) -> zenoh::Result<Option<Sample>> {
+    match self {
+      Self::KeepLast(s) => s.try_recv(),
+      Self::KeepAll(s) => s.try_recv().map_err(Into::into),
+    }
+  }
+}
+
+/// A subscriber as rmw_zenoh declares it for `qos`: samples kept to the history depth;
+/// for transient local, one that queries the history of every publisher it detects, late
+/// joiners included, and (when reliable) recovers missed samples on the publishers'
+/// heartbeats.
 pub(crate) fn declare_subscriber(
   session: &Session,
   key: String,
   qos: &QosProfile,
-) -> zenoh::Result<AdvancedSubscriber<FifoChannelHandler<Sample>>> {
+) -> zenoh::Result<Queue> {
   let key: KeyExpr<'static> = KeyExpr::try_from(key)?;
-  let builder = session.declare_subscriber(key).advanced();
-  if !transient_local(qos) {
-    return builder.wait();
+  fn advanced<'a, 'b, 'c, H>(
+    builder: zenoh_ext::AdvancedSubscriberBuilder<'a, 'b, 'c, H>,
+    qos: &QosProfile,
+  ) -> zenoh_ext::AdvancedSubscriberBuilder<'a, 'b, 'c, H> {
+    if !transient_local(qos) {
+      return builder;
+    }
+    let mut history = HistoryConfig::default().detect_late_publishers();
+    if let Some(d) = depth(qos) {
+      history = history.max_samples(d);
+    }
+    let builder = builder
+      .history(history)
+      .subscriber_detection()
+      .query_timeout(std::time::Duration::MAX);
+    if reliable(qos) {
+      builder.recovery(RecoveryConfig::default().heartbeat())
+    } else {
+      builder
+    }
   }
-  let mut history = HistoryConfig::default().detect_late_publishers();
-  if let Some(d) = depth(qos) {
-    history = history.max_samples(d);
+  let builder = session.declare_subscriber(key);
+  match depth(qos) {
+    Some(d) => advanced(builder.with(RingChannel::new(d)).advanced(), qos)
+      .wait()
+      .map(Queue::KeepLast),
+    None => advanced(builder.with(FifoChannel::new(KEEP_ALL_QUEUE)).advanced(), qos)
+      .wait()
+      .map(Queue::KeepAll),
   }
-  let mut builder = builder
-    .history(history)
-    .subscriber_detection()
-    .query_timeout(std::time::Duration::MAX);
-  if reliable(qos) {
-    builder = builder.recovery(RecoveryConfig::default().heartbeat());
-  }
-  builder.wait()
 }
 
 fn now_nanos() -> i64 {
@@ -229,7 +272,7 @@ impl<M: Serialize> Publisher<M> {
 
 /// A ROS 2 subscription over Zenoh.
 pub struct Subscription<M> {
-  zenoh_subscriber: AdvancedSubscriber<FifoChannelHandler<Sample>>,
+  zenoh_subscriber: Queue,
   // Kept alive so the entity stays discoverable; dropped => token undeclared.
   _liveliness_token: Option<LivelinessToken>,
   // The topic's fully-qualified name; see `Publisher::topic_fqn`.
@@ -239,7 +282,7 @@ pub struct Subscription<M> {
 
 impl<M: DeserializeOwned> Subscription<M> {
   pub(crate) fn new(
-    zenoh_subscriber: AdvancedSubscriber<FifoChannelHandler<Sample>>,
+    zenoh_subscriber: Queue,
     liveliness_token: Option<LivelinessToken>,
     topic_fqn: String,
   ) -> Self {

@@ -434,3 +434,33 @@ where
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn rmw_implementation_is_read_as_rcl_reads_it() {
+        for dds in [
+            None,
+            Some(""),
+            Some(" rmw_fastrtps_cpp "),
+            Some("rmw_cyclonedds_cpp"),
+        ] {
+            assert_eq!(Middleware::parse(dds).unwrap(), Middleware::Dds, "{dds:?}");
+        }
+        let zenoh = Middleware::parse(Some("rmw_zenoh_cpp"));
+        if cfg!(feature = "zenoh") {
+            assert_eq!(zenoh.unwrap(), Middleware::Zenoh);
+        } else {
+            assert!(zenoh.unwrap_err().to_string().contains("`zenoh` feature"));
+        }
+        let err = Middleware::parse(Some("rmw_nosuch_cpp"))
+            .unwrap_err()
+            .to_string();
+        assert!(
+            err.contains("RMW_IMPLEMENTATION") && err.contains("rmw_nosuch_cpp"),
+            "{err}"
+        );
+    }
+}

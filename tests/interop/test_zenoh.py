@@ -10,6 +10,7 @@ import time
 
 import pytest
 import zenoh
+import zenoh.ext
 from rosbags.typesys import Stores, get_typestore
 
 from conftest import ROOT, binary
@@ -227,9 +228,13 @@ def test_eval_and_drive_over_zenoh(drive_checkpoint, tmp_path, router):
 
     session = foreign_session(router)
     goals, odoms = [], []
-    subs = [session.declare_subscriber(f"{domain}/goal_pose/geometry_msgs::msg::dds_::PoseStamped_/*",
-                                       lambda s: goals.append(TYPES.deserialize_cdr(s.payload.to_bytes(),
-                                                                                    "geometry_msgs/msg/PoseStamped"))),
+    # /goal_pose is transient local: read as rmw_zenoh reads such a topic, by an advanced
+    # subscriber that queries the publisher's cache (sim_stub publishes its goal once, as
+    # it starts, possibly before it knows of this subscriber).
+    subs = [zenoh.ext.declare_advanced_subscriber(
+                session, f"{domain}/goal_pose/geometry_msgs::msg::dds_::PoseStamped_/*",
+                lambda s: goals.append(TYPES.deserialize_cdr(s.payload.to_bytes(), "geometry_msgs/msg/PoseStamped")),
+                history=zenoh.ext.HistoryConfig(detect_late_publishers=True), subscriber_detection=True),
             session.declare_subscriber(f"{domain}/odom/nav_msgs::msg::dds_::Odometry_/*",
                                        lambda s: odoms.append(TYPES.deserialize_cdr(s.payload.to_bytes(),
                                                                                     "nav_msgs/msg/Odometry")))]

@@ -36,6 +36,21 @@ def children_cpu():
     return usage.ru_utime + usage.ru_stime
 
 
+def lockstep_client(steps, env, cpu):
+    """Runs the ros2-client lockstep client for `steps` against the simulator already on
+    the domain `env` names; gives (steps/s, p50, p99, CPU s per 1000 steps of each process
+    `cpu()` reads) or None, and the finished process."""
+    before = cpu()
+    done = subprocess.run(["cargo", "bench", "-q", "-p", "sim_stub", "--bench", "lockstep_dds", "--", str(steps),
+                           "--attach"], cwd=ROOT, env=env, capture_output=True, text=True, timeout=600)
+    after = cpu()
+    m = re.search(r"= (\d+) steps/s; command-to-scan p50 ([\d.]+\S+) p99 ([\d.]+\S+)", done.stdout)
+    if not m:
+        return None, done
+    per_1000 = " / ".join(f"{(a - b) * 1000 / steps:.2f}" for a, b in zip(after, before))
+    return (*m.groups(), per_1000), done
+
+
 def run(steps, subscribers, stall, poll_ms=1, idle=False):
     domain = random_domain()
     logs = Path(tempfile.mkdtemp())
@@ -54,16 +69,11 @@ def run(steps, subscribers, stall, poll_ms=1, idle=False):
         def cpu():  # sim_stub, the client (with cargo's start), the subscribers
             return cpu_seconds(sim.proc.pid), children_cpu(), cpu_seconds(peers.proc.pid) if peers else 0.0
 
-        before = cpu()
-        done = subprocess.run(["cargo", "bench", "-q", "-p", "sim_stub", "--bench", "lockstep_dds", "--", str(steps),
-                               "--attach"], cwd=ROOT, env=env, capture_output=True, text=True, timeout=600)
-        after = cpu()
-        m = re.search(r"= (\d+) steps/s; command-to-scan p50 ([\d.]+\S+) p99 ([\d.]+\S+)", done.stdout)
-        if not m:
+        row, done = lockstep_client(steps, env, cpu)
+        if row is None:
             print(done.stdout[-1500:], done.stderr[:1500], peers.output() if peers else "", file=sys.stderr)
             return "failed", "", "", ""
-        per_1000 = " / ".join(f"{(a - b) * 1000 / steps:.2f}" for a, b in zip(after, before))
-        return (*m.groups(), per_1000)
+        return row
     finally:
         if peers:
             os.kill(peers.proc.pid, signal.SIGCONT)

@@ -8,8 +8,6 @@ of sim_stub, the client and the router. A benchmark, not a test:
 """
 
 import os
-import re
-import subprocess
 import sys
 import tempfile
 from pathlib import Path
@@ -18,7 +16,7 @@ HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE.parent))
 sys.path.insert(0, str(HERE))
 
-from bench_peers import children_cpu, cpu_seconds  # noqa: E402
+from bench_peers import children_cpu, cpu_seconds, lockstep_client  # noqa: E402
 from conftest import ROOT, Node, binary, random_domain  # noqa: E402
 from test_zenoh import free_port  # noqa: E402
 
@@ -36,16 +34,11 @@ def run(steps, zenoh_env):
         def cpu():
             return cpu_seconds(sim.proc.pid), children_cpu(), cpu_seconds(router_pid) if router_pid else 0.0
 
-        before = cpu()
-        done = subprocess.run(["cargo", "bench", "-q", "-p", "sim_stub", "--bench", "lockstep_dds", "--", str(steps),
-                               "--attach"], cwd=ROOT, env=bench_env, capture_output=True, text=True, timeout=600)
-        after = cpu()
-        m = re.search(r"= (\d+) steps/s; command-to-scan p50 ([\d.]+\S+) p99 ([\d.]+\S+)", done.stdout)
-        if not m:
+        row, done = lockstep_client(steps, bench_env, cpu)
+        if row is None:
             print(done.stdout[-1500:], done.stderr[-1500:], sim.output()[-1500:], file=sys.stderr)
             return "failed", "", "", ""
-        per_1000 = " / ".join(f"{(a - b) * 1000 / steps:.2f}" for a, b in zip(after, before))
-        return (*m.groups(), per_1000)
+        return row
     finally:
         sim.stop()
 

@@ -13,8 +13,8 @@
 use futures::Stream;
 use pernav_msgs::RosMessage;
 use ros2_client::{
-    Message, MessageInfo, MessageTypeName, Name, NodeName, NodeOptions, QosProfile, ReadResult,
-    RmwRequestId, ServiceTypeName, WriteResult, dds,
+    Message, MessageInfo, Name, NodeName, NodeOptions, QosProfile, ReadResult, RmwRequestId,
+    ServiceTypeName, WriteResult, dds,
 };
 use serde::{Serialize, de::DeserializeOwned};
 
@@ -139,23 +139,18 @@ impl Node {
         name: &Name,
         qos: QosProfile,
     ) -> Result<Publisher<M>, String> {
-        let type_name: MessageTypeName = M::type_name();
         match self {
             Self::Dds(n) => {
-                let topic = n
-                    .create_topic(name, type_name, &qos)
-                    .map_err(|e| format!("creating topic: {e:?}"))?;
+                let topic = dds_topic::<M>(n, name, &qos)?;
                 n.create_publisher(&topic, Some(qos))
                     .map(Publisher::Dds)
                     .map_err(|e| format!("{e:?}"))
             }
             #[cfg(feature = "zenoh")]
-            Self::Zenoh { node, .. } => {
-                let topic = node.create_topic(name, type_name, &qos);
-                node.create_publisher(&topic, Some(qos))
-                    .map(Publisher::Zenoh)
-                    .map_err(|e| format!("{e:?}"))
-            }
+            Self::Zenoh { node, .. } => node
+                .create_publisher(&node.create_topic(name, M::type_name(), &qos), Some(qos))
+                .map(Publisher::Zenoh)
+                .map_err(|e| format!("{e:?}")),
         }
     }
 
@@ -166,23 +161,18 @@ impl Node {
         name: &Name,
         qos: QosProfile,
     ) -> Result<Subscription<M>, String> {
-        let type_name: MessageTypeName = M::type_name();
         match self {
             Self::Dds(n) => {
-                let topic = n
-                    .create_topic(name, type_name, &qos)
-                    .map_err(|e| format!("creating topic: {e:?}"))?;
+                let topic = dds_topic::<M>(n, name, &qos)?;
                 n.create_subscription(&topic, Some(qos))
                     .map(Subscription::Dds)
                     .map_err(|e| format!("{e:?}"))
             }
             #[cfg(feature = "zenoh")]
-            Self::Zenoh { node, .. } => {
-                let topic = node.create_topic(name, type_name, &qos);
-                node.create_subscription(&topic, Some(qos))
-                    .map(Subscription::Zenoh)
-                    .map_err(|e| format!("{e:?}"))
-            }
+            Self::Zenoh { node, .. } => node
+                .create_subscription(&node.create_topic(name, M::type_name(), &qos), Some(qos))
+                .map(Subscription::Zenoh)
+                .map_err(|e| format!("{e:?}")),
         }
     }
 
@@ -245,6 +235,16 @@ impl Node {
                 .map_err(|e| format!("{e:?}")),
         }
     }
+}
+
+/// The DDS topic of `name` for message type `M`.
+fn dds_topic<M: RosMessage>(
+    node: &mut dds::Node,
+    name: &Name,
+    qos: &QosProfile,
+) -> Result<rustdds::Topic, String> {
+    node.create_topic(name, M::type_name(), qos)
+        .map_err(|e| format!("creating topic: {e:?}"))
 }
 
 /// A name as the Zenoh graph cache keys it: absolute, or under the node's namespace.

@@ -10,7 +10,10 @@
 
 use std::{
   collections::BTreeMap,
-  sync::{mpsc, Arc, OnceLock},
+  sync::{
+    atomic::{AtomicBool, Ordering},
+    mpsc, Arc, OnceLock,
+  },
   time::{Duration, Instant},
 };
 
@@ -21,16 +24,37 @@ use crate::structure::guid::EntityId;
 /// One waker for one `Poll`. Share clones freely. `wake` before [`install`](Self::install)
 /// is a no-op; the event loop drains its queues once after installing so anything
 /// enqueued earlier is still observed.
+///
+/// Wakes are coalesced before the syscall: once a wake is pending (or the loop
+/// has said it is [`awake`](Self::awake)), further wakes skip the eventfd write
+/// until the loop [`rearm`](Self::rearm)s before draining. Every received ACKNACK
+/// is queued with a wake, from the event loop's own thread, so without this a
+/// writer with ten reliable readers wrote the eventfd twenty times a sample.
 #[derive(Clone)]
 pub(crate) struct LoopWaker {
   slot: Arc<OnceLock<Waker>>,
+  pending: Arc<AtomicBool>,
 }
 
 impl LoopWaker {
   pub(crate) fn new() -> Self {
     Self {
       slot: Arc::new(OnceLock::new()),
+      pending: Arc::new(AtomicBool::new(false)),
     }
+  }
+
+  /// The loop is running and will drain its queues before it polls again, so a
+  /// wake until then needs no syscall.
+  pub(crate) fn awake(&self) {
+    self.pending.store(true, Ordering::Release);
+  }
+
+  /// Called by the loop before it drains its queues: anything enqueued after
+  /// this wakes the poll again. The swap acquires what a skipped wake released,
+  /// so the drain sees every item whose wake was coalesced.
+  pub(crate) fn rearm(&self) {
+    self.pending.swap(false, Ordering::AcqRel);
   }
 
   /// Register the single waker of `poll` under `token`. Debug builds assert this
@@ -45,6 +69,9 @@ impl LoopWaker {
 
   pub(crate) fn wake(&self) {
     if let Some(waker) = self.slot.get() {
+      if self.pending.swap(true, Ordering::AcqRel) {
+        return; // a wake is pending, or the loop will drain anyway
+      }
       if let Err(e) = waker.wake() {
         log::debug!("LoopWaker::wake: {e}");
       }

@@ -744,6 +744,8 @@ impl Discovery {
       if events.is_empty() {
         debug!("Discovery event loop idling.");
       }
+      // Before anything is drained, so an item enqueued from here on wakes us again.
+      self.waker.rearm();
 
       // The waker token only means "drain". Commands, liveness and reader-sample
       // tokens are queued; deadlines are read from the timer. Handling the

@@ -318,6 +318,9 @@ impl DPEventLoop {
           break;
         }
       }
+      // Awake until drain_queues rearms: packets handled below queue their
+      // ACKNACKs without waking the poll.
+      ev_wrapper.waker.awake();
 
       // liveness watchdog
       let now = Instant::now();
@@ -408,6 +411,8 @@ impl DPEventLoop {
     preparing_to_stop: &mut bool,
   ) -> bool {
     use std::sync::mpsc::TryRecvError;
+    // Before anything is drained, so an item enqueued from here on wakes us again.
+    self.waker.rearm();
     loop {
       match self.stop_poll_receiver.try_recv() {
         Ok(EventLoopCommand::PrepareStop) => {

@@ -740,12 +740,14 @@ impl Writer {
       seq = seq.plus_1();
     }
 
-    // One trailing HEARTBEAT for the whole datagram (reliable writers only).
+    // One trailing HEARTBEAT for the whole datagram (reliable writers only). It
+    // announces up to the batch's last sample: later ones, written meanwhile, come
+    // in the next datagram with their own HEARTBEAT.
     if hb_reserve > 0 {
       builder = builder.heartbeat_msg(
         self.entity_id(),
         self.send_buffer.first_change_sequence_number(),
-        self.send_buffer.last_change_sequence_number(),
+        max(self.last_sent, last_seq),
         self.next_heartbeat_count(),
         self.endianness,
         EntityId::UNKNOWN, // to all readers
@@ -769,6 +771,13 @@ impl Writer {
     } else {
       Some(BatchOutcome::Dropped { last_seq })
     }
+  }
+
+  /// The last sequence number a HEARTBEAT sent with `cc` may announce: what has
+  /// been sent, and `cc` itself. A sample written after it is not on the wire
+  /// yet; announced, every reader would NACK it before its DATA arrives.
+  fn announced_up_to(&self, cc: &CacheChange) -> SequenceNumber {
+    max(self.last_sent, cc.sequence_number)
   }
 
   pub fn process_pending(&mut self) {
@@ -1069,13 +1078,17 @@ impl Writer {
       self.readers.len()
     );
 
+    // Announce what has been sent. A sample the application has written but the
+    // event loop has not pushed yet gets its own HEARTBEAT with its DATA; naming it
+    // here, before the DATA, only makes every reader NACK it and then acknowledge it.
     let first_change = self.send_buffer.first_change_sequence_number();
-    let last_change = self.send_buffer.last_change_sequence_number();
+    let last_change = self.last_sent;
 
-    if self
-      .readers
-      .values()
-      .all(|rp| last_change < rp.all_acked_before)
+    if first_change > last_change
+      || self
+        .readers
+        .values()
+        .all(|rp| last_change < rp.all_acked_before)
     {
       trace!("heartbeat tick: all readers have all available data.");
       false
@@ -1086,8 +1099,8 @@ impl Writer {
         .ts_msg(self.endianness, Some(Timestamp::now()))
         .heartbeat_msg(
           self.entity_id(), // from Writer
-          self.send_buffer.first_change_sequence_number(),
-          self.send_buffer.last_change_sequence_number(),
+          first_change,
+          last_change,
           self.next_heartbeat_count(),
           self.endianness,
           EntityId::UNKNOWN, // to Reader
@@ -1154,6 +1167,7 @@ impl Writer {
       AckSubmessage::AckNack(ref an) => {
         // Update the ReaderProxy
         let last_seq = self.send_buffer.last_change_sequence_number(); // to avoid borrow problems
+        let last_sent = self.last_sent;
 
         // sanity check requested sequence numbers
         if let Some(0) = an.reader_sn_state.iter().next().map(i64::from) {
@@ -1235,7 +1249,11 @@ impl Writer {
 
           // if we cannot send more data, we are done.
           // This is to prevent empty "repair data" messages from being sent.
-          if reader_proxy.all_acked_before > last_seq {
+          // Samples past `last_sent` are on their way by the push path (the
+          // application wrote them, the event loop has not sent them yet), so
+          // they are no reason to repair: an ACKNACK that raced with a write
+          // would otherwise schedule a repair of a sample not yet sent.
+          if reader_proxy.all_acked_before > last_sent {
             reader_proxy.repair_mode = false;
           } else {
             reader_proxy.repair_mode = true;
@@ -1257,18 +1275,26 @@ impl Writer {
             self.send_gap(reader_proxy.get_pending_gap(), reader_proxy);
           }
 
-          // An ACKNACK that requests nothing although the reader has not acknowledged
-          // everything means the reader does not know what we have, typically a
-          // preemptive ACKNACK from a reader that matched us after our HEARTBEAT.
-          // Answer now instead of at the next heartbeat period.
-          if an.reader_sn_state.iter().next().is_none() && reader_proxy.all_acked_before <= last_seq
+          // A preemptive ACKNACK (nothing received, nothing requested) from a reader
+          // that matched us after our HEARTBEAT means it does not know what we
+          // have. Answer now instead of at the next heartbeat period. Any other
+          // ACKNACK that requests nothing merely crossed a DATA in flight, which
+          // carries its own HEARTBEAT; answering those too sent one HEARTBEAT per
+          // reader per sample, and each made the reader ACKNACK again. Only what has
+          // been sent counts: a sample the application has just written (past
+          // `last_sent`), announced ahead of its DATA, makes the reader NACK it.
+          let first_available = self.send_buffer.first_change_sequence_number();
+          if an.reader_sn_state.iter().next().is_none()
+            && an.reader_sn_state.base() <= SequenceNumber::from(1)
+            && reader_proxy.all_acked_before <= last_sent
+            && first_available <= last_sent
           {
             let hb_message = MessageBuilder::new()
               .ts_msg(self.endianness, Some(Timestamp::now()))
               .heartbeat_msg(
                 self.entity_id(),
-                self.send_buffer.first_change_sequence_number(),
-                last_seq,
+                first_available,
+                last_sent,
                 self.next_heartbeat_count(),
                 self.endianness,
                 reader_guid.entity_id,
@@ -2562,7 +2588,7 @@ impl<'a> Iterator for FragmentationIter<'a> {
                 .heartbeat_msg(
                   writer.entity_id(), // from Writer
                   writer.send_buffer.first_change_sequence_number(),
-                  writer.send_buffer.last_change_sequence_number(),
+                  writer.announced_up_to(self.cache_change),
                   writer.next_heartbeat_count(),
                   writer.endianness,
                   reader_entity_id, // to Reader
@@ -2620,7 +2646,7 @@ impl<'a> Iterator for FragmentationIter<'a> {
           message_builder = message_builder.heartbeat_msg(
             writer.entity_id(),
             writer.send_buffer.first_change_sequence_number(),
-            writer.send_buffer.last_change_sequence_number(),
+            writer.announced_up_to(cc),
             writer.next_heartbeat_count(),
             writer.endianness,
             reader_entity_id, // to Reader

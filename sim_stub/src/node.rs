@@ -455,7 +455,17 @@ pub async fn run(setup: NodeSetup, config: SimConfig, world: WorldSource, tap: T
         let mut physics = tokio::time::interval(physics_period);
         physics.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
         let realtime = config.mode == Mode::Realtime;
-        let (mut next_scan, mut next_odom) = (vec![0.0f64; sims.len()], vec![0.0f64; sims.len()]);
+        // When each robot's next scan and odometry are due (realtime). Every publish of
+        // everything (at start, after a reset) restarts both periods from that stamp: left
+        // at the old schedule, the next physics tick published a second scan 0.02 s of sim
+        // time after the reset's, off the 10 Hz a subscriber was promised.
+        let due = |sim: &Simulator| {
+            (
+                sim.time() + 1.0 / config.effective_scan_rate(),
+                sim.time() + 1.0 / config.odom_rate,
+            )
+        };
+        let (mut next_scan, mut next_odom): (Vec<f64>, Vec<f64>) = sims.iter().map(due).unzip();
 
         loop {
             tokio::select! {
@@ -482,14 +492,15 @@ pub async fn run(setup: NodeSetup, config: SimConfig, world: WorldSource, tap: T
                     Some(Event::ResetWorld(i, id)) => {
                         sims[i].reset_world();
                         robots[i].out.all(&mut sims[i]);
+                        (next_scan[i], next_odom[i]) = due(&sims[i]);
                         if let Err(e) = robots[i].reset_world.async_send_response(id, EmptyResponse::default()).await {
                             warn!("reset_world reply: {e:?}");
                         }
                     }
                     Some(Event::ResetSimulation(i, id)) => {
                         sims[i].reset_simulation();
-                        (next_scan[i], next_odom[i]) = (0.0, 0.0);
                         robots[i].out.all(&mut sims[i]);
+                        (next_scan[i], next_odom[i]) = due(&sims[i]);
                         if let Err(e) = robots[i].reset_simulation.async_send_response(id, EmptyResponse::default()).await {
                             warn!("reset_simulation reply: {e:?}");
                         }
@@ -507,6 +518,7 @@ pub async fn run(setup: NodeSetup, config: SimConfig, world: WorldSource, tap: T
                             }
                             robot.out.goal(sim);
                             robot.out.all(sim);
+                            (next_scan[i], next_odom[i]) = due(sim);
                             debug!(robot = i, episode = response.episode, "new episode");
                         } else {
                             warn!(robot = i, "reset_episode refused: {}", response.message);
@@ -522,13 +534,14 @@ pub async fn run(setup: NodeSetup, config: SimConfig, world: WorldSource, tap: T
                         let out = &robot.out;
                         sim.step(physics_period.as_secs_f64());
                         out.clock(sim);
+                        let (scan_due, odom_due) = due(sim);
                         if sim.time() + 1e-9 >= next_odom[i] {
                             out.odom(sim);
-                            next_odom[i] = sim.time() + 1.0 / config.odom_rate;
+                            next_odom[i] = odom_due;
                         }
                         if sim.time() + 1e-9 >= next_scan[i] {
                             out.scan(sim);
-                            next_scan[i] = sim.time() + 1.0 / config.effective_scan_rate();
+                            next_scan[i] = scan_due;
                         }
                     }
                 }

@@ -750,9 +750,9 @@ impl Writer {
         max(self.last_sent, last_seq),
         self.next_heartbeat_count(),
         self.endianness,
-        EntityId::UNKNOWN, // to all readers
-        false,             // final_flag: request ACKNACK
-        false,             // liveliness_flag
+        EntityId::UNKNOWN,              // to all readers
+        self.piggyback_heartbeat_final(), // final_flag
+        false,                          // liveliness_flag
       );
     }
 
@@ -771,6 +771,16 @@ impl Writer {
     } else {
       Some(BatchOutcome::Dropped { last_seq })
     }
+  }
+
+  /// Whether the HEARTBEAT that travels with new DATA is final: readers answer it
+  /// only when they miss something (RTPS v2.5 8.3.7.5.3). A keep-last writer does
+  /// not need every reader to acknowledge every sample: the periodic HEARTBEAT asks
+  /// for that, and a reader that lost data still NACKs at once. Otherwise each
+  /// reliable reader sends one ACKNACK per sample. Keep-all writers keep asking,
+  /// since their back-pressure waits for acknowledgements.
+  fn piggyback_heartbeat_final(&self) -> bool {
+    !matches!(self.qos_policies.history, Some(History::KeepAll))
   }
 
   /// The last sequence number a HEARTBEAT sent with `cc` may announce: what has
@@ -2581,7 +2591,7 @@ impl<'a> Iterator for FragmentationIter<'a> {
 
             // Add HEARTBEAT message if needed
             if send_heartbeat && !writer.like_stateless {
-              let final_flag = false; // false = request that readers acknowledge with ACKNACK.
+              let final_flag = writer.piggyback_heartbeat_final();
               let liveliness_flag = false; // This is not a manual liveliness assertion (DDS API call), but side-effect of
                                            // writing new data.
               let hb_msg = MessageBuilder::new()
@@ -2640,7 +2650,7 @@ impl<'a> Iterator for FragmentationIter<'a> {
 
         // Add HEARTBEAT if needed
         if send_heartbeat && !writer.like_stateless {
-          let final_flag = false; // false = request that readers acknowledge with ACKNACK.
+          let final_flag = writer.piggyback_heartbeat_final();
           let liveliness_flag = false; // This is not a manual liveliness assertion (DDS API call), but side-effect of
                                        // writing new data.
           message_builder = message_builder.heartbeat_msg(

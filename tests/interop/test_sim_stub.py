@@ -153,6 +153,45 @@ def test_reset_services_in_cyclone_mapping(sim):
     assert ok.success and ok.episode == r2.episode + 1 and ok.goal.x == 2.5
 
 
+def test_resets_in_realtime_keep_scans_a_scan_period_apart(sim):
+    """A reset publishes everything at once (off the 10 Hz grid, as it must: the world
+    changed), and the schedule restarts from it, so the next scan is 0.1 s of sim time
+    later, not at the old schedule's next slot (which was one physics tick, 0.02 s, after
+    the first publish at start)."""
+    _, peer, node = sim("--mode", "realtime", "--ros-args", "-p", "service_mapping:=cyclone")
+    scans = peer.reader("rt/scan", LaserScan)
+    reset_world = ServiceClient(peer, "reset_world", EmptyRequest, EmptyResponse)
+    reset_episode = ServiceClient(peer, "sim_stub/reset_episode", ResetEpisodeRequest, ResetEpisodeResponse)
+    assert reset_world.ready() and reset_episode.ready(), node.output()
+    stamps = []
+
+    def collect(seconds):
+        end = time.monotonic() + seconds
+        while time.monotonic() < end:
+            stamps.extend(stamp(s.header.stamp) for s in scans.take(N=100))
+            time.sleep(0.01)
+
+    collect(0.5)
+    for i in range(6):
+        # Off the scan grid: a reset lands between two scheduled scans.
+        time.sleep(0.013 * (i + 1))
+        if i % 2:
+            assert reset_world.call() is not None, node.output()
+        else:
+            r = reset_episode.call(random=True, use_seed=True, seed=7 + i)
+            assert r is not None and r.success, r
+        collect(0.4)
+    # Only the gap that ends at a reset's scan may be short (a reset may also restart sim
+    # time: no gap there); the one after it is a whole period. With the old schedule a
+    # reset's scan was followed by the old slot's, two short gaps in a row.
+    gaps = [b - a if b > a else None for a, b in zip(stamps, stamps[1:])]
+    short = [i for i, g in enumerate(gaps) if g is not None and g < 0.099]
+    shown = " ".join(f"{t:.2f}" for t in stamps)
+    assert len([g for g in gaps if g]) >= 15, (shown, node.output())
+    assert len(short) <= 6, shown
+    assert not any(i + 1 in short for i in short), shown
+
+
 def test_sigterm_exits_cleanly(sim):
     _, peer, node = sim("--mode", "realtime", world="empty")
     scans = peer.reader("rt/scan", LaserScan, BEST_EFFORT)

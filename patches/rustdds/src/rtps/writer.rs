@@ -2900,6 +2900,9 @@ mod tests {
           Rc::new(RefCell::new(InterfaceObservations::default())),
           Rc::from(Vec::<IfAddr>::new()),
         );
+        // The samples went out before the reader asks for them again: repair serves
+        // only what was sent (later ones are still on the push path).
+        writer.last_sent = SequenceNumber::from(sample_count);
         let reader_guid = GUID::new(GuidPrefix::new(&[2; 12]), reader_id);
         let mut reader_proxy = RtpsReaderProxy::new(reader_guid, reader_qos.clone(), false);
         reader_proxy

@@ -747,7 +747,7 @@ impl Writer {
       builder = builder.heartbeat_msg(
         self.entity_id(),
         self.send_buffer.first_change_sequence_number(),
-        max(self.last_sent, last_seq),
+        self.announced_up_to(last_seq),
         self.next_heartbeat_count(),
         self.endianness,
         EntityId::UNKNOWN,              // to all readers
@@ -783,11 +783,12 @@ impl Writer {
     !matches!(self.qos_policies.history, Some(History::KeepAll))
   }
 
-  /// The last sequence number a HEARTBEAT sent with `cc` may announce: what has
-  /// been sent, and `cc` itself. A sample written after it is not on the wire
-  /// yet; announced, every reader would NACK it before its DATA arrives.
-  fn announced_up_to(&self, cc: &CacheChange) -> SequenceNumber {
-    max(self.last_sent, cc.sequence_number)
+  /// The last sequence number a HEARTBEAT sent with the samples up to `sent_with`
+  /// may announce: what has been sent, and those samples. A sample written after
+  /// them is not on the wire yet; announced, every reader would NACK it before its
+  /// DATA arrives.
+  fn announced_up_to(&self, sent_with: SequenceNumber) -> SequenceNumber {
+    max(self.last_sent, sent_with)
   }
 
   pub fn process_pending(&mut self) {
@@ -2598,7 +2599,7 @@ impl<'a> Iterator for FragmentationIter<'a> {
                 .heartbeat_msg(
                   writer.entity_id(), // from Writer
                   writer.send_buffer.first_change_sequence_number(),
-                  writer.announced_up_to(self.cache_change),
+                  writer.announced_up_to(self.cache_change.sequence_number),
                   writer.next_heartbeat_count(),
                   writer.endianness,
                   reader_entity_id, // to Reader
@@ -2656,7 +2657,7 @@ impl<'a> Iterator for FragmentationIter<'a> {
           message_builder = message_builder.heartbeat_msg(
             writer.entity_id(),
             writer.send_buffer.first_change_sequence_number(),
-            writer.announced_up_to(cc),
+            writer.announced_up_to(cc.sequence_number),
             writer.next_heartbeat_count(),
             writer.endianness,
             reader_entity_id, // to Reader

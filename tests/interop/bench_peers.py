@@ -4,13 +4,16 @@ timer would, or every 1 ms under SCHED_IDLE, where they get only the CPU the nod
 and one that stalls (SIGSTOPped after matching). The last two rows pin sim_stub and the
 client to core 0 and the subscribers to core 1, without and with the ten readers: the
 readers then take no CPU from the nodes, as on another machine, so the ratio between those
-two rows is the nodes' own cost of serving them. The client is the
+two rows is the nodes' own cost of serving them; the third pinned row has the readers
+announce no multicast locator, so sim_stub sends each its own unicast copy. The client is the
 ros2-client bench (`cargo bench -p sim_stub --bench lockstep_dds --attach`). Each row also
 gives the CPU time per 1,000 steps of sim_stub, of the client and of the subscribers'
 process, so the nodes' own cost of serving more readers shows apart from the CPU the
 readers take from them on a two-core machine. A benchmark, not a test:
 
-    .venv/bin/python tests/interop/bench_peers.py [STEPS] [ROUNDS]
+    .venv/bin/python tests/interop/bench_peers.py [STEPS] [ROUNDS] [ROWS]
+
+ROWS picks the rows whose name contains it ("core" for the pinned ones).
 """
 
 import os
@@ -55,7 +58,7 @@ def lockstep_client(steps, env, cpu, prefix=()):
     return (*m.groups(), per_1000), done
 
 
-def run(steps, subscribers, stall, poll_ms=1, idle=False, pin=False):
+def run(steps, subscribers, stall, poll_ms=1, idle=False, pin=False, unicast=False):
     domain = random_domain()
     logs = Path(tempfile.mkdtemp())
     nodes_core, peers_core = (["taskset", "-c", "0"], ["taskset", "-c", "1"]) if pin else ([], [])
@@ -65,7 +68,8 @@ def run(steps, subscribers, stall, poll_ms=1, idle=False, pin=False):
     try:
         if subscribers:
             args = [*peers_core, sys.executable, HERE / "subscribers.py", domain, subscribers, "--poll-ms", poll_ms] + \
-                (["--stall"] if stall else []) + (["--idle"] if idle else [])
+                (["--stall"] if stall else []) + (["--idle"] if idle else []) + \
+                (["--unicast"] if unicast else [])
             peers = Node(args, domain, logs / "peers.log")
             peers.wait_for_output("ready", 30)
             if stall:
@@ -89,16 +93,20 @@ def run(steps, subscribers, stall, poll_ms=1, idle=False, pin=False):
 def main():
     steps = int(sys.argv[1]) if len(sys.argv) > 1 else 5000
     rounds = int(sys.argv[2]) if len(sys.argv) > 2 else 2
+    only = sys.argv[3] if len(sys.argv) > 3 else ""  # a substring of the rows to run
+    rows = [("no extra peers", 0, False, 1, False, False, False),
+            ("10 subscribers reading", 10, False, 1, False, False, False),
+            ("10 subscribers polling at 100 Hz", 10, False, 10, False, False, False),
+            ("10 subscribers reading, SCHED_IDLE", 10, False, 1, True, False, False),
+            ("1 stalled reliable subscriber", 1, True, 1, False, False, False),
+            ("no extra peers, nodes on core 0", 0, False, 1, False, True, False),
+            ("10 subscribers on core 1, nodes on 0", 10, False, 1, False, True, False),
+            ("10 unicast subscribers on core 1", 10, False, 1, False, True, True)]
     for _ in range(rounds):
-        for name, n, stall, poll, idle, pin in [
-                ("no extra peers", 0, False, 1, False, False),
-                ("10 subscribers reading", 10, False, 1, False, False),
-                ("10 subscribers polling at 100 Hz", 10, False, 10, False, False),
-                ("10 subscribers reading, SCHED_IDLE", 10, False, 1, True, False),
-                ("1 stalled reliable subscriber", 1, True, 1, False, False),
-                ("no extra peers, nodes on core 0", 0, False, 1, False, True),
-                ("10 subscribers on core 1, nodes on 0", 10, False, 1, False, True)]:
-            rate, p50, p99, cpu = run(steps, n, stall, poll, idle, pin)
+        for name, n, stall, poll, idle, pin, unicast in rows:
+            if only not in name:
+                continue
+            rate, p50, p99, cpu = run(steps, n, stall, poll, idle, pin, unicast)
             print(f"{name:36s} {rate:>6} steps/s  p50 {p50}  p99 {p99}  CPU s/1000 steps (sim/client/peers) {cpu}",
                   flush=True)
 

@@ -3,12 +3,15 @@ participants (PyPI cyclonedds), each with a reliable reader on rt/scan and rt/od
 read everything, or, with --stall, never read at all (a stalled process: the same as
 SIGSTOP, which the caller may also send).
 
-    python subscribers.py DOMAIN N [--stall] [--best-effort] [--poll-ms MS] [--idle]
+    python subscribers.py DOMAIN N [--stall] [--best-effort] [--poll-ms MS] [--idle] [--unicast]
 
 They poll every MS milliseconds (default 1: every sample read at once, at the price of a
 busy Python process; 10 is a typical rclpy spin on a 100 Hz timer, and leaves the cores to
 the nodes under test). With --idle the process and its threads run under SCHED_IDLE: they
-get the CPU only when the nodes leave it, as if they ran on another machine.
+get the CPU only when the nodes leave it, as if they ran on another machine. With --unicast
+their readers announce no multicast locator (Cyclone's `AllowMulticast: spdp`), so a
+writer sends each of them its own copy of every sample, as to readers on other hosts
+behind a network without multicast.
 """
 
 import os
@@ -34,6 +37,9 @@ def main():
     if "--idle" in sys.argv:
         # Before any participant exists, so Cyclone's threads inherit it.
         os.sched_setscheduler(0, os.SCHED_IDLE, os.sched_param(0))
+    if "--unicast" in sys.argv:
+        os.environ["CYCLONEDDS_URI"] = \
+            "<CycloneDDS><Domain><General><AllowMulticast>spdp</AllowMulticast></General></Domain></CycloneDDS>"
     readers = []
     for _ in range(n):
         dp = DomainParticipant(domain)

@@ -164,11 +164,11 @@ impl Spinner {
     let ros_discovery_stream = ros_discovery_reader.async_stream();
     pin_mut!(ros_discovery_stream);
 
-    let ros_clock_reader = self
-      .ros_context
-      .create_subscription::<builtin_interfaces::Time>(&self.clock_topic, None)?;
-    let ros_clock_stream = ros_clock_reader.async_stream();
-    pin_mut!(ros_clock_stream);
+    // /clock is read only while `use_sim_time` is true, as rclcpp's TimeSource does.
+    // Always reading it cost every node every /clock sample, and a node that
+    // publishes /clock (a simulator) sent each one to itself over the network.
+    let mut ros_clock_reader: Option<Subscription<builtin_interfaces::Time>> = None;
+    let sim_time_set = self.parameters.sim_time_set();
 
     // These are Option< impl Stream<_>>
     let mut get_parameters_stream_opt = self
@@ -199,12 +199,33 @@ impl Spinner {
     info!("Spinner {} initialized", self.fully_qualified_node_name);
 
     loop {
+      // Checked on every turn; setting `use_sim_time` wakes the loop.
+      if self.parameters.use_sim_time() != ros_clock_reader.is_some() {
+        ros_clock_reader = if self.parameters.use_sim_time() {
+          Some(
+            self
+              .ros_context
+              .create_subscription::<builtin_interfaces::Time>(&self.clock_topic, None)?,
+          )
+        } else {
+          None
+        };
+      }
+      let clock_sample = async {
+        match &ros_clock_reader {
+          Some(reader) => reader.async_take().await,
+          None => std::future::pending().await,
+        }
+      };
+
       futures::select! {
         _ = self.stop_spin_receiver.recv().fuse() => {
           break;
         }
 
-        clock_msg = ros_clock_stream.select_next_some() => {
+        _ = sim_time_set.recv().fuse() => {}
+
+        clock_msg = clock_sample.fuse() => {
           match clock_msg {
             Ok((time,_msg_info)) => {
               // Simulated time is updated internally unconditionally.

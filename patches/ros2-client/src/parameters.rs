@@ -351,6 +351,9 @@ pub(crate) struct ParameterStore {
   validator: Option<Mutex<Box<ParameterFunc>>>,
   set_action: Option<Mutex<Box<ParameterFunc>>>,
   use_sim_time: AtomicBool,
+  // Wakes the spinner when `use_sim_time` is set, so it starts or stops reading
+  // /clock (one pending wake is enough: the spinner reads the flag itself).
+  sim_time_set: (async_channel::Sender<()>, async_channel::Receiver<()>),
 }
 
 impl ParameterStore {
@@ -384,6 +387,7 @@ impl ParameterStore {
       validator: validator.map(Mutex::new),
       set_action: set_action.map(Mutex::new),
       use_sim_time: AtomicBool::new(false),
+      sim_time_set: async_channel::bounded(1),
     };
     for (name, value) in &initial {
       store.check_value(name, value)?;
@@ -400,6 +404,12 @@ impl ParameterStore {
   #[cfg(any(feature = "dds", test))]
   pub fn use_sim_time(&self) -> bool {
     self.use_sim_time.load(Ordering::SeqCst)
+  }
+
+  /// Receives a message after `use_sim_time` has been set (to either value).
+  #[cfg(any(feature = "dds", test))]
+  pub fn sim_time_set(&self) -> async_channel::Receiver<()> {
+    self.sim_time_set.1.clone()
   }
 
   pub fn get(&self, name: &str) -> Option<ParameterValue> {
@@ -553,6 +563,7 @@ impl ParameterStore {
     if name == Self::USE_SIM_TIME {
       if let ParameterValue::Boolean(b) = value {
         self.use_sim_time.store(*b, Ordering::SeqCst);
+        let _ = self.sim_time_set.0.try_send(());
       }
       return Ok(());
     }

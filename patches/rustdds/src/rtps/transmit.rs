@@ -326,6 +326,33 @@ impl RouteSelector for DefaultRouteSelector {
       }
     }
 
+    // Same host without an advertised loopback locator (Cyclone DDS and Fast DDS
+    // announce only their interface addresses): the peer's traffic comes from one
+    // of our own interface addresses. Unicast to that address never leaves the
+    // kernel (it is delivered as over loopback), where a multicast datagram also
+    // goes out through the NIC, at one VM exit each on a virtual one. So such a
+    // peer gets unicast, one copy per participant, as Fast DDS sends user data
+    // by default.
+    if self.prefer_loopback_same_host {
+      if let Some(own) = obs
+        .last_source()
+        .map(|s| s.ip())
+        .filter(|ip| local_multicast_ifaces.contains(&InterfaceSelector::Ip(*ip)))
+      {
+        if let Some(uc) = advertised_unicast
+          .iter()
+          .copied()
+          .find(|l| l.is_udp() && SocketAddr::from(*l).ip() == own)
+        {
+          return SendRoute {
+            unicast: Some(uc),
+            multicast: None,
+            fallback: false,
+          };
+        }
+      }
+    }
+
     let mc_advertised = first_reachable_udp(advertised_multicast);
 
     // Pick the egress interface only if it is genuinely one of ours.
@@ -679,6 +706,49 @@ mod tests {
     );
     assert_eq!(route.unicast, Some(udp([10, 0, 0, 5], 7413)));
     assert_ne!(route.unicast, Some(lo));
+  }
+
+  #[test]
+  fn same_host_peer_on_our_interface_address_gets_unicast_not_multicast() {
+    let sel = DefaultRouteSelector::default();
+    let mut obs = ObservedRoutes::default();
+    // A Cyclone DDS reader on this host: its traffic comes from our own
+    // interface address, it advertises that address and a multicast group.
+    obs.record(Some(iface([10, 0, 0, 1])), sockaddr([10, 0, 0, 1], 7412));
+    let own = udp([10, 0, 0, 1], 7413);
+    let route = sel.select(
+      &[own],
+      &[udp([239, 255, 0, 1], 7401)],
+      &[],
+      Some(&obs),
+      &[iface([10, 0, 0, 1])],
+    );
+    assert!(!route.fallback);
+    assert_eq!(route.unicast, Some(own));
+    assert_eq!(route.multicast, None);
+    // A peer on another host keeps the multicast route.
+    let mut remote = ObservedRoutes::default();
+    remote.record(Some(iface([10, 0, 0, 1])), sockaddr([10, 0, 0, 5], 7412));
+    let route = sel.select(
+      &[udp([10, 0, 0, 5], 7413)],
+      &[udp([239, 255, 0, 1], 7401)],
+      &[],
+      Some(&remote),
+      &[iface([10, 0, 0, 1])],
+    );
+    assert_eq!(
+      route.multicast,
+      Some((udp([239, 255, 0, 1], 7401), iface([10, 0, 0, 1])))
+    );
+    // And the knob that turns the same-host preference off turns this off too.
+    let route = DefaultRouteSelector::new(false).select(
+      &[own],
+      &[udp([239, 255, 0, 1], 7401)],
+      &[],
+      Some(&obs),
+      &[iface([10, 0, 0, 1])],
+    );
+    assert!(route.multicast.is_some());
   }
 
   #[test]

@@ -137,3 +137,30 @@ def test_the_same_policy_and_pairs_give_the_outcomes_learner_eval_gives(tmp_path
                 ours.append(info["outcome"])
                 break
     assert ours == theirs
+
+
+def test_an_environment_may_be_used_and_dropped_on_another_thread():
+    """Python's garbage collector frees objects on whichever thread runs it; a pyo3 class
+    marked unsendable cannot be freed there, and leaked with "Env is unsendable, but is
+    being dropped on another thread"."""
+    import threading
+
+    from pernav_gym import NavigateVectorEnv
+
+    errors = []
+    hook, sys.unraisablehook = sys.unraisablehook, errors.append
+    try:
+        made = [NavigateEnv(world="corridor"), NavigateVectorEnv(2, world="corridor")]
+        made[0].reset(seed=1)
+
+        def step_and_drop():
+            made[0].step(0)
+            made[1].reset(seed=1)
+            made.clear()
+
+        t = threading.Thread(target=step_and_drop)
+        t.start()
+        t.join()
+    finally:
+        sys.unraisablehook = hook
+    assert not made and not errors, [str(e.exc_value) for e in errors]

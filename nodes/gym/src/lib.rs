@@ -15,8 +15,9 @@ fn value_error(e: impl std::fmt::Display) -> PyErr {
 }
 
 /// One world. Observations come back as little-endian float32 bytes, for
-/// `numpy.frombuffer` without a copy per element.
-#[pyclass(name = "Env", unsendable)]
+/// `numpy.frombuffer` without a copy per element. Not `unsendable`: Python may use it on a thread of its own and its garbage collector
+/// may free it on any thread.
+#[pyclass(name = "Env")]
 struct Env {
     inner: GymEnv,
 }
@@ -104,7 +105,7 @@ fn parse_profile(profile: &str) -> PyResult<Profile> {
 
 /// N worlds in one call. Arrays come back as little-endian bytes for `numpy.frombuffer`:
 /// observations float32 (N × size), rewards float64, flags one byte each.
-#[pyclass(name = "VectorEnv", unsendable)]
+#[pyclass(name = "VectorEnv")]
 struct VectorEnv {
     inner: GymVectorEnv,
 }

@@ -3,8 +3,7 @@
 //! plans again when a new map or plan arrives mid-episode.
 
 use std::{
-    cell::RefCell,
-    sync::Arc,
+    sync::{Arc, Mutex, PoisonError},
     time::{Duration, Instant},
 };
 
@@ -34,8 +33,9 @@ pub struct RoutePlanner {
     world: Option<FreeSpace>,
     /// `map`: the free space of the last map planned on (the N environments of a run
     /// share one world, so one entry serves them all). `Arc`, so a planner can move to
-    /// another thread with its world (pernav_gym's vector steps worlds on several).
-    cache: RefCell<Option<(Arc<OccupancyMap>, Arc<FreeSpace>)>>,
+    /// another thread with its world (pernav_gym's vector steps worlds on several), and a
+    /// Mutex, so Python may drop a pernav_gym environment on any thread.
+    cache: Mutex<Option<(Arc<OccupancyMap>, Arc<FreeSpace>)>>,
 }
 
 impl RoutePlanner {
@@ -47,7 +47,7 @@ impl RoutePlanner {
             clearance: config.path_clearance(),
             needed: config.needs_route(),
             world: config.free_space()?,
-            cache: RefCell::new(None),
+            cache: Mutex::new(None),
         })
     }
 
@@ -62,7 +62,7 @@ impl RoutePlanner {
             },
             needed: false,
             world: None,
-            cache: RefCell::new(None),
+            cache: Mutex::new(None),
         }
     }
 
@@ -245,7 +245,7 @@ impl RoutePlanner {
     }
 
     fn space(&self, map: &Arc<OccupancyMap>) -> Arc<FreeSpace> {
-        let mut cache = self.cache.borrow_mut();
+        let mut cache = self.cache.lock().unwrap_or_else(PoisonError::into_inner);
         if let Some((m, space)) = cache.as_ref()
             && (Arc::ptr_eq(m, map) || **m == **map)
         {

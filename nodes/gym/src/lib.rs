@@ -15,8 +15,8 @@ fn value_error(e: impl std::fmt::Display) -> PyErr {
 }
 
 /// One world. Observations come back as little-endian float32 bytes, for
-/// `numpy.frombuffer` without a copy per element. Not `unsendable`: Python may use it on a thread of its own and its garbage collector
-/// may free it on any thread.
+/// `numpy.frombuffer` without a copy per element. Not `unsendable`: Python may use it
+/// on a thread of its own, and its garbage collector may free it on any thread.
 #[pyclass(name = "Env")]
 struct Env {
     inner: GymEnv,

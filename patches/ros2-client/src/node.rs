@@ -169,6 +169,9 @@ impl Spinner {
     // publishes /clock (a simulator) sent each one to itself over the network.
     let mut ros_clock_reader: Option<Subscription<builtin_interfaces::Time>> = None;
     let sim_time_set = self.parameters.sim_time_set();
+    // At start, and after each set of `use_sim_time`: match the reader to the flag.
+    let mut check_clock_reader = true;
+    let mut started = false;
 
     // These are Option< impl Stream<_>>
     let mut get_parameters_stream_opt = self
@@ -199,18 +202,28 @@ impl Spinner {
     info!("Spinner {} initialized", self.fully_qualified_node_name);
 
     loop {
-      // Checked on every turn; setting `use_sim_time` wakes the loop.
-      if self.parameters.use_sim_time() != ros_clock_reader.is_some() {
+      if std::mem::take(&mut check_clock_reader)
+        && self.parameters.use_sim_time() != ros_clock_reader.is_some()
+      {
         ros_clock_reader = if self.parameters.use_sim_time() {
-          Some(
-            self
-              .ros_context
-              .create_subscription::<builtin_interfaces::Time>(&self.clock_topic, None)?,
-          )
+          match self
+            .ros_context
+            .create_subscription::<builtin_interfaces::Time>(&self.clock_topic, None)
+          {
+            Ok(reader) => Some(reader),
+            // At start it fails the spinner, as it always has; later, a set of
+            // `use_sim_time` must not stop the node's spinning.
+            Err(e) if !started => return Err(e),
+            Err(e) => {
+              warn!("use_sim_time: cannot read /clock: {e:?}");
+              None
+            }
+          }
         } else {
           None
         };
       }
+      started = true;
       let clock_sample = async {
         match &ros_clock_reader {
           Some(reader) => reader.async_take().await,
@@ -223,7 +236,7 @@ impl Spinner {
           break;
         }
 
-        _ = sim_time_set.recv().fuse() => {}
+        _ = sim_time_set.recv().fuse() => check_clock_reader = true,
 
         clock_msg = clock_sample.fuse() => {
           match clock_msg {

@@ -167,11 +167,21 @@ impl Spinner {
     // /clock is read only while `use_sim_time` is true, as rclcpp's TimeSource does.
     // Always reading it cost every node every /clock sample, and a node that
     // publishes /clock (a simulator) sent each one to itself over the network.
-    let mut ros_clock_reader: Option<Subscription<builtin_interfaces::Time>> = None;
+    let clock_reader = || {
+      self
+        .ros_context
+        .create_subscription::<builtin_interfaces::Time>(&self.clock_topic, None)
+    };
+    // At start, a reader that cannot be made fails the spinner, as it always has.
+    let mut ros_clock_reader: Option<Subscription<builtin_interfaces::Time>> =
+      if self.parameters.use_sim_time() {
+        Some(clock_reader()?)
+      } else {
+        None
+      };
     let sim_time_set = self.parameters.sim_time_set();
-    // At start, and after each set of `use_sim_time`: match the reader to the flag.
-    let mut check_clock_reader = true;
-    let mut started = false;
+    // After each set of `use_sim_time`: match the reader to the flag.
+    let mut check_clock_reader = false;
 
     // These are Option< impl Stream<_>>
     let mut get_parameters_stream_opt = self
@@ -205,25 +215,14 @@ impl Spinner {
       if std::mem::take(&mut check_clock_reader)
         && self.parameters.use_sim_time() != ros_clock_reader.is_some()
       {
-        ros_clock_reader = if self.parameters.use_sim_time() {
-          match self
-            .ros_context
-            .create_subscription::<builtin_interfaces::Time>(&self.clock_topic, None)
-          {
-            Ok(reader) => Some(reader),
-            // At start it fails the spinner, as it always has; later, a set of
-            // `use_sim_time` must not stop the node's spinning.
-            Err(e) if !started => return Err(e),
-            Err(e) => {
-              warn!("use_sim_time: cannot read /clock: {e:?}");
-              None
-            }
-          }
-        } else {
-          None
+        // Later, a set of `use_sim_time` must not stop the node's spinning.
+        ros_clock_reader = match ros_clock_reader {
+          Some(_) => None,
+          None => clock_reader()
+            .map_err(|e| warn!("use_sim_time: cannot read /clock: {e:?}"))
+            .ok(),
         };
       }
-      started = true;
       let clock_sample = async {
         match &ros_clock_reader {
           Some(reader) => reader.async_take().await,

@@ -326,31 +326,27 @@ impl RouteSelector for DefaultRouteSelector {
       }
     }
 
+    let unicast = select_unicast(advertised_unicast, obs);
+
     // Same host without an advertised loopback locator (Cyclone DDS and Fast DDS
     // announce only their interface addresses): the peer's traffic comes from one
-    // of our own interface addresses. Unicast to that address never leaves the
-    // kernel (it is delivered as over loopback), where a multicast datagram also
-    // goes out through the NIC, at one VM exit each on a virtual one. So such a
-    // peer gets unicast, one copy per participant, as Fast DDS sends user data
-    // by default.
-    if self.prefer_loopback_same_host {
-      if let Some(own) = obs
-        .last_source()
-        .map(|s| s.ip())
-        .filter(|ip| local_multicast_ifaces.contains(&InterfaceSelector::Ip(*ip)))
-      {
-        if let Some(uc) = advertised_unicast
-          .iter()
-          .copied()
-          .find(|l| l.is_udp() && SocketAddr::from(*l).ip() == own)
-        {
-          return SendRoute {
-            unicast: Some(uc),
-            multicast: None,
-            fallback: false,
-          };
-        }
-      }
+    // of our own interface addresses, and its unicast locator is that address.
+    // Unicast to it never leaves the kernel (it is delivered as over loopback),
+    // where a multicast datagram also goes out through the NIC, at one VM exit
+    // each on a virtual one. So such a peer gets unicast, one copy per
+    // participant, as Fast DDS sends user data by default.
+    let on_own_address = |uc: &Locator| {
+      obs.last_source().is_some_and(|s| {
+        s.ip() == SocketAddr::from(*uc).ip()
+          && local_multicast_ifaces.contains(&InterfaceSelector::Ip(s.ip()))
+      })
+    };
+    if self.prefer_loopback_same_host && unicast.as_ref().is_some_and(on_own_address) {
+      return SendRoute {
+        unicast,
+        multicast: None,
+        fallback: false,
+      };
     }
 
     let mc_advertised = first_reachable_udp(advertised_multicast);
@@ -370,8 +366,6 @@ impl RouteSelector for DefaultRouteSelector {
     if mc_advertised.is_some() && multicast.is_none() {
       return SendRoute::fallback();
     }
-
-    let unicast = select_unicast(advertised_unicast, obs);
 
     // Nothing we can confidently send to -> fallback (also covers the case of
     // several ambiguous unicast candidates and no multicast).

@@ -137,6 +137,12 @@ def drive_mapless_checkpoint(tmp_path_factory):
     return _drive_policy(tmp_path_factory, "drive-mapless", "observation.waypoint:=false")
 
 
+@pytest.fixture(scope="module")
+def drive_trail_checkpoint(tmp_path_factory):
+    """As `drive_mapless_checkpoint`, with its odometry trail in 8 sectors as input."""
+    return _drive_policy(tmp_path_factory, "drive-trail", "observation.waypoint:=false", "observation.trail:=8")
+
+
 @pytest.fixture(scope="session")
 def cdr_tool():
     """Runs `pernav_cdr MODE TYPE` on `text` and returns its stdout."""

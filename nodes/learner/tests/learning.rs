@@ -794,6 +794,82 @@ fn a_policy_that_stacks_observations_learns_the_corridor_and_reloads() {
 }
 
 #[test]
+fn a_policy_that_sees_its_trail_gets_it_last_in_the_frame_and_afresh_each_episode() {
+    let mut config = corridor_config(2);
+    config.observation.trail = 4;
+    let frame = config.observation.frame_dim();
+    config.observation.trail = 0;
+    assert_eq!(config.observation.frame_dim() + 4, frame);
+    config.observation.trail = 4;
+    let mut envs = config.inproc_envs().unwrap();
+    let planner = learner::run::planner::RoutePlanner::new(&config).unwrap();
+    let judge = learner::env::StepJudge {
+        config: config.reward.clone(),
+    };
+    let spec = learner::rollout::EpisodeSpec {
+        observation: &config.observation,
+        actions: &config.actions,
+        judge: &judge,
+        record_path: false,
+        n_step: 1,
+        gamma: 0.99,
+        planner: &planner,
+        memory: 0,
+        sequences: None,
+    };
+    let trail = |r: &learner::rollout::Running| r.features()[frame - 4..].to_vec();
+    let mut running = learner::rollout::Running::start(&mut envs[0], &spec, 0, 7, None).unwrap();
+    assert_eq!(running.features().len(), config.observation.dim());
+    assert_eq!(trail(&running), vec![0.0; 4]);
+    // The slowest speed at the fastest turn: a 3.7 cm circle, so every earlier position is
+    // within the radius once the last few steps no longer hide them.
+    let circle = (0..config.actions.len() as i64)
+        .find(|&a| {
+            let t = config.actions.twist(a);
+            t.linear.x == 0.055 && t.angular.z == 1.5
+        })
+        .unwrap();
+    let mut emit = |_| Ok(());
+    // The start and the next RECENT − 1 positions are the last RECENT: left out.
+    for _ in 1..learner::env::trail::RECENT {
+        running
+            .step(&mut envs[0], &spec, circle, &mut emit)
+            .unwrap();
+    }
+    assert_eq!(trail(&running), vec![0.0; 4], "the last steps are left out");
+    running
+        .step(&mut envs[0], &spec, circle, &mut emit)
+        .unwrap();
+    assert!(
+        trail(&running).iter().any(|&w| w > 0.0),
+        "the start is behind now"
+    );
+    for _ in 0..12 {
+        running
+            .step(&mut envs[0], &spec, circle, &mut emit)
+            .unwrap();
+    }
+    let seen = trail(&running);
+    assert!(seen.iter().any(|&w| w > 0.5), "{seen:?}");
+    assert!(seen.iter().all(|&w| (0.0..1.0).contains(&w)), "{seen:?}");
+    // The network takes the wider input; a new episode starts with no trail.
+    let agent = learner::agent::Agent::new(
+        config.agent.clone(),
+        config.observation.dim(),
+        config.actions.len(),
+        tch::Device::Cpu,
+        0,
+    )
+    .unwrap();
+    assert_eq!(
+        agent.q_values(running.features()).len(),
+        config.actions.len()
+    );
+    let again = learner::rollout::Running::start(&mut envs[0], &spec, 1, 8, None).unwrap();
+    assert_eq!(trail(&again), vec![0.0; 4]);
+}
+
+#[test]
 fn a_recurrent_learner_cuts_episodes_into_overlapping_sequences() {
     let config = corridor_config(4);
     let mut envs = config.inproc_envs().unwrap();

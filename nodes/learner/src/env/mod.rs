@@ -10,6 +10,7 @@ pub mod observation;
 pub mod reward;
 pub mod route;
 pub mod shield;
+pub mod trail;
 
 pub use action::ActionTable;
 pub use geodesic::{DistanceField, FreeSpace, PathClearance};
@@ -18,3 +19,4 @@ pub use observation::{Observation, ObservationConfig};
 pub use reward::{Outcome, ProgressMetric, RewardConfig, StepJudge};
 pub use route::{Frame, PlannedPath, Route, RouteConfig, RouteSource};
 pub use shield::ShieldConfig;
+pub use trail::Trail;

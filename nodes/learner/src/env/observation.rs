@@ -52,6 +52,11 @@ pub struct ObservationConfig {
     /// between them ([`super::History`]; 1: the current observation only).
     #[serde(default = "one")]
     pub history: usize,
+    /// Append, in this many sectors around the robot, how much of its own odometry trail
+    /// toward the current goal lies within `trail_radius` ([`super::Trail`]; 0: none). A
+    /// memory of where it has been for a policy with no map: no obstacle is in it.
+    pub trail: usize,
+    pub trail_radius: f64,
 }
 
 fn one() -> usize {
@@ -76,6 +81,8 @@ impl Default for ObservationConfig {
             waypoint: false,
             waypoint_lookahead: 0.5,
             history: 1,
+            trail: 0,
+            trail_radius: 1.5,
         }
     }
 }
@@ -89,7 +96,7 @@ impl ObservationConfig {
     }
 
     /// One observation: sector features + goal distance + goal heading (+ v, ω) (+ x, y,
-    /// cos, sin, goal x, y) (+ waypoint heading, distance).
+    /// cos, sin, goal x, y) (+ waypoint heading, distance) (+ trail sectors).
     pub fn frame_dim(&self) -> usize {
         let per_sector = if self.range_encoding == RangeEncoding::Dual {
             2
@@ -101,6 +108,7 @@ impl ObservationConfig {
             + if self.velocity { 2 } else { 0 }
             + if self.pose { 6 } else { 0 }
             + if self.waypoint { 2 } else { 0 }
+            + self.trail
     }
 
     /// # Errors
@@ -133,6 +141,13 @@ impl ObservationConfig {
                 self.history
             ));
         }
+        if self.trail > 64 {
+            return Err(format!(
+                "parameter `observation.trail`: must be in 0..=64, got {}",
+                self.trail
+            ));
+        }
+        positive("trail_radius", self.trail_radius)?;
         positive("waypoint_lookahead", self.waypoint_lookahead)
     }
 }

@@ -18,7 +18,7 @@ use pernav_node::{
 use crate::{
     Agent,
     config::TrainConfig,
-    env::{History, Observation, RouteSource},
+    env::{History, Observation, RouteSource, Trail},
     run::planner::{Planned, RoutePlanner, grid_from_odom},
     transport::{TransportError, route_topics::RouteTopics},
 };
@@ -115,6 +115,7 @@ pub async fn drive(
         let mut stopped = true;
         // The stacked observations toward the current goal, and the last command sent.
         let mut history: Option<(Point, History)> = None;
+        let mut trail: Option<(Point, Trail)> = None;
         let mut last_command: Option<i64> = None;
         // A recurrent policy's state, and the goal it has run toward (restarted as the stack is).
         let mut memory = vec![0.0f32; agent.memory_width()];
@@ -196,6 +197,16 @@ pub async fn drive(
                         Ok(obs) => obs,
                         Err(e) => { tracing::warn!("unusable observation: {e}"); stop(&mut stopped); continue }
                     };
+                    // The trail is the way driven toward this goal, one position a period
+                    // as in training; a new goal starts a new one.
+                    if config.observation.trail > 0 {
+                        if !matches!(&trail, Some((g, _)) if *g == target) {
+                            trail = Some((target, Trail::default()));
+                        }
+                        if let Some((_, t)) = &mut trail {
+                            observation.features.extend(t.observe(o, &config.observation));
+                        }
+                    }
                     // The stack runs on while the robot drives to one goal; a stop or a new
                     // goal starts it afresh, as an episode's start does.
                     if config.observation.history > 1 {

@@ -6,7 +6,7 @@ use std::collections::VecDeque;
 use pernav_msgs::geometry_msgs::Point;
 
 use crate::{
-    env::{ActionTable, History, Observation, ObservationConfig, Outcome, StepJudge},
+    env::{ActionTable, History, Observation, ObservationConfig, Outcome, StepJudge, Trail},
     optim::OptimError,
     replay::{Sequence, Transition},
     transport::{Sensed, Transport, TransportError},
@@ -87,15 +87,21 @@ fn observe(
     goal: Point,
     config: &ObservationConfig,
     route: Option<&super::planner::Planned>,
+    trail: Option<&mut Trail>,
 ) -> Result<Observation, TransportError> {
-    Observation::with_map(
+    let mut observation = Observation::with_map(
         &sensed.scan,
         &sensed.odom,
         goal,
         config,
         route.map(|p| &p.route),
     )
-    .map_err(|e| TransportError::Silent(e.to_string()))
+    .map_err(|e| TransportError::Silent(e.to_string()))?;
+    if let Some(trail) = trail {
+        let features = trail.observe(&sensed.odom, config);
+        observation.features.extend(features);
+    }
+    Ok(observation)
 }
 
 /// Why an episode stopped short.
@@ -143,6 +149,8 @@ pub struct Running {
     record_path: bool,
     /// The stacked observations and actions (`observation.history` > 1).
     history: Option<History>,
+    /// Where the robot has been this episode (`observation.trail` > 0).
+    trail: Option<Trail>,
     /// A recurrent policy's state before the current observation, and the one before
     /// the observation the last action was chosen on.
     memory: Vec<f32>,
@@ -186,7 +194,14 @@ impl Running {
         };
         let position = sensed.odom.pose.pose.position;
         let route = spec.planner.plan(transport, position, goal)?;
-        let mut observation = observe(&sensed, goal, spec.observation, route.as_ref())?;
+        let mut trail = (spec.observation.trail > 0).then(Trail::default);
+        let mut observation = observe(
+            &sensed,
+            goal,
+            spec.observation,
+            route.as_ref(),
+            trail.as_mut(),
+        )?;
         let history = (spec.observation.history > 1).then(|| {
             let h = History::start(spec.observation.history, &observation.features);
             observation.features = h.features();
@@ -218,6 +233,7 @@ impl Running {
             last_sent: None,
             record_path: spec.record_path,
             history,
+            trail,
             memory: vec![0.0; spec.memory],
             memory_before: vec![0.0; spec.memory],
             trace: Vec::new(),
@@ -351,7 +367,13 @@ impl Running {
             let p = sensed.odom.pose.pose.position;
             spec.planner.refresh(transport, planned, p, self.goal)?;
         }
-        let mut next = observe(&sensed, self.goal, spec.observation, self.route.as_ref())?;
+        let mut next = observe(
+            &sensed,
+            self.goal,
+            spec.observation,
+            self.route.as_ref(),
+            self.trail.as_mut(),
+        )?;
         if let Some(h) = &mut self.history {
             h.push(
                 scaled_action(spec.actions, spec.observation, action),

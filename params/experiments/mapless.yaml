@@ -1,8 +1,10 @@
 # Lidar only, the paper's claim (issue 21): "this method only requires the unmanned
 # vehicle's lidar sensor as input". DDQN+PER whose observation holds no route waypoint:
-# the lidar sectors, the goal's distance and bearing from odometry, the velocity, and the
-# last 4 of them with the actions between (`observation.history: 4`). At deployment it
-# needs no map: `learner drive` plans nothing for it.
+# the lidar sectors, the goal's distance and bearing from odometry, the velocity, the
+# robot's own odometry trail in 8 sectors around it (`observation.trail: 8`, where it has
+# been; no obstacle is in it), and the last 4 of them with the actions between
+# (`observation.history: 4`). At deployment it needs no map: `learner drive` plans
+# nothing for it.
 #
 # The reward still uses the map in training: progress is measured along the shortest
 # route on the map (geodesic), a training-time signal the policy never sees.
@@ -37,10 +39,18 @@ train:
   # (probe, validation seed 777001, seed 0: 99.0 % against 81.5 % with `source: map`).
   # Held-out generated worlds, which have no file, take their route from the map.
   route: {source: world}
-  observation: {history: 4, waypoint: false}
+  # The trail: probes on validation seed 777001 (docs/src/exp-mapless.md), `rooms` 51 → 67 %
+  # trained on `gen:mix`; on `paper` the same 99.0 %.
+  observation: {history: 4, waypoint: false, trail: 8}
+# The trail set back: the policy committed at revision d4c2db2.
+ablations:
+  - name: no_trail
+    description: "no odometry trail (lidar, goal, velocity and the stack of 4)"
+    train: {observation: {trail: 0}}
 quick:
   seeds: 1
   eval_trials: 20
+  ablations: []
   held_out: [gen:barn]
   train:
     steps: 20000

@@ -13,7 +13,9 @@
 #   learner experiment --config params/experiments/mapless.yaml --quick   # ≈ 20 s
 #
 # Trained on `paper`; evaluated on `paper`'s held-out pairs, and on generated worlds of
-# three families it never saw (a new world every trial).
+# three families it never saw (a new world every trial). The run committed before
+# (revision d4c2db2: no trail, the profile's step reward −0.02) met the same pairs and
+# worlds; docs/src/exp-mapless.md has both.
 name: mapless
 profile: tuned
 worlds: [paper]
@@ -39,18 +41,15 @@ train:
   # (probe, validation seed 777001, seed 0: 99.0 % against 81.5 % with `source: map`).
   # Held-out generated worlds, which have no file, take their route from the map.
   route: {source: world}
-  # The trail: probes on validation seed 777001 (docs/src/exp-mapless.md), `rooms` 51 → 67 %
-  # trained on `gen:mix`; on `paper` the same 99.0 %.
+  # The trail and a time term: probes on validation seed 777001 (docs/src/exp-mapless.md).
+  # Trained on `gen:mix`, the trail took `rooms` from 51 to 67 % and a step reward of −1
+  # (a lap of a dead-end room costs almost nothing at the profile's −0.02) to 77.5 %;
+  # trained here, both together gave 99.0 % on `paper` and 71.5 % on `rooms`.
   observation: {history: 4, waypoint: false, trail: 8}
-# The trail set back: the policy committed at revision d4c2db2.
-ablations:
-  - name: no_trail
-    description: "no odometry trail (lidar, goal, velocity and the stack of 4)"
-    train: {observation: {trail: 0}}
+  reward: {step: -1.0}
 quick:
   seeds: 1
   eval_trials: 20
-  ablations: []
   held_out: [gen:barn]
   train:
     steps: 20000

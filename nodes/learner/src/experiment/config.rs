@@ -401,6 +401,7 @@ mod tests {
         let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../params/experiments");
         let files = std::fs::read_dir(dir.join("tuning"))
             .unwrap()
+            .chain(std::fs::read_dir(dir.join("probes")).unwrap())
             .map(|e| e.unwrap().path())
             .chain([
                 dir.join("table2.yaml"),

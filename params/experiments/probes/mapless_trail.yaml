@@ -4,7 +4,7 @@
 # in 8 sectors around it (`observation.trail`; no obstacle is in it, so still no map).
 # One seed, trained on `gen:mix`, 200 k steps, validation seed 777001.
 #
-#   learner experiment --config params/experiments/tuning/mapless_trail.yaml   # ≈ 15 min on 2 cores
+#   learner experiment --config params/experiments/probes/mapless_trail.yaml   # ≈ 15 min on 2 cores
 name: tuning_mapless_trail
 profile: tuned
 worlds: [gen:mix]

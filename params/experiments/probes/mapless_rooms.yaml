@@ -4,7 +4,7 @@
 # a recurrent Q-network? One seed, trained on `gen:mix` (rooms among its families), 200 k
 # steps, evaluated on validation seed 777001 (never an experiment's evaluation seed).
 #
-#   learner experiment --config params/experiments/tuning/mapless_rooms.yaml   # ≈ 25 min on 2 cores
+#   learner experiment --config params/experiments/probes/mapless_rooms.yaml   # ≈ 25 min on 2 cores
 name: tuning_mapless_rooms
 profile: tuned
 worlds: [gen:mix]

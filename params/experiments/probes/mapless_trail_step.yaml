@@ -4,7 +4,7 @@
 # makes it cost. One seed, `gen:mix`, the trail and the stack of 4, 200 k steps,
 # validation seed 777001.
 #
-#   learner experiment --config params/experiments/tuning/mapless_trail_step.yaml   # ≈ 10 min on 2 cores
+#   learner experiment --config params/experiments/probes/mapless_trail_step.yaml   # ≈ 10 min on 2 cores
 name: tuning_mapless_trail_step
 profile: tuned
 worlds: [gen:mix]

@@ -3,7 +3,7 @@
 # as in the experiment, evaluated on validation seed 777001; the same seed without the
 # trail reached 99.0 % on these `paper` pairs (docs/src/exp-mapless.md).
 #
-#   learner experiment --config params/experiments/tuning/mapless_trail_paper.yaml   # ≈ 15 min on 1 core
+#   learner experiment --config params/experiments/probes/mapless_trail_paper.yaml   # ≈ 15 min on 1 core
 name: tuning_mapless_trail_paper
 profile: tuned
 worlds: [paper]

@@ -3,7 +3,7 @@
 # sequences (16 burn-in + 32 trained steps). One seed, `gen:mix`, 200 k steps, validation
 # seed 777001.
 #
-#   learner experiment --config params/experiments/tuning/mapless_trail_gru.yaml   # ≈ 15 min on 1 core
+#   learner experiment --config params/experiments/probes/mapless_trail_gru.yaml   # ≈ 15 min on 1 core
 name: tuning_mapless_trail_gru
 profile: tuned
 worlds: [gen:mix]

@@ -6,7 +6,7 @@
 # Two seeds, generalisation.yaml's training, evaluated on validation seed 777001 (never an
 # experiment's evaluation seed) beside A* + DWA; time paired trial by trial.
 #
-#   learner experiment --config params/experiments/tuning/time.yaml   # ≈ 25 min on 2 cores
+#   learner experiment --config params/experiments/probes/time.yaml   # ≈ 25 min on 2 cores
 name: tuning_time
 profile: tuned
 worlds: [gen:mix]

@@ -3,7 +3,7 @@
 # sequences with the −1 time term, and twice the budget. One seed, `gen:mix`, the
 # trail, validation seed 777001.
 #
-#   learner experiment --config params/experiments/tuning/mapless_trail_step2.yaml   # ≈ 25 min on 2 cores
+#   learner experiment --config params/experiments/probes/mapless_trail_step2.yaml   # ≈ 25 min on 2 cores
 name: tuning_mapless_trail_step2
 profile: tuned
 worlds: [gen:mix]

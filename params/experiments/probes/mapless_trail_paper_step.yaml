@@ -3,7 +3,7 @@
 # of −1, which helped on `gen:mix`. One seed, 400 k steps as in the experiment,
 # evaluated on validation seed 777001.
 #
-#   learner experiment --config params/experiments/tuning/mapless_trail_paper_step.yaml   # ≈ 15 min on 1 core
+#   learner experiment --config params/experiments/probes/mapless_trail_paper_step.yaml   # ≈ 15 min on 1 core
 name: tuning_mapless_trail_paper_step
 profile: tuned
 worlds: [paper]

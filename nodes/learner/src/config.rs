@@ -811,4 +811,19 @@ mod tests {
         c.apex.max_backlog = 0;
         c.validate().unwrap();
     }
+
+    #[test]
+    fn a_bad_trail_is_refused_by_name() {
+        let mut c = TrainConfig::profile(Profile::Tuned);
+        c.observation.trail = 65;
+        assert!(c.validate().unwrap_err().contains("observation.trail"));
+        c.observation.trail = 8;
+        for radius in [0.0, -1.0, f64::NAN, f64::INFINITY] {
+            c.observation.trail_radius = radius;
+            let e = c.validate().unwrap_err();
+            assert!(e.contains("observation.trail_radius"), "{e}");
+        }
+        c.observation.trail_radius = 2.0;
+        c.validate().unwrap();
+    }
 }

@@ -741,6 +741,38 @@ fn the_failure_report_tells_mover_collisions_from_static_ones() {
     assert_eq!(summary.collisions, 0, "{}", summary.table());
 }
 
+/// What an episode spec borrows besides the config: `config`'s route planner and judge.
+struct SpecParts {
+    planner: learner::run::planner::RoutePlanner,
+    judge: learner::env::StepJudge,
+}
+
+impl SpecParts {
+    fn new(config: &TrainConfig) -> Self {
+        Self {
+            planner: learner::run::planner::RoutePlanner::new(config).unwrap(),
+            judge: learner::env::StepJudge {
+                config: config.reward.clone(),
+            },
+        }
+    }
+
+    /// One-step transitions, γ 0.99, no recurrent state, no recorded path.
+    fn spec<'a>(&'a self, config: &'a TrainConfig) -> learner::rollout::EpisodeSpec<'a> {
+        learner::rollout::EpisodeSpec {
+            observation: &config.observation,
+            actions: &config.actions,
+            judge: &self.judge,
+            record_path: false,
+            n_step: 1,
+            gamma: 0.99,
+            planner: &self.planner,
+            memory: 0,
+            sequences: None,
+        }
+    }
+}
+
 #[test]
 fn a_policy_that_stacks_observations_learns_the_corridor_and_reloads() {
     let mut config = corridor_config(2);
@@ -749,21 +781,8 @@ fn a_policy_that_stacks_observations_learns_the_corridor_and_reloads() {
     assert_eq!(config.observation.dim(), 3 * frame + 4);
     // The first input of an episode is its first observation three times, no actions yet.
     let mut envs = config.inproc_envs().unwrap();
-    let planner = learner::run::planner::RoutePlanner::new(&config).unwrap();
-    let judge = learner::env::StepJudge {
-        config: config.reward.clone(),
-    };
-    let spec = learner::rollout::EpisodeSpec {
-        observation: &config.observation,
-        actions: &config.actions,
-        judge: &judge,
-        record_path: false,
-        n_step: 1,
-        gamma: 0.99,
-        planner: &planner,
-        memory: 0,
-        sequences: None,
-    };
+    let parts = SpecParts::new(&config);
+    let spec = parts.spec(&config);
     let mut running = learner::rollout::Running::start(&mut envs[0], &spec, 0, 7, None).unwrap();
     let f = running.features().to_vec();
     assert_eq!(f.len(), config.observation.dim());
@@ -802,21 +821,8 @@ fn a_policy_that_sees_its_trail_gets_it_last_in_the_frame_and_afresh_each_episod
     assert_eq!(config.observation.frame_dim() + 4, frame);
     config.observation.trail = 4;
     let mut envs = config.inproc_envs().unwrap();
-    let planner = learner::run::planner::RoutePlanner::new(&config).unwrap();
-    let judge = learner::env::StepJudge {
-        config: config.reward.clone(),
-    };
-    let spec = learner::rollout::EpisodeSpec {
-        observation: &config.observation,
-        actions: &config.actions,
-        judge: &judge,
-        record_path: false,
-        n_step: 1,
-        gamma: 0.99,
-        planner: &planner,
-        memory: 0,
-        sequences: None,
-    };
+    let parts = SpecParts::new(&config);
+    let spec = parts.spec(&config);
     let trail = |r: &learner::rollout::Running| r.features()[frame - 4..].to_vec();
     let mut running = learner::rollout::Running::start(&mut envs[0], &spec, 0, 7, None).unwrap();
     assert_eq!(running.features().len(), config.observation.dim());
@@ -873,24 +879,17 @@ fn a_policy_that_sees_its_trail_gets_it_last_in_the_frame_and_afresh_each_episod
 fn a_recurrent_learner_cuts_episodes_into_overlapping_sequences() {
     let config = corridor_config(4);
     let mut envs = config.inproc_envs().unwrap();
-    let planner = learner::run::planner::RoutePlanner::new(&config).unwrap();
-    let judge = learner::env::StepJudge {
-        config: config.reward.clone(),
-    };
+    let parts = SpecParts::new(&config);
     let shape = learner::rollout::SequenceShape {
         burn_in: 3,
         unroll: 4,
     };
     let spec = learner::rollout::EpisodeSpec {
-        observation: &config.observation,
-        actions: &config.actions,
-        judge: &judge,
-        record_path: false,
         n_step: 2,
         gamma: 0.9,
-        planner: &planner,
         memory: 2,
         sequences: Some(shape),
+        ..parts.spec(&config)
     };
     let mut running = learner::rollout::Running::start(&mut envs[0], &spec, 0, 11, None).unwrap();
     // The features before each step, the state the policy had then, and the final one.

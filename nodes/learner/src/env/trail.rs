@@ -45,10 +45,10 @@ impl Trail {
     /// there within `radius`: each earlier position weighs 1 − d / radius, and the sum w
     /// becomes 1 − exp(−w / 5), 0 where the robot has not been.
     pub fn features(&self, x: f64, y: f64, yaw: f64, sectors: usize, radius: f64) -> Vec<f32> {
-        let mut weight = vec![0.0f64; sectors];
         if sectors == 0 {
             return vec![];
         }
+        let mut weight = vec![0.0f64; sectors];
         let older = self.points.len().saturating_sub(RECENT);
         for p in self.points.iter().take(older) {
             let (dx, dy) = (p[0] - x, p[1] - y);

@@ -658,6 +658,11 @@ impl TrainConfig {
             "must be in [0, 100]",
         )?;
         check(
+            self.reward.revisit.is_finite() && (-100.0..=0.0).contains(&self.reward.revisit),
+            "reward.revisit",
+            "must be in [-100, 0] (a cost per step on the robot's own trail)",
+        )?;
+        check(
             self.reward.max_steps > 0,
             "reward.max_steps",
             "must be positive",
@@ -824,6 +829,13 @@ mod tests {
             assert!(e.contains("observation.trail_radius"), "{e}");
         }
         c.observation.trail_radius = 2.0;
+        c.validate().unwrap();
+        for revisit in [0.5, -101.0, f64::NAN, f64::NEG_INFINITY] {
+            c.reward.revisit = revisit;
+            let e = c.validate().unwrap_err();
+            assert!(e.contains("reward.revisit"), "{e}");
+        }
+        c.reward.revisit = -0.5;
         c.validate().unwrap();
     }
 }

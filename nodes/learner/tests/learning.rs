@@ -876,6 +876,51 @@ fn a_policy_that_sees_its_trail_gets_it_last_in_the_frame_and_afresh_each_episod
 }
 
 #[test]
+fn the_revisit_term_costs_a_lap_and_only_a_lap_without_showing_the_trail() {
+    // The same circling drive twice, the second with `reward.revisit`; the policy sees no
+    // trail in either.
+    let mut config = corridor_config(2);
+    let circle = (0..config.actions.len() as i64)
+        .find(|&a| {
+            let t = config.actions.twist(a);
+            t.linear.x == 0.055 && t.angular.z == 1.5
+        })
+        .unwrap();
+    let mut drive = |revisit: f64| {
+        config.reward.revisit = revisit;
+        let mut envs = config.inproc_envs().unwrap();
+        let parts = SpecParts::new(&config);
+        let spec = parts.spec(&config);
+        let mut running =
+            learner::rollout::Running::start(&mut envs[0], &spec, 0, 7, None).unwrap();
+        let mut seen = vec![];
+        for _ in 0..24 {
+            let mut emit = |t: learner::replay::Transition| {
+                seen.push((t.observation, t.reward));
+                Ok(())
+            };
+            running
+                .step(&mut envs[0], &spec, circle, &mut emit)
+                .unwrap();
+        }
+        seen
+    };
+    let (plain, costly) = (drive(0.0), drive(-2.0));
+    assert_eq!(plain.len(), 24);
+    assert_eq!(costly.len(), 24);
+    let recent = learner::env::trail::RECENT;
+    for (k, ((obs, r), (obs2, r2))) in plain.iter().zip(&costly).enumerate() {
+        assert_eq!(obs, obs2, "step {k}: the observation holds no trail");
+        if k + 1 < recent {
+            assert_eq!(r, r2, "step {k}: the last RECENT positions are left out");
+        } else {
+            // Back over its own 3.7 cm circle: up to 2 a step less.
+            assert!(r2 < r && r - r2 <= 2.0 + 1e-6, "step {k}: {r} then {r2}");
+        }
+    }
+}
+
+#[test]
 fn a_recurrent_learner_cuts_episodes_into_overlapping_sequences() {
     let config = corridor_config(4);
     let mut envs = config.inproc_envs().unwrap();

@@ -46,6 +46,10 @@ pub struct RewardConfig {
     /// … by costing a step at the collision distance this many times its length extra,
     /// falling linearly to nothing at `path_inflation`.
     pub path_inflation_weight: f64,
+    /// Reward (negative) per step at a place the robot's odometry trail already covers,
+    /// scaled by how densely ([`super::Trail::revisited`]; 0: off). A count-based
+    /// exploration term for a policy with no map: a second lap of a dead-end room costs.
+    pub revisit: f64,
 }
 
 impl Default for RewardConfig {
@@ -63,6 +67,7 @@ impl Default for RewardConfig {
             proximity_distance: 0.3,
             path_inflation: 0.0,
             path_inflation_weight: 0.0,
+            revisit: 0.0,
         }
     }
 }

@@ -49,21 +49,36 @@ impl Trail {
             return vec![];
         }
         let mut weight = vec![0.0f64; sectors];
-        let older = self.points.len().saturating_sub(RECENT);
-        for p in self.points.iter().take(older) {
-            let (dx, dy) = (p[0] - x, p[1] - y);
-            let d = dx.hypot(dy);
-            if d >= radius {
-                continue;
-            }
-            let bearing = sim_stub::kinematics::wrap_angle(dy.atan2(dx) - yaw);
+        for (bearing, w) in self.near(x, y, radius) {
+            let bearing = sim_stub::kinematics::wrap_angle(bearing - yaw);
             let at = (bearing + std::f64::consts::PI) / std::f64::consts::TAU * sectors as f64;
-            weight[(at as usize).min(sectors - 1)] += 1.0 - d / radius;
+            weight[(at as usize).min(sectors - 1)] += w;
         }
         weight
             .into_iter()
             .map(|w| (1.0 - (-w / SCALE).exp()) as f32)
             .collect()
+    }
+
+    /// How densely the trail covers the robot's last position, in [0, 1): the features'
+    /// measure over one sector of 360° (the `reward.revisit` term's count).
+    pub fn revisited(&self, radius: f64) -> f64 {
+        let Some(&[x, y]) = self.points.back() else {
+            return 0.0;
+        };
+        let w: f64 = self.near(x, y, radius).map(|(_, w)| w).sum();
+        1.0 - (-w / SCALE).exp()
+    }
+
+    /// The earlier positions (all but the last [`RECENT`]) within `radius` of `(x, y)`:
+    /// each one's bearing (odom frame) and weight 1 − d / radius.
+    fn near(&self, x: f64, y: f64, radius: f64) -> impl Iterator<Item = (f64, f64)> + '_ {
+        let older = self.points.len().saturating_sub(RECENT);
+        self.points.iter().take(older).filter_map(move |p| {
+            let (dx, dy) = (p[0] - x, p[1] - y);
+            let d = dx.hypot(dy);
+            (d < radius).then(|| (dy.atan2(dx), 1.0 - d / radius))
+        })
     }
 }
 
@@ -117,6 +132,26 @@ mod tests {
         assert_eq!(t.features(0.0, 0.0, 0.0, 4, 0.5), vec![0.0; 4]);
         // Farther away it weighs less.
         assert!(t.features(-0.5, 0.0, 0.0, 4, 1.5)[2] < seen);
+    }
+
+    #[test]
+    fn revisited_counts_the_earlier_positions_around_the_last_one() {
+        let mut t = Trail::default();
+        assert_eq!(t.revisited(1.5), 0.0);
+        // A straight run: every earlier position is behind by more than the radius or
+        // among the last RECENT.
+        for k in 0..40 {
+            t.push(0.2 * f64::from(k), 0.0);
+        }
+        assert_eq!(t.revisited(1.5), 0.0);
+        // Back to where it started: the first positions count, nearer ones more.
+        t.push(0.0, 0.0);
+        let w: f64 = (0..8).map(|k| 1.0 - 0.2 * f64::from(k) / 1.5).sum();
+        let expected = 1.0 - (-w / 5.0f64).exp();
+        assert!((t.revisited(1.5) - expected).abs() < 1e-12);
+        // It is what the features sum in one sector.
+        let one = f64::from(t.features(0.0, 0.0, 0.0, 1, 1.5)[0]);
+        assert!((t.revisited(1.5) - one).abs() < 1e-6);
     }
 
     #[test]

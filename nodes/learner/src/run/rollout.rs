@@ -194,7 +194,9 @@ impl Running {
         };
         let position = sensed.odom.pose.pose.position;
         let route = spec.planner.plan(transport, position, goal)?;
-        let mut trail = (spec.observation.trail > 0).then(Trail::default);
+        // The reward's revisit term counts on the trail even where the policy does not see it.
+        let keeps_trail = spec.observation.trail > 0 || spec.judge.config.revisit != 0.0;
+        let mut trail = keeps_trail.then(Trail::default);
         let mut observation = observe(
             &sensed,
             goal,
@@ -383,7 +385,13 @@ impl Running {
         }
         let result = &mut self.result;
         result.steps += 1;
-        let (reward, outcome) = spec.judge.judge(&self.observation, &next, result.steps);
+        let (mut reward, outcome) = spec.judge.judge(&self.observation, &next, result.steps);
+        if let (Some(trail), Outcome::Running | Outcome::Timeout) = (&self.trail, outcome) {
+            let revisit = spec.judge.config.revisit;
+            if revisit != 0.0 {
+                reward += revisit * trail.revisited(spec.observation.trail_radius);
+            }
+        }
         result.episode_return += reward;
         let p = sensed.odom.pose.pose.position;
         result.path_length += (p.x - self.position.x).hypot(p.y - self.position.y);

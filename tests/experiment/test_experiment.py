@@ -4,7 +4,7 @@ across files, and a second invocation skips finished runs and retrains only what
 import json
 import subprocess
 
-from conftest import binary
+from conftest import ROOT, binary
 
 TINY = """
 name: tiny
@@ -197,6 +197,31 @@ def test_the_baseline_runs_on_a_generated_family_without_a_route_source(tmp_path
     assert done.returncode == 0, done.stderr[-2000:]
     summary = json.loads(out.read_text())["summary"]
     assert summary["trials"] == 4 and summary["world"] == "gen:rooms"
+
+
+def test_eval_takes_a_generated_family_and_plans_each_trials_route_on_its_map(tmp_path):
+    # The committed lidar-only policy trained with its route on the world file; a family
+    # has a new world every trial, so `eval` plans on each one's map, as the experiment does.
+    policy = ROOT / "results/mapless/ddqn_per_mapless"
+
+    def evaluate(name, *params):
+        out = tmp_path / f"{name}.json"
+        done = subprocess.run([binary("learner"), "eval", "--checkpoint", str(policy), "--world", "gen:rooms",
+                               "--trials", "4", "--seed", "3", "--output", str(out),
+                               *(["--ros-args", *[a for p in params for a in ("-p", p)]] if params else [])],
+                              capture_output=True, text=True, timeout=300)
+        return done, out
+
+    done, out = evaluate("auto")
+    assert done.returncode == 0, done.stderr[-2000:]
+    auto = json.loads(out.read_text())
+    assert auto["summary"]["trials"] == 4 and auto["summary"]["world"] == "gen:rooms"
+    done, out = evaluate("map", "route.source:=map")
+    assert done.returncode == 0, done.stderr[-2000:]
+    assert [t["outcome"] for t in json.loads(out.read_text())["trials"]] == [t["outcome"] for t in auto["trials"]]
+    # Asked for the world file, it says why it cannot.
+    done, _ = evaluate("file", "route.source:=world")
+    assert done.returncode != 0 and "route.source" in done.stderr, done.stderr[-2000:]
 
 
 DYNAMIC = """

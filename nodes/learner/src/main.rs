@@ -625,7 +625,20 @@ fn evaluate(setup: &NodeSetup, args: EvalArgs) -> Result<()> {
         .map_err(anyhow::Error::msg)
         .context("--params / -p over the checkpoint's configuration")?;
     if let Some(w) = args.world {
+        // As `learner experiment` meets a held-out family: a world that changes every trial
+        // has no one file to plan on, so the route comes from each trial's map, unless
+        // `-p route.source` says otherwise.
+        if sim_stub::world::WorldSource::is_per_episode(&w)
+            && config.route.source == learner::env::RouteSource::World
+            && setup.params.get("route.source").is_none()
+        {
+            config.route.source = learner::env::RouteSource::Map;
+        }
         config.world = w;
+        config
+            .validate()
+            .map_err(anyhow::Error::msg)
+            .context("--world over the checkpoint's configuration")?;
     }
     tch::set_num_threads(config.threads);
     let tap = args.tap.open()?;

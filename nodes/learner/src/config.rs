@@ -663,6 +663,11 @@ impl TrainConfig {
             "must be in [-100, 0] (a cost per step on the robot's own trail)",
         )?;
         check(
+            self.reward.turn.is_finite() && (-100.0..=0.0).contains(&self.reward.turn),
+            "reward.turn",
+            "must be in [-100, 0] (a cost per step on the squared yaw rate)",
+        )?;
+        check(
             self.reward.max_steps > 0,
             "reward.max_steps",
             "must be positive",
@@ -836,6 +841,13 @@ mod tests {
             assert!(e.contains("reward.revisit"), "{e}");
         }
         c.reward.revisit = -0.5;
+        c.validate().unwrap();
+        for turn in [0.1, -101.0, f64::NAN] {
+            c.reward.turn = turn;
+            let e = c.validate().unwrap_err();
+            assert!(e.contains("reward.turn"), "{e}");
+        }
+        c.reward.turn = -1.0;
         c.validate().unwrap();
     }
 }

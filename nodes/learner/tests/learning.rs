@@ -921,6 +921,49 @@ fn the_revisit_term_costs_a_lap_and_only_a_lap_without_showing_the_trail() {
 }
 
 #[test]
+fn the_turn_term_costs_the_squared_yaw_rate_of_each_command() {
+    let mut config = corridor_config(2);
+    let command = |v: f64, w: f64| {
+        (0..config.actions.len() as i64)
+            .find(|&a| {
+                let t = config.actions.twist(a);
+                t.linear.x == v && t.angular.z == w
+            })
+            .unwrap()
+    };
+    // Straight, sharp left, half right, straight, sharp right: the same drive twice.
+    let drive = [
+        command(0.11, 0.0),
+        command(0.11, 1.5),
+        command(0.11, -0.75),
+        command(0.11, 0.0),
+        command(0.11, -1.5),
+    ];
+    let mut rewards = |turn: f64| {
+        config.reward.turn = turn;
+        let mut envs = config.inproc_envs().unwrap();
+        let parts = SpecParts::new(&config);
+        let spec = parts.spec(&config);
+        let mut running =
+            learner::rollout::Running::start(&mut envs[0], &spec, 0, 7, None).unwrap();
+        let mut seen = vec![];
+        for &a in &drive {
+            let mut emit = |t: learner::replay::Transition| {
+                seen.push(f64::from(t.reward));
+                Ok(())
+            };
+            running.step(&mut envs[0], &spec, a, &mut emit).unwrap();
+        }
+        seen
+    };
+    let (plain, costly) = (rewards(0.0), rewards(-2.0));
+    let cost: Vec<f64> = plain.iter().zip(&costly).map(|(a, b)| a - b).collect();
+    for (got, want) in cost.iter().zip([0.0, 2.0, 0.5, 0.0, 2.0]) {
+        assert!((got - want).abs() < 1e-5, "{cost:?}");
+    }
+}
+
+#[test]
 fn a_recurrent_learner_cuts_episodes_into_overlapping_sequences() {
     let config = corridor_config(4);
     let mut envs = config.inproc_envs().unwrap();

@@ -28,6 +28,11 @@ impl Default for ActionTable {
 }
 
 impl ActionTable {
+    /// The largest |yaw rate| in the table (0 for an empty one).
+    pub fn max_angular(&self) -> f64 {
+        self.angular.iter().fold(0.0, |m, w| m.max(w.abs()))
+    }
+
     pub fn len(&self) -> usize {
         self.commands().count()
     }

@@ -50,6 +50,10 @@ pub struct RewardConfig {
     /// scaled by how densely ([`super::Trail::revisited`]; 0: off). A count-based
     /// exploration term for a policy with no map: a second lap of a dead-end room costs.
     pub revisit: f64,
+    /// Reward (negative) per step times (ω / ω_max)², the commanded yaw rate over the
+    /// action table's sharpest (0: off). A control-effort cost: two steps at half the
+    /// rate cost half of one sharp step and one straight, so a steady arc beats a weave.
+    pub turn: f64,
 }
 
 impl Default for RewardConfig {
@@ -68,6 +72,7 @@ impl Default for RewardConfig {
             path_inflation: 0.0,
             path_inflation_weight: 0.0,
             revisit: 0.0,
+            turn: 0.0,
         }
     }
 }

@@ -402,6 +402,29 @@ impl TrainConfig {
         )))
     }
 
+    /// The left-right mirror greedy choices average over, when `agent.mirror` asks for it.
+    ///
+    /// # Errors
+    /// The observation or action table has no mirror (as [`TrainConfig::validate`] says).
+    pub fn symmetry(&self) -> Result<Option<crate::rl::Symmetry>, String> {
+        if !self.agent.mirror {
+            return Ok(None);
+        }
+        crate::env::mirror::mirror(&self.observation, &self.actions)
+            .map(Some)
+            .map_err(|e| format!("parameter `agent.mirror`: {e}"))
+    }
+
+    /// The agent acts as this configuration says: on the mirror's average when asked.
+    ///
+    /// # Errors
+    /// As [`TrainConfig::symmetry`], or a mirror the agent's network cannot take.
+    pub fn set_acting(&self, agent: &mut crate::Agent) -> Result<(), String> {
+        agent
+            .set_symmetry(self.symmetry()?)
+            .map_err(|e| format!("parameter `agent.mirror`: {e}"))
+    }
+
     /// How the route of geodesic progress and the waypoint keeps clear of obstacles.
     pub fn path_clearance(&self) -> crate::env::PathClearance {
         crate::env::PathClearance {
@@ -673,6 +696,15 @@ impl TrainConfig {
             "must be positive",
         )?;
         self.observation.validate()?;
+        if self.agent.mirror {
+            check(
+                !self.agent.recurrent,
+                "agent.mirror",
+                "a recurrent network's state has no mirrored twin (set agent.recurrent false)",
+            )?;
+            crate::env::mirror::mirror(&self.observation, &self.actions)
+                .map_err(|e| format!("parameter `agent.mirror`: {e}"))?;
+        }
         self.shield.validate()?;
         let r = &self.ros2;
         for (name, v) in [
@@ -820,6 +852,28 @@ mod tests {
         assert!(c.validate().unwrap_err().contains("apex.max_backlog"));
         c.apex.max_backlog = 0;
         c.validate().unwrap();
+    }
+
+    #[test]
+    fn a_mirror_is_refused_by_name_where_there_is_none() {
+        let mut c = TrainConfig::profile(Profile::Tuned);
+        c.agent.mirror = true;
+        c.validate().unwrap();
+        assert!(c.symmetry().unwrap().is_some());
+        c.observation.pose = true;
+        let e = c.validate().unwrap_err();
+        assert!(
+            e.contains("agent.mirror") && e.contains("observation.pose"),
+            "{e}"
+        );
+        c.observation.pose = false;
+        c.actions.angular = vec![0.0, 0.75, 1.5];
+        let e = c.validate().unwrap_err();
+        assert!(e.contains("agent.mirror") && e.contains("actions"), "{e}");
+        c.actions = TrainConfig::profile(Profile::Tuned).actions;
+        c.agent.recurrent = true;
+        let e = c.validate().unwrap_err();
+        assert!(e.contains("agent.mirror"), "{e}");
     }
 
     #[test]

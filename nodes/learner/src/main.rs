@@ -404,11 +404,12 @@ struct DriveArgs {
 }
 
 fn drive(setup: &NodeSetup, args: DriveArgs) -> Result<()> {
-    let (agent, trained) = checkpoint::load_agent(&args.checkpoint, tch::Device::Cpu)?;
+    let (mut agent, trained) = checkpoint::load_agent(&args.checkpoint, tch::Device::Cpu)?;
     let c = trained
         .for_evaluation(&setup.params)
         .map_err(anyhow::Error::msg)
         .context("--params / -p over the checkpoint's configuration")?;
+    c.set_acting(&mut agent).map_err(anyhow::Error::msg)?;
     let period = match args.rate {
         Some(r) if r.is_finite() && r > 0.0 && r <= 1000.0 => 1.0 / r,
         Some(r) => bail!("--rate {r}: must be in (0, 1000] Hz"),
@@ -617,7 +618,7 @@ fn train(setup: &NodeSetup, args: TrainArgs) -> Result<()> {
 }
 
 fn evaluate(setup: &NodeSetup, args: EvalArgs) -> Result<()> {
-    let (agent, trained) =
+    let (mut agent, trained) =
         checkpoint::load_agent(&args.checkpoint, learner::q_network::default_device())
             .with_context(|| format!("reading {}", args.checkpoint.display()))?;
     let mut config = trained
@@ -640,6 +641,7 @@ fn evaluate(setup: &NodeSetup, args: EvalArgs) -> Result<()> {
             .map_err(anyhow::Error::msg)
             .context("--world over the checkpoint's configuration")?;
     }
+    config.set_acting(&mut agent).map_err(anyhow::Error::msg)?;
     tch::set_num_threads(config.threads);
     let tap = args.tap.open()?;
     let mut envs = connect(setup, &config, args.transport, &tap)?;

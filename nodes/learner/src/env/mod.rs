@@ -6,6 +6,7 @@ pub mod action;
 pub mod geodesic;
 pub mod grid;
 pub mod history;
+pub mod mirror;
 pub mod observation;
 pub mod reward;
 pub mod route;

@@ -12,6 +12,7 @@ use crate::{
     q_network::HIDDEN,
     recurrent::RecurrentQNetwork,
     replay::{Batch, SequenceBatch},
+    rl::symmetry::Symmetry,
 };
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
@@ -138,6 +139,11 @@ pub struct AgentConfig {
     pub unroll: u32,
     /// η of a sequence's priority, η · max |δ| + (1 − η) · mean |δ|.
     pub priority_eta: f64,
+    /// Act on ½ [Q(s, a) + Q(M s, M a)], M the task's left-right mirror
+    /// ([`crate::rl::Symmetry`], given by whoever knows the observation's layout): a
+    /// feed-forward policy's bias toward one side cancels. Not part of the trained
+    /// weights, so any feed-forward checkpoint can act either way.
+    pub mirror: bool,
 }
 
 impl Default for AgentConfig {
@@ -161,6 +167,7 @@ impl Default for AgentConfig {
             burn_in: 8,
             unroll: 8,
             priority_eta: 0.9,
+            mirror: false,
         }
     }
 }
@@ -325,6 +332,8 @@ pub struct Agent {
     optimizer: Update,
     obs_dim: i64,
     n_actions: i64,
+    /// The mirror greedy choices average over (`config.mirror`).
+    symmetry: Option<Symmetry>,
     /// Gradient steps taken.
     pub updates: u64,
 }
@@ -375,8 +384,40 @@ impl Agent {
             optimizer,
             obs_dim,
             n_actions,
+            symmetry: None,
             updates: 0,
         })
+    }
+
+    /// The mirror to average Q over when `config.mirror` is set (`None`: act on Q alone).
+    ///
+    /// # Errors
+    /// A symmetry of another width or action count, or one for a recurrent network (its
+    /// state would need a mirrored twin).
+    pub fn set_symmetry(&mut self, symmetry: Option<Symmetry>) -> Result<(), String> {
+        if let Some(m) = &symmetry {
+            if m.observation_dim() != self.obs_dim as usize
+                || m.n_actions() != self.n_actions as usize
+            {
+                return Err(format!(
+                    "the mirror maps {} features and {} actions; the network takes {} and has {}",
+                    m.observation_dim(),
+                    m.n_actions(),
+                    self.obs_dim,
+                    self.n_actions
+                ));
+            }
+            if self.memory_width() > 0 {
+                return Err("a recurrent network cannot act on a mirror".into());
+            }
+        }
+        self.symmetry = symmetry;
+        Ok(())
+    }
+
+    /// Whether greedy choices average over the mirror.
+    pub fn mirrored(&self) -> bool {
+        self.symmetry.is_some()
     }
 
     /// Width of the state a recurrent network carries through an episode (0: none).
@@ -387,8 +428,15 @@ impl Agent {
         }
     }
 
-    /// Q(s, ·; θ) for one observation (a recurrent network: from the episode's start).
+    /// Q(s, ·; θ) for one observation (a recurrent network: from the episode's start;
+    /// with a mirror, its average).
     pub fn q_values(&self, observation: &[f32]) -> Vec<f32> {
+        if self.symmetry.is_some() {
+            return self
+                .q_values_batch(observation, &mut [])
+                .pop()
+                .unwrap_or_default();
+        }
         tch::no_grad(|| {
             let x = Tensor::from_slice(observation)
                 .to_device(self.device)
@@ -701,6 +749,23 @@ impl Agent {
         if n == 0 {
             return vec![];
         }
+        if let Some(m) = &self.symmetry {
+            // One forward pass over [s; M s]: rows n.. are the mirrors.
+            let mut both = observations[..(n * self.obs_dim) as usize].to_vec();
+            both.extend(m.observations(&both));
+            let q = self.q_values_unmirrored(&both, &mut []);
+            let (q, mirrored) = q.split_at(n as usize);
+            return q
+                .iter()
+                .zip(mirrored)
+                .map(|(q, qm)| m.average(q, qm))
+                .collect();
+        }
+        self.q_values_unmirrored(observations, memory)
+    }
+
+    fn q_values_unmirrored(&self, observations: &[f32], memory: &mut [f32]) -> Vec<Vec<f32>> {
+        let n = observations.len() as i64 / self.obs_dim.max(1);
         let width = self.memory_width();
         tch::no_grad(|| {
             let x = Tensor::from_slice(observations)
@@ -820,6 +885,38 @@ impl Agent {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_mirrored_agent_values_a_state_and_its_mirror_alike() {
+        // Features 0 ↔ 1 swap, feature 2 changes sign; actions 0 ↔ 2, 1 stays.
+        let m = Symmetry::new(vec![1, 0, 2], vec![1.0, 1.0, -1.0], vec![2, 1, 0]).unwrap();
+        let mut agent = Agent::new(AgentConfig::default(), 3, 3, Device::Cpu, 9).unwrap();
+        let s = [0.3f32, -0.8, 0.5, 1.0, 0.2, -0.4];
+        let plain = agent.q_values_batch(&s, &mut []);
+        agent.set_symmetry(Some(m.clone())).unwrap();
+        assert!(agent.mirrored());
+        let q = agent.q_values_batch(&s, &mut []);
+        let qm = agent.q_values_batch(&m.observations(&s), &mut []);
+        for (row, mirrored) in q.iter().zip(&qm) {
+            for a in 0..3 {
+                let b = m.action(a as i64) as usize;
+                assert!((row[a] - mirrored[b]).abs() < 1e-6, "{row:?} {mirrored:?}");
+            }
+        }
+        // It is the mean of the network's two answers, and one row alike.
+        let direct = agent.q_values(&s[..3]);
+        assert!(q[0].iter().zip(&direct).all(|(a, b)| (a - b).abs() < 1e-6));
+        let unmirrored_mirror = {
+            let mut plain_agent = Agent::new(AgentConfig::default(), 3, 3, Device::Cpu, 9).unwrap();
+            plain_agent.set_symmetry(None).unwrap();
+            plain_agent.q_values_batch(&m.observations(&s), &mut [])
+        };
+        let mean = m.average(&plain[1], &unmirrored_mirror[1]);
+        assert!(q[1].iter().zip(&mean).all(|(a, b)| (a - b).abs() < 1e-6));
+        // Of another width, refused.
+        let wide = Symmetry::new(vec![0, 1], vec![1.0; 2], vec![0, 1, 2]).unwrap();
+        assert!(agent.set_symmetry(Some(wide)).is_err());
+    }
 
     #[test]
     fn the_masked_argmax_skips_the_masked_best() {

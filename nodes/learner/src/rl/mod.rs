@@ -7,10 +7,12 @@ pub mod optim;
 pub mod q_network;
 pub mod recurrent;
 pub mod replay;
+pub mod symmetry;
 
 pub use agent::{Agent, AgentConfig, Algorithm};
 pub use q_network::QNetwork;
 pub use recurrent::RecurrentQNetwork;
+pub use symmetry::Symmetry;
 
 /// Seeds libtorch's generator and holds it until the guard drops.
 ///

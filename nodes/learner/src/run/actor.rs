@@ -195,7 +195,7 @@ pub fn run_actor<T: Transport>(
         ));
     }
     let obs_dim = config.observation.dim();
-    let agent = Agent::new(
+    let mut agent = Agent::new(
         config.agent.clone(),
         obs_dim,
         config.actions.len(),
@@ -203,6 +203,7 @@ pub fn run_actor<T: Transport>(
         config.seed.wrapping_add(u64::from(index)),
     )
     .map_err(|e| ActorError::Setup(format!("building the network: {e}")))?;
+    config.set_acting(&mut agent).map_err(ActorError::Setup)?;
     let name = format!("actor_{index}");
     let epsilon = config.apex.epsilon(index);
     // Every actor its own episode stream, apart from the learner's validation stream.

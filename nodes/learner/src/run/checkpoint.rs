@@ -294,5 +294,12 @@ pub fn load_agent(
         source,
     })?;
     load_weights(dir, &mut agent)?;
+    config
+        .set_acting(&mut agent)
+        .map_err(|reason| CheckpointError::Invalid {
+            path: dir.join("state.json"),
+            field: "config.agent.mirror".into(),
+            reason,
+        })?;
     Ok((agent, config))
 }

@@ -281,13 +281,14 @@ impl Trainer {
     pub fn new(config: TrainConfig) -> Result<Self, TrainError> {
         tch::set_num_threads(config.threads);
         let obs_dim = config.observation.dim();
-        let agent = Agent::new(
+        let mut agent = Agent::new(
             config.agent.clone(),
             obs_dim,
             config.actions.len(),
             crate::q_network::default_device(),
             config.seed,
         )?;
+        config.set_acting(&mut agent).map_err(TrainError::Config)?;
         let replay: Box<dyn ReplayBuffer> = match config.replay {
             ReplayKind::Uniform => Box::new(Uniform::new(config.buffer_size, obs_dim)),
             ReplayKind::Per => Box::new(Prioritized::new(

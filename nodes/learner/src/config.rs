@@ -696,14 +696,19 @@ impl TrainConfig {
             "must be positive",
         )?;
         self.observation.validate()?;
-        if self.agent.mirror {
-            check(
-                !self.agent.recurrent,
-                "agent.mirror",
-                "a recurrent network's state has no mirrored twin (set agent.recurrent false)",
-            )?;
-            crate::env::mirror::mirror(&self.observation, &self.actions)
-                .map_err(|e| format!("parameter `agent.mirror`: {e}"))?;
+        for (asked, name) in [
+            (self.agent.mirror, "agent.mirror"),
+            (self.agent.mirror_replay, "agent.mirror_replay"),
+        ] {
+            if asked {
+                check(
+                    !self.agent.recurrent,
+                    name,
+                    "a recurrent network's state has no mirrored twin (set agent.recurrent false)",
+                )?;
+                crate::env::mirror::mirror(&self.observation, &self.actions)
+                    .map_err(|e| format!("parameter `{name}`: {e}"))?;
+            }
         }
         self.shield.validate()?;
         let r = &self.ros2;
@@ -874,6 +879,12 @@ mod tests {
         c.agent.recurrent = true;
         let e = c.validate().unwrap_err();
         assert!(e.contains("agent.mirror"), "{e}");
+        c.agent.mirror = false;
+        c.agent.mirror_replay = true;
+        let e = c.validate().unwrap_err();
+        assert!(e.contains("agent.mirror_replay"), "{e}");
+        c.agent.recurrent = false;
+        c.validate().unwrap();
     }
 
     #[test]

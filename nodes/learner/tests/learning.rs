@@ -66,6 +66,47 @@ fn ddqn_with_per_learns_the_corridor() {
 }
 
 #[test]
+fn mirror_replay_stores_each_transition_and_its_mirror_image() {
+    let mut config = corridor_config(3);
+    config.agent.mirror_replay = true;
+    config.episodes = 0;
+    config.steps = 64;
+    config.learning_starts = 1_000;
+    let dir = scratch("mirror-replay");
+    // No gradient step yet, so the same seed drives the same steps with or without it.
+    let run = |config: &TrainConfig| {
+        let mut t = Trainer::new(config.clone()).unwrap();
+        let mut envs = config.inproc_envs().unwrap();
+        t.train(&mut envs, &dir, |_| {}).unwrap();
+        t
+    };
+    let (t, plain) = (run(&config), {
+        let mut c = config.clone();
+        c.agent.mirror_replay = false;
+        run(&c)
+    });
+    let (stored, alone) = (t.replay.storage(), plain.replay.storage());
+    assert!(!alone.is_empty());
+    assert_eq!(stored.len(), 2 * alone.len(), "two for every transition");
+    let m = learner::env::mirror::mirror(&config.observation, &config.actions).unwrap();
+    let mut mirrored_pairs = 0;
+    for slot in (0..stored.len()).step_by(2) {
+        let (a, b) = (stored.get(slot), stored.get(slot + 1));
+        assert_eq!(a, alone.get(slot / 2), "as it happened first");
+        assert_eq!(b.observation, m.observations(&a.observation));
+        assert_eq!(b.next_observation, m.observations(&a.next_observation));
+        assert_eq!(b.action, m.action(a.action));
+        assert_eq!(
+            (b.reward, b.terminal, b.steps),
+            (a.reward, a.terminal, a.steps)
+        );
+        mirrored_pairs += usize::from(a.observation != b.observation);
+    }
+    assert!(mirrored_pairs > 0, "the corridor is not seen only head-on");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
 fn all_four_combinations_train_and_evaluate() {
     for algorithm in [Algorithm::Dqn, Algorithm::Ddqn] {
         for replay in [ReplayKind::Uniform, ReplayKind::Per] {

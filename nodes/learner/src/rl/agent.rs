@@ -144,6 +144,9 @@ pub struct AgentConfig {
     /// feed-forward policy's bias toward one side cancels. Not part of the trained
     /// weights, so any feed-forward checkpoint can act either way.
     pub mirror: bool,
+    /// Store each transition twice, as it happened and mirrored (M s, M a, r, M s′): the
+    /// same symmetry as data augmentation, so the network learns both sides from either.
+    pub mirror_replay: bool,
 }
 
 impl Default for AgentConfig {
@@ -168,6 +171,7 @@ impl Default for AgentConfig {
             unroll: 8,
             priority_eta: 0.9,
             mirror: false,
+            mirror_replay: false,
         }
     }
 }

@@ -153,7 +153,7 @@ impl<T: Transport> Steps<T> for Learning<'_> {
     fn transition(&mut self, t: Transition) -> Result<(), OptimError> {
         // Observations are built from checked messages; this is the last line.
         if t.is_finite() {
-            self.trainer.replay.push(t);
+            self.trainer.store(t, None);
         } else {
             self.trainer.drops.note("transition: non-finite value");
         }
@@ -271,6 +271,8 @@ pub struct Trainer {
     qs: Vec<f64>,
     /// Transitions refused by the replay guard (non-finite values).
     pub drops: pernav_node::Drops,
+    /// The mirror each transition is also stored under (`agent.mirror_replay`).
+    mirror: Option<crate::rl::Symmetry>,
 }
 
 impl Trainer {
@@ -289,6 +291,13 @@ impl Trainer {
             config.seed,
         )?;
         config.set_acting(&mut agent).map_err(TrainError::Config)?;
+        let mirror = if config.agent.mirror_replay {
+            crate::env::mirror::mirror(&config.observation, &config.actions)
+                .map(Some)
+                .map_err(|e| TrainError::Config(format!("parameter `agent.mirror_replay`: {e}")))?
+        } else {
+            None
+        };
         let replay: Box<dyn ReplayBuffer> = match config.replay {
             ReplayKind::Uniform => Box::new(Uniform::new(config.buffer_size, obs_dim)),
             ReplayKind::Per => Box::new(Prioritized::new(
@@ -324,7 +333,25 @@ impl Trainer {
             losses: vec![],
             qs: vec![],
             drops: pernav_node::Drops::new("learner replay"),
+            mirror,
         })
+    }
+
+    /// Stores `t` (with priority `p`, else the buffer's maximum), and its mirror image
+    /// when `agent.mirror_replay` asks for it.
+    fn store(&mut self, t: Transition, p: Option<f32>) {
+        let mirrored = self.mirror.as_ref().map(|m| Transition {
+            observation: m.observations(&t.observation),
+            action: m.action(t.action),
+            next_observation: m.observations(&t.next_observation),
+            ..t.clone()
+        });
+        for t in std::iter::once(t).chain(mirrored) {
+            match p {
+                Some(p) => self.replay.push_prioritized(t, p),
+                None => self.replay.push(t),
+            }
+        }
     }
 
     /// A trainer that continues exactly where the checkpoint left off.
@@ -588,7 +615,7 @@ impl Trainer {
                     }
                 };
                 for (t, p) in pairs {
-                    self.replay.push_prioritized(t, p);
+                    self.store(t, Some(p));
                 }
                 // Credit only for steps past `learning_starts`, as in `train`.
                 let before = self.env_steps;

@@ -422,7 +422,9 @@ impl TrainConfig {
     pub fn set_acting(&self, agent: &mut crate::Agent) -> Result<(), String> {
         agent
             .set_symmetry(self.symmetry()?)
-            .map_err(|e| format!("parameter `agent.mirror`: {e}"))
+            .map_err(|e| format!("parameter `agent.mirror`: {e}"))?;
+        agent.config.mirror = self.agent.mirror;
+        Ok(())
     }
 
     /// How the route of geodesic progress and the waypoint keeps clear of obstacles.

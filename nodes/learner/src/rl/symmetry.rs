@@ -75,10 +75,10 @@ impl Symmetry {
         self.actions.len()
     }
 
-    /// M s for each row of `observations` (`[n · dim]`).
+    /// M s for each row of `observations` (`[n · dim]`; a partial last row is left out).
     pub fn observations(&self, observations: &[f32]) -> Vec<f32> {
         observations
-            .chunks(self.source.len().max(1))
+            .chunks_exact(self.source.len().max(1))
             .flat_map(|row| {
                 self.source
                     .iter()

@@ -12,17 +12,10 @@ import torch
 from pernav_gym import NavigateEnv, trial_seed
 from conftest import ROOT, binary
 from test_export import run_ok
+from test_gym import flatten
 
 POLICY = ROOT / "results/generalisation/ddqn_per_gen"
 SEED, TRIALS = 777001, 12
-
-
-def flat(value, prefix=""):
-    if isinstance(value, dict):
-        for k, v in value.items():
-            yield from flat(v, f"{prefix}{k}.")
-    else:
-        yield prefix[:-1], value
 
 
 def read_weights():
@@ -35,7 +28,7 @@ def test_learner_eval_with_a_mirror_drives_as_the_mirrored_q_of_the_definition(t
     obs, actions = config["observation"], config["actions"]
     assert not obs["pose"] and obs.get("history", 1) == 1 and obs.get("trail", 0) == 0
     assert obs["velocity"] and obs["waypoint"] and obs["range_encoding"] == "linear"
-    params = {k: v for k, v in flat(config) if not k.startswith(("apex", "ros2"))}
+    params = {k: v for k, v in flatten(config) if not k.startswith(("apex", "ros2"))}
     for k in ["world", "transport", "seed"]:
         params.pop(k)
     params["route.source"] = "map"

@@ -814,6 +814,33 @@ impl SpecParts {
     }
 }
 
+/// The action of the table's command (v, ω).
+fn command(config: &TrainConfig, v: f64, w: f64) -> i64 {
+    (0..config.actions.len() as i64)
+        .find(|&a| {
+            let t = config.actions.twist(a);
+            t.linear.x == v && t.angular.z == w
+        })
+        .unwrap()
+}
+
+/// The transitions of `actions` sent one by one from the start of episode 7.
+fn drive_transitions(config: &TrainConfig, actions: &[i64]) -> Vec<learner::replay::Transition> {
+    let mut envs = config.inproc_envs().unwrap();
+    let parts = SpecParts::new(config);
+    let spec = parts.spec(config);
+    let mut running = learner::rollout::Running::start(&mut envs[0], &spec, 0, 7, None).unwrap();
+    let mut seen = vec![];
+    for &a in actions {
+        let mut emit = |t| {
+            seen.push(t);
+            Ok(())
+        };
+        running.step(&mut envs[0], &spec, a, &mut emit).unwrap();
+    }
+    seen
+}
+
 #[test]
 fn a_policy_that_stacks_observations_learns_the_corridor_and_reloads() {
     let mut config = corridor_config(2);
@@ -870,12 +897,7 @@ fn a_policy_that_sees_its_trail_gets_it_last_in_the_frame_and_afresh_each_episod
     assert_eq!(trail(&running), vec![0.0; 4]);
     // The slowest speed at the fastest turn: a 3.7 cm circle, so every earlier position is
     // within the radius once the last few steps no longer hide them.
-    let circle = (0..config.actions.len() as i64)
-        .find(|&a| {
-            let t = config.actions.twist(a);
-            t.linear.x == 0.055 && t.angular.z == 1.5
-        })
-        .unwrap();
+    let circle = command(&config, 0.055, 1.5);
     let mut emit = |_| Ok(());
     // The start and the next RECENT − 1 positions are the last RECENT: left out.
     for _ in 1..learner::env::trail::RECENT {
@@ -921,30 +943,13 @@ fn the_revisit_term_costs_a_lap_and_only_a_lap_without_showing_the_trail() {
     // The same circling drive twice, the second with `reward.revisit`; the policy sees no
     // trail in either.
     let mut config = corridor_config(2);
-    let circle = (0..config.actions.len() as i64)
-        .find(|&a| {
-            let t = config.actions.twist(a);
-            t.linear.x == 0.055 && t.angular.z == 1.5
-        })
-        .unwrap();
+    let circle = [command(&config, 0.055, 1.5); 24];
     let mut drive = |revisit: f64| {
         config.reward.revisit = revisit;
-        let mut envs = config.inproc_envs().unwrap();
-        let parts = SpecParts::new(&config);
-        let spec = parts.spec(&config);
-        let mut running =
-            learner::rollout::Running::start(&mut envs[0], &spec, 0, 7, None).unwrap();
-        let mut seen = vec![];
-        for _ in 0..24 {
-            let mut emit = |t: learner::replay::Transition| {
-                seen.push((t.observation, t.reward));
-                Ok(())
-            };
-            running
-                .step(&mut envs[0], &spec, circle, &mut emit)
-                .unwrap();
-        }
-        seen
+        drive_transitions(&config, &circle)
+            .into_iter()
+            .map(|t| (t.observation, t.reward))
+            .collect::<Vec<_>>()
     };
     let (plain, costly) = (drive(0.0), drive(-2.0));
     assert_eq!(plain.len(), 24);
@@ -964,38 +969,21 @@ fn the_revisit_term_costs_a_lap_and_only_a_lap_without_showing_the_trail() {
 #[test]
 fn the_turn_term_costs_the_squared_yaw_rate_of_each_command() {
     let mut config = corridor_config(2);
-    let command = |v: f64, w: f64| {
-        (0..config.actions.len() as i64)
-            .find(|&a| {
-                let t = config.actions.twist(a);
-                t.linear.x == v && t.angular.z == w
-            })
-            .unwrap()
-    };
     // Straight, sharp left, half right, straight, sharp right: the same drive twice.
     let drive = [
-        command(0.11, 0.0),
-        command(0.11, 1.5),
-        command(0.11, -0.75),
-        command(0.11, 0.0),
-        command(0.11, -1.5),
-    ];
+        (0.11, 0.0),
+        (0.11, 1.5),
+        (0.11, -0.75),
+        (0.11, 0.0),
+        (0.11, -1.5),
+    ]
+    .map(|(v, w)| command(&config, v, w));
     let mut rewards = |turn: f64| {
         config.reward.turn = turn;
-        let mut envs = config.inproc_envs().unwrap();
-        let parts = SpecParts::new(&config);
-        let spec = parts.spec(&config);
-        let mut running =
-            learner::rollout::Running::start(&mut envs[0], &spec, 0, 7, None).unwrap();
-        let mut seen = vec![];
-        for &a in &drive {
-            let mut emit = |t: learner::replay::Transition| {
-                seen.push(f64::from(t.reward));
-                Ok(())
-            };
-            running.step(&mut envs[0], &spec, a, &mut emit).unwrap();
-        }
-        seen
+        drive_transitions(&config, &drive)
+            .into_iter()
+            .map(|t| f64::from(t.reward))
+            .collect::<Vec<_>>()
     };
     let (plain, costly) = (rewards(0.0), rewards(-2.0));
     let cost: Vec<f64> = plain.iter().zip(&costly).map(|(a, b)| a - b).collect();

@@ -387,9 +387,11 @@ impl Running {
         result.steps += 1;
         let (mut reward, outcome) = spec.judge.judge(&self.observation, &next, result.steps);
         let turn = spec.judge.config.turn;
-        let sharpest = spec.actions.max_angular();
-        if turn != 0.0 && sharpest > 0.0 && !outcome.is_terminal() {
-            reward += turn * (spec.actions.twist(action).angular.z / sharpest).powi(2);
+        if turn != 0.0 && !outcome.is_terminal() {
+            let sharpest = spec.actions.max_angular();
+            if sharpest > 0.0 {
+                reward += turn * (spec.actions.twist(action).angular.z / sharpest).powi(2);
+            }
         }
         if let (Some(trail), Outcome::Running | Outcome::Timeout) = (&self.trail, outcome) {
             let revisit = spec.judge.config.revisit;

@@ -115,6 +115,7 @@ seeds: 2
 eval_trials: 6
 eval_seed: 11
 held_out: [gen:barn, corridor]
+baseline_mapless: true
 policy: ddqn_per_gen
 jobs: 2
 trajectories: 2
@@ -183,7 +184,15 @@ def test_a_generalist_is_evaluated_on_held_out_worlds_beside_the_baseline(tmp_pa
             assert p["low"] <= p["value"] <= p["high"]
         else:
             assert h["paired_time"] is None
+    # A* + DWA with no map too, on the same trials (the same optimal times), and on the
+    # training world's pairs.
+    mapless = {b["summary"]["world"]: b for b in report["held_out_mapless"]}
+    assert list(mapless) == ["gen:barn", "corridor"]
+    for world, b in mapless.items():
+        assert b["summary"]["trials"] == 6 and b["time"]["optimal_time"] == bases[world]["time"]["optimal_time"]
+    assert [b["world"] for b in report["mapless_baselines"]] == ["gen:mix"]
     table = (out / "table2.md").read_text()
+    assert "| `corridor` | A* + DWA, no map (classical: lidar hits so far) |" in table
     assert "## Held-out worlds" in table and "| `gen:barn` | A* + DWA (classical) |" in table
     assert "BARN score" in table and "T / OT" in table and "| DDQN+PER `no_time_term` |" in table
     assert (out / "trajectories_corridor.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
@@ -197,6 +206,23 @@ def test_the_baseline_runs_on_a_generated_family_without_a_route_source(tmp_path
     assert done.returncode == 0, done.stderr[-2000:]
     summary = json.loads(out.read_text())["summary"]
     assert summary["trials"] == 4 and summary["world"] == "gen:rooms"
+
+
+def test_the_mapless_baseline_reaches_its_goals_knowing_only_what_the_lidar_hit(tmp_path):
+    def baseline(*extra):
+        out = tmp_path / f"b{len(extra)}.json"
+        done = subprocess.run([binary("learner"), "baseline", "--world", "paper", "--trials", "5", "--seed", "3",
+                               "--record-paths", "5", "--output", str(out), *extra],
+                              capture_output=True, text=True, timeout=300)
+        assert done.returncode == 0, done.stderr[-2000:]
+        return json.loads(out.read_text())
+    known, unknown = baseline(), baseline("--mapless")
+    assert known["summary"]["success_rate"] == 100.0
+    assert unknown["summary"]["success_rate"] == 100.0
+    assert [t["seed"] for t in known["trials"]] == [t["seed"] for t in unknown["trials"]]
+    # Planning on the hits alone, it drives other paths than with the map.
+    paths = [(a["path"], b["path"]) for a, b in zip(known["trials"], unknown["trials"])]
+    assert any(a != b for a, b in paths)
 
 
 def test_eval_takes_a_generated_family_and_plans_each_trials_route_on_its_map(tmp_path):

@@ -260,6 +260,10 @@ struct BaselineArgs {
     /// Keep the driven path of the first N trials.
     #[arg(long, default_value_t = 0)]
     record_paths: u32,
+    /// Plan with no map: A* on what the lidar has hit so far, unknown space free, replanned
+    /// as walls come into sight (the row beside a lidar-only policy; static worlds).
+    #[arg(long)]
+    mapless: bool,
     /// Where to write the JSON results.
     #[arg(long, default_value = "runs/baseline.json")]
     output: PathBuf,
@@ -284,6 +288,11 @@ fn baseline(setup: &NodeSetup, args: BaselineArgs) -> Result<()> {
         args.trials,
         args.seed,
         args.record_paths,
+        if args.mapless {
+            learner::baseline::Knowledge::Scan
+        } else {
+            learner::baseline::Knowledge::Map
+        },
     )?;
     if let Some(dir) = args.output.parent() {
         std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;

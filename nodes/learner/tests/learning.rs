@@ -502,6 +502,7 @@ fn the_classical_baseline_solves_the_paper_room() {
         30,
         99,
         30,
+        learner::baseline::Knowledge::Map,
     )
     .unwrap();
     assert!(summary.success_rate >= 95.0, "{}", summary.table());
@@ -683,6 +684,7 @@ fn the_classical_baseline_plans_on_each_episodes_new_world() {
         12,
         5,
         0,
+        learner::baseline::Knowledge::Map,
     )
     .unwrap();
     assert!(summary.success_rate >= 90.0, "{}", summary.table());
@@ -717,6 +719,7 @@ fn the_failure_report_tells_mover_collisions_from_static_ones() {
         40,
         5,
         40,
+        learner::baseline::Knowledge::Map,
     )
     .unwrap();
     // Recorded trials keep the mover's track beside the robot's path, step for step: it
@@ -776,6 +779,7 @@ fn the_failure_report_tells_mover_collisions_from_static_ones() {
         40,
         5,
         0,
+        learner::baseline::Knowledge::Map,
     )
     .unwrap();
     std::fs::remove_file(&path).unwrap();

@@ -110,6 +110,10 @@ pub struct ExperimentConfig {
     /// evaluation pairs: the row a Nav2 user compares against.
     #[serde(default = "yes")]
     pub baseline: bool,
+    /// Also A* + DWA with no map (`learner baseline --mapless`: A* on the lidar's hits so
+    /// far, unknown space free): the classical row beside a lidar-only policy.
+    #[serde(default)]
+    pub baseline_mapless: bool,
     /// Worlds none of the runs trained on (shipped names, files, or `gen:<family>` for a
     /// new world each trial): when given, every run is evaluated on each of these, with
     /// `eval_trials` pairs of `eval_seed`, instead of on its training world.

@@ -130,6 +130,12 @@ pub struct Report {
     pub held_out: Vec<HeldOutRow>,
     #[serde(default)]
     pub held_out_baselines: Vec<super::HeldOut>,
+    /// A* + DWA with no map (`baseline_mapless`): on each world's pairs, and on the
+    /// held-out trials.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub mapless_baselines: Vec<crate::eval::EvalSummary>,
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub held_out_mapless: Vec<super::HeldOut>,
     /// The action table's top speed, m/s (what OT is driven at).
     #[serde(default)]
     pub top_speed: f64,
@@ -211,6 +217,9 @@ pub struct Classical {
     pub baselines: Vec<crate::eval::EvalSummary>,
     /// On each held-out world's.
     pub held_out_baselines: Vec<super::HeldOut>,
+    /// The same two with no map (empty unless `baseline_mapless`).
+    pub mapless_baselines: Vec<crate::eval::EvalSummary>,
+    pub held_out_mapless: Vec<super::HeldOut>,
     pub top_speed: f64,
 }
 
@@ -226,6 +235,8 @@ pub fn summarize(
     let Classical {
         baselines,
         held_out_baselines,
+        mapless_baselines,
+        held_out_mapless,
         top_speed,
     } = classical;
     let mut methods = vec![];
@@ -390,6 +401,8 @@ pub fn summarize(
     Report {
         held_out,
         held_out_baselines,
+        mapless_baselines,
+        held_out_mapless,
         top_speed,
         ablations,
         ablation_effects,
@@ -462,6 +475,35 @@ impl Report {
                     b.summary.timeouts,
                     num(b.time.time_over_optimal, 2),
                     num(b.time.barn_score, 3),
+                );
+            }
+            if let Some(m) = self
+                .held_out_mapless
+                .iter()
+                .find(|m| m.summary.world == world && m.condition == condition)
+            {
+                // Paired with the map's A* + DWA on the trials both reached.
+                let vs = base
+                    .filter(|b| !b.time.times.is_empty() && !m.time.times.is_empty())
+                    .map(|b| {
+                        stats::paired_time_ratio(
+                            std::slice::from_ref(&m.time.times),
+                            &b.time.times,
+                            6000,
+                        )
+                        .show(3)
+                    })
+                    .unwrap_or_else(|| "–".into());
+                out += &format!(
+                    "| {held} | A* + DWA, no map (classical: lidar hits so far) | {:.1} (one run) | {} | {vs} | {} | {} ({}) | {} | {} | {} |\n",
+                    m.summary.success_rate,
+                    num(m.summary.mean_time, 2),
+                    num(m.summary.mean_path_length, 2),
+                    m.summary.collisions,
+                    m.mover_collisions,
+                    m.summary.timeouts,
+                    num(m.time.time_over_optimal, 2),
+                    num(m.time.barn_score, 3),
                 );
             }
             for r in self
@@ -664,6 +706,16 @@ impl Report {
             if let Some(b) = self.baselines.iter().find(|b| b.world == *world) {
                 out += &format!(
                     "| A* + DWA (classical, not learned) | {:.1} (one run) | – | {} | {} | {} | {} | – | – | – | – | – | – |\n",
+                    b.success_rate,
+                    num(b.mean_time, 1),
+                    num(b.mean_path_length, 2),
+                    b.collisions,
+                    b.timeouts
+                );
+            }
+            if let Some(b) = self.mapless_baselines.iter().find(|b| b.world == *world) {
+                out += &format!(
+                    "| A* + DWA, no map (classical: lidar hits so far) | {:.1} (one run) | – | {} | {} | {} | {} | – | – | – | – | – | – |\n",
                     b.success_rate,
                     num(b.mean_time, 1),
                     num(b.mean_path_length, 2),

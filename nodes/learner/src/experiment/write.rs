@@ -5,7 +5,7 @@
 use std::path::Path;
 
 use super::{ExperimentConfig, Method, RunId, RunResult, plots, report, train_config, world_key};
-use crate::{checkpoint, eval::EvalSummary};
+use crate::{baseline::Knowledge, checkpoint, eval::EvalSummary};
 
 /// Where and how the results were made (for the table's header).
 pub struct Meta {
@@ -41,6 +41,7 @@ fn classical(
     config: &ExperimentConfig,
     world: &str,
     imperfect: Option<sim_stub::imperfect::Imperfections>,
+    knowledge: Knowledge,
 ) -> Result<
     (
         crate::config::TrainConfig,
@@ -71,6 +72,7 @@ fn classical(
         config.eval_trials,
         config.eval_seed,
         0,
+        knowledge,
     )
     .map_err(|e| e.to_string())?;
     Ok((train, summary, trials))
@@ -80,11 +82,19 @@ fn classical(
 ///
 /// # Errors
 /// A world or its settings cannot be used.
-pub fn baselines(config: &ExperimentConfig) -> Result<Vec<EvalSummary>, String> {
+pub fn baselines(
+    config: &ExperimentConfig,
+    knowledge: Knowledge,
+) -> Result<Vec<EvalSummary>, String> {
     let mut out = vec![];
     for world in &config.worlds {
-        let (_, summary, _) = classical(config, world, None)?;
-        tracing::info!(world, success = summary.success_rate, "classical baseline");
+        let (_, summary, _) = classical(config, world, None, knowledge)?;
+        tracing::info!(
+            world,
+            success = summary.success_rate,
+            ?knowledge,
+            "classical baseline"
+        );
         out.push(summary);
     }
     Ok(out)
@@ -94,11 +104,14 @@ pub fn baselines(config: &ExperimentConfig) -> Result<Vec<EvalSummary>, String> 
 ///
 /// # Errors
 /// A world or its settings cannot be used.
-pub fn held_out_baselines(config: &ExperimentConfig) -> Result<Vec<super::HeldOut>, String> {
+pub fn held_out_baselines(
+    config: &ExperimentConfig,
+    knowledge: Knowledge,
+) -> Result<Vec<super::HeldOut>, String> {
     let mut out = vec![];
     for case in config.held_out_cases() {
         let world = case.world;
-        let (train, summary, trials) = classical(config, world, case.imperfect())?;
+        let (train, summary, trials) = classical(config, world, case.imperfect(), knowledge)?;
         let routes = super::shortest_routes(&train, config.eval_trials, config.eval_seed)?;
         let time = crate::run::barn::time_score(&trials, &routes, train.actions.top_speed());
         let mover_collisions =
@@ -106,6 +119,7 @@ pub fn held_out_baselines(config: &ExperimentConfig) -> Result<Vec<super::HeldOu
         tracing::info!(
             world,
             success = summary.success_rate,
+            ?knowledge,
             "classical baseline, held out"
         );
         out.push(super::HeldOut {
@@ -157,14 +171,22 @@ pub fn results(
 ) -> Result<String, String> {
     let io = |what: &Path, e: &dyn std::fmt::Display| format!("{}: {e}", what.display());
     let baselines = if config.baseline {
-        baselines(config)?
+        baselines(config, Knowledge::Map)?
     } else {
         vec![]
     };
     let held_out_baselines = if config.baseline {
-        held_out_baselines(config)?
+        held_out_baselines(config, Knowledge::Map)?
     } else {
         vec![]
+    };
+    let (mapless_baselines, held_out_mapless) = if config.baseline_mapless {
+        (
+            self::baselines(config, Knowledge::Scan)?,
+            self::held_out_baselines(config, Knowledge::Scan)?,
+        )
+    } else {
+        (vec![], vec![])
     };
     let report = report::summarize(
         config,
@@ -176,6 +198,8 @@ pub fn results(
         report::Classical {
             baselines,
             held_out_baselines,
+            mapless_baselines,
+            held_out_mapless,
             top_speed: top_speed(config),
         },
     );

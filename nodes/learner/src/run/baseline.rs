@@ -3,6 +3,11 @@
 //! own actions, the one whose predicted arc stays clear of the current scan and ends
 //! nearest a carrot on the path. Same pairs, same collision and goal rules, same summary as
 //! the learned policies, so it tells which pairs are solvable at all.
+//!
+//! Beside a lidar-only policy it also plans with no map ([`Knowledge::Scan`]): A* on what the
+//! lidar has hit so far, unknown space taken as free, replanned as walls come into sight
+//! (the free-space assumption of planners in unknown terrain, as Nav2 does with a rolling
+//! costmap and no static layer).
 
 use pathfinding::directed::astar::astar;
 use pernav_msgs::geometry_msgs::Point;
@@ -31,14 +36,96 @@ const HORIZON: f64 = 0.75;
 /// Extra gap kept between the predicted disc and any scan point, metres.
 const SAFETY: f64 = 0.03;
 
+/// Beyond the world's bounds, the grid a mapless planner keeps, metres: it knows roughly
+/// how far the world reaches, not where its edges are.
+const MARGIN: f64 = 1.0;
+
+/// What A* plans on.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum Knowledge {
+    /// The world's obstacles: a static map, as map_server hands Nav2.
+    #[default]
+    Map,
+    /// Only the lidar's hits so far, unknown space free: no map at all, as a lidar-only
+    /// policy drives. Hits are never cleared, so it is for static worlds.
+    Scan,
+}
+
 /// A* over the free cells of `world`, from `start` to `goal`; `None` when unreachable.
 pub struct Planner {
     grid: Grid,
     /// Gap to the nearest obstacle per cell centre (negative: the disc does not fit).
     clearance: Vec<f64>,
+    radius: f64,
+    /// Cells a lidar hit has marked ([`Knowledge::Scan`]; empty with a map).
+    hit: Vec<bool>,
 }
 
 impl Planner {
+    /// A* on `world`'s map, or on nothing yet ([`Self::mark`] adds what the lidar hits).
+    pub fn with(world: &World, knowledge: Knowledge) -> Self {
+        match knowledge {
+            Knowledge::Map => Self::new(world),
+            Knowledge::Scan => Self::unknown(world),
+        }
+    }
+
+    /// A grid over `world`'s bounds and [`MARGIN`] around them with no obstacle in it.
+    pub fn unknown(world: &World) -> Self {
+        let b = world.spec.bounds;
+        let grid = Grid::over(&sim_stub::world::Region {
+            min: [b.min[0] - MARGIN, b.min[1] - MARGIN],
+            max: [b.max[0] + MARGIN, b.max[1] + MARGIN],
+        });
+        Self {
+            grid,
+            clearance: vec![f64::INFINITY; grid.len()],
+            radius: world.spec.robot.radius,
+            hit: vec![false; grid.len()],
+        }
+    }
+
+    /// Adds the obstacles `scan` hits, seen from `pose` (the lidar at the robot's centre);
+    /// whether any cell was new.
+    pub fn mark(&mut self, scan: &pernav_msgs::sensor_msgs::LaserScan, pose: Pose2) -> bool {
+        // Cells whose clearance a hit can change: past this the inflation cost is zero.
+        let reach = self.radius + INFLATION;
+        let span = (reach / self.grid.resolution()).ceil() as i64;
+        let mut changed = false;
+        for (k, &r) in scan.ranges.iter().enumerate() {
+            if !(r.is_finite() && r >= scan.range_min && r < scan.range_max) {
+                continue;
+            }
+            let angle =
+                pose.yaw + f64::from(scan.angle_min) + k as f64 * f64::from(scan.angle_increment);
+            let p = [
+                pose.x + f64::from(r) * angle.cos(),
+                pose.y + f64::from(r) * angle.sin(),
+            ];
+            let Some(c) = self.grid.index_of(p) else {
+                continue;
+            };
+            if std::mem::replace(&mut self.hit[c], true) {
+                continue;
+            }
+            changed = true;
+            let (i, j) = self.grid.coordinates(c);
+            for dj in -span..=span {
+                for di in -span..=span {
+                    let Some(n) = self.grid.index(i + di, j + dj) else {
+                        continue;
+                    };
+                    let q = self.grid.centre(n);
+                    let gap = (q[0] - p[0]).hypot(q[1] - p[1]) - self.radius;
+                    if gap < self.clearance[n] {
+                        self.clearance[n] = gap;
+                    }
+                }
+            }
+        }
+        changed
+    }
+
     pub fn new(world: &World) -> Self {
         let b = world.spec.bounds;
         let grid = Grid::over(&b);
@@ -53,7 +140,12 @@ impl Planner {
                 world.distance_to_obstacles(p).min(to_bounds) - radius
             })
             .collect();
-        Self { grid, clearance }
+        Self {
+            grid,
+            clearance,
+            radius,
+            hit: vec![],
+        }
     }
 
     /// Cell centres from start to goal (the goal itself last).
@@ -110,12 +202,7 @@ impl<'a> Follower<'a> {
 
     /// The action for the current scan and odometry.
     pub fn act(&mut self, sensed: &Sensed) -> i64 {
-        let pose = &sensed.odom.pose.pose;
-        let here = Pose2 {
-            x: pose.position.x,
-            y: pose.position.y,
-            yaw: pose.orientation.yaw(),
-        };
+        let here = pose_of(sensed);
         // Closest path point ahead of the last one, then the carrot LOOKAHEAD further on.
         let window = (self.progress + 40).min(self.path.len());
         let distance = |p: &[f64; 2]| (p[0] - here.x).hypot(p[1] - here.y);
@@ -189,10 +276,21 @@ impl<'a> Follower<'a> {
     }
 }
 
+/// The robot's pose from odometry.
+fn pose_of(sensed: &Sensed) -> Pose2 {
+    let pose = &sensed.odom.pose.pose;
+    Pose2 {
+        x: pose.position.x,
+        y: pose.position.y,
+        yaw: pose.orientation.yaw(),
+    }
+}
+
 /// The baseline on `trials` pairs of `seed`, exactly as [`crate::eval::evaluate`] runs the
 /// learned policy (trial i is the episode of `trial_seed(seed, i)`). A* plans on the
 /// simulator's world of each trial (`world_of`), so a new world each episode (`gen:<family>`)
-/// gets a plan of its own.
+/// gets a plan of its own. With [`Knowledge::Scan`] each trial starts knowing nothing and
+/// replans whenever the scan shows a new obstacle cell.
 ///
 /// # Errors
 /// The transport failed.
@@ -203,9 +301,10 @@ pub fn evaluate<T: Transport>(
     trials: u32,
     seed: u64,
     record_paths: u32,
+    knowledge: Knowledge,
 ) -> Result<(EvalSummary, Vec<Trial>), RolloutError> {
     let mut planned_on = world_of(env).spec.name.clone();
-    let mut planner = Planner::new(world_of(env));
+    let mut planner = Planner::with(world_of(env), knowledge);
     let judge = StepJudge {
         config: config.reward.clone(),
     };
@@ -228,18 +327,28 @@ pub fn evaluate<T: Transport>(
         let s = trial_seed(seed, index);
         let mut running = Running::start(env, &spec, index, s, None)?;
         let world = world_of(env);
-        if world.spec.name != planned_on {
-            planner = Planner::new(world);
+        if world.spec.name != planned_on || knowledge == Knowledge::Scan {
+            planner = Planner::with(world, knowledge);
             planned_on.clone_from(&world.spec.name);
         }
         let radius = world.spec.robot.radius;
-        let start = running.sensed().odom.pose.pose.position;
         let Point { x: gx, y: gy, .. } = running.goal();
-        let path = planner
-            .plan([start.x, start.y], [gx, gy])
-            .unwrap_or_else(|| vec![[gx, gy]]);
-        let mut follower = Follower::new(config, radius, path);
+        let route = |planner: &Planner, sensed: &Sensed| {
+            let start = sensed.odom.pose.pose.position;
+            planner
+                .plan([start.x, start.y], [gx, gy])
+                .unwrap_or_else(|| vec![[gx, gy]])
+        };
+        if knowledge == Knowledge::Scan {
+            planner.mark(&running.sensed().scan, pose_of(running.sensed()));
+        }
+        let mut follower = Follower::new(config, radius, route(&planner, running.sensed()));
         let result = loop {
+            if knowledge == Knowledge::Scan
+                && planner.mark(&running.sensed().scan, pose_of(running.sensed()))
+            {
+                follower = Follower::new(config, radius, route(&planner, running.sensed()));
+            }
             let action = follower.act(running.sensed());
             if let Some(result) = running.step(env, &spec, action, &mut ignore)? {
                 break result;
@@ -275,5 +384,83 @@ mod tests {
         assert!(crossing[0][1] < 1.6, "crossed at y = {}", crossing[0][1]);
         // Inside an obstacle: no plan.
         assert!(planner.plan([-1.8, 1.8], [2.0, 2.5]).is_none());
+    }
+
+    /// A 360-beam scan from (0, 0) facing east with a wall along x = 1 for |y| < 1: the
+    /// beams that meet it return there, the rest nothing (`+inf`), one `-inf` and one NaN.
+    fn wall_ahead() -> pernav_msgs::sensor_msgs::LaserScan {
+        let increment = std::f64::consts::TAU / 360.0;
+        let ranges = (0..360)
+            .map(|k| {
+                let angle = -std::f64::consts::PI + k as f64 * increment;
+                let r = 1.0 / angle.cos();
+                match k {
+                    0 => f32::NEG_INFINITY,
+                    1 => f32::NAN,
+                    _ if angle.cos() > 0.0 && (r * angle.sin()).abs() < 1.0 => r as f32,
+                    _ => f32::INFINITY,
+                }
+            })
+            .collect();
+        pernav_msgs::sensor_msgs::LaserScan {
+            angle_min: -std::f32::consts::PI,
+            angle_increment: increment as f32,
+            range_min: 0.12,
+            range_max: 3.5,
+            ranges,
+            ..Default::default()
+        }
+    }
+
+    #[test]
+    fn with_no_map_a_star_plans_through_the_unknown_and_around_what_the_lidar_hit() {
+        let world = World::load("empty").unwrap();
+        let mut planner = Planner::unknown(&world);
+        let (start, goal) = ([0.0, 0.0], [2.0, 0.0]);
+        // Nothing seen yet: the straight line.
+        let straight = planner.plan(start, goal).unwrap();
+        assert!(straight.iter().all(|p| p[1].abs() < 0.05), "{straight:?}");
+        let pose = Pose2 {
+            x: 0.0,
+            y: 0.0,
+            yaw: 0.0,
+        };
+        assert!(planner.mark(&wall_ahead(), pose));
+        // The same scan again adds nothing.
+        assert!(!planner.mark(&wall_ahead(), pose));
+        let around = planner.plan(start, goal).unwrap();
+        let crossing = around
+            .windows(2)
+            .find(|w| w[0][0] < 1.0 && w[1][0] >= 1.0)
+            .unwrap();
+        assert!(
+            crossing[0][1].abs() > 1.0,
+            "crossed the wall at {crossing:?}"
+        );
+        // Clear of every hit by the robot's radius.
+        let radius = world.spec.robot.radius;
+        assert!(
+            around
+                .iter()
+                .all(|p| (p[0] - 1.0).abs() > radius || p[1].abs() > 1.0 + radius - 0.05),
+            "{around:?}"
+        );
+    }
+
+    #[test]
+    fn with_no_map_the_world_is_never_read() {
+        // A wall the scan does not show is not in the plan: A* knows only the hits.
+        let world = World::load("paper").unwrap();
+        let known = Planner::new(&world).plan([-2.0, 2.5], [2.0, 2.5]).unwrap();
+        let unknown = Planner::unknown(&world)
+            .plan([-2.0, 2.5], [2.0, 2.5])
+            .unwrap();
+        assert!(
+            unknown.len() < known.len(),
+            "{} !< {}",
+            unknown.len(),
+            known.len()
+        );
+        assert!(unknown.iter().all(|p| (p[1] - 2.5).abs() < 0.05));
     }
 }

@@ -890,6 +890,26 @@ mod tests {
     }
 
     #[test]
+    fn a_bad_scan_memory_is_refused_by_name() {
+        let mut c = TrainConfig::profile(Profile::Tuned);
+        c.observation.scan_memory = 17;
+        let e = c.validate().unwrap_err();
+        assert!(e.contains("observation.scan_memory"), "{e}");
+        c.observation.scan_memory = 9;
+        for cell in [0.0, -0.5, f64::NAN, f64::INFINITY] {
+            c.observation.scan_memory_cell = cell;
+            let e = c.validate().unwrap_err();
+            assert!(e.contains("observation.scan_memory_cell"), "{e}");
+        }
+        c.observation.scan_memory_cell = 0.4;
+        c.validate().unwrap();
+        assert_eq!(
+            c.observation.frame_dim(),
+            TrainConfig::profile(Profile::Tuned).observation.frame_dim() + 81
+        );
+    }
+
+    #[test]
     fn a_bad_trail_is_refused_by_name() {
         let mut c = TrainConfig::profile(Profile::Tuned);
         c.observation.trail = 65;

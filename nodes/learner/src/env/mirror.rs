@@ -38,6 +38,10 @@ pub fn mirror(observation: &ObservationConfig, actions: &ActionTable) -> Result<
         frame.kept(1);
     }
     frame.reversed(observation.trail, 1);
+    // The scan memory's rows run from behind to ahead, each from right to left.
+    for _ in 0..observation.scan_memory {
+        frame.reversed(observation.scan_memory, 1);
+    }
     // The stack: K frames, then K − 1 scaled actions (v, ω).
     let k = observation.history.max(1);
     let mut all = Layout::default();
@@ -146,6 +150,35 @@ mod tests {
         let m = mirror(&config, &ActionTable::default()).unwrap();
         assert_eq!(m.observations(&world(1.0)), world(-1.0));
         assert_eq!(m.observations(&world(-1.0)), world(1.0));
+    }
+
+    #[test]
+    fn the_scan_memory_of_the_mirrored_world_is_the_mirror_of_the_scan_memory() {
+        let config = ObservationConfig {
+            scan_memory: 5,
+            scan_memory_cell: 0.5,
+            ..ObservationConfig::default()
+        };
+        // The robot at (1, 2) facing 30°: walls hit 1.2 m ahead-left at 40° and 0.8 m
+        // behind-right at −150°, remembered from an earlier pose, then seen from here; and
+        // the same mirrored about its heading.
+        let world = |side: f64| {
+            let yaw = 30f64.to_radians();
+            let mut memory = crate::env::ScanMemory::default();
+            for (r, bearing) in [(1.2, 40f64), (0.8, -150.0)] {
+                let a = yaw + side * bearing.to_radians();
+                memory.push(1.0 + r * a.cos(), 2.0 + r * a.sin());
+            }
+            let mut features = vec![0.5; 17];
+            features.extend(memory.features(1.0, 2.0, yaw, 5, 0.5));
+            features
+        };
+        let m = mirror(&config, &ActionTable::default()).unwrap();
+        let (left, right) = (world(1.0), world(-1.0));
+        assert!(left[17..].iter().filter(|&&x| x > 0.0).count() == 2);
+        assert_ne!(left[17..], right[17..]);
+        assert_eq!(m.observations(&left)[17..], right[17..]);
+        assert_eq!(m.observations(&right)[17..], left[17..]);
     }
 
     #[test]

@@ -10,6 +10,7 @@ pub mod mirror;
 pub mod observation;
 pub mod reward;
 pub mod route;
+pub mod scan_memory;
 pub mod shield;
 pub mod trail;
 
@@ -19,5 +20,6 @@ pub use history::History;
 pub use observation::{Observation, ObservationConfig};
 pub use reward::{Outcome, ProgressMetric, RewardConfig, StepJudge};
 pub use route::{Frame, PlannedPath, Route, RouteConfig, RouteSource};
+pub use scan_memory::ScanMemory;
 pub use shield::ShieldConfig;
 pub use trail::Trail;

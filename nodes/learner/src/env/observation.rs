@@ -57,6 +57,12 @@ pub struct ObservationConfig {
     /// memory of where it has been for a policy with no map: no obstacle is in it.
     pub trail: usize,
     pub trail_radius: f64,
+    /// Append a `scan_memory` × `scan_memory` grid of `scan_memory_cell` squares around the
+    /// robot, turned with it, of what the lidar has hit toward the current goal
+    /// ([`super::ScanMemory`]; 0: none): walls out of sight now, remembered from the robot's
+    /// own scans. No map is handed to it.
+    pub scan_memory: usize,
+    pub scan_memory_cell: f64,
 }
 
 fn one() -> usize {
@@ -83,6 +89,8 @@ impl Default for ObservationConfig {
             history: 1,
             trail: 0,
             trail_radius: 1.5,
+            scan_memory: 0,
+            scan_memory_cell: 0.5,
         }
     }
 }
@@ -96,7 +104,8 @@ impl ObservationConfig {
     }
 
     /// One observation: sector features + goal distance + goal heading (+ v, ω) (+ x, y,
-    /// cos, sin, goal x, y) (+ waypoint heading, distance) (+ trail sectors).
+    /// cos, sin, goal x, y) (+ waypoint heading, distance) (+ trail sectors) (+ the scan
+    /// memory's squares).
     pub fn frame_dim(&self) -> usize {
         let per_sector = if self.range_encoding == RangeEncoding::Dual {
             2
@@ -109,6 +118,7 @@ impl ObservationConfig {
             + if self.pose { 6 } else { 0 }
             + if self.waypoint { 2 } else { 0 }
             + self.trail
+            + self.scan_memory * self.scan_memory
     }
 
     /// # Errors
@@ -148,6 +158,13 @@ impl ObservationConfig {
             ));
         }
         positive("trail_radius", self.trail_radius)?;
+        if self.scan_memory > 16 {
+            return Err(format!(
+                "parameter `observation.scan_memory`: must be in 0..=16, got {}",
+                self.scan_memory
+            ));
+        }
+        positive("scan_memory_cell", self.scan_memory_cell)?;
         positive("waypoint_lookahead", self.waypoint_lookahead)
     }
 }

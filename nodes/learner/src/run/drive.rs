@@ -18,7 +18,7 @@ use pernav_node::{
 use crate::{
     Agent,
     config::TrainConfig,
-    env::{History, Observation, RouteSource, Trail},
+    env::{History, Observation, RouteSource, ScanMemory, Trail},
     run::planner::{Planned, RoutePlanner, grid_from_odom},
     transport::{TransportError, route_topics::RouteTopics},
 };
@@ -116,6 +116,7 @@ pub async fn drive(
         // The stacked observations toward the current goal, and the last command sent.
         let mut history: Option<(Point, History)> = None;
         let mut trail: Option<(Point, Trail)> = None;
+        let mut scan_memory: Option<(Point, ScanMemory)> = None;
         let mut last_command: Option<i64> = None;
         // A recurrent policy's state, and the goal it has run toward (restarted as the stack is).
         let mut memory = vec![0.0f32; agent.memory_width()];
@@ -205,6 +206,15 @@ pub async fn drive(
                         }
                         if let Some((_, t)) = &mut trail {
                             observation.features.extend(t.observe(o, &config.observation));
+                        }
+                    }
+                    // So is what the lidar has hit toward it.
+                    if config.observation.scan_memory > 0 {
+                        if !matches!(&scan_memory, Some((g, _)) if *g == target) {
+                            scan_memory = Some((target, ScanMemory::default()));
+                        }
+                        if let Some((_, m)) = &mut scan_memory {
+                            observation.features.extend(m.observe(s, o, &config.observation));
                         }
                     }
                     // The stack runs on while the robot drives to one goal; a stop or a new

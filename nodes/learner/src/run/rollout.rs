@@ -6,7 +6,9 @@ use std::collections::VecDeque;
 use pernav_msgs::geometry_msgs::Point;
 
 use crate::{
-    env::{ActionTable, History, Observation, ObservationConfig, Outcome, StepJudge, Trail},
+    env::{
+        ActionTable, History, Observation, ObservationConfig, Outcome, ScanMemory, StepJudge, Trail,
+    },
     optim::OptimError,
     replay::{Sequence, Transition},
     transport::{Sensed, Transport, TransportError},
@@ -88,6 +90,7 @@ fn observe(
     config: &ObservationConfig,
     route: Option<&super::planner::Planned>,
     trail: Option<&mut Trail>,
+    scan_memory: Option<&mut ScanMemory>,
 ) -> Result<Observation, TransportError> {
     let mut observation = Observation::with_map(
         &sensed.scan,
@@ -99,6 +102,10 @@ fn observe(
     .map_err(|e| TransportError::Silent(e.to_string()))?;
     if let Some(trail) = trail {
         let features = trail.observe(&sensed.odom, config);
+        observation.features.extend(features);
+    }
+    if let Some(memory) = scan_memory {
+        let features = memory.observe(&sensed.scan, &sensed.odom, config);
         observation.features.extend(features);
     }
     Ok(observation)
@@ -151,6 +158,8 @@ pub struct Running {
     history: Option<History>,
     /// Where the robot has been this episode (`observation.trail` > 0).
     trail: Option<Trail>,
+    /// What its lidar has hit this episode (`observation.scan_memory` > 0).
+    scan_memory: Option<ScanMemory>,
     /// A recurrent policy's state before the current observation, and the one before
     /// the observation the last action was chosen on.
     memory: Vec<f32>,
@@ -197,12 +206,14 @@ impl Running {
         // The reward's revisit term counts on the trail even where the policy does not see it.
         let keeps_trail = spec.observation.trail > 0 || spec.judge.config.revisit != 0.0;
         let mut trail = keeps_trail.then(Trail::default);
+        let mut scan_memory = (spec.observation.scan_memory > 0).then(ScanMemory::default);
         let mut observation = observe(
             &sensed,
             goal,
             spec.observation,
             route.as_ref(),
             trail.as_mut(),
+            scan_memory.as_mut(),
         )?;
         let history = (spec.observation.history > 1).then(|| {
             let h = History::start(spec.observation.history, &observation.features);
@@ -236,6 +247,7 @@ impl Running {
             record_path: spec.record_path,
             history,
             trail,
+            scan_memory,
             memory: vec![0.0; spec.memory],
             memory_before: vec![0.0; spec.memory],
             trace: Vec::new(),
@@ -375,6 +387,7 @@ impl Running {
             spec.observation,
             self.route.as_ref(),
             self.trail.as_mut(),
+            self.scan_memory.as_mut(),
         )?;
         if let Some(h) = &mut self.history {
             h.push(

@@ -143,6 +143,13 @@ def drive_trail_checkpoint(tmp_path_factory):
     return _drive_policy(tmp_path_factory, "drive-trail", "observation.waypoint:=false", "observation.trail:=8")
 
 
+@pytest.fixture(scope="module")
+def drive_scan_memory_checkpoint(tmp_path_factory):
+    """As `drive_trail_checkpoint`, with a 5 × 5 grid of its lidar's hits as input too."""
+    return _drive_policy(tmp_path_factory, "drive-scan-memory", "observation.waypoint:=false", "observation.trail:=8",
+                         "observation.scan_memory:=5")
+
+
 @pytest.fixture(scope="session")
 def cdr_tool():
     """Runs `pernav_cdr MODE TYPE` on `text` and returns its stdout."""

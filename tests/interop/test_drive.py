@@ -21,13 +21,15 @@ LATE = ["--ros-args", "-p", "imperfect.command_latency:=1"]
     ("drive_trail_checkpoint", [], []),
     ("drive_checkpoint", LATE, ["--ros-args", "-p", "shield.latency:=1"]),
     ("drive_trail_checkpoint", [], ["--ros-args", "-p", "agent.mirror:=true"]),
-], ids=["mlp", "history", "recurrent", "trail", "late_robot_late_shield", "trail_mirror"])
+    ("drive_scan_memory_checkpoint", [], ["--ros-args", "-p", "agent.mirror:=true"]),
+], ids=["mlp", "history", "recurrent", "trail", "late_robot_late_shield", "trail_mirror", "scan_memory_mirror"])
 def test_drive_brings_the_robot_to_the_goal_and_stops(policy, sim_args, drive_args, request, tmp_path):
     """Also with a policy that stacks observations, a recurrent one and one that sees its
     own trail: drive keeps the stack, the network's state or the trail across ticks (a
     wrong input width fails the Q-network's forward pass); and on a robot whose commands act a
     period late, with the shield that allows for it (it checks arcs from where the last
-    command sent leaves the robot); and acting on the mirror, trail sectors and all."""
+    command sent leaves the robot); and acting on the mirror, trail sectors and all, and
+    with the grid of its lidar's hits (drive keeps one per goal)."""
     sent, _ = drive_to_one_goal(request.getfixturevalue(policy), tmp_path, sim_args, drive_args)
     assert sent and sent[-1].linear.x == 0.0 and sent[-1].angular.z == 0.0, "the last command is a stop"
     assert any(c.linear.x > 0 for c in sent), "it drove"

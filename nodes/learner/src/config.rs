@@ -111,6 +111,45 @@ pub struct TrainConfig {
     /// Ape-X: topics, batch size, weights rate, actors' ε.
     #[serde(default)]
     pub apex: crate::transport::apex::ApexConfig,
+    /// A classical teacher that drives some training episodes (off by default).
+    #[serde(default)]
+    pub teacher: TeacherConfig,
+}
+
+/// A* + DWA with no map driving a share of the training episodes
+/// ([`crate::baseline::Teacher`]): demonstrations in the replay buffer, as in DQfD
+/// (Hester et al. 2018), of a search that uses only what the lidar has shown.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct TeacherConfig {
+    /// Share of episodes it drives (0: none).
+    pub fraction: f64,
+    /// It drives only while training is short of this share of its budget.
+    pub until: f64,
+}
+
+impl Default for TeacherConfig {
+    fn default() -> Self {
+        Self {
+            fraction: 0.0,
+            until: 0.5,
+        }
+    }
+}
+
+impl TeacherConfig {
+    /// Whether episode `index` is the teacher's, `progress` (0–1) into the budget: a
+    /// fixed draw per index, so a resumed run hands the same episodes over.
+    pub fn drives(&self, index: u32, progress: f64) -> bool {
+        if self.fraction <= 0.0 || progress >= self.until {
+            return false;
+        }
+        let mut z = u64::from(index).wrapping_add(0x9e37_79b9_7f4a_7c15);
+        z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+        z ^= z >> 31;
+        ((z >> 11) as f64 / (1u64 << 53) as f64) < self.fraction
+    }
 }
 
 /// What a trained policy sees and does: fixed by its checkpoint.
@@ -243,6 +282,7 @@ impl TrainConfig {
             threads: 2,
             ros2: Default::default(),
             apex: Default::default(),
+            teacher: TeacherConfig::default(),
         };
         match profile {
             Profile::Tuned => tuned,
@@ -477,6 +517,17 @@ impl TrainConfig {
             self.ros2.first_robot.is_none_or(|f| f < 65_536),
             "ros2.first_robot",
             "must be below 65536",
+        )?;
+        let teacher = &self.teacher;
+        check(
+            (0.0..=1.0).contains(&teacher.fraction),
+            "teacher.fraction",
+            "must be in 0..=1",
+        )?;
+        check(
+            (0.0..=1.0).contains(&teacher.until),
+            "teacher.until",
+            "must be in 0..=1",
         )?;
         let a = &self.apex;
         check(
@@ -886,6 +937,35 @@ mod tests {
         let e = c.validate().unwrap_err();
         assert!(e.contains("agent.mirror_replay"), "{e}");
         c.agent.recurrent = false;
+        c.validate().unwrap();
+    }
+
+    #[test]
+    fn the_teacher_drives_its_share_of_episodes_until_its_time_and_is_checked() {
+        let teacher = TeacherConfig {
+            fraction: 0.25,
+            until: 0.5,
+        };
+        let driven = (0..10_000).filter(|&i| teacher.drives(i, 0.1)).count();
+        assert!((2300..2700).contains(&driven), "{driven} of 10000");
+        // The same episodes each time; none past `until`, none at 0.
+        assert_eq!(
+            driven,
+            (0..10_000).filter(|&i| teacher.drives(i, 0.49)).count()
+        );
+        assert!(!(0..1000).any(|i| teacher.drives(i, 0.5)));
+        assert!(!(0..1000).any(|i| TeacherConfig::default().drives(i, 0.0)));
+        let mut c = TrainConfig::profile(Profile::Tuned);
+        for bad in [-0.1, 1.5, f64::NAN] {
+            c.teacher.fraction = bad;
+            let e = c.validate().unwrap_err();
+            assert!(e.contains("teacher.fraction"), "{e}");
+        }
+        c.teacher.fraction = 0.25;
+        c.teacher.until = f64::INFINITY;
+        let e = c.validate().unwrap_err();
+        assert!(e.contains("teacher.until"), "{e}");
+        c.teacher.until = 1.0;
         c.validate().unwrap();
     }
 

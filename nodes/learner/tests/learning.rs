@@ -66,6 +66,52 @@ fn ddqn_with_per_learns_the_corridor() {
 }
 
 #[test]
+fn a_teachers_episodes_reach_their_goals_and_fill_the_replay_buffer() {
+    // The tuned profile's rules and actions, which the teacher is for.
+    let mut config = TrainConfig::profile(Profile::Tuned);
+    config.world = "paper".into();
+    config.seed = 4;
+    config.envs = 4;
+    config.threads = 1;
+    config.episodes = 16;
+    config.steps = 0;
+    config.eval_every = 0;
+    config.checkpoint_every = 0;
+    config.learning_starts = 100_000;
+    let dir = scratch("teacher");
+    let run = |config: &TrainConfig| {
+        let mut t = Trainer::new(config.clone()).unwrap();
+        let mut envs = config.inproc_envs().unwrap();
+        t.train(&mut envs, &dir, |_| {}).unwrap();
+        let metrics = std::fs::read_to_string(dir.join("metrics.csv")).unwrap();
+        let goals = metrics
+            .lines()
+            .skip(1)
+            .filter(|l| l.contains(",goal,"))
+            .count();
+        (t.replay.len(), t.env_steps, goals)
+    };
+    // ε = 1 before learning starts: the policy's own episodes wander.
+    let (_, _, alone) = run(&config);
+    config.teacher.fraction = 1.0;
+    config.teacher.until = 1.0;
+    let (stored, steps, taught) = run(&config);
+    assert_eq!(
+        taught, 16,
+        "A* + DWA on the lidar's hits reaches every goal of paper"
+    );
+    assert!(alone <= 8, "the random policy reached {alone} of 16");
+    // Every step of the teacher's is a transition, but for the n-step returns still
+    // pending in the episodes in flight when the budget ran out.
+    let pending = u64::from(config.envs - 1) * (config.agent.n_step as u64 - 1);
+    assert!(
+        stored as u64 <= steps && steps - stored as u64 <= pending,
+        "{stored} transitions of {steps} steps"
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
 fn mirror_replay_stores_each_transition_and_its_mirror_image() {
     let mut config = corridor_config(3);
     config.agent.mirror_replay = true;

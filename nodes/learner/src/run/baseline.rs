@@ -34,7 +34,7 @@ const LOOKAHEAD: f64 = 0.35;
 /// The controller's prediction horizon, seconds.
 const HORIZON: f64 = 0.75;
 /// Extra gap kept between the predicted disc and any scan point, metres.
-const SAFETY: f64 = 0.03;
+pub const SAFETY: f64 = 0.03;
 
 /// Beyond the world's bounds, the grid a mapless planner keeps, metres: it knows roughly
 /// how far the world reaches, not where its edges are.
@@ -83,6 +83,28 @@ impl Planner {
             radius: world.spec.robot.radius,
             hit: vec![false; grid.len()],
         }
+    }
+
+    /// A grid `half` metres each way around `centre` with no obstacle in it: for a robot
+    /// that does not know its world's bounds either.
+    pub fn around(centre: [f64; 2], half: f64, radius: f64) -> Self {
+        let grid = Grid::over(&sim_stub::world::Region {
+            min: [centre[0] - half, centre[1] - half],
+            max: [centre[0] + half, centre[1] + half],
+        });
+        Self {
+            grid,
+            clearance: vec![f64::INFINITY; grid.len()],
+            radius,
+            hit: vec![false; grid.len()],
+        }
+    }
+
+    /// Whether the disc fits at `p` (outside the grid: no).
+    fn fits(&self, p: [f64; 2]) -> bool {
+        self.grid
+            .index_of(p)
+            .is_some_and(|c| self.clearance[c] > 0.01)
     }
 
     /// Adds the obstacles `scan` hits, seen from `pose` (the lidar at the robot's centre);
@@ -182,22 +204,28 @@ impl Planner {
 }
 
 /// The dynamic-window follower of a planned path over the learner's action table.
-pub struct Follower<'a> {
-    config: &'a TrainConfig,
+pub struct Follower {
+    actions: crate::env::ActionTable,
     radius: f64,
     path: Vec<[f64; 2]>,
     /// Index of the path point the robot last was closest to (never moves back).
     progress: usize,
 }
 
-impl<'a> Follower<'a> {
-    pub fn new(config: &'a TrainConfig, radius: f64, path: Vec<[f64; 2]>) -> Self {
+impl Follower {
+    pub fn new(config: &TrainConfig, radius: f64, path: Vec<[f64; 2]>) -> Self {
         Self {
-            config,
+            actions: config.actions.clone(),
             radius,
             path,
             progress: 0,
         }
+    }
+
+    /// Follows `path` from its start from now on.
+    pub fn follow(&mut self, path: Vec<[f64; 2]>) {
+        self.path = path;
+        self.progress = 0;
     }
 
     /// The action for the current scan and odometry.
@@ -239,7 +267,7 @@ impl<'a> Follower<'a> {
                 ]
             })
             .collect();
-        let actions = &self.config.actions;
+        let actions = &self.actions;
         let mut best = (f64::INFINITY, 0);
         for (a, command) in actions.commands().enumerate() {
             let (closest, p) = predict_arc(here, command, HORIZON, 6, &points);
@@ -273,6 +301,65 @@ impl<'a> Follower<'a> {
                 .map_or(0, |(a, _)| a as i64);
         }
         best.1
+    }
+}
+
+/// How far a teacher's grid reaches from the episode's start, metres.
+const TEACHER_REACH: f64 = 10.0;
+/// A teacher replans at least this often while new walls come into sight, control periods.
+const TEACHER_REPLAN: u32 = 8;
+
+/// A* + DWA with no map as a teacher in training (`teacher.fraction`): it drives some
+/// episodes, and their transitions go into the replay buffer as the policy's own do. It
+/// knows only what the lidar has hit since the episode began, as the lidar-only policy
+/// could, so what it shows can be learned from that policy's inputs.
+pub struct Teacher {
+    planner: Planner,
+    follower: Follower,
+    goal: [f64; 2],
+    /// Control periods since the last plan.
+    since: u32,
+}
+
+impl Teacher {
+    /// A teacher for the episode that starts at `sensed` toward `goal`, for a robot of
+    /// `radius`.
+    pub fn new(config: &TrainConfig, radius: f64, sensed: &Sensed, goal: Point) -> Self {
+        let start = pose_of(sensed);
+        let mut planner = Planner::around([start.x, start.y], TEACHER_REACH, radius);
+        planner.mark(&sensed.scan, start);
+        let goal = [goal.x, goal.y];
+        let path = planner
+            .plan([start.x, start.y], goal)
+            .unwrap_or_else(|| vec![goal]);
+        Self {
+            follower: Follower::new(config, radius, path),
+            planner,
+            goal,
+            since: 0,
+        }
+    }
+
+    /// The action for the current scan and odometry: replanned when a new wall blocks
+    /// the path ahead, or every [`TEACHER_REPLAN`] periods while new walls come into sight.
+    pub fn act(&mut self, sensed: &Sensed) -> i64 {
+        let here = pose_of(sensed);
+        self.since += 1;
+        if self.planner.mark(&sensed.scan, here) {
+            let ahead = &self.follower.path[self.follower.progress..];
+            let blocked = ahead[..ahead.len().saturating_sub(1)]
+                .iter()
+                .any(|&p| !self.planner.fits(p));
+            if blocked || self.since >= TEACHER_REPLAN {
+                let path = self
+                    .planner
+                    .plan([here.x, here.y], self.goal)
+                    .unwrap_or_else(|| vec![self.goal]);
+                self.follower.follow(path);
+                self.since = 0;
+            }
+        }
+        self.follower.act(sensed)
     }
 }
 

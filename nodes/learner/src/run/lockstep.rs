@@ -45,6 +45,13 @@ pub trait Steps<T: Transport> {
         last: &[Option<i64>],
     ) -> Vec<i64>;
 
+    /// An action to send in place of the policy's in `running`'s episode (a teacher's),
+    /// or `None` to send the policy's.
+    fn guide(&mut self, running: &Running) -> Option<i64> {
+        let _ = running;
+        None
+    }
+
     /// A finished transition: learn from it, send it on, or let it go.
     ///
     /// # Errors
@@ -141,8 +148,14 @@ impl<Tag> Lockstep<Tag> {
             .flatten()
             .map(|(r, _)| r.last_sent())
             .collect();
-        let mut actions = steps
-            .act(&self.features, &mut self.memory, &scans, &last)
+        let chosen = steps.act(&self.features, &mut self.memory, &scans, &last);
+        let mut actions = self
+            .slots
+            .iter()
+            .flatten()
+            .zip(chosen)
+            .map(|((running, _), a)| steps.guide(running).unwrap_or(a))
+            .collect::<Vec<_>>()
             .into_iter();
         let width = spec.memory;
         if width > 0 {

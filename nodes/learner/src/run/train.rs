@@ -141,6 +141,11 @@ impl<T: Transport> Steps<T> for Learning<'_> {
             .act_batch_within(features, memory, epsilon, &mut t.rng, allowed.as_deref())
     }
 
+    fn guide(&mut self, running: &Running) -> Option<i64> {
+        let teacher = self.trainer.teachers.get_mut(&running.index)?;
+        Some(teacher.act(running.sensed()))
+    }
+
     fn sequence(&mut self, sequence: Sequence) {
         let t = &mut *self.trainer;
         if let Some(sequences) = &mut t.sequences
@@ -273,6 +278,8 @@ pub struct Trainer {
     pub drops: pernav_node::Drops,
     /// The mirror each transition is also stored under (`agent.mirror_replay`).
     mirror: Option<crate::rl::Symmetry>,
+    /// The teacher of each episode in flight it drives (`teacher.fraction`), by index.
+    teachers: std::collections::HashMap<u32, crate::baseline::Teacher>,
 }
 
 impl Trainer {
@@ -334,6 +341,7 @@ impl Trainer {
             qs: vec![],
             drops: pernav_node::Drops::new("learner replay"),
             mirror,
+            teachers: std::collections::HashMap::new(),
         })
     }
 
@@ -509,6 +517,7 @@ impl Trainer {
                 .collect();
             self.learn()?;
             for (index, epsilon, result) in ended {
+                self.teachers.remove(&index);
                 let m = self.metrics(index, epsilon, &result);
                 metrics.write(&m)?;
                 on_episode(&m);
@@ -740,15 +749,34 @@ impl Trainer {
         mut start: Option<(Sensed, Point)>,
     ) -> Result<Running, TrainError> {
         let seed = episode_seed(self.config.seed, u64::from(index));
-        loop {
+        let running = loop {
             match Running::start(env, spec, index, seed, start.take()) {
                 Err(e @ (TransportError::Restarted | TransportError::Interrupted(_))) => {
                     tracing::warn!(episode = index, "{e}; starting the episode again")
                 }
                 Err(TransportError::EpisodeChanged(changed)) => start = Some(*changed),
-                other => return Ok(other?),
+                other => break other?,
             }
+        };
+        // A teacher's episode starts it afresh, knowing nothing of the world.
+        self.teachers.remove(&index);
+        if self.config.teacher.drives(index, self.progress()) {
+            // The robot's size from the simulator, grown so that the controller's safety
+            // gap keeps it outside training's collision distance too.
+            let collision = self.config.reward.collision_distance;
+            let radius = env
+                .simulator()
+                .map_or(collision, |s| s.world().spec.robot.radius)
+                .max(collision - crate::baseline::SAFETY + 0.005);
+            let teacher = crate::baseline::Teacher::new(
+                &self.config,
+                radius,
+                running.sensed(),
+                running.goal(),
+            );
+            self.teachers.insert(index, teacher);
         }
+        Ok(running)
     }
 
     /// The gradient steps owed: `replay_ratio` per environment step after `learning_starts`.

@@ -28,6 +28,10 @@ eval_trials: 200
 eval_seed: 20261219
 held_out: [gen:barn, gen:clutter, gen:rooms]
 policy: ddqn_per_mapless
+# Beside A* + DWA with the map, A* + DWA with none (`learner baseline --mapless`: A* on
+# the lidar's hits so far, unknown space free): the classical row a lidar-only policy
+# is held to.
+baseline_mapless: true
 jobs: 2
 trajectories: 8
 train:

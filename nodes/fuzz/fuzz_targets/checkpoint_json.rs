@@ -27,5 +27,6 @@ fuzz_target!(|data: &[u8]| {
         next_observation: vec![0.0; dim],
         terminal: false,
         steps: 1,
+        demonstration: false,
     });
 });

@@ -26,6 +26,7 @@ fn filled(buffer: &mut dyn ReplayBuffer, n: usize, rng: &mut ChaCha8Rng) {
             next_observation: (0..OBS).map(|_| rng.random()).collect(),
             terminal: k % 50 == 0,
             steps: 1,
+            demonstration: false,
         });
     }
 }

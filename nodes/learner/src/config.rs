@@ -679,6 +679,21 @@ impl TrainConfig {
                 "a recurrent agent's sequence replay is not saved in checkpoints (set it false)",
             )?;
         }
+        check(
+            (0.0..=100.0).contains(&self.agent.margin_loss),
+            "agent.margin_loss",
+            "must be in [0, 100]",
+        )?;
+        check(
+            self.agent.margin.is_finite() && self.agent.margin > 0.0 && self.agent.margin <= 100.0,
+            "agent.margin",
+            "must be in (0, 100]",
+        )?;
+        check(
+            self.agent.margin_loss == 0.0 || !self.agent.recurrent,
+            "agent.margin_loss",
+            "applies to a feed-forward agent's transitions (a recurrent one trains on sequences)",
+        )?;
         if self.agent.target_update == TargetUpdate::Polyak {
             check(
                 self.agent.tau > 0.0 && self.agent.tau <= 1.0,
@@ -967,6 +982,23 @@ mod tests {
         assert!(e.contains("teacher.until"), "{e}");
         c.teacher.until = 1.0;
         c.validate().unwrap();
+        for bad in [-1.0, 101.0, f64::NAN] {
+            c.agent.margin_loss = bad;
+            let e = c.validate().unwrap_err();
+            assert!(e.contains("agent.margin_loss"), "{e}");
+        }
+        c.agent.margin_loss = 1.0;
+        for bad in [0.0, -0.8, f64::INFINITY] {
+            c.agent.margin = bad;
+            let e = c.validate().unwrap_err();
+            assert!(e.contains("agent.margin"), "{e}");
+        }
+        c.agent.margin = 0.8;
+        c.validate().unwrap();
+        c.agent.recurrent = true;
+        c.checkpoint_replay = false;
+        let e = c.validate().unwrap_err();
+        assert!(e.contains("agent.margin_loss"), "{e}");
     }
 
     #[test]

@@ -89,13 +89,24 @@ fn a_teachers_episodes_reach_their_goals_and_fill_the_replay_buffer() {
             .skip(1)
             .filter(|l| l.contains(",goal,"))
             .count();
-        (t.replay.len(), t.env_steps, goals)
+        let storage = t.replay.storage();
+        let demonstrations = (0..storage.len())
+            .filter(|&slot| storage.get(slot).demonstration)
+            .count();
+        assert!(
+            demonstrations == 0 || demonstrations == storage.len(),
+            "every transition of a taught episode is a demonstration, no other: {demonstrations} of {}",
+            storage.len()
+        );
+        (t.replay.len(), t.env_steps, goals, demonstrations)
     };
     // ε = 1 before learning starts: the policy's own episodes wander.
-    let (_, _, alone) = run(&config);
+    let (_, _, alone, shown) = run(&config);
+    assert_eq!(shown, 0, "no teacher, no demonstration");
     config.teacher.fraction = 1.0;
     config.teacher.until = 1.0;
-    let (stored, steps, taught) = run(&config);
+    let (stored, steps, taught, shown) = run(&config);
+    assert_eq!(shown, stored, "the teacher drove every episode");
     assert_eq!(
         taught, 16,
         "A* + DWA on the lidar's hits reaches every goal of paper"

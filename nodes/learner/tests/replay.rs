@@ -14,6 +14,7 @@ fn transition(k: usize) -> Transition {
         next_observation: vec![-(k as f32); 3],
         terminal: k.is_multiple_of(2),
         steps: 1 + (k % 3) as u32,
+        demonstration: k.is_multiple_of(5),
     }
 }
 

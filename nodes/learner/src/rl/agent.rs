@@ -147,6 +147,13 @@ pub struct AgentConfig {
     /// Store each transition twice, as it happened and mirrored (M s, M a, r, M s′): the
     /// same symmetry as data augmentation, so the network learns both sides from either.
     pub mirror_replay: bool,
+    /// λ_E of DQfD's large-margin loss (Hester et al. 2018) on demonstrations (0: none).
+    /// Without it the TD loss treats a teacher's step as any other, and a greedy policy
+    /// need not prefer the teacher's action.
+    pub margin_loss: f64,
+    /// l(a_E, a) of the margin loss for a ≠ a_E: how far the demonstrated action's Q
+    /// must stand above every other's.
+    pub margin: f64,
 }
 
 impl Default for AgentConfig {
@@ -172,6 +179,8 @@ impl Default for AgentConfig {
             priority_eta: 0.9,
             mirror: false,
             mirror_replay: false,
+            margin_loss: 0.0,
+            margin: 0.8,
         }
     }
 }
@@ -477,18 +486,18 @@ impl Agent {
             return Err(not_recurrent("a batch of transitions"));
         }
         let (observations, actions, weights, target) = self.inputs(batch);
-        let q = self
-            .online
-            .forward(&observations)
-            .gather(1, &actions, false)
-            .squeeze_dim(1); // [B]
+        let all = self.online.forward(&observations); // [B, A]
+        let q = all.gather(1, &actions, false).squeeze_dim(1); // [B]
         let td = &target - &q; // [B]
         let elementwise = match self.config.loss {
             Loss::Mse => q.mse_loss(&target, Reduction::None),
             Loss::Huber => q.huber_loss(&target, Reduction::None, 1.0),
         };
         // IS weights (all 1 for uniform replay) correct PER's sampling bias, eq. 7.
-        let loss = (elementwise * &weights).mean(Kind::Float);
+        let mut loss = (elementwise * &weights).mean(Kind::Float);
+        if self.config.margin_loss > 0.0 && batch.demonstrations.len() == batch.len() {
+            loss += self.margin_loss(batch, &all, &actions, &q);
+        }
         self.optimizer.zero_grad()?;
         loss.backward();
         self.optimizer.step(self.config.grad_clip_norm)?;
@@ -502,6 +511,21 @@ impl Agent {
             mean_q: q.mean(Kind::Float).double_value(&[]),
             td_errors,
         })
+    }
+
+    /// DQfD's large-margin term on the batch's demonstrations (Hester et al. 2018, eq. 2):
+    ///   J_E = max_a [Q(s, a) + l(a_E, a)] − Q(s, a_E),   l = margin for a ≠ a_E, else 0,
+    /// zero once the teacher's action a_E leads every other by the margin; λ_E · mean.
+    fn margin_loss(&self, batch: &Batch, all: &Tensor, actions: &Tensor, q: &Tensor) -> Tensor {
+        let b = batch.len() as i64;
+        let demonstrations = Tensor::from_slice(&batch.demonstrations)
+            .to_device(self.device)
+            .view([b]); // [B], 1 where a teacher acted
+        let margins = all
+            .full_like(self.config.margin)
+            .scatter_value(1, actions, 0.0); // [B, A]
+        let (best, _) = (all + margins).max_dim(1, false); // [B]
+        ((best - q) * demonstrations).mean(Kind::Float) * self.config.margin_loss
     }
 
     /// A batch as tensors: s `[B, D]`, a `[B, 1]`, IS weights `[B]`, and the TD target y
@@ -989,6 +1013,7 @@ mod tests {
             terminals: vec![1.0, 1.0],
             steps: vec![1.0, 1.0],
             weights: vec![1.0, 1.0],
+            ..Batch::default()
         };
         let first = agent.train(&batch).unwrap();
         for _ in 0..50 {
@@ -1014,6 +1039,7 @@ mod tests {
             terminals: vec![0.0, 1.0],
             steps: vec![3.0, 1.0],
             weights: vec![1.0, 1.0],
+            ..Batch::default()
         }
     }
 
@@ -1029,6 +1055,44 @@ mod tests {
             assert!((a - l).abs() < 1e-6, "{actor:?} vs {learner:?}");
         }
         assert_ne!(actor[0], 0.0);
+    }
+
+    #[test]
+    fn the_margin_loss_puts_the_teachers_action_a_margin_above_every_other() {
+        // Row 0 demonstrates action 1; its TD target (r = 0, terminal) alone gives no
+        // reason to prefer it over 0 or 2, whose Q the TD loss never touches.
+        let mut batch = two_rows();
+        batch.actions = vec![1, 0];
+        batch.rewards = vec![0.0, -1.0];
+        batch.terminals = vec![1.0, 1.0];
+        batch.demonstrations = vec![1.0, 0.0];
+        let margin = AgentConfig {
+            margin_loss: 1.0,
+            ..AgentConfig::default()
+        };
+        let mut taught = Agent::new(margin.clone(), 4, 3, Device::Cpu, 5).unwrap();
+        let mut plain = Agent::new(AgentConfig::default(), 4, 3, Device::Cpu, 5).unwrap();
+        for _ in 0..300 {
+            taught.train(&batch).unwrap();
+            plain.train(&batch).unwrap();
+        }
+        let gap = |q: Vec<f32>| q[1] - q[0].max(q[2]);
+        let (with, without) = (
+            gap(taught.q_values(&batch.observations[..4])),
+            gap(plain.q_values(&batch.observations[..4])),
+        );
+        assert!(with >= 0.7, "the demonstrated action leads by {with}");
+        assert!(
+            with > without + 0.3,
+            "{with} with the margin, {without} without"
+        );
+        // A batch without demonstrations trains exactly as without the term.
+        batch.demonstrations = vec![0.0, 0.0];
+        let mut a = Agent::new(margin, 4, 3, Device::Cpu, 6).unwrap();
+        let mut b = Agent::new(AgentConfig::default(), 4, 3, Device::Cpu, 6).unwrap();
+        for _ in 0..3 {
+            assert_eq!(a.train(&batch).unwrap(), b.train(&batch).unwrap());
+        }
     }
 
     #[test]

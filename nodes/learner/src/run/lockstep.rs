@@ -46,7 +46,8 @@ pub trait Steps<T: Transport> {
     ) -> Vec<i64>;
 
     /// An action to send in place of the policy's in `running`'s episode (a teacher's),
-    /// or `None` to send the policy's.
+    /// or `None` to send the policy's. The transitions it leads to come marked as
+    /// demonstrations.
     fn guide(&mut self, running: &Running) -> Option<i64> {
         let _ = running;
         None
@@ -149,14 +150,20 @@ impl<Tag> Lockstep<Tag> {
             .map(|(r, _)| r.last_sent())
             .collect();
         let chosen = steps.act(&self.features, &mut self.memory, &scans, &last);
-        let mut actions = self
+        // A guided slot's action is its teacher's, and so are its transitions (a teacher
+        // drives its whole episode, so every n-step window in it starts on its action).
+        let (actions, guided): (Vec<i64>, Vec<bool>) = self
             .slots
             .iter()
             .flatten()
             .zip(chosen)
-            .map(|((running, _), a)| steps.guide(running).unwrap_or(a))
-            .collect::<Vec<_>>()
-            .into_iter();
+            .map(|((running, _), a)| match steps.guide(running) {
+                Some(teacher) => (teacher, true),
+                None => (a, false),
+            })
+            .unzip();
+        let mut actions = actions.into_iter();
+        let mut guided = guided.into_iter();
         let width = spec.memory;
         if width > 0 {
             for ((running, _), next) in self
@@ -182,7 +189,8 @@ impl<Tag> Lockstep<Tag> {
             let Some((running, _)) = slot.as_mut() else {
                 continue;
             };
-            let mut emit = |t: Transition| steps.transition(t);
+            let demonstration = guided.next().unwrap_or_default();
+            let mut emit = |t: Transition| steps.transition(Transition { demonstration, ..t });
             let finished = sent.and_then(|()| running.finish(env, spec, &mut emit));
             for sequence in running.take_sequences() {
                 steps.sequence(sequence);

@@ -479,6 +479,7 @@ impl Running {
             next_observation: self.observation.features.clone(),
             terminal,
             steps,
+            demonstration: false,
         }
     }
 }

@@ -334,6 +334,8 @@ pub fn unpack(
             next_observation: batch.next_observations[i * obs_dim..(i + 1) * obs_dim].to_vec(),
             terminal: batch.terminals[i],
             steps: u32::from(batch.steps[i]),
+            // Actors run no teacher.
+            demonstration: false,
         };
         if !t.is_finite() {
             return err("observations", format!("row {i} holds a non-finite value"));
@@ -424,6 +426,7 @@ mod tests {
             next_observation: vec![0.3, 0.4],
             terminal: action == 1,
             steps: 3,
+            demonstration: false,
         }
     }
 

@@ -29,6 +29,9 @@ pub struct Transition {
     /// Environment steps from `observation` to `next_observation`: 1, or up to n for an
     /// n-step return (`reward` is then Σ γ^k r_k and the bootstrap is discounted by γ^steps).
     pub steps: u32,
+    /// Taken by a teacher (`teacher.fraction`), not the policy: a demonstration, which the
+    /// margin loss (`agent.margin_loss`, DQfD) holds the policy to.
+    pub demonstration: bool,
 }
 
 impl Transition {
@@ -53,6 +56,8 @@ pub struct Batch {
     pub terminals: Vec<f32>,         // [B], 1.0 = no bootstrap
     /// Environment steps each reward spans (n-step returns), `[B]`.
     pub steps: Vec<f32>,
+    /// 1.0 where the action was a teacher's, `[B]`.
+    pub demonstrations: Vec<f32>,
     /// Importance-sampling weights (all 1 for uniform replay), eq. 7.
     pub weights: Vec<f32>, // [B]
 }

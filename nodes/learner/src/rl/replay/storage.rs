@@ -20,6 +20,10 @@ pub struct Storage {
     /// (read as all 1).
     #[serde(default)]
     steps: Vec<f32>,
+    /// 1.0 where a teacher acted; empty in checkpoints written before the teacher (read
+    /// as none).
+    #[serde(default)]
+    demonstrations: Vec<f32>,
 }
 
 impl Storage {
@@ -36,6 +40,7 @@ impl Storage {
             rewards: vec![0.0; capacity],
             terminals: vec![0.0; capacity],
             steps: vec![1.0; capacity],
+            demonstrations: vec![0.0; capacity],
         }
     }
 
@@ -93,12 +98,21 @@ impl Storage {
         {
             return Err("a stored step count is below 1 or not finite".into());
         }
+        if !self.demonstrations[..self.len]
+            .iter()
+            .all(|d| *d == 0.0 || *d == 1.0)
+        {
+            return Err("a stored demonstration flag is neither 0 nor 1".into());
+        }
         Ok(())
     }
 
     fn validate_shape(&mut self, capacity: usize, obs_dim: usize) -> Result<(), String> {
         if self.steps.is_empty() {
             self.steps = vec![1.0; self.capacity];
+        }
+        if self.demonstrations.is_empty() {
+            self.demonstrations = vec![0.0; self.capacity];
         }
         let ok = self.capacity == capacity
             && self.obs_dim == obs_dim
@@ -110,7 +124,8 @@ impl Storage {
             && self.actions.len() == capacity
             && self.rewards.len() == capacity
             && self.terminals.len() == capacity
-            && self.steps.len() == capacity;
+            && self.steps.len() == capacity
+            && self.demonstrations.len() == capacity;
         if ok {
             Ok(())
         } else {
@@ -136,6 +151,7 @@ impl Storage {
         self.rewards[slot] = t.reward;
         self.terminals[slot] = if t.terminal { 1.0 } else { 0.0 };
         self.steps[slot] = t.steps as f32;
+        self.demonstrations[slot] = if t.demonstration { 1.0 } else { 0.0 };
         self.cursor = (self.cursor + 1) % self.capacity;
         self.len = (self.len + 1).min(self.capacity);
         slot
@@ -150,6 +166,7 @@ impl Storage {
             next_observation: self.next_observations[row].to_vec(),
             terminal: self.terminals[slot] > 0.5,
             steps: self.steps[slot] as u32,
+            demonstration: self.demonstrations[slot] > 0.5,
         }
     }
 
@@ -170,9 +187,49 @@ impl Storage {
             b.rewards.push(self.rewards[i]);
             b.terminals.push(self.terminals[i]);
             b.steps.push(self.steps[i]);
+            b.demonstrations.push(self.demonstrations[i]);
         }
         b.indices = indices;
         b.weights = weights;
         b
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn one(demonstration: bool) -> Transition {
+        Transition {
+            observation: vec![0.5, -0.5],
+            action: 2,
+            reward: 1.0,
+            next_observation: vec![0.25, 0.0],
+            terminal: false,
+            steps: 3,
+            demonstration,
+        }
+    }
+
+    #[test]
+    fn a_checkpoint_from_before_the_teacher_reads_as_holding_no_demonstration() {
+        let mut storage = Storage::new(4, 2);
+        storage.push(&one(true));
+        storage.push(&one(false));
+        let mut json: serde_json::Value = serde_json::to_value(&storage).unwrap();
+        let back: Storage = serde_json::from_value(json.clone()).unwrap();
+        assert!(back.get(0).demonstration && !back.get(1).demonstration);
+        // Older files have neither the n-step nor the demonstration column.
+        let fields = json.as_object_mut().unwrap();
+        fields.remove("demonstrations");
+        fields.remove("steps");
+        let mut old: Storage = serde_json::from_value(json.clone()).unwrap();
+        old.validate(4, 2, 3).unwrap();
+        assert_eq!((old.get(0).demonstration, old.get(0).steps), (false, 1));
+        // A flag that is neither 0 nor 1 is refused by name.
+        let mut bad = back;
+        bad.demonstrations[1] = 0.5;
+        let e = bad.validate(4, 2, 3).unwrap_err();
+        assert!(e.contains("demonstration"), "{e}");
     }
 }

@@ -3,7 +3,16 @@
 # seed of the base's 78.5 / 98.5). There the TD loss treated the teacher's steps as any
 # other; here DQfD's large-margin loss holds the greedy policy to the teacher's action
 # (`agent.margin_loss: 1.0`, margin 0.8). One seed, `gen:mix`, 200 k steps, validation
-# seed 777001.
+# seed 777001. Measured:
+#
+#   | probe                                                  | rooms | paper | barn |
+#   | teacher 0.25 until 0.5, margin loss 1                  | 65.0  | 86.0  | 98.0 |
+#   | teacher 0.5 all through training, margin loss 1        | 77.0  | 97.0  | 99.5 |
+#
+# Both below the teacher without it (79.0 / 98.5 / 100). With the teacher gone halfway,
+# the policy collides (30 in 200 on rooms, 14 on paper, against 0–2): held to actions
+# that were right for a planner keeping its safety distance, it has less of its own
+# experience of the walls. All through training, it is back within a seed of the base.
 #
 #   learner experiment --config params/experiments/probes/mapless_margin.yaml   # ≈ 15 min on 2 cores
 name: tuning_mapless_margin

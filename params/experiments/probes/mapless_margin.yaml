@@ -10,9 +10,9 @@
 #   | teacher 0.5 all through training, margin loss 1        | 77.0  | 97.0  | 99.5 |
 #
 # Both below the teacher without it (79.0 / 98.5 / 100). With the teacher gone halfway,
-# the policy collides (30 in 200 on rooms, 14 on paper, against 0–2): held to actions
-# that were right for a planner keeping its safety distance, it has less of its own
-# experience of the walls. All through training, it is back within a seed of the base.
+# the policy collides (30 in 200 on rooms, 14 on paper, against 0–2); a guess, not
+# tested: held to actions that were right for a planner keeping its safety distance, it
+# has less of its own experience of the walls. All through training, it is back within a seed of the base.
 #
 #   learner experiment --config params/experiments/probes/mapless_margin.yaml   # ≈ 15 min on 2 cores
 name: tuning_mapless_margin

@@ -10,6 +10,13 @@
 #   | probe                                                 | rooms | paper | barn  |
 #   | teacher 0.25 until 0.5                                | 79.0  | 98.5  | 100.0 |
 #   | … with the scan memory (9), no stack (history 1)      | 74.0  | 91.5  | 100.0 |
+#   | teacher 0.5 all through training                      | 77.0  | 96.5  | 99.0  |
+#   | teacher 1.0 until 0.5 (every episode of the first half) | 10.0 | 16.0 | 39.0  |
+#
+# (The first two rows measured twice, before and after the margin loss was added, the
+# same to the trial.) With the teacher on every early episode the policy collapses (98
+# collisions in 200 on rooms): the buffer holds only the teacher's actions, so the Q of
+# every other action is never corrected, and the policy takes over at a low ε with them.
 #
 # Within a seed's spread of the base (rooms timeouts 42 in 200): demonstrations in the
 # buffer alone do not teach the search; the TD loss treats them as any other transition.
@@ -43,3 +50,9 @@ ablations:
   - name: scan_memory
     description: "the teacher with the scan memory (9), no stack"
     train: {observation: {history: 1, scan_memory: 9}}
+  - name: half_throughout
+    description: "the teacher on half the episodes, all through training"
+    train: {teacher: {fraction: 0.5, until: 1.0}}
+  - name: all_first_half
+    description: "the teacher on every episode of the first half"
+    train: {teacher: {fraction: 1.0, until: 0.5}}

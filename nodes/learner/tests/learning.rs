@@ -32,6 +32,14 @@ fn transport(c: &TrainConfig) -> InProc {
     c.inproc().unwrap()
 }
 
+/// A trainer that has run `config`'s budget in-process, on its own environments.
+fn trained(config: &TrainConfig, dir: &Path) -> Trainer {
+    let mut t = Trainer::new(config.clone()).unwrap();
+    let mut envs = config.inproc_envs().unwrap();
+    t.train(&mut envs, dir, |_| {}).unwrap();
+    t
+}
+
 fn scratch(name: &str) -> PathBuf {
     let dir = std::env::temp_dir().join(format!("pernav-learning-{name}-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
@@ -80,9 +88,7 @@ fn a_teachers_episodes_reach_their_goals_and_fill_the_replay_buffer() {
     config.learning_starts = 100_000;
     let dir = scratch("teacher");
     let run = |config: &TrainConfig| {
-        let mut t = Trainer::new(config.clone()).unwrap();
-        let mut envs = config.inproc_envs().unwrap();
-        t.train(&mut envs, &dir, |_| {}).unwrap();
+        let t = trained(config, &dir);
         let metrics = std::fs::read_to_string(dir.join("metrics.csv")).unwrap();
         let goals = metrics
             .lines()
@@ -131,16 +137,10 @@ fn mirror_replay_stores_each_transition_and_its_mirror_image() {
     config.learning_starts = 1_000;
     let dir = scratch("mirror-replay");
     // No gradient step yet, so the same seed drives the same steps with or without it.
-    let run = |config: &TrainConfig| {
-        let mut t = Trainer::new(config.clone()).unwrap();
-        let mut envs = config.inproc_envs().unwrap();
-        t.train(&mut envs, &dir, |_| {}).unwrap();
-        t
-    };
-    let (t, plain) = (run(&config), {
+    let (t, plain) = (trained(&config, &dir), {
         let mut c = config.clone();
         c.agent.mirror_replay = false;
-        run(&c)
+        trained(&c, &dir)
     });
     let (stored, alone) = (t.replay.storage(), plain.replay.storage());
     assert!(!alone.is_empty());

@@ -16,6 +16,24 @@ pub const MAX_HITS: usize = 4096;
 /// A cell's hit count that maps to 1 − 1/e: a wall across a 0.5 m cell leaves about ten.
 const SCALE: f64 = 3.0;
 
+/// Where each real return of `scan` lies, seen from `(x, y, yaw)` (the lidar at the
+/// robot's centre), in that pose's frame: beams with no return (±inf, NaN) or outside
+/// `[range_min, range_max)` hit nothing.
+pub fn returns(scan: &LaserScan, x: f64, y: f64, yaw: f64) -> impl Iterator<Item = [f64; 2]> + '_ {
+    scan.ranges
+        .iter()
+        .enumerate()
+        .filter(|(_, r)| r.is_finite() && **r >= scan.range_min && **r < scan.range_max)
+        .map(move |(k, &r)| {
+            let angle =
+                yaw + f64::from(scan.angle_min) + k as f64 * f64::from(scan.angle_increment);
+            [
+                x + f64::from(r) * angle.cos(),
+                y + f64::from(r) * angle.sin(),
+            ]
+        })
+}
+
 /// One goal's lidar hits in the odom frame, oldest first.
 #[derive(Clone, Debug, Default)]
 pub struct ScanMemory {
@@ -51,16 +69,8 @@ impl ScanMemory {
     ) -> Vec<f32> {
         let pose = &odom.pose.pose;
         let (x, y, yaw) = (pose.position.x, pose.position.y, pose.orientation.yaw());
-        for (k, &r) in scan.ranges.iter().enumerate() {
-            if !(r.is_finite() && r >= scan.range_min && r < scan.range_max) {
-                continue;
-            }
-            let angle =
-                yaw + f64::from(scan.angle_min) + k as f64 * f64::from(scan.angle_increment);
-            self.push(
-                x + f64::from(r) * angle.cos(),
-                y + f64::from(r) * angle.sin(),
-            );
+        for [hx, hy] in returns(scan, x, y, yaw) {
+            self.push(hx, hy);
         }
         self.features(x, y, yaw, config.scan_memory, config.scan_memory_cell)
     }

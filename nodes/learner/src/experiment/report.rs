@@ -420,6 +420,24 @@ pub fn summarize(
     }
 }
 
+/// The label of A* + DWA with no map's rows.
+const MAPLESS: &str = "A* + DWA, no map (classical: lidar hits so far)";
+
+/// A classical planner's row of the held-out table, `vs` its time against the map's.
+fn classical_held_out_row(held: &str, label: &str, b: &super::HeldOut, vs: &str) -> String {
+    format!(
+        "| {held} | {label} | {:.1} (one run) | {} | {vs} | {} | {} ({}) | {} | {} | {} |\n",
+        b.summary.success_rate,
+        num(b.summary.mean_time, 2),
+        num(b.summary.mean_path_length, 2),
+        b.summary.collisions,
+        b.mover_collisions,
+        b.summary.timeouts,
+        num(b.time.time_over_optimal, 2),
+        num(b.time.barn_score, 3),
+    )
+}
+
 fn num(x: f64, digits: usize) -> String {
     if x.is_finite() {
         format!("{x:.digits$}")
@@ -465,17 +483,7 @@ impl Report {
                 .iter()
                 .find(|b| b.summary.world == world && b.condition == condition);
             if let Some(b) = base {
-                out += &format!(
-                    "| {held} | A* + DWA (classical) | {:.1} (one run) | {} | 1.00 | {} | {} ({}) | {} | {} | {} |\n",
-                    b.summary.success_rate,
-                    num(b.summary.mean_time, 2),
-                    num(b.summary.mean_path_length, 2),
-                    b.summary.collisions,
-                    b.mover_collisions,
-                    b.summary.timeouts,
-                    num(b.time.time_over_optimal, 2),
-                    num(b.time.barn_score, 3),
-                );
+                out += &classical_held_out_row(&held, "A* + DWA (classical)", b, "1.00");
             }
             if let Some(m) = self
                 .held_out_mapless
@@ -494,17 +502,7 @@ impl Report {
                         .show(3)
                     })
                     .unwrap_or_else(|| "–".into());
-                out += &format!(
-                    "| {held} | A* + DWA, no map (classical: lidar hits so far) | {:.1} (one run) | {} | {vs} | {} | {} ({}) | {} | {} | {} |\n",
-                    m.summary.success_rate,
-                    num(m.summary.mean_time, 2),
-                    num(m.summary.mean_path_length, 2),
-                    m.summary.collisions,
-                    m.mover_collisions,
-                    m.summary.timeouts,
-                    num(m.time.time_over_optimal, 2),
-                    num(m.time.barn_score, 3),
-                );
+                out += &classical_held_out_row(&held, MAPLESS, m, &vs);
             }
             for r in self
                 .held_out
@@ -703,25 +701,20 @@ impl Report {
                 "\n## `{}`\n\n| method | success % (95 % CI) | IQM success % | time to goal (s) | path (m) | collisions | timeouts | env steps / run | train min / run | reached 95 % (median min) | paper: success % | time (s) | path (m) |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|\n",
                 world_key(world)
             );
-            if let Some(b) = self.baselines.iter().find(|b| b.world == *world) {
-                out += &format!(
-                    "| A* + DWA (classical, not learned) | {:.1} (one run) | – | {} | {} | {} | {} | – | – | – | – | – | – |\n",
-                    b.success_rate,
-                    num(b.mean_time, 1),
-                    num(b.mean_path_length, 2),
-                    b.collisions,
-                    b.timeouts
-                );
-            }
-            if let Some(b) = self.mapless_baselines.iter().find(|b| b.world == *world) {
-                out += &format!(
-                    "| A* + DWA, no map (classical: lidar hits so far) | {:.1} (one run) | – | {} | {} | {} | {} | – | – | – | – | – | – |\n",
-                    b.success_rate,
-                    num(b.mean_time, 1),
-                    num(b.mean_path_length, 2),
-                    b.collisions,
-                    b.timeouts
-                );
+            for (label, baselines) in [
+                ("A* + DWA (classical, not learned)", &self.baselines),
+                (MAPLESS, &self.mapless_baselines),
+            ] {
+                if let Some(b) = baselines.iter().find(|b| b.world == *world) {
+                    out += &format!(
+                        "| {label} | {:.1} (one run) | – | {} | {} | {} | {} | – | – | – | – | – | – |\n",
+                        b.success_rate,
+                        num(b.mean_time, 1),
+                        num(b.mean_path_length, 2),
+                        b.collisions,
+                        b.timeouts
+                    );
+                }
             }
             for m in rows {
                 let p = m.method.paper();

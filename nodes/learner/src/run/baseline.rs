@@ -73,25 +73,30 @@ impl Planner {
     /// A grid over `world`'s bounds and [`MARGIN`] around them with no obstacle in it.
     pub fn unknown(world: &World) -> Self {
         let b = world.spec.bounds;
-        let grid = Grid::over(&sim_stub::world::Region {
-            min: [b.min[0] - MARGIN, b.min[1] - MARGIN],
-            max: [b.max[0] + MARGIN, b.max[1] + MARGIN],
-        });
-        Self {
-            grid,
-            clearance: vec![f64::INFINITY; grid.len()],
-            radius: world.spec.robot.radius,
-            hit: vec![false; grid.len()],
-        }
+        Self::empty(
+            sim_stub::world::Region {
+                min: [b.min[0] - MARGIN, b.min[1] - MARGIN],
+                max: [b.max[0] + MARGIN, b.max[1] + MARGIN],
+            },
+            world.spec.robot.radius,
+        )
     }
 
     /// A grid `half` metres each way around `centre` with no obstacle in it: for a robot
     /// that does not know its world's bounds either.
     pub fn around(centre: [f64; 2], half: f64, radius: f64) -> Self {
-        let grid = Grid::over(&sim_stub::world::Region {
-            min: [centre[0] - half, centre[1] - half],
-            max: [centre[0] + half, centre[1] + half],
-        });
+        Self::empty(
+            sim_stub::world::Region {
+                min: [centre[0] - half, centre[1] - half],
+                max: [centre[0] + half, centre[1] + half],
+            },
+            radius,
+        )
+    }
+
+    /// A grid over `region` with nothing marked in it yet.
+    fn empty(region: sim_stub::world::Region, radius: f64) -> Self {
+        let grid = Grid::over(&region);
         Self {
             grid,
             clearance: vec![f64::INFINITY; grid.len()],
@@ -114,16 +119,7 @@ impl Planner {
         let reach = self.radius + INFLATION;
         let span = (reach / self.grid.resolution()).ceil() as i64;
         let mut changed = false;
-        for (k, &r) in scan.ranges.iter().enumerate() {
-            if !(r.is_finite() && r >= scan.range_min && r < scan.range_max) {
-                continue;
-            }
-            let angle =
-                pose.yaw + f64::from(scan.angle_min) + k as f64 * f64::from(scan.angle_increment);
-            let p = [
-                pose.x + f64::from(r) * angle.cos(),
-                pose.y + f64::from(r) * angle.sin(),
-            ];
+        for p in crate::env::scan_memory::returns(scan, pose.x, pose.y, pose.yaw) {
             let Some(c) = self.grid.index_of(p) else {
                 continue;
             };

@@ -6,7 +6,7 @@
 //! sectors split the beams by index from the scan's `angle_min`; with 360 beams from 0
 //! (sim_stub, the LDS-01) sector s and sector S − 1 − s cover mirror images to one beam.
 
-use super::{ActionTable, ObservationConfig, observation::RangeEncoding};
+use super::{ActionTable, ObservationConfig};
 use crate::rl::Symmetry;
 
 /// The mirror of `observation`'s layout and `actions`' table.
@@ -21,12 +21,7 @@ pub fn mirror(observation: &ObservationConfig, actions: &ActionTable) -> Result<
         );
     }
     let mut frame = Layout::default();
-    let per_sector = if observation.range_encoding == RangeEncoding::Dual {
-        2
-    } else {
-        1
-    };
-    frame.reversed(observation.sectors, per_sector);
+    frame.reversed(observation.sectors, observation.range_encoding.per_sector());
     frame.kept(1); // goal distance
     frame.negated(1); // goal bearing
     if observation.velocity {
@@ -113,43 +108,56 @@ mod tests {
     };
 
     use crate::env::Observation;
+    use crate::env::observation::RangeEncoding;
 
     #[test]
     fn the_mirror_of_an_observation_is_the_observation_of_the_mirrored_world() {
-        let config = ObservationConfig {
-            velocity: true,
-            range_scale: 1.0,
-            ..ObservationConfig::default()
-        };
-        // 360 beams from 0: one obstacle 0.6 m off at 50° left, the goal ahead-left,
-        // turning left; and the same world mirrored about the robot's heading.
-        let world = |side: f64| {
-            let mut ranges = vec![f32::INFINITY; 360];
-            let beam = if side > 0.0 { 50 } else { 310 };
-            ranges[beam] = 0.6;
-            let scan = LaserScan {
-                ranges,
-                range_max: 3.5,
-                range_min: 0.12,
-                angle_increment: std::f32::consts::TAU / 360.0,
-                ..Default::default()
+        for range_encoding in [
+            RangeEncoding::Linear,
+            RangeEncoding::Dual,
+            RangeEncoding::MinMax,
+        ] {
+            let config = ObservationConfig {
+                velocity: true,
+                range_scale: 1.0,
+                range_encoding,
+                ..ObservationConfig::default()
             };
-            let mut odom = Odometry::default();
-            odom.pose.pose = Pose::planar(0.0, 0.0, 0.0);
-            odom.twist.twist.linear.x = 0.2;
-            odom.twist.twist.angular.z = side * 0.7;
-            let goal = Point {
-                x: 1.0,
-                y: side * 0.4,
-                z: 0.0,
+            // 360 beams from 0, walls 1.2 m around: one obstacle 0.6 m off at 50° left, a
+            // doorway at 60–65° left, the goal ahead-left, turning left; and the same world
+            // mirrored about the robot's heading.
+            let world = |side: f64| {
+                let mut ranges = vec![1.2_f32; 360];
+                let beam = |b: usize| if side > 0.0 { b } else { 360 - b };
+                ranges[beam(50)] = 0.6;
+                for b in 60..66 {
+                    ranges[beam(b)] = 3.0;
+                }
+                let scan = LaserScan {
+                    ranges,
+                    range_max: 3.5,
+                    range_min: 0.12,
+                    angle_increment: std::f32::consts::TAU / 360.0,
+                    ..Default::default()
+                };
+                let mut odom = Odometry::default();
+                odom.pose.pose = Pose::planar(0.0, 0.0, 0.0);
+                odom.twist.twist.linear.x = 0.2;
+                odom.twist.twist.angular.z = side * 0.7;
+                let goal = Point {
+                    x: 1.0,
+                    y: side * 0.4,
+                    z: 0.0,
+                };
+                Observation::new(&scan, &odom, goal, &config)
+                    .unwrap()
+                    .features
             };
-            Observation::new(&scan, &odom, goal, &config)
-                .unwrap()
-                .features
-        };
-        let m = mirror(&config, &ActionTable::default()).unwrap();
-        assert_eq!(m.observations(&world(1.0)), world(-1.0));
-        assert_eq!(m.observations(&world(-1.0)), world(1.0));
+            let m = mirror(&config, &ActionTable::default()).unwrap();
+            assert_ne!(world(1.0), world(-1.0), "{range_encoding:?}");
+            assert_eq!(m.observations(&world(1.0)), world(-1.0), "{range_encoding:?}");
+            assert_eq!(m.observations(&world(-1.0)), world(1.0), "{range_encoding:?}");
+        }
     }
 
     #[test]

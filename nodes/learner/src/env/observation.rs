@@ -16,6 +16,20 @@ pub enum RangeEncoding {
     Inverse,
     /// Two features a sector: min(r / range_scale, 1) and r / range_max.
     Dual,
+    /// Two features a sector: min(r / range_scale, 1), and the sector's longest range over
+    /// range_max. A minimum hides a doorway behind the wall beside it; the maximum is the
+    /// doorway.
+    MinMax,
+}
+
+impl RangeEncoding {
+    /// Features per sector.
+    pub fn per_sector(self) -> usize {
+        match self {
+            Self::Linear | Self::Inverse => 1,
+            Self::Dual | Self::MinMax => 2,
+        }
+    }
 }
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -107,12 +121,7 @@ impl ObservationConfig {
     /// cos, sin, goal x, y) (+ waypoint heading, distance) (+ trail sectors) (+ the scan
     /// memory's squares).
     pub fn frame_dim(&self) -> usize {
-        let per_sector = if self.range_encoding == RangeEncoding::Dual {
-            2
-        } else {
-            1
-        };
-        self.sectors * per_sector
+        self.sectors * self.range_encoding.per_sector()
             + 2
             + if self.velocity { 2 } else { 0 }
             + if self.pose { 6 } else { 0 }
@@ -254,10 +263,8 @@ impl Observation {
         let mut min_range = range_max;
         for s in 0..config.sectors {
             let (lo, hi) = (s * n / config.sectors, (s + 1) * n / config.sectors);
-            let sector_min = scan.ranges[lo..hi]
-                .iter()
-                .filter_map(|&r| clean(r))
-                .fold(range_max, f64::min);
+            let readings = || scan.ranges[lo..hi].iter().filter_map(|&r| clean(r));
+            let sector_min = readings().fold(range_max, f64::min);
             min_range = min_range.min(sector_min);
             match config.range_encoding {
                 RangeEncoding::Linear => features.push((sector_min / scale).min(1.0) as f32),
@@ -265,6 +272,12 @@ impl Observation {
                 RangeEncoding::Dual => {
                     features.push((sector_min / scale).min(1.0) as f32);
                     features.push((sector_min / range_max).min(1.0) as f32);
+                }
+                RangeEncoding::MinMax => {
+                    // A sector with no reading is open, as for its minimum.
+                    let sector_max = readings().reduce(f64::max).unwrap_or(range_max);
+                    features.push((sector_min / scale).min(1.0) as f32);
+                    features.push((sector_max / range_max).min(1.0) as f32);
                 }
             }
         }
@@ -402,6 +415,26 @@ mod tests {
         let o = Observation::new(&scan(ranges), &odom, goal, &inverse).unwrap();
         assert!((o.features[0] - 1.0 / 1.5).abs() < 1e-6);
         assert!((o.features[1] - 1.0 / 4.5).abs() < 1e-6);
+        // A doorway in sector 1's beams: its minimum is the wall, its maximum the opening.
+        let mut ranges = vec![1.0_f32; 30];
+        ranges[2] = 3.0;
+        ranges[3] = f32::NAN;
+        ranges[4..6].fill(f32::NAN);
+        let minmax = ObservationConfig {
+            sectors: 3,
+            range_encoding: RangeEncoding::MinMax,
+            velocity: false,
+            pose: false,
+            ..c
+        };
+        let o = Observation::new(&scan(ranges.clone()), &odom, goal, &minmax).unwrap();
+        assert_eq!(minmax.dim(), 3 * 2 + 2);
+        assert_eq!(o.features[..2], [1.0, 3.0 / 3.5]);
+        assert_eq!(o.features[2..6], [1.0, 1.0 / 3.5, 1.0, 1.0 / 3.5]);
+        // A sector of no readings is open, its minimum and its maximum alike.
+        ranges[10..20].fill(f32::NAN);
+        let o = Observation::new(&scan(ranges), &odom, goal, &minmax).unwrap();
+        assert_eq!(o.features[2..4], [1.0, 1.0]);
         let mut bad = odom.clone();
         bad.twist.twist.angular.z = f64::NAN;
         assert_eq!(

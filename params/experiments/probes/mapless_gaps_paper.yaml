@@ -5,6 +5,9 @@
 # One seed, validation seed 777001 (`paper`'s own pairs are the experiment's eval world).
 #
 #   learner experiment --config params/experiments/probes/mapless_gaps_paper.yaml   # ≈ 15 min on 1 core
+#
+# Measured: paper 99.5 %, rooms 74.0 % (51 timeouts), barn 99.5 %, clutter 99.0 %. Trained
+# on `paper` alone the doorways are few; `gen:mix` is where minmax pays (83.5 % on rooms).
 name: tuning_mapless_gaps_paper
 profile: tuned
 worlds: [paper]

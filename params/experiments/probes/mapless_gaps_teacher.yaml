@@ -4,6 +4,9 @@
 # doorways the teacher drives to). One seed, `gen:mix`, 200 k steps, validation seed 777001.
 #
 #   learner experiment --config params/experiments/probes/mapless_gaps_teacher.yaml   # ≈ 12 min on 1 core
+#
+# Measured: rooms 87.0 % (24 timeouts, 2 collisions), paper 98.5 % (3 collisions), barn
+# 99.0 %. Now that the doorways the teacher drives to are in the input, its episodes count.
 name: tuning_mapless_gaps_teacher
 profile: tuned
 worlds: [gen:mix]

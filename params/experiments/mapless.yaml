@@ -1,32 +1,37 @@
 # Lidar only, the paper's claim (issue 21): "this method only requires the unmanned
 # vehicle's lidar sensor as input". DDQN+PER whose observation holds no route waypoint:
-# the lidar sectors, the goal's distance and bearing from odometry, the velocity, the
-# robot's own odometry trail in 8 sectors around it (`observation.trail: 8`, where it has
-# been; no obstacle is in it), and the last 4 of them with the actions between
-# (`observation.history: 4`). At deployment it needs no map: `learner drive` plans
+# the lidar sectors, each its minimum and its longest range (`observation.range_encoding:
+# minmax`: a doorway beside a wall is hidden in the minimum), the goal's distance and
+# bearing from odometry, the velocity, the robot's own odometry trail in 8 sectors around
+# it (`observation.trail: 8`, where it has been; no obstacle is in it), and the last 4 of
+# them with the actions between (`observation.history: 4`). It acts on Q averaged with its
+# left-right mirror (`agent.mirror`). At deployment it needs no map: `learner drive` plans
 # nothing for it.
 #
-# The reward still uses the map in training: progress is measured along the shortest
-# route on the map (geodesic), a training-time signal the policy never sees.
+# Two training-time aids the policy never sees: the reward's progress is measured along
+# the shortest route on each episode's map (geodesic), and A* + DWA with no map (A* on the
+# lidar's hits so far, `learner baseline --mapless`) drives half of the training episodes
+# (`teacher.fraction: 0.5`, `until: 1.0`), its steps stored as demonstrations.
 #
 #   learner experiment --config params/experiments/mapless.yaml           # ≈ 30 min on 2 cores (5 runs)
-#   learner experiment --config params/experiments/mapless.yaml --quick   # ≈ 20 s
+#   learner experiment --config params/experiments/mapless.yaml --quick   # ≈ 30 s
 #
-# Trained on `paper`; evaluated on `paper`'s held-out pairs, and on generated worlds of
-# three families it never saw (a new world every trial). The run committed before
-# (revision d4c2db2: no trail, the profile's step reward −0.02) met the same pairs and
-# worlds; docs/src/exp-mapless.md has both.
+# Trained on `gen:mix` (a new barn, clutter or rooms world each episode); evaluated on
+# `paper`'s held-out pairs, which it never trained on, and on generated worlds of the three
+# families from world seeds training never draws (a new world every trial). The runs
+# committed before (revision 2db10fc: trained on `paper`, no minmax, no teacher, acting on Q
+# alone) are in docs/src/exp-mapless.md.
 name: mapless
 profile: tuned
-worlds: [paper]
+worlds: [gen:mix]
 methods: [ddqn_per]
 seeds: 5
 first_seed: 0
 eval_trials: 200
-# Held apart: not used for tuning (the probes use 777001). A new one since the first run
-# (20261218, route from the map), whose results were seen before this file changed.
-eval_seed: 20261219
-held_out: [gen:barn, gen:clutter, gen:rooms]
+# Held apart: not used for tuning (the probes use 777001). A new one for this run: the
+# results of 20261218 and 20261219 were seen before this file changed.
+eval_seed: 20261222
+held_out: [paper, gen:barn, gen:clutter, gen:rooms]
 policy: ddqn_per_mapless
 # Beside A* + DWA with the map, A* + DWA with none (`learner baseline --mapless`: A* on
 # the lidar's hits so far, unknown space free): the classical row a lidar-only policy
@@ -41,16 +46,16 @@ train:
   threads: 1
   eval_every: 100
   eval_trials: 50
-  # Geodesic progress on the world file's own distance field, not on the 5 cm grid
-  # (probe, validation seed 777001, seed 0: 99.0 % against 81.5 % with `source: map`).
-  # Held-out generated worlds, which have no file, take their route from the map.
-  route: {source: world}
-  # The trail and a time term: probes on validation seed 777001 (docs/src/exp-mapless.md).
-  # Trained on `gen:mix`, the trail took `rooms` from 51 to 67 % and a step reward of −1
-  # (a lap of a dead-end room costs almost nothing at the profile's −0.02) to 77.5 %;
-  # trained here, both together gave 99.0 % on `paper` and 71.5 % on `rooms`.
-  observation: {history: 4, waypoint: false, trail: 8}
+  # Geodesic progress on each episode's map (a generated world has no file).
+  route: {source: map}
+  # Probes on validation seed 777001, one seed each (docs/src/exp-mapless.md,
+  # params/experiments/probes/mapless_gaps*.yaml): from trail + stack + step −1 + mirror
+  # (rooms 78.5 %), minmax 83.5 %; with the teacher on a quarter of the first half 87.0 %,
+  # on half all through 90.0 % (paper 97.5 % at 200 k steps, 99.0 % at 400 k).
+  observation: {history: 4, waypoint: false, trail: 8, range_encoding: minmax}
   reward: {step: -1.0}
+  agent: {mirror: true}
+  teacher: {fraction: 0.5, until: 1.0}
 quick:
   seeds: 1
   eval_trials: 20

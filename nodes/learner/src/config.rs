@@ -901,6 +901,31 @@ mod tests {
     }
 
     #[test]
+    fn a_range_encoding_is_a_parameter_and_an_unknown_one_is_named() {
+        let mut params = pernav_node::Parameters::new();
+        params
+            .set_override("observation.range_encoding", "minmax")
+            .unwrap();
+        let c = TrainConfig::from_params(Profile::Tuned, &params).unwrap();
+        assert_eq!(
+            c.observation.range_encoding,
+            crate::env::observation::RangeEncoding::MinMax
+        );
+        // Two features a sector: one more a sector than the profile's own.
+        let linear = TrainConfig::profile(Profile::Tuned).observation;
+        assert_eq!(
+            c.observation.frame_dim(),
+            linear.frame_dim() + linear.sectors
+        );
+        let mut params = pernav_node::Parameters::new();
+        params
+            .set_override("observation.range_encoding", "maxmin")
+            .unwrap();
+        let e = TrainConfig::from_params(Profile::Tuned, &params).unwrap_err();
+        assert!(e.contains("range_encoding"), "{e}");
+    }
+
+    #[test]
     fn bad_ros2_settings_are_refused_by_name() {
         let mut c = TrainConfig::profile(Profile::Tuned);
         c.ros2.max_skew = -1.0;

@@ -155,8 +155,16 @@ mod tests {
             };
             let m = mirror(&config, &ActionTable::default()).unwrap();
             assert_ne!(world(1.0), world(-1.0), "{range_encoding:?}");
-            assert_eq!(m.observations(&world(1.0)), world(-1.0), "{range_encoding:?}");
-            assert_eq!(m.observations(&world(-1.0)), world(1.0), "{range_encoding:?}");
+            assert_eq!(
+                m.observations(&world(1.0)),
+                world(-1.0),
+                "{range_encoding:?}"
+            );
+            assert_eq!(
+                m.observations(&world(-1.0)),
+                world(1.0),
+                "{range_encoding:?}"
+            );
         }
     }
 

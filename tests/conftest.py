@@ -151,6 +151,13 @@ def drive_scan_memory_checkpoint(tmp_path_factory):
 
 
 @pytest.fixture(scope="session")
+def committed_mapless_checkpoint():
+    """The committed lidar-only policy (`results/mapless/ddqn_per_mapless`): minmax sectors,
+    the trail, a stack of 4, acting on its mirror; trained on generated worlds."""
+    return ROOT / "results/mapless/ddqn_per_mapless"
+
+
+@pytest.fixture(scope="session")
 def cdr_tool():
     """Runs `pernav_cdr MODE TYPE` on `text` and returns its stdout."""
     tool = binary("pernav_cdr")

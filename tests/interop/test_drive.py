@@ -35,11 +35,15 @@ def test_drive_brings_the_robot_to_the_goal_and_stops(policy, sim_args, drive_ar
     assert any(c.linear.x > 0 for c in sent), "it drove"
 
 
-def test_a_lidar_only_policy_drives_with_no_map_or_plan(drive_mapless_checkpoint, tmp_path):
+@pytest.mark.parametrize("policy", ["drive_mapless_checkpoint", "committed_mapless_checkpoint"],
+                         ids=["trained_here", "committed"])
+def test_a_lidar_only_policy_drives_with_no_map_or_plan(policy, request, tmp_path):
     """The paper's claim at deployment: the route comes from `/plan`, which nobody
     publishes, and a policy without the waypoint feature needs none of it (a waypoint
-    policy holds the robot here: test_drive_holds_the_robot_on_bad_plans_and_says_why)."""
-    _, said = drive_to_one_goal(drive_mapless_checkpoint, tmp_path, drive_args=["--ros-args", "-p", "route.source:=plan"])
+    policy holds the robot here: test_drive_holds_the_robot_on_bad_plans_and_says_why).
+    The committed one too, with each sector's minimum and maximum, over DDS."""
+    checkpoint = request.getfixturevalue(policy)
+    _, said = drive_to_one_goal(checkpoint, tmp_path, drive_args=["--ros-args", "-p", "route.source:=plan"])
     assert "holding the robot" not in said, said[-3000:]
 
 

@@ -29,8 +29,8 @@ seeds: 5
 first_seed: 0
 eval_trials: 200
 # Held apart: not used for tuning (the probes use 777001). A new one for this run: the
-# results of 20261218 and 20261219 were seen before this file changed.
-eval_seed: 20261222
+# results of 20261218, 20261219 and 20261222 were seen before this file changed.
+eval_seed: 20261223
 held_out: [paper, gen:barn, gen:clutter, gen:rooms]
 policy: ddqn_per_mapless
 # Beside A* + DWA with the map, A* + DWA with none (`learner baseline --mapless`: A* on
@@ -51,10 +51,12 @@ train:
   # Probes on validation seed 777001, one seed each (docs/src/exp-mapless.md,
   # params/experiments/probes/mapless_gaps*.yaml): from trail + stack + step −1 + mirror
   # (rooms 78.5 %), minmax 83.5 %; with the teacher on a quarter of the first half 87.0 %,
-  # on half all through 90.0 % (paper 97.5 % at 200 k steps, 99.0 % at 400 k).
+  # on half all through 90.0 % (paper 97.5 % at 200 k steps, 99.0 % at 400 k). Half the
+  # profile's learning rate (2.5e-4, not 5e-4): seed 3, which collapsed mid-training with
+  # 5e-4 (validation 96 → 4 %) and ended at 82.5 % on rooms, trained steadily to 92.5 %.
   observation: {history: 4, waypoint: false, trail: 8, range_encoding: minmax}
   reward: {step: -1.0}
-  agent: {mirror: true}
+  agent: {mirror: true, learning_rate: 0.00025}
   teacher: {fraction: 0.5, until: 1.0}
 quick:
   seeds: 1

@@ -6,7 +6,7 @@
 #
 #   learner experiment --config params/experiments/probes/mapless_stability.yaml   # ≈ 11 min on 2 cores
 #
-# Measured (seed 3's `best/` from the experiment, same pairs: rooms 82.5 %): target every
+# Measured (seed 3's `best/` from the experiment, same pairs: rooms 82.5 %, paper 96.5, barn 99.5): target every
 # 1000 rooms 91.0 %, paper 97.5, barn 98.5 (validation still dips to 56 %); half the
 # learning rate rooms 92.5 %, paper 97.5, barn 99.0 (validation never below 80 %, ≥ 90 from
 # episode 300 on).

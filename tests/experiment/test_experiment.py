@@ -226,9 +226,10 @@ def test_the_mapless_baseline_reaches_its_goals_knowing_only_what_the_lidar_hit(
 
 
 def test_eval_takes_a_generated_family_and_plans_each_trials_route_on_its_map(tmp_path):
-    # The committed lidar-only policy trained with its route on the world file; a family
-    # has a new world every trial, so `eval` plans on each one's map, as the experiment does.
-    policy = ROOT / "results/mapless/ddqn_per_mapless"
+    # The committed lidar-only policy trained on `paper` with its route on the world file
+    # (`route.source: world`); a family has a new world every trial, so `eval` plans on each
+    # one's map, as the experiment does.
+    policy = ROOT / "results/mapless-paper/ddqn_per_mapless"
 
     def evaluate(name, *params):
         out = tmp_path / f"{name}.json"

@@ -32,6 +32,7 @@ pub struct ResetEpisodeResponse {
     pub episode: u32,
     pub start: Pose,
     pub goal: Point,
+    pub new_map: bool,
 }
 ros_message!(
     ResetEpisodeResponse,

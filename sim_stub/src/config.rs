@@ -58,6 +58,19 @@ pub struct SimConfig {
     /// Sensor and actuation imperfections, all off by default (`imperfect.lidar_dropout`,
     /// …; see [`Imperfections`]). `command_latency` counts `control_period`s.
     pub imperfect: Imperfections,
+    /// The lidar's mount (`lidar.mount`), over the world file's and the lidar profile's.
+    pub lidar: LidarParams,
+    /// Realtime mode: sim seconds per wall second (Gazebo's real-time factor; 1: wall time).
+    pub real_time_factor: f64,
+}
+
+/// `lidar.*` parameters.
+#[derive(Clone, Debug, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct LidarParams {
+    /// `[x, y, z, yaw]` of `base_scan` in `base_footprint` (unset: the world file's, or
+    /// the TurtleBot3's with `imperfect.lidar_profile: lds01`).
+    pub mount: Option<[f64; 4]>,
 }
 
 /// The most robots one sim_stub serves (each is a Simulator and 8 DDS endpoints).
@@ -82,6 +95,8 @@ impl Default for SimConfig {
             use_sim_time: false,
             robots: 1,
             imperfect: Imperfections::default(),
+            lidar: LidarParams::default(),
+            real_time_factor: 1.0,
         }
     }
 }
@@ -120,6 +135,13 @@ impl SimConfig {
         positive("scan_rate", self.scan_rate, 1_000.0)?;
         positive("odom_rate", self.odom_rate, 1_000.0)?;
         positive("control_period", self.control_period, 60.0)?;
+        positive("real_time_factor", self.real_time_factor, 1_000.0)?;
+        if let Some(mount) = &self.lidar.mount {
+            crate::world::spec::validate_mount(mount).map_err(|reason| ConfigError {
+                field: "lidar.mount".into(),
+                reason,
+            })?;
+        }
         pernav_node::ros::service_mapping(&self.service_mapping).map_err(|e| ConfigError {
             field: "service_mapping".into(),
             reason: e.to_string(),

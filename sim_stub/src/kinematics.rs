@@ -1,5 +1,5 @@
-//! Unicycle / differential-drive kinematics: velocity and acceleration limits, then the
-//! exact arc for constant (v, ω) over one physics step.
+//! Unicycle / differential-drive kinematics: body and wheel speed limits, acceleration
+//! limits, then the exact arc for constant (v, ω) over one physics step.
 
 use serde::{Deserialize, Serialize};
 
@@ -17,6 +17,24 @@ pub struct DriveLimits {
     pub max_linear_accel: f64,
     /// |dω/dt| limit, rad/s².
     pub max_angular_accel: f64,
+    /// Each wheel's rim speed limit, m/s. A turn at full forward speed needs the outer
+    /// wheel faster than the body limit; a differential drive cannot give it.
+    pub max_wheel_speed: f64,
+    /// How a command that needs a wheel past `max_wheel_speed` is reduced.
+    pub wheel_saturation: WheelSaturation,
+}
+
+/// How a differential drive reduces a command one of its wheels cannot follow.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum WheelSaturation {
+    /// Each wheel clipped on its own, as a TurtleBot3's firmware does: the turn widens
+    /// (a commanded (0.22, 1.5) drives (0.16, 0.75)).
+    #[default]
+    Clip,
+    /// Both wheels scaled by one factor, as many base controllers do: the arc keeps its
+    /// curvature and is driven slower (a commanded (0.22, 1.5) drives (0.14, 0.97)).
+    KeepCurvature,
 }
 
 impl Default for DriveLimits {
@@ -27,6 +45,10 @@ impl Default for DriveLimits {
             max_angular: 2.84,
             max_linear_accel: 2.5,
             max_angular_accel: 20.0,
+            // TurtleBot3 burger: its XL430 wheel motors top out at the 0.22 m/s it is sold
+            // for (straight on, both wheels at full speed).
+            max_wheel_speed: 0.22,
+            wheel_saturation: WheelSaturation::Clip,
         }
     }
 }
@@ -41,6 +63,7 @@ impl DriveLimits {
             ("max_angular", self.max_angular),
             ("max_linear_accel", self.max_linear_accel),
             ("max_angular_accel", self.max_angular_accel),
+            ("max_wheel_speed", self.max_wheel_speed),
         ] {
             if !(value.is_finite() && value > 0.0) {
                 return Err((name, format!("must be positive and finite, got {value}")));
@@ -49,18 +72,35 @@ impl DriveLimits {
         Ok(())
     }
 
-    /// The commanded velocity clamped to the limits.
-    pub fn clamp(&self, command: Velocity) -> Velocity {
-        Velocity {
+    /// The velocity the drive gives for `command`: v and ω clamped to the body limits, then
+    /// reduced as `wheel_saturation` says until both wheels are within `max_wheel_speed`.
+    /// Everything that predicts the robot's motion (the shield, the classical planner)
+    /// predicts this, not the command.
+    pub fn feasible(&self, command: Velocity) -> Velocity {
+        let body = Velocity {
             linear: command.linear.clamp(-self.max_linear, self.max_linear),
             angular: command.angular.clamp(-self.max_angular, self.max_angular),
+        };
+        let (left, right) = self.wheel_speeds(body);
+        let top = self.max_wheel_speed;
+        let fastest = left.abs().max(right.abs());
+        if fastest <= top {
+            return body;
         }
+        let (left, right) = match self.wheel_saturation {
+            WheelSaturation::Clip => (left.clamp(-top, top), right.clamp(-top, top)),
+            WheelSaturation::KeepCurvature => {
+                let scale = top / fastest;
+                (left * scale, right * scale)
+            }
+        };
+        self.body_velocity(left, right)
     }
 
     /// One step from `current` toward the (clamped) `target`, at most the acceleration
     /// limits times `dt`.
     pub fn accelerate(&self, current: Velocity, target: Velocity, dt: f64) -> Velocity {
-        let target = self.clamp(target);
+        let target = self.feasible(target);
         let toward =
             |from: f64, to: f64, max_step: f64| from + (to - from).clamp(-max_step, max_step);
         Velocity {
@@ -73,6 +113,15 @@ impl DriveLimits {
     pub fn wheel_speeds(&self, velocity: Velocity) -> (f64, f64) {
         let half = 0.5 * self.wheel_separation * velocity.angular;
         (velocity.linear - half, velocity.linear + half)
+    }
+
+    /// The body velocity of left and right wheel rim speeds (the inverse of
+    /// [`DriveLimits::wheel_speeds`]).
+    pub fn body_velocity(&self, left: f64, right: f64) -> Velocity {
+        Velocity {
+            linear: 0.5 * (left + right),
+            angular: (right - left) / self.wheel_separation,
+        }
     }
 }
 
@@ -174,13 +223,16 @@ mod tests {
 
     #[test]
     fn limits_clamp_speed_and_acceleration() {
-        let limits = DriveLimits::default();
+        let limits = DriveLimits {
+            max_wheel_speed: 1.0,
+            ..DriveLimits::default()
+        };
         let target = Velocity {
             linear: 5.0,
             angular: -50.0,
         };
         assert_eq!(
-            limits.clamp(target),
+            limits.feasible(target),
             Velocity {
                 linear: 0.22,
                 angular: -2.84
@@ -194,6 +246,41 @@ mod tests {
             angular: 1.0,
         });
         assert!((l - 0.02).abs() < 1e-12 && (r - 0.18).abs() < 1e-12);
+    }
+
+    #[test]
+    fn issue_40_a_turn_at_full_speed_is_reduced_to_what_the_wheels_can_drive() {
+        let close = |a: Velocity, v: f64, w: f64| {
+            assert!(
+                (a.linear - v).abs() < 1e-9 && (a.angular - w).abs() < 1e-9,
+                "{a:?} is not ({v}, {w})"
+            );
+        };
+        let command = |linear, angular| Velocity { linear, angular };
+        let clip = DriveLimits::default();
+        // (0.22, -0.75): wheels 0.28 and 0.16; the left one clipped to 0.22.
+        close(clip.feasible(command(0.22, -0.75)), 0.19, -0.375);
+        close(clip.feasible(command(0.22, 1.5)), 0.16, 0.75);
+        // Within the wheels' reach nothing changes, turning in place included.
+        close(clip.feasible(command(0.11, 0.75)), 0.11, 0.75);
+        close(clip.feasible(command(0.0, 2.75)), 0.0, 2.75);
+        let keep = DriveLimits {
+            wheel_saturation: WheelSaturation::KeepCurvature,
+            ..DriveLimits::default()
+        };
+        let driven = keep.feasible(command(0.22, 1.5));
+        assert!((driven.angular / driven.linear - 1.5 / 0.22).abs() < 1e-9);
+        let (l, r) = keep.wheel_speeds(driven);
+        assert!((l.abs().max(r.abs()) - 0.22).abs() < 1e-12);
+        // Every reduction keeps both wheels within their limit, backwards too.
+        for v in [-0.22, -0.1, 0.0, 0.05, 0.22] {
+            for w in [-2.84, -1.5, 0.0, 0.4, 2.84] {
+                for limits in [&clip, &keep] {
+                    let (l, r) = limits.wheel_speeds(limits.feasible(command(v, w)));
+                    assert!(l.abs() <= 0.22 + 1e-12 && r.abs() <= 0.22 + 1e-12);
+                }
+            }
+        }
     }
 
     #[test]

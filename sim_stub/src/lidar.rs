@@ -17,7 +17,7 @@ use crate::{
 #[derive(Clone, Debug)]
 pub struct Lidar {
     pub spec: LidarSpec,
-    /// (cos, sin) of each beam angle in `base_scan`.
+    /// (cos, sin) of each beam angle in `base_scan` (the lidar's own frame).
     beam_in_robot: Vec<(f64, f64)>,
     noise: Option<Normal<f64>>,
     /// LDS-01's range-dependent noise instead of `noise`.
@@ -36,8 +36,12 @@ impl Lidar {
     pub fn with(mut spec: LidarSpec, imperfect: &Imperfections) -> Self {
         let lds01 = imperfect.lidar_profile == LidarProfile::Lds01;
         if lds01 {
-            // The default lidar is the LDS-01's geometry, noise off (its own noise is below).
-            spec = LidarSpec::default();
+            // The default lidar is the LDS-01's geometry, noise off (its own noise is below),
+            // where a TurtleBot3 carries it.
+            spec = LidarSpec {
+                mount: crate::world::spec::LDS01_MOUNT,
+                ..LidarSpec::default()
+            };
         }
         let inc = spec.angle_increment();
         let beam_in_robot = (0..spec.beams)
@@ -60,8 +64,8 @@ impl Lidar {
         }
     }
 
-    /// Ranges from a lidar at `pose` (the robot centre) among the world and its movers,
-    /// written into `ranges`.
+    /// Ranges from the lidar of a robot at `pose` (the lidar at its mount) among the world
+    /// and its movers, written into `ranges`.
     pub fn scan_into(
         &self,
         world: &World,
@@ -112,13 +116,20 @@ impl Lidar {
         ranges: &mut Vec<f32>,
         mut cast: impl FnMut([f64; 2], [f32; 2], f32) -> Option<f32>,
     ) {
+        let [mount_x, mount_y, _, mount_yaw] = self.spec.mount;
         let (s, c) = pose.yaw.sin_cos();
+        // lidar_in_world = world_from_robot * mount
+        let origin = [
+            pose.x + c * mount_x - s * mount_y,
+            pose.y + s * mount_x + c * mount_y,
+        ];
+        let (s, c) = (pose.yaw + mount_yaw).sin_cos();
         let (range_min, range_max) = (self.spec.range_min, self.spec.range_max);
         ranges.clear();
         ranges.extend(self.beam_in_robot.iter().map(|&(bc, bs)| {
-            // ray_in_world = world_from_robot.rotation * beam_in_robot
+            // ray_in_world = world_from_lidar.rotation * beam_in_lidar
             let dir = [(c * bc - s * bs) as f32, (s * bc + c * bs) as f32];
-            match cast([pose.x, pose.y], dir, range_max as f32) {
+            match cast(origin, dir, range_max as f32) {
                 None => f32::INFINITY,
                 Some(d) => {
                     let d = if self.lds01 {

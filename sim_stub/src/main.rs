@@ -21,7 +21,8 @@ use sim_stub::config::{Mode, SimConfig};
                   Parameters (under `sim_stub: ros__parameters:`): world, mode, seed, physics_rate, scan_rate,\n\
                   odom_rate, control_period, robots, service_mapping, map_frame, odom_frame, base_frame, scan_frame, lidar_noise_stddev,\n\
                   imperfect.{lidar_profile (world|lds01), lidar_dropout, lidar_dropout_value (nan|inf), lidar_bias, odom_drift,\n\
-                  command_latency (control periods), actuation_noise} (all off by default)."
+                  command_latency (control periods), actuation_noise} (all off by default), lidar.mount ([x, y, z, yaw]),\n\
+                  real_time_factor (realtime mode)."
 )]
 struct Cli {
     #[command(flatten)]
@@ -54,6 +55,45 @@ struct Cli {
     /// (`gen:<family>:<seed>`) written out, to edit or to load as a file.
     #[arg(long)]
     dump_world: bool,
+    /// Print the episode that `reset_episode` with `use_seed` draws from SEED (start, goal,
+    /// each mover's phase) as YAML and exit: another simulator serves the same trials.
+    #[arg(long, value_name = "SEED")]
+    episode: Vec<u64>,
+}
+
+/// The episodes of `seeds` as `reset_episode` with `use_seed` starts them, as YAML.
+fn episodes(
+    world: &sim_stub::world::WorldSource,
+    physics_rate: f64,
+    seeds: &[u64],
+) -> Result<String> {
+    let mut sim = sim_stub::Simulator::from_source(world.clone(), 0, physics_rate)
+        .context("world has no valid episode")?;
+    let mut out = String::new();
+    for &seed in seeds {
+        let e = sim
+            .reset_episode_random(Some(seed))
+            .with_context(|| format!("--episode {seed}"))?;
+        let movers: Vec<String> = sim
+            .movers()
+            .iter()
+            .map(|m| {
+                let (s, direction) = m.phase();
+                format!("{{s: {s}, direction: {direction}}}")
+            })
+            .collect();
+        out.push_str(&format!(
+            "- seed: {seed}\n  world: {:?}\n  start: [{}, {}, {}]\n  goal: [{}, {}]\n  movers: [{}]\n",
+            sim.world().spec.name,
+            e.start.x,
+            e.start.y,
+            e.start.yaw,
+            e.goal[0],
+            e.goal[1],
+            movers.join(", ")
+        ));
+    }
+    Ok(out)
 }
 
 fn main() -> Result<()> {
@@ -84,6 +124,10 @@ fn main() -> Result<()> {
     }
     let world = sim_stub::world::WorldSource::load(&config.world)
         .with_context(|| format!("parameter `world` = {:?}", config.world))?;
+    if !cli.episode.is_empty() {
+        print!("{}", episodes(&world, config.physics_rate, &cli.episode)?);
+        return Ok(());
+    }
     if cli.dump_world {
         let sim_stub::world::WorldSource::Fixed(world) = &world else {
             anyhow::bail!(

@@ -280,26 +280,33 @@ pub fn transform(stamp: Time, parent: &str, child: &str, p: Pose2) -> TransformS
 }
 
 /// What `/tf_static` carries: map → odom, the identity (the simulator's odometry is
-/// ground truth, so no localisation corrects it).
-pub fn tf_static(frames: &Frames) -> TFMessage {
+/// ground truth, so no localisation corrects it), and base_footprint → base_scan, where
+/// the lidar is mounted (as robot_state_publisher publishes a URDF's fixed joints).
+pub fn tf_static(sim: &Simulator, frames: &Frames) -> TFMessage {
+    let [x, y, z, yaw] = sim.lidar().spec.mount;
+    let mut mount = transform(
+        Time::default(),
+        &frames.base,
+        &frames.scan,
+        Pose2 { x, y, yaw },
+    );
+    mount.transform.translation.z = z;
     TFMessage {
-        transforms: vec![transform(
-            Time::default(),
-            &frames.map,
-            &frames.odom,
-            Pose2::default(),
-        )],
+        transforms: vec![
+            transform(Time::default(), &frames.map, &frames.odom, Pose2::default()),
+            mount,
+        ],
     }
 }
 
-/// What `/tf` carries at each step: odom → base_footprint (the robot's pose) and
-/// base_footprint → base_scan (the lidar sits on the robot's centre).
+/// What `/tf` carries at each step: odom → base_footprint (the robot's pose).
 pub fn tf(sim: &Simulator, frames: &Frames) -> TFMessage {
-    let stamp = stamp(sim);
     TFMessage {
-        transforms: vec![
-            transform(stamp, &frames.odom, &frames.base, sim.odom_pose()),
-            transform(stamp, &frames.base, &frames.scan, Pose2::default()),
-        ],
+        transforms: vec![transform(
+            stamp(sim),
+            &frames.odom,
+            &frames.base,
+            sim.odom_pose(),
+        )],
     }
 }

@@ -65,6 +65,12 @@ impl Mover {
         self.position
     }
 
+    /// Where along its path it is (arc length, metres) and which way it goes (+1 toward
+    /// the path's last point, −1 back): what another simulator needs to start it the same.
+    pub fn phase(&self) -> (f64, f64) {
+        (self.s, self.direction)
+    }
+
     fn segment(&self, s: f64) -> usize {
         let last = self.cumulative.len() - 2;
         (0..=last)

@@ -154,7 +154,7 @@ impl Outputs {
         map.frame_id = self.frames.map.clone();
         let stamp = messages::stamp(sim);
         send(&self.map, tap, &t.map, &MAP, sim, map.to_msg(stamp));
-        let frames = messages::tf_static(&self.frames);
+        let frames = messages::tf_static(sim, &self.frames);
         send(&self.tf_static, tap, &t.tf_static, &MAP, sim, frames);
         if tap.is_on() {
             let obstacles = messages::obstacles(sim.world(), &self.frames, stamp);
@@ -268,6 +268,7 @@ fn reset_episode(sim: &mut Simulator, request: &ResetEpisodeRequest) -> ResetEpi
             y: episode.goal[1],
             z: 0.0,
         },
+        new_map: false,
     };
     match result {
         Ok(_) => current(true, String::new()),
@@ -396,6 +397,9 @@ pub async fn run(setup: NodeSetup, config: SimConfig, world: WorldSource, tap: T
             if !config.imperfect.is_perfect() {
                 sim.set_imperfections(config.imperfect.clone(), config.control_period);
             }
+            if let Some(mount) = config.lidar.mount {
+                sim.set_lidar_mount(mount);
+            }
             Ok(sim)
         })
         .collect::<Result<Vec<_>, sim_stub::EpisodeError>>()
@@ -451,8 +455,10 @@ pub async fn run(setup: NodeSetup, config: SimConfig, world: WorldSource, tap: T
         let shutdown = ros::shutdown_signal().fuse();
         pin_mut!(shutdown);
 
+        // Each tick steps one physics period of sim time; ticks come faster than that in
+        // wall time at a real-time factor above 1.
         let physics_period = Duration::from_secs_f64(1.0 / config.physics_rate);
-        let mut physics = tokio::time::interval(physics_period);
+        let mut physics = tokio::time::interval(physics_period.div_f64(config.real_time_factor));
         physics.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
         let realtime = config.mode == Mode::Realtime;
         // When each robot's next scan and odometry are due (realtime). Every publish of
@@ -508,13 +514,15 @@ pub async fn run(setup: NodeSetup, config: SimConfig, world: WorldSource, tap: T
                     Some(Event::ResetEpisode(i, id, request)) => {
                         let (sim, robot) = (&mut sims[i], &robots[i]);
                         let before = sim.world().spec.name.clone();
-                        let response = reset_episode(sim, &request);
+                        let mut response = reset_episode(sim, &request);
                         if response.success {
                             // A new world (gen:<family>): its map first, stamped with the
-                            // episode's start, so a planner can tell it from the last one's.
+                            // episode's start, so a planner can tell it from the last one's;
+                            // the reply says one comes.
                             robot.out.episode(sim, i);
                             if sim.world().spec.name != before {
                                 robot.out.map(sim);
+                                response.new_map = true;
                             }
                             robot.out.goal(sim);
                             robot.out.all(sim);

@@ -70,8 +70,9 @@ pub struct Simulator {
     free_radius: f64,
     /// A family drawing a new world at each random episode (None: the world is fixed).
     family: Option<crate::world::Recipe>,
-    /// Lidar noise that overrides every generated world's.
+    /// Lidar noise and the lidar mount that override every world's, generated ones included.
     lidar_noise: Option<f64>,
+    lidar_mount: Option<[f64; 4]>,
     /// The world's moving obstacles, and the seed of this episode's phases (a reset of the
     /// world puts them back where the episode began, as Gazebo's does).
     movers: Movers,
@@ -120,6 +121,7 @@ impl Simulator {
             free_radius: 0.0,
             family: None,
             lidar_noise: None,
+            lidar_mount: None,
             movers,
             mover_seed: 0,
             imperfect: Imperfections::default(),
@@ -179,8 +181,19 @@ impl Simulator {
         &self.imperfect
     }
 
+    /// Puts the lidar at `mount` (`[x, y, z, yaw]` in the base frame, validated by the
+    /// caller), here and in every world generated later, whatever the world or the lidar
+    /// profile says.
+    pub fn set_lidar_mount(&mut self, mount: [f64; 4]) {
+        self.lidar_mount = Some(mount);
+        self.rebuild_lidar();
+    }
+
     fn rebuild_lidar(&mut self) {
         self.lidar = Lidar::with(self.world.spec.lidar.clone(), &self.imperfect);
+        if let Some(mount) = self.lidar_mount {
+            self.lidar.spec.mount = mount;
+        }
     }
 
     pub fn world(&self) -> &World {

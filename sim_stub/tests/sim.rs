@@ -167,7 +167,8 @@ fn odometry_follows_the_closed_form_arc() {
         [1.0, 1.0],
     )
     .unwrap();
-    let (v, w) = (0.2, 0.5);
+    // Within the wheels' reach (0.15 ± 0.04 m/s), so the arc is the one commanded.
+    let (v, w) = (0.15, 0.5);
     sim.set_command(Velocity {
         linear: v,
         angular: w,
@@ -332,4 +333,56 @@ fn sim_time_is_whole_steps_however_long_the_simulator_has_run() {
     }
     sim.reset_simulation();
     assert_eq!(sim.time_ns(), 0);
+}
+
+/// Issue 40: a TurtleBot3's lidar sits 3.2 cm behind the centre; its rays start there, and
+/// `/tf_static` says so.
+#[test]
+fn issue_40_the_lidar_casts_from_its_mount_and_tf_static_says_where() {
+    let mut sim = Simulator::new(shipped("empty"), 0, 50.0).unwrap();
+    // In the middle of the 4 m room, facing +x: the wall behind is 2 m from the centre.
+    sim.reset_episode_given(
+        Pose2 {
+            x: 0.0,
+            y: 0.0,
+            yaw: 0.0,
+        },
+        [1.0, 1.0],
+    )
+    .unwrap();
+    let spec = sim.lidar().spec.clone();
+    let beam = |angle: f64| {
+        (((angle - spec.angle_min) / spec.angle_increment()).round() as usize) % spec.beams as usize
+    };
+    let (ahead, behind) = (beam(0.0), beam(std::f64::consts::PI));
+    let centred = sim.scan();
+    sim.set_lidar_mount(sim_stub::world::spec::LDS01_MOUNT);
+    let mounted = sim.scan();
+    let wall = |ranges: &[f32], k: usize| f64::from(ranges[k]);
+    assert!((wall(&centred, behind) - wall(&centred, ahead)).abs() < 1e-4);
+    assert!((wall(&mounted, behind) - (wall(&centred, behind) - 0.032)).abs() < 1e-4);
+    assert!((wall(&mounted, ahead) - (wall(&centred, ahead) + 0.032)).abs() < 1e-4);
+    let frames = sim_stub::messages::tf_static(&sim, &sim_stub::messages::Frames::default());
+    let mount = frames
+        .transforms
+        .iter()
+        .find(|t| t.child_frame_id == "base_scan")
+        .expect("base_footprint -> base_scan on /tf_static");
+    assert_eq!(mount.header.frame_id, "base_footprint");
+    let t = mount.transform.translation;
+    assert_eq!([t.x, t.y, t.z], [-0.032, 0.0, 0.172]);
+    // The lds01 profile carries it too, and a world file can say it.
+    let mut lds01 = Simulator::new(shipped("empty"), 0, 50.0).unwrap();
+    lds01.set_imperfections(
+        sim_stub::imperfect::Imperfections {
+            lidar_profile: sim_stub::imperfect::LidarProfile::Lds01,
+            ..Default::default()
+        },
+        0.25,
+    );
+    assert_eq!(lds01.lidar().spec.mount, sim_stub::world::spec::LDS01_MOUNT);
+    let mut spec = shipped("empty").spec;
+    spec.lidar.mount = [0.0, 0.0, 0.0, f64::NAN];
+    let e = World::new(spec).unwrap_err().to_string();
+    assert!(e.contains("mount"), "{e}");
 }

@@ -269,3 +269,4 @@ class ResetEpisodeResponse(IdlStruct, typename="pernav_msgs.srv.dds_.ResetEpisod
     episode: uint32 = 0
     start: Pose = field(default_factory=Pose)
     goal: Point = field(default_factory=Point)
+    new_map: bool = False

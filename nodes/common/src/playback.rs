@@ -219,8 +219,15 @@ mod tests {
             .channel::<Twist>("/cmd_vel", &crate::ros::COMMAND)
             .unwrap();
         for i in 0..n {
-            recorder.log(&cmd, i, &Twist::planar(i as f64, 0.0));
-            if i % 500 == 0 {
+            // The recorder drops what its full queue cannot take (a node must never wait on
+            // it); on a loaded machine the writer falls behind, so each message is offered
+            // again until it is taken, or the file would have gaps the tests do not expect.
+            loop {
+                let dropped = recorder.dropped();
+                recorder.log(&cmd, i, &Twist::planar(i as f64, 0.0));
+                if recorder.dropped() == dropped {
+                    break;
+                }
                 std::thread::sleep(std::time::Duration::from_millis(1));
             }
         }

@@ -90,6 +90,20 @@ pub struct TrainConfig {
     /// over ROS 2 they are sim_stub's parameters of the same names).
     #[serde(default)]
     pub imperfect: sim_stub::imperfect::Imperfections,
+    /// The robot's drive as the learner predicts it (the shield's arcs, the classical
+    /// planner's): speed, acceleration and wheel limits, and how the wheels reduce a turn
+    /// they cannot drive. Defaults: a TurtleBot3 burger's, as sim_stub's robot.
+    #[serde(default)]
+    pub drive: sim_stub::DriveLimits,
+    /// In-process: the simulated lidar's mount `[x, y, z, yaw]` in the base frame (unset:
+    /// the world's). Over ROS 2 the learner reads it from TF (base frame → scan frame).
+    #[serde(default)]
+    pub lidar_mount: Option<[f64; 4]>,
+    /// ROS 2's `use_sim_time`: over ROS 2 in realtime, and in `drive`, a control period is
+    /// one period of `/clock` time, so a simulator at any real-time factor gets decisions
+    /// at the trained rate of its own time.
+    #[serde(default)]
+    pub use_sim_time: bool,
     /// Sim time per action, seconds.
     pub control_period: f64,
     /// Physics rate of the in-process simulator, Hz.
@@ -273,6 +287,9 @@ impl TrainConfig {
             },
             route: RouteConfig::default(),
             imperfect: Default::default(),
+            drive: Default::default(),
+            lidar_mount: None,
+            use_sim_time: false,
             control_period: 0.25,
             physics_rate: 50.0,
             checkpoint_every: 100,
@@ -365,6 +382,14 @@ impl TrainConfig {
         Ok(config)
     }
 
+    /// The ROS 2 transport's settings, with the run's `use_sim_time`.
+    pub fn ros2_config(&self) -> crate::transport::ros2::Ros2Config {
+        crate::transport::ros2::Ros2Config {
+            use_sim_time: self.use_sim_time,
+            ..self.ros2.clone()
+        }
+    }
+
     /// The shield's mask for each robot's scan, if the shield masks this kind of stepping
     /// (`training`: the learner's and actors' steps; else greedy ones); `last[i]` is the
     /// command robot i was last sent in this episode.
@@ -380,7 +405,13 @@ impl TrainConfig {
                 .enumerate()
                 .map(|(i, scan)| {
                     let late = (last.get(i).copied().flatten(), self.control_period);
-                    (self.shield).safe(&self.actions, scan, self.reward.collision_distance, late)
+                    (self.shield).safe(
+                        &self.actions,
+                        &self.drive,
+                        scan,
+                        self.reward.collision_distance,
+                        late,
+                    )
                 })
                 .collect()
         })
@@ -403,6 +434,18 @@ impl TrainConfig {
         )?;
         if !self.imperfect.is_perfect() {
             env.set_imperfections(self.imperfect.clone());
+        }
+        if let Some(mount) = self.lidar_mount {
+            env.set_lidar_mount(mount);
+        }
+        let simulated = &env.simulator().world().spec.robot.limits;
+        if *simulated != self.drive {
+            tracing::warn!(
+                world = %self.world,
+                "the world's robot drives with other limits than the learner predicts \
+                 (parameter `drive`): {simulated:?} against {:?}",
+                self.drive
+            );
         }
         Ok(env)
     }
@@ -498,6 +541,13 @@ impl TrainConfig {
         self.imperfect
             .validate()
             .map_err(|(field, why)| format!("parameter `imperfect.{field}`: {why}"))?;
+        self.drive
+            .validate()
+            .map_err(|(field, why)| format!("parameter `drive.{field}`: {why}"))?;
+        if let Some(mount) = &self.lidar_mount {
+            sim_stub::world::spec::validate_mount(mount)
+                .map_err(|why| format!("parameter `lidar_mount`: {why}"))?;
+        }
         check(
             self.episodes > 0 || self.steps > 0,
             "episodes",

@@ -224,7 +224,7 @@ fn actor(setup: &NodeSetup, args: ActorArgs) -> Result<()> {
     let mut robots = Ros2::fleet(
         setup.domain_id,
         &setup.names,
-        config.ros2.clone(),
+        config.ros2_config(),
         config.control_period,
         config.observation.sectors,
         config.route.source,

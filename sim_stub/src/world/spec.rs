@@ -200,6 +200,31 @@ pub struct LidarSpec {
     pub range_max: f64,
     /// Standard deviation of additive Gaussian range noise, metres (0: exact).
     pub noise_stddev: f64,
+    /// Where the lidar sits on the robot: `[x, y, z, yaw]` of `base_scan` in
+    /// `base_footprint` (metres, rad). Beams start there; a TurtleBot3's LDS-01 sits at
+    /// [`LDS01_MOUNT`], 3.2 cm behind the centre.
+    pub mount: [f64; 4],
+}
+
+/// The TurtleBot3 burger's `base_footprint` → `base_scan` (turtlebot3_description's URDF).
+pub const LDS01_MOUNT: [f64; 4] = [-0.032, 0.0, 0.172, 0.0];
+
+/// The most a lidar may sit from the robot's centre, metres (farther is a typo).
+pub const MAX_MOUNT_OFFSET: f64 = 1.0;
+
+/// `(field, reason)` for a mount that is not finite or sits implausibly far off.
+pub fn validate_mount(mount: &[f64; 4]) -> Result<(), String> {
+    if !mount.iter().all(|v| v.is_finite()) {
+        return Err(format!(
+            "must be four finite numbers [x, y, z, yaw], got {mount:?}"
+        ));
+    }
+    if mount[0].hypot(mount[1]) > MAX_MOUNT_OFFSET || mount[2].abs() > MAX_MOUNT_OFFSET {
+        return Err(format!(
+            "must be within {MAX_MOUNT_OFFSET} m of the robot's centre, got {mount:?}"
+        ));
+    }
+    Ok(())
 }
 
 impl Default for LidarSpec {
@@ -211,6 +236,7 @@ impl Default for LidarSpec {
             range_min: 0.12,
             range_max: 3.5,
             noise_stddev: 0.0,
+            mount: [0.0; 4],
         }
     }
 }
@@ -250,6 +276,7 @@ impl LidarSpec {
                 format!("must be zero or positive, got {}", self.noise_stddev),
             ));
         }
+        validate_mount(&self.mount).map_err(|why| ("mount", why))?;
         Ok(())
     }
 

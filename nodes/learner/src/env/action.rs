@@ -46,6 +46,18 @@ impl ActionTable {
             .filter(|&(v, w)| self.stop || v != 0.0 || w != 0.0)
     }
 
+    /// Every command in action order as the robot's drive executes it (a turn at full speed
+    /// reduced to what its wheels can do): what a prediction of the robot's motion uses.
+    pub fn driven<'a>(
+        &'a self,
+        drive: &'a sim_stub::DriveLimits,
+    ) -> impl Iterator<Item = (f64, f64)> + 'a {
+        self.commands().map(|(linear, angular)| {
+            let v = drive.feasible(sim_stub::Velocity { linear, angular });
+            (v.linear, v.angular)
+        })
+    }
+
     /// The fastest forward speed in the table, m/s (what "top speed" means in scores).
     pub fn top_speed(&self) -> f64 {
         self.linear.iter().fold(0.0, |a, &v| a.max(v.abs()))

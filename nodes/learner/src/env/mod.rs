@@ -10,6 +10,7 @@ pub mod mirror;
 pub mod observation;
 pub mod reward;
 pub mod route;
+pub mod scan_frame;
 pub mod scan_memory;
 pub mod shield;
 pub mod trail;

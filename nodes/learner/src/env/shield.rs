@@ -5,7 +5,7 @@
 
 use pernav_msgs::sensor_msgs::LaserScan;
 use serde::{Deserialize, Serialize};
-use sim_stub::kinematics::{Pose2, Velocity, integrate};
+use sim_stub::kinematics::{DriveLimits, Pose2, Velocity, integrate};
 
 use super::ActionTable;
 
@@ -78,24 +78,30 @@ impl ShieldConfig {
 
     /// Per action: does its arc keep every predicted centre `collision_distance + margin`
     /// away from the scan? `late` is the command the robot may still be executing (the
-    /// last one sent; `None`: at rest) and how long a control period is, seconds.
+    /// last one sent; `None`: at rest) and how long a control period is, seconds. Each arc
+    /// is the one `drive` gives for the action, not the command as written.
     pub fn safe(
         &self,
         actions: &ActionTable,
+        drive: &DriveLimits,
         scan: &LaserScan,
         collision_distance: f64,
         late: (Option<i64>, f64),
     ) -> Vec<bool> {
         let clearance = collision_distance + self.margin;
-        let mut gaps = self.gaps(actions, scan, clearance, None);
+        let mut gaps = self.gaps(actions, drive, scan, clearance, None);
         if self.latency > 0 {
             let (last, control_period) = late;
             let last = last.map_or((0.0, 0.0), |a| {
                 let t = actions.twist(a);
-                (t.linear.x, t.angular.z)
+                let v = drive.feasible(Velocity {
+                    linear: t.linear.x,
+                    angular: t.angular.z,
+                });
+                (v.linear, v.angular)
             });
             let delay = (last, f64::from(self.latency) * control_period);
-            let delayed = self.gaps(actions, scan, clearance, Some(delay));
+            let delayed = self.gaps(actions, drive, scan, clearance, Some(delay));
             for (g, d) in gaps.iter_mut().zip(delayed) {
                 *g = g.min(d);
             }
@@ -109,7 +115,7 @@ impl ShieldConfig {
     }
 
     /// Per action, the smallest distance from a predicted centre to a scan point (robot
-    /// frame: the lidar sits at the centre, facing +x). Non-finite ranges carry no point:
+    /// frame: the scan is placed in the base frame before it gets here, facing +x). Non-finite ranges carry no point:
     /// +inf is nothing in range, and −inf (below range_min) is inside the collision rule's
     /// distance already, which ends the episode.
     ///
@@ -118,6 +124,7 @@ impl ShieldConfig {
     fn gaps(
         &self,
         actions: &ActionTable,
+        drive: &DriveLimits,
         scan: &LaserScan,
         clearance: f64,
         delay: Option<((f64, f64), f64)>,
@@ -143,7 +150,7 @@ impl ShieldConfig {
             _ => Pose2::default(),
         };
         actions
-            .commands()
+            .driven(drive)
             .map(|command| {
                 predict_arc(start, command, self.horizon, samples(self.horizon), &points).0
             })
@@ -178,6 +185,18 @@ pub fn predict_arc(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use pernav_msgs::geometry_msgs::Twist;
+
+    /// A drive whose wheels reach every command in the table: the arcs as written.
+    const DRIVE: DriveLimits = DriveLimits {
+        wheel_separation: 0.160,
+        max_linear: 0.22,
+        max_angular: 2.84,
+        max_linear_accel: 2.5,
+        max_angular_accel: 20.0,
+        max_wheel_speed: 1.0,
+        wheel_saturation: sim_stub::kinematics::WheelSaturation::Clip,
+    };
 
     /// 360 rays, all at `far` but a wall `ahead` metres in front (±20°).
     fn scan(ahead: f32, far: f32) -> LaserScan {
@@ -209,7 +228,7 @@ mod tests {
         };
         let actions = ActionTable::default();
         // 0.2 m ahead: full speed straight on comes within 0.09 m of it in 0.5 s.
-        let safe = shield.safe(&actions, &scan(0.2, 3.0), 0.13, (None, 0.1));
+        let safe = shield.safe(&actions, &DRIVE, &scan(0.2, 3.0), 0.13, (None, 0.1));
         let straight_fast = 4 * 5 + 2;
         assert!(!safe[straight_fast]);
         assert!(safe[2], "standing still is safe");
@@ -217,7 +236,7 @@ mod tests {
         // Open space: everything is safe.
         assert!(
             shield
-                .safe(&actions, &scan(3.0, 3.0), 0.13, (None, 0.1))
+                .safe(&actions, &DRIVE, &scan(3.0, 3.0), 0.13, (None, 0.1))
                 .iter()
                 .all(|&s| s)
         );
@@ -236,9 +255,9 @@ mod tests {
             ..ShieldConfig::default()
         };
         let moving = (Some(straight_fast as i64), 0.25);
-        assert!(on_time.safe(&actions, &wall, 0.13, moving)[straight_fast]);
+        assert!(on_time.safe(&actions, &DRIVE, &wall, 0.13, moving)[straight_fast]);
         // One period (0.25 s) more of full speed first: it would end 0.185 m off.
-        let safe = late.safe(&actions, &wall, 0.13, moving);
+        let safe = late.safe(&actions, &DRIVE, &wall, 0.13, moving);
         assert!(!safe[straight_fast]);
         assert!(
             safe[still],
@@ -246,8 +265,8 @@ mod tests {
         );
         // Sent from rest, the late robot stays where it is: as on time.
         assert_eq!(
-            late.safe(&actions, &wall, 0.13, (None, 0.25)),
-            on_time.safe(&actions, &wall, 0.13, (None, 0.25))
+            late.safe(&actions, &DRIVE, &wall, 0.13, (None, 0.25)),
+            on_time.safe(&actions, &DRIVE, &wall, 0.13, (None, 0.25))
         );
         assert!(
             ShieldConfig {
@@ -261,10 +280,40 @@ mod tests {
     }
 
     #[test]
+    fn issue_40_the_shield_predicts_the_arc_the_wheels_drive() {
+        // One scan point beside the way a clipped full-speed turn (0.16 m/s, 0.75 rad/s)
+        // goes, and 0.16 m off the tighter arc the command (0.22, 1.5) would drive.
+        let n = 360;
+        let increment = std::f32::consts::TAU / n as f32;
+        let (x, y) = (0.30f32, 0.20f32);
+        let k = ((y.atan2(x) + std::f32::consts::PI) / increment).round() as usize;
+        let mut ranges = vec![f32::INFINITY; n];
+        ranges[k] = x.hypot(y);
+        let scan = LaserScan {
+            angle_min: -std::f32::consts::PI,
+            angle_increment: increment,
+            range_max: 3.5,
+            ranges,
+            ..LaserScan::default()
+        };
+        let shield = ShieldConfig {
+            horizon: 2.0,
+            margin: 0.0,
+            ..ShieldConfig::default()
+        };
+        let actions = ActionTable::default();
+        let fast_left = 4 * 5 + 4;
+        assert_eq!(actions.twist(fast_left as i64), Twist::planar(0.22, 1.5));
+        assert!(shield.safe(&actions, &DRIVE, &scan, 0.12, (None, 0.1))[fast_left]);
+        let turtlebot3 = DriveLimits::default();
+        assert!(!shield.safe(&actions, &turtlebot3, &scan, 0.12, (None, 0.1))[fast_left]);
+    }
+
+    #[test]
     fn with_nothing_safe_only_the_farthest_arc_is_allowed() {
         let shield = ShieldConfig::default();
         let actions = ActionTable::default();
-        let safe = shield.safe(&actions, &scan(0.1, 0.1), 0.13, (None, 0.1));
+        let safe = shield.safe(&actions, &DRIVE, &scan(0.1, 0.1), 0.13, (None, 0.1));
         assert!(safe.iter().filter(|&&s| s).count() >= 1);
         assert!(!safe[4 * 5 + 2]);
     }

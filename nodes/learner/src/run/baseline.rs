@@ -202,6 +202,8 @@ impl Planner {
 /// The dynamic-window follower of a planned path over the learner's action table.
 pub struct Follower {
     actions: crate::env::ActionTable,
+    /// What the robot drives for each action (its wheels' limits): the arcs it predicts.
+    drive: sim_stub::DriveLimits,
     radius: f64,
     path: Vec<[f64; 2]>,
     /// Index of the path point the robot last was closest to (never moves back).
@@ -212,6 +214,7 @@ impl Follower {
     pub fn new(config: &TrainConfig, radius: f64, path: Vec<[f64; 2]>) -> Self {
         Self {
             actions: config.actions.clone(),
+            drive: config.drive.clone(),
             radius,
             path,
             progress: 0,
@@ -246,7 +249,7 @@ impl Follower {
                 break;
             }
         }
-        // Scan points in the odom frame (the lidar sits at the robot centre).
+        // Scan points in the odom frame (the scan is in the base frame, centred on the robot).
         let scan = &sensed.scan;
         let points: Vec<[f64; 2]> = scan
             .ranges
@@ -265,7 +268,7 @@ impl Follower {
             .collect();
         let actions = &self.actions;
         let mut best = (f64::INFINITY, 0);
-        for (a, command) in actions.commands().enumerate() {
+        for (a, command) in actions.driven(&self.drive).enumerate() {
             let (closest, p) = predict_arc(here, command, HORIZON, 6, &points);
             let min_gap = closest - self.radius;
             if min_gap < SAFETY {

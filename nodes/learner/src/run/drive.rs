@@ -8,11 +8,12 @@ use futures::{StreamExt, pin_mut};
 use pernav_msgs::{
     geometry_msgs::{Point, PoseStamped, Twist},
     nav_msgs::Odometry,
+    rosgraph_msgs::Clock,
     sensor_msgs::LaserScan,
 };
 use pernav_node::{
     NameResolver,
-    ros::{self, COMMAND, LATCHED, RELIABLE_SUBSCRIBER, SENSOR_SUBSCRIBER},
+    ros::{self, CLOCK, COMMAND, LATCHED, RELIABLE_SUBSCRIBER, SENSOR_SUBSCRIBER},
 };
 
 use crate::{
@@ -74,6 +75,11 @@ pub async fn drive(
         .map_err(err)?;
     let goals =
         ros::subscription::<PoseStamped>(&mut node, names, "goal_pose", LATCHED).map_err(err)?;
+    // With `use_sim_time` a control period is one of `/clock`.
+    let clock = config
+        .use_sim_time
+        .then(|| ros::subscription::<Clock>(&mut node, names, "clock", CLOCK).map_err(err))
+        .transpose()?;
     let cmd = ros::publisher::<Twist>(&mut node, names, "cmd_vel", COMMAND).map_err(err)?;
     let mut topics = RouteTopics::new(&mut node, names, config.route.source).map_err(err)?;
     let tap = &options.tap;
@@ -102,8 +108,15 @@ pub async fn drive(
         pin_mut!(scan_stream, odom_stream, goal_stream);
         let shutdown = ros::shutdown_signal();
         pin_mut!(shutdown);
-        let mut tick = tokio::time::interval(options.period);
+        // In sim time the loop looks at `/clock` often and acts once a period of it passed.
+        let mut tick = tokio::time::interval(if clock.is_some() {
+            options.period.min(Duration::from_millis(5))
+        } else {
+            options.period
+        });
         tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
+        let period_ns = i64::try_from(options.period.as_nanos()).unwrap_or(i64::MAX);
+        let (mut sim_now, mut next_sim_tick) = (None::<i64>, i64::MIN);
         let mut scan: Option<(LaserScan, Instant)> = None;
         let mut odom: Option<(Odometry, Instant)> = None;
         let mut goal = options.goal;
@@ -154,6 +167,19 @@ pub async fn drive(
                     }
                 }
                 _ = tick.tick() => {
+                    if let Some(clock) = &clock {
+                        while let Ok(Some((c, _))) = clock.take() {
+                            sim_now = Some(stamp_ns(&c.clock));
+                        }
+                        let Some(now) = sim_now else { continue };
+                        if now < next_sim_tick && next_sim_tick <= now.saturating_add(2 * period_ns) {
+                            continue;
+                        }
+                        next_sim_tick = next_sim_tick.saturating_add(period_ns);
+                        if next_sim_tick <= now || next_sim_tick > now.saturating_add(2 * period_ns) {
+                            next_sim_tick = now.saturating_add(period_ns);
+                        }
+                    }
                     let Some(given) = goal else { stop(&mut stopped); continue };
                     let fresh = |t: Instant| t.elapsed() <= options.silence;
                     let (Some((s, ts)), Some((o, to))) = (&scan, &odom) else { stop(&mut stopped); continue };
@@ -166,6 +192,12 @@ pub async fn drive(
                     }
                     let position = o.pose.pose.position;
                     let odom_frame = o.header.frame_id.clone();
+                    // Every beam measured from the base's centre, where TF says the lidar sits.
+                    let mut placed = s.clone();
+                    if let Some(mount) = topics.base_from_scan(&o.child_frame_id, &s.header.frame_id) {
+                        crate::env::scan_frame::to_base_frame(&mut placed, &mount, &o.child_frame_id);
+                    }
+                    let s = &placed;
                     // The goal in odom, and a route to it when the policy follows one.
                     let ready = topics
                         .to_odom(&goal_frame, given, &odom_frame)
@@ -175,7 +207,7 @@ pub async fn drive(
                             // geodesic progress is training's, and a lidar-only policy
                             // drives with no map at all.
                             if config.observation.waypoint {
-                                route_to(&planner, &mut topics, &mut planned, target, position, &odom_frame)?;
+                                route_to(&planner, &mut topics, &mut planned, (given, target), position, &odom_frame)?;
                             }
                             Ok(target)
                         });
@@ -201,8 +233,8 @@ pub async fn drive(
                     // The trail is the way driven toward this goal, one position a period
                     // as in training; a new goal starts a new one.
                     if config.observation.trail > 0 {
-                        if !matches!(&trail, Some((g, _)) if *g == target) {
-                            trail = Some((target, Trail::default()));
+                        if !matches!(&trail, Some((g, _)) if *g == given) {
+                            trail = Some((given, Trail::default()));
                         }
                         if let Some((_, t)) = &mut trail {
                             observation.features.extend(t.observe(o, &config.observation));
@@ -210,8 +242,8 @@ pub async fn drive(
                     }
                     // So is what the lidar has hit toward it.
                     if config.observation.scan_memory > 0 {
-                        if !matches!(&scan_memory, Some((g, _)) if *g == target) {
-                            scan_memory = Some((target, ScanMemory::default()));
+                        if !matches!(&scan_memory, Some((g, _)) if *g == given) {
+                            scan_memory = Some((given, ScanMemory::default()));
                         }
                         if let Some((_, m)) = &mut scan_memory {
                             observation.features.extend(m.observe(s, o, &config.observation));
@@ -221,18 +253,18 @@ pub async fn drive(
                     // goal starts it afresh, as an episode's start does.
                     if config.observation.history > 1 {
                         match (&mut history, last_command) {
-                            (Some((g, h)), Some(a)) if *g == target && !stopped => h.push(
+                            (Some((g, h)), Some(a)) if *g == given && !stopped => h.push(
                                 crate::rollout::scaled_action(&config.actions, &config.observation, a),
                                 &observation.features,
                             ),
-                            _ => history = Some((target, History::start(config.observation.history, &observation.features))),
+                            _ => history = Some((given, History::start(config.observation.history, &observation.features))),
                         }
                         if let Some((_, h)) = &history {
                             observation.features = h.features();
                         }
                     }
-                    if toward.is_none_or(|(_, _, g)| g != target) {
-                        toward = Some((reached, now_ns.get(), target));
+                    if toward.is_none_or(|(_, _, g)| g != given) {
+                        toward = Some((reached, now_ns.get(), given));
                     }
                     if observation.goal_distance < config.reward.goal_distance {
                         stop(&mut stopped);
@@ -257,9 +289,9 @@ pub async fn drive(
                     // A stop left the robot at rest; else it may still run the last command.
                     let last = if stopped { None } else { last_command };
                     let allowed = config.shield_masks(false, [s], &[last]);
-                    if memory_goal != Some(target) || stopped {
+                    if memory_goal != Some(given) || stopped {
                         memory.fill(0.0);
-                        memory_goal = Some(target);
+                        memory_goal = Some(given);
                     }
                     let action = agent.greedy_batch_within(&observation.features, &mut memory, allowed.as_deref())[0];
                     last_command = Some(action);
@@ -274,15 +306,17 @@ pub async fn drive(
         tokio::time::sleep(Duration::from_millis(50)).await;
         reached
     };
-    drop((cmd, scans, odoms, goals, topics));
+    drop((cmd, scans, odoms, goals, topics, clock));
     drop(node);
     let _ = tokio::time::timeout(Duration::from_secs(1), spinner).await;
     drop(context);
     Ok(reached)
 }
 
-/// Keeps `planned` a route to `target` on the newest map or plan: plans again for a new
-/// goal or a new map or plan, follows a new map → odom.
+/// Keeps `planned` a route to the goal on the newest map or plan: plans again for a new
+/// goal or a new map or plan, follows a new map → odom. The goal is `(given, target)`: as
+/// given in its own frame (what tells one goal from the next, however a localiser moves
+/// map → odom), and where it is in odom now.
 ///
 /// # Errors
 /// Why no route can be followed now (no map or plan yet, an invalid one, a frame TF does
@@ -291,16 +325,16 @@ fn route_to(
     planner: &RoutePlanner,
     topics: &mut RouteTopics,
     planned: &mut Option<(Point, Planned)>,
-    target: Point,
+    (given, target): (Point, Point),
     position: Point,
     odom_frame: &str,
 ) -> Result<(), String> {
-    let same_goal = planned.as_ref().is_some_and(|(g, _)| *g == target);
+    let same_goal = planned.as_ref().is_some_and(|(g, _)| *g == given);
     let text = |e: TransportError| e.to_string();
     match planner.source() {
         RouteSource::World => {
             if !same_goal {
-                *planned = planner.on_world(target).map(|p| (target, p));
+                *planned = planner.on_world(target).map(|p| (given, p));
             }
         }
         RouteSource::Map => {
@@ -313,7 +347,7 @@ fn route_to(
                 }
                 _ => {
                     let p = planner.on_map(&map, position, target).map_err(text)?;
-                    *planned = Some((target, p));
+                    *planned = Some((given, p));
                 }
             }
         }
@@ -326,7 +360,7 @@ fn route_to(
                     p.route.relocate(plan.frame_from_odom);
                 }
                 _ => match planner.on_plan(&plan, target) {
-                    Some(p) => *planned = Some((target, p)),
+                    Some(p) => *planned = Some((given, p)),
                     None if same_goal => {}
                     None => {
                         return Err(format!(

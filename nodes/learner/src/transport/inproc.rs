@@ -70,11 +70,22 @@ impl InProc {
         })
     }
 
+    /// The scan in the base frame (the simulator knows its lidar's mount as a robot's TF
+    /// tells it over ROS 2), and the odometry.
     fn sense(&mut self) -> Sensed {
+        let mut scan = messages::scan(&mut self.sim, &self.frames, self.control_period as f32);
+        let [x, y, _, yaw] = self.sim.lidar().spec.mount;
+        let base_from_scan = Frame { x, y, yaw };
+        crate::env::scan_frame::to_base_frame(&mut scan, &base_from_scan, &self.frames.base);
         Sensed {
-            scan: messages::scan(&mut self.sim, &self.frames, self.control_period as f32),
+            scan,
             odom: messages::odometry(&self.sim, &self.frames),
         }
+    }
+
+    /// Puts the simulated lidar at `mount` (`[x, y, z, yaw]`, validated by the caller).
+    pub fn set_lidar_mount(&mut self, mount: [f64; 4]) {
+        self.sim.set_lidar_mount(mount);
     }
 
     pub fn simulator(&self) -> &Simulator {

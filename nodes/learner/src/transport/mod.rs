@@ -175,7 +175,7 @@ pub enum ConnectError {
 }
 
 /// `config.envs` in-process simulators, or `config.ros2.robots` robots over ROS 2 (each
-/// taking a new map every episode when the world changes every episode), each recorded to
+/// waiting for a new map only when its simulator says the episode has one), each recorded to
 /// `tap` when it is on (over ROS 2 the recording then reads `/map` too, whatever the route's
 /// source, so that a replay has the map).
 ///
@@ -224,11 +224,10 @@ fn connect_bare(
                     "over ROS 2 `ros2.robots` robots are driven; `envs` applies in-process only"
                 );
             }
-            let per_episode = sim_stub::world::WorldSource::is_per_episode(&config.world);
             ros2::Ros2::fleet(
                 domain,
                 names,
-                config.ros2.clone(),
+                config.ros2_config(),
                 config.control_period,
                 config.observation.sectors,
                 // Only which topics are read: the route is planned per `config.route`.
@@ -239,12 +238,7 @@ fn connect_bare(
                 },
             )?
             .into_iter()
-            .map(|mut robot| {
-                if per_episode {
-                    robot.expect_a_map_each_episode();
-                }
-                Box::new(robot) as Box<dyn Transport>
-            })
+            .map(|robot| Box::new(robot) as Box<dyn Transport>)
             .collect()
         }
         TransportKind::Actors => return Err(ConnectError::Actors),

@@ -167,7 +167,7 @@ impl<T: Transport> Recording<T> {
             self.world.clone_from(&sim.world().spec.name);
             let obstacles = messages::obstacles(sim.world(), &self.frames, stamp);
             self.tap.log(self.topic("obstacles"), &MAP, t, &obstacles);
-            let frames = messages::tf_static(&self.frames);
+            let frames = messages::tf_static(sim, &self.frames);
             self.tap.log(self.topic("tf_static"), &MAP, t, &frames);
         }
         if let Ok(Some(Located { version, value, .. })) = self.inner.map()

@@ -19,6 +19,7 @@ use pernav_msgs::{
     geometry_msgs::{Point, PoseStamped, Twist},
     nav_msgs::Odometry,
     pernav_msgs::{ResetEpisode, ResetEpisodeRequest, ResetEpisodeResponse},
+    rosgraph_msgs::Clock,
     sensor_msgs::LaserScan,
     std_srvs::{Empty, EmptyRequest, EmptyResponse},
 };
@@ -26,7 +27,7 @@ use pernav_node::middleware::{self, Client, Publisher, Subscription};
 use pernav_node::{
     NameResolver,
     names::to_ros2_name,
-    ros::{self, COMMAND, LATCHED, RELIABLE_SUBSCRIBER, SENSOR_SUBSCRIBER, SERVICE},
+    ros::{self, CLOCK, COMMAND, LATCHED, RELIABLE_SUBSCRIBER, SENSOR_SUBSCRIBER, SERVICE},
 };
 use serde::{Deserialize, Serialize};
 
@@ -80,6 +81,10 @@ pub struct Ros2Config {
     /// a simulator serves: robots `/robot_<first_robot>` … (unset: `/robot_0` …, or the
     /// unprefixed names for one robot).
     pub first_robot: Option<u32>,
+    /// Realtime counts control periods in `/clock` time (the learner's `use_sim_time`
+    /// parameter, set by the run; not a `ros2.*` parameter of its own).
+    #[serde(skip)]
+    pub use_sim_time: bool,
 }
 
 impl Default for Ros2Config {
@@ -96,6 +101,7 @@ impl Default for Ros2Config {
             wait_warn_every: 5.0,
             robots: 1,
             first_robot: None,
+            use_sim_time: false,
         }
     }
 }
@@ -117,8 +123,10 @@ struct Endpoints {
     goals: Subscription<PoseStamped>,
     reset: Resetter,
     reset_service: String,
-    /// `/map`, `/plan` and TF, for the route.
+    /// `/map`, `/plan` and TF, for the route and the lidar's mount.
     route: super::route_topics::RouteTopics,
+    /// `/clock`, with `use_sim_time`.
+    clock: Option<Subscription<Clock>>,
 }
 
 impl Endpoints {
@@ -165,6 +173,10 @@ impl Endpoints {
             ResetKind::StdSrvs => Resetter::Empty(client::<Empty>(node, mapping, &service)?),
         };
         let route = super::route_topics::RouteTopics::new(node, names, route)?;
+        let clock = config
+            .use_sim_time
+            .then(|| ros::subscription(node, names, "clock", CLOCK).map_err(create("clock")))
+            .transpose()?;
         Ok(Self {
             cmd,
             scans,
@@ -173,6 +185,7 @@ impl Endpoints {
             reset,
             reset_service,
             route,
+            clock,
         })
     }
 }
@@ -245,9 +258,16 @@ pub struct Ros2 {
     episodes: usize,
     /// The odometry's frame (what the route's map or plan is placed relative to).
     odom_frame: String,
-    /// The simulator draws a new world each episode: only a map stamped at or after the
-    /// episode's start is its map.
+    /// The simulator said this episode is in a new world (pernav's reset reply): only a
+    /// map stamped at or after the episode's start is its map.
     map_each_episode: bool,
+    /// Whether TF placed the scan's frame in the base frame (`None`: not looked up yet),
+    /// said once when it changes.
+    mount_seen: Option<bool>,
+    /// `use_sim_time`: the newest `/clock`, and when (in sim time) the current command's
+    /// period ends, nanoseconds.
+    sim_now: Option<i64>,
+    next_tick_sim: i64,
 }
 
 impl Drop for Ros2 {
@@ -350,14 +370,39 @@ impl Ros2 {
                 episodes: 0,
                 odom_frame: "odom".into(),
                 map_each_episode: false,
+                mount_seen: None,
+                sim_now: None,
+                next_tick_sim: i64::MIN,
             })
             .collect())
     }
 
-    /// Expect a new `/map` with every episode (a simulator drawing a new world each one,
-    /// as sim_stub does for `gen:<family>`), stamped with the episode's start.
-    pub fn expect_a_map_each_episode(&mut self) {
-        self.map_each_episode = true;
+    /// The scan with every beam placed in the base frame, where TF says the lidar sits
+    /// (as the odometry's `child_frame_id` → the scan's `frame_id`); as it came when TF
+    /// does not say.
+    fn placed(&mut self, mut s: Sensed) -> Sensed {
+        let base = s.odom.child_frame_id.clone();
+        let mount = self.io.route.base_from_scan(&base, &s.scan.header.frame_id);
+        if self.mount_seen != Some(mount.is_some()) {
+            match &mount {
+                Some(m) => tracing::info!(
+                    x = m.x,
+                    y = m.y,
+                    yaw = m.yaw,
+                    "TF places {} in {base}: beams measured from the base's centre",
+                    s.scan.header.frame_id
+                ),
+                None => tracing::info!(
+                    "no transform {base} → {} on TF: the scan is taken as centred on the robot",
+                    s.scan.header.frame_id
+                ),
+            }
+            self.mount_seen = Some(mount.is_some());
+        }
+        if let Some(mount) = mount {
+            crate::env::scan_frame::to_base_frame(&mut s.scan, &mount, &base);
+        }
+        s
     }
 
     /// The newest scan and odometry of one stamp, the odometry satisfying `fresh`, within
@@ -424,7 +469,12 @@ impl Ros2 {
 
     /// Calls the reset service until it answers, warning while the simulator is away.
     /// Returns the episode's start position and goal when the service gives them.
-    fn call_reset(&self, episode_seed: u64) -> Result<Option<(Point, Point)>, TransportError> {
+    ///
+    /// The reply also says whether the episode is in a new world, whose map comes after it.
+    fn call_reset(
+        &self,
+        episode_seed: u64,
+    ) -> Result<Option<(Point, Point, bool)>, TransportError> {
         let warn_every = Duration::from_secs_f64(self.config.wait_warn_every);
         loop {
             let reply = self.shared.runtime.block_on(async {
@@ -463,7 +513,11 @@ impl Ros2 {
                             self.io.reset_service
                         )));
                     }
-                    return Ok(Some((response.start.position, response.goal)));
+                    return Ok(Some((
+                        response.start.position,
+                        response.goal,
+                        response.new_map,
+                    )));
                 }
                 Ok(Ok(None)) => return Ok(None),
                 Ok(Err(e)) => tracing::warn!("reset call failed ({e:?}); retrying"),
@@ -641,11 +695,60 @@ impl Ros2 {
         }
     }
 
-    /// Realtime: the command holds from now until the next tick of the control rate.
+    /// `use_sim_time`: takes every `/clock` sample that arrived; the newest is sim time now
+    /// (it may go back: a reset of the simulation).
+    fn poll_clock(&mut self) -> Option<i64> {
+        if let Some(clock) = &self.io.clock {
+            while let Ok(Some((c, _))) = clock.take() {
+                self.sim_now = Some(nanos(c.clock));
+            }
+        }
+        self.sim_now
+    }
+
+    /// `use_sim_time`: waits until `/clock` reaches the end of the command's period,
+    /// warning while the clock stands still (a paused simulator: the robot does not move
+    /// either, so nothing is lost by waiting).
+    fn wait_for_sim_tick(&mut self) {
+        let warn_every = Duration::from_secs_f64(self.config.wait_warn_every);
+        let mut warned = Instant::now();
+        loop {
+            if self
+                .poll_clock()
+                .is_some_and(|now| now >= self.next_tick_sim)
+            {
+                return;
+            }
+            if warned.elapsed() > warn_every {
+                tracing::warn!(
+                    now = self.sim_now.map_or(f64::NAN, |t| t as f64 * 1e-9),
+                    until = self.next_tick_sim as f64 * 1e-9,
+                    "use_sim_time: /clock has not reached the end of the control period; waiting"
+                );
+                warned = Instant::now();
+            }
+            let Some(clock) = &self.io.clock else { return };
+            let _ = self.shared.runtime.block_on(async {
+                tokio::time::timeout(Duration::from_millis(20), clock.async_take()).await
+            });
+        }
+    }
+
+    /// Realtime: the command holds from now until the next tick of the control rate, in
+    /// wall time, or with `use_sim_time` in `/clock` time.
     fn send_realtime(&mut self, command: &Twist) {
         let period = Duration::from_secs_f64(self.control_period);
         if let Err(e) = self.io.cmd.publish(*command) {
             tracing::warn!("publishing cmd_vel: {e:?}");
+        }
+        if self.config.use_sim_time {
+            let period = (self.control_period * 1e9).round() as i64;
+            let now = self.poll_clock().unwrap_or(i64::MIN);
+            self.next_tick_sim = self.next_tick_sim.saturating_add(period);
+            // A late learner (or a clock that went back) starts afresh.
+            if self.next_tick_sim < now || self.next_tick_sim > now.saturating_add(2 * period) {
+                self.next_tick_sim = now.saturating_add(period);
+            }
         }
         let sent = Instant::now();
         // A fixed rate: this command holds until the tick; a late learner starts afresh.
@@ -660,7 +763,11 @@ impl Ros2 {
         let (_, sent) = self.take_pending()?;
         let period = Duration::from_secs_f64(self.control_period);
         let timeout = Duration::from_secs_f64(self.config.step_timeout);
-        std::thread::sleep(self.next_tick.saturating_duration_since(Instant::now()));
+        if self.config.use_sim_time {
+            self.wait_for_sim_tick();
+        } else {
+            std::thread::sleep(self.next_tick.saturating_duration_since(Instant::now()));
+        }
         let (last_odom, last_scan) = (self.last_stamp, self.last_scan_stamp);
         let skew = self.config.max_skew;
         let restarted = |stamp: i64, last: i64| last != i64::MIN && stamp < last - 1_000_000_000;
@@ -696,7 +803,7 @@ impl Ros2 {
                     self.last_stamp = to;
                     self.last_scan_stamp = ts;
                     self.record_latency(sent);
-                    if sent.elapsed() > period * 3 / 2 {
+                    if !self.config.use_sim_time && sent.elapsed() > period * 3 / 2 {
                         tracing::warn!(
                             "step took {} ms for a {} ms control period; sensors are slower than the control rate",
                             sent.elapsed().as_millis(),
@@ -763,8 +870,11 @@ impl Transport for Ros2 {
             self.newest_scan = None;
             self.newest_odom = None;
             let given = self.call_reset(episode_seed)?;
+            // Whether a new map comes is the simulator's word, never the checkpoint's world:
+            // map_server, slam_toolbox and sim_stub with a world file publish theirs once.
+            self.map_each_episode = matches!(given, Some((_, _, true)));
             let (goal, at_start): (Point, StartTest) = match given {
-                Some((start, goal)) => {
+                Some((start, goal, _)) => {
                     // The sim publishes the new start state before it replies; older samples
                     // are stale.
                     let at_start = move |o: &Odometry| {
@@ -804,8 +914,9 @@ impl Transport for Ros2 {
                     self.last_scan_stamp = nanos(s.scan.header.stamp);
                     self.reset_stamp = self.last_stamp;
                     self.next_tick = Instant::now();
+                    self.next_tick_sim = i64::MIN;
                     self.episodes += 1;
-                    return Ok((s, goal));
+                    return Ok((self.placed(s), goal));
                 }
                 None => {
                     tracing::warn!("no observation of the new episode's start; resetting again")
@@ -832,6 +943,7 @@ impl Transport for Ros2 {
             StepMode::Lockstep => self.receive_lockstep()?,
             StepMode::Realtime => self.receive_realtime()?,
         };
+        let sensed = self.placed(sensed);
         self.check_goal(sensed)
     }
 

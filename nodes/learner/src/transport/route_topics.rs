@@ -180,6 +180,24 @@ impl RouteTopics {
         Ok(pernav_msgs::geometry_msgs::Point { x, y, z: p.z })
     }
 
+    /// Where the scan's frame sits in the robot's base frame (`base_footprint` →
+    /// `base_scan`, from `/tf_static` as robot_state_publisher publishes a URDF's fixed
+    /// joints, or `/tf`): `None` when TF does not say, and the scan is taken as centred.
+    pub fn base_from_scan(&mut self, base_frame: &str, scan_frame: &str) -> Option<Frame> {
+        let (base, scan) = (
+            base_frame.trim_start_matches('/'),
+            scan_frame.trim_start_matches('/'),
+        );
+        if base.is_empty() || scan.is_empty() {
+            return None;
+        }
+        if base == scan {
+            return Some(Frame::IDENTITY);
+        }
+        self.poll();
+        self.tree.lookup(base, scan)
+    }
+
     fn located<T>(
         newest: &Newest<T>,
         tree: &TfTree,

@@ -72,9 +72,11 @@ WHEEL_MASS = 0.1
 LIDAR_MOUNT = (-0.032, 0.0, 0.172)  # base_footprint -> base_scan
 CASTER_X = -0.081
 MAX_LINEAR, MAX_ANGULAR = 0.22, 2.84  # the body limits cmd_vel is clamped to
-# The wheel motors (Dynamixel XL430-W250 behind its gear train): velocity-controlled with a
-# gain, a torque limit and the rotor's inertia seen at the wheel, which give the command a lag.
+# The wheel motors (Dynamixel XL430-W250 behind its gear train): a PI velocity loop, as the
+# Dynamixel's own, with a torque limit and the rotor's inertia seen at the wheel, which give
+# the command a lag (about 50 ms to 63 % of a step).
 MOTOR_GAIN = 0.08  # N m per rad/s of speed error
+MOTOR_INTEGRAL = 0.15  # N m per rad of accumulated speed error
 MOTOR_TORQUE = 0.5  # N m
 ROTOR_INERTIA = 0.004  # kg m^2 at the wheel
 WHEEL_FRICTION = 1.0
@@ -180,7 +182,8 @@ def mjcf(world):
     return f"""
 <mujoco model="pernav_physics">
   <compiler angle="radian"/>
-  <option timestep="{PHYSICS_DT}" integrator="implicitfast"/>
+  <!-- impratio: friction as stiff as the normal force (the default lets a wheel creep). -->
+  <option timestep="{PHYSICS_DT}" integrator="implicitfast" impratio="10" cone="elliptic"/>
   <asset>{''.join(meshes)}</asset>
   <default><geom friction="{WHEEL_FRICTION} 0.005 0.0001" contype="1" conaffinity="1"/></default>
   <worldbody>
@@ -194,21 +197,23 @@ def mjcf(world):
       <site name="lidar" pos="{LIDAR_MOUNT[0]} {LIDAR_MOUNT[1]} {LIDAR_MOUNT[2]}"/>
       <body name="wheel_left" pos="0 {WHEEL_SEPARATION / 2} {axle}">
         <joint name="wheel_left" type="hinge" axis="0 1 0" armature="{ROTOR_INERTIA}"/>
-        <geom name="wheel_left" type="cylinder" size="{WHEEL_RADIUS} {WHEEL_WIDTH / 2}" euler="{math.pi / 2} 0 0"
-              mass="{WHEEL_MASS}" group="3" condim="6"/>
+        <!-- Touches the floor at one point, as a narrow rubber tyre does (a cylinder's
+             several contact points across its width scrub in every turn). -->
+        <geom name="wheel_left" type="sphere" size="{WHEEL_RADIUS}" mass="{WHEEL_MASS}" group="3"
+              solref="0.004 1" solimp="0.99 0.999 0.0005"/>
       </body>
       <body name="wheel_right" pos="0 {-WHEEL_SEPARATION / 2} {axle}">
         <joint name="wheel_right" type="hinge" axis="0 1 0" armature="{ROTOR_INERTIA}"/>
-        <geom name="wheel_right" type="cylinder" size="{WHEEL_RADIUS} {WHEEL_WIDTH / 2}" euler="{math.pi / 2} 0 0"
-              mass="{WHEEL_MASS}" group="3" condim="6"/>
+        <!-- Touches the floor at one point, as a narrow rubber tyre does (a cylinder's
+             several contact points across its width scrub in every turn). -->
+        <geom name="wheel_right" type="sphere" size="{WHEEL_RADIUS}" mass="{WHEEL_MASS}" group="3"
+              solref="0.004 1" solimp="0.99 0.999 0.0005"/>
       </body>
     </body>
   </worldbody>
   <actuator>
-    <velocity name="wheel_left" joint="wheel_left" kv="{MOTOR_GAIN}" forcelimited="true"
-              forcerange="-{MOTOR_TORQUE} {MOTOR_TORQUE}" ctrllimited="true" ctrlrange="-100 100"/>
-    <velocity name="wheel_right" joint="wheel_right" kv="{MOTOR_GAIN}" forcelimited="true"
-              forcerange="-{MOTOR_TORQUE} {MOTOR_TORQUE}" ctrllimited="true" ctrlrange="-100 100"/>
+    <motor name="wheel_left" joint="wheel_left" ctrllimited="true" ctrlrange="-{MOTOR_TORQUE} {MOTOR_TORQUE}"/>
+    <motor name="wheel_right" joint="wheel_right" ctrllimited="true" ctrlrange="-{MOTOR_TORQUE} {MOTOR_TORQUE}"/>
   </actuator>
 </mujoco>"""
 
@@ -361,6 +366,8 @@ class PhysicsSim:
             d.qpos[j] = 0.0
         d.ctrl[:] = 0.0
         self.command = (0.0, 0.0)
+        self.wheel_target = [0.0, 0.0]
+        self.wheel_integral = [0.0, 0.0]
         for k, mover in enumerate(self.movers):
             if phases and k < len(phases):
                 mover.s, mover.direction = phases[k]["s"], phases[k]["direction"]
@@ -395,7 +402,7 @@ class PhysicsSim:
         body limits clamp, and each wheel is clipped to its top speed on its own."""
         if not (math.isfinite(linear) and math.isfinite(angular)):
             self.command = (0.0, 0.0)
-            self.data.ctrl[:] = 0.0
+            self.wheel_target = [0.0, 0.0]
             return False
         v = min(max(linear, -MAX_LINEAR), MAX_LINEAR)
         w = min(max(angular, -MAX_ANGULAR), MAX_ANGULAR)
@@ -403,8 +410,20 @@ class PhysicsSim:
         left = (v - w * WHEEL_SEPARATION / 2) / WHEEL_RADIUS
         right = (v + w * WHEEL_SEPARATION / 2) / WHEEL_RADIUS
         clip = lambda u: min(max(u, -self.max_wheel), self.max_wheel)  # noqa: E731
-        self.data.ctrl[:] = (clip(left), clip(right))
+        self.wheel_target = [clip(left), clip(right)]
         return True
+
+    def drive_motors(self):
+        """One step of each wheel's PI speed loop, its torque clipped (and the integral held
+        while clipped, so it does not wind up)."""
+        d = self.data
+        for k, dof in enumerate(self.wheel_dofs):
+            error = self.wheel_target[k] - float(d.qvel[dof])
+            integral = self.wheel_integral[k] + error * PHYSICS_DT
+            torque = MOTOR_GAIN * error + MOTOR_INTEGRAL * integral
+            if abs(torque) <= MOTOR_TORQUE:
+                self.wheel_integral[k] = integral
+            d.ctrl[k] = min(max(torque, -MOTOR_TORQUE), MOTOR_TORQUE)
 
     def step(self, n=1):
         m, d = self.model, self.data
@@ -413,6 +432,7 @@ class PhysicsSim:
                 mover.step(PHYSICS_DT)
                 mx, my = mover.position()
                 d.mocap_pos[self.mover_bodies[k]] = (mx, my, WALL_HEIGHT / 2)
+            self.drive_motors()
             mujoco.mj_step(m, d)
             self.integrate_odometry()
             touching = self.touching()

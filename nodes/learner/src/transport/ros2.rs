@@ -728,9 +728,11 @@ impl Ros2 {
                 warned = Instant::now();
             }
             let Some(clock) = &self.io.clock else { return };
-            let _ = self.shared.runtime.block_on(async {
+            if let Ok(Ok((c, _))) = self.shared.runtime.block_on(async {
                 tokio::time::timeout(Duration::from_millis(20), clock.async_take()).await
-            });
+            }) {
+                self.sim_now = Some(nanos(c.clock));
+            }
         }
     }
 

@@ -33,6 +33,7 @@ import json
 import math
 import os
 import shutil
+import signal
 import subprocess
 import sys
 import threading
@@ -48,7 +49,7 @@ import rclpy
 from builtin_interfaces.msg import Time
 from geometry_msgs.msg import PoseStamped, TransformStamped, Twist
 from nav_msgs.msg import OccupancyGrid, Odometry
-from rclpy.executors import SingleThreadedExecutor
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import LaserScan
@@ -723,15 +724,24 @@ def main(argv=None):
         return 2
     context = rclpy.Context()
     rclpy.init(context=context, domain_id=args.domain)
+
+    def stop(*_):
+        raise KeyboardInterrupt
+
+    # SIGTERM (a launch file's, a test's) stops it as cleanly as SIGINT: the last truth line.
+    signal.signal(signal.SIGTERM, stop)
     node = Node(context, sim, args)
     executor = SingleThreadedExecutor(context=context)
     executor.add_node(node.node)
     print(f"physics_sim ready world={args.world} mode={args.mode} rtf={args.rtf}", flush=True)
     started = time.monotonic()
     try:
-        executor.spin()
-    except KeyboardInterrupt:
-        pass
+        # In short waits, so that a signal is seen even when nothing else wakes the
+        # executor (the stepped mode has no timer).
+        while rclpy.ok(context=context):
+            executor.spin_once(timeout_sec=0.1)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass  # SIGINT or SIGTERM (rclpy's handlers shut the context down): a clean stop
     finally:
         with node.lock:
             node.episode_ended(sim.report())
@@ -739,7 +749,10 @@ def main(argv=None):
             print(f"physics_sim stopped: {sim.data.time:.2f} s of sim time in {wall:.2f} s "
                   f"({sim.data.time / max(wall, 1e-9):.1f}x real time)", flush=True)
         executor.shutdown()
-        node.node.destroy_node()
+        try:
+            node.node.destroy_node()
+        except Exception:  # the context may be gone already (SIGTERM)
+            pass
         rclpy.try_shutdown(context=context)
     return 0
 

@@ -81,6 +81,10 @@ pub struct Ros2Config {
     /// a simulator serves: robots `/robot_<first_robot>` … (unset: `/robot_0` …, or the
     /// unprefixed names for one robot).
     pub first_robot: Option<u32>,
+    /// The frame the robot's pose is taken in: empty, the odometry's own; `map`, the
+    /// odometry placed by TF's map → odom as a localiser (AMCL, a SLAM node) corrects it,
+    /// so a robot whose wheel odometry drifts still reaches goals given in the world.
+    pub global_frame: String,
     /// Realtime counts control periods in `/clock` time (the learner's `use_sim_time`
     /// parameter, set by the run; not a `ros2.*` parameter of its own).
     #[serde(skip)]
@@ -101,6 +105,7 @@ impl Default for Ros2Config {
             wait_warn_every: 5.0,
             robots: 1,
             first_robot: None,
+            global_frame: String::new(),
             use_sim_time: false,
         }
     }
@@ -264,6 +269,8 @@ pub struct Ros2 {
     /// Whether TF placed the scan's frame in the base frame (`None`: not looked up yet),
     /// said once when it changes.
     mount_seen: Option<bool>,
+    /// Whether the missing transform to `global_frame` has been said.
+    warned_no_global: bool,
     /// `use_sim_time`: the newest `/clock`, and when (in sim time) the current command's
     /// period ends, nanoseconds.
     sim_now: Option<i64>,
@@ -371,6 +378,7 @@ impl Ros2 {
                 odom_frame: "odom".into(),
                 map_each_episode: false,
                 mount_seen: None,
+                warned_no_global: false,
                 sim_now: None,
                 next_tick_sim: i64::MIN,
             })
@@ -402,6 +410,34 @@ impl Ros2 {
         if let Some(mount) = mount {
             crate::env::scan_frame::to_base_frame(&mut s.scan, &mount, &base);
         }
+        self.localised(s)
+    }
+
+    /// The odometry's pose in `global_frame`, where TF places the odometry's frame (as it is
+    /// when TF does not say, warned once). Twists stay in the base frame.
+    fn localised(&mut self, mut s: Sensed) -> Sensed {
+        let global = self.config.global_frame.trim_start_matches('/');
+        let odom = s.odom.header.frame_id.trim_start_matches('/');
+        if global.is_empty() || global == odom {
+            return s;
+        }
+        let Some(global_from_odom) = self.io.route.lookup(global, odom) else {
+            if !self.warned_no_global {
+                tracing::warn!(
+                    "ros2.global_frame {global:?}: no transform {global} → {odom} on TF yet; \
+                     taking the pose in {odom}"
+                );
+                self.warned_no_global = true;
+            }
+            return s;
+        };
+        let pose = &mut s.odom.pose.pose;
+        let [x, y] = global_from_odom.apply([pose.position.x, pose.position.y]);
+        let yaw = sim_stub::kinematics::wrap_angle(pose.orientation.yaw() + global_from_odom.yaw);
+        pose.position.x = x;
+        pose.position.y = y;
+        pose.orientation = pernav_msgs::geometry_msgs::Quaternion::from_yaw(yaw);
+        s.odom.header.frame_id = global.to_owned();
         s
     }
 
@@ -911,14 +947,17 @@ impl Transport for Ros2 {
             }
             match sensed {
                 Some(s) => {
-                    self.odom_frame.clone_from(&s.odom.header.frame_id);
                     self.last_stamp = nanos(s.odom.header.stamp);
                     self.last_scan_stamp = nanos(s.scan.header.stamp);
                     self.reset_stamp = self.last_stamp;
                     self.next_tick = Instant::now();
                     self.next_tick_sim = i64::MIN;
                     self.episodes += 1;
-                    return Ok((self.placed(s), goal));
+                    let s = self.placed(s);
+                    // The frame the pose is in now (odom, or the global frame): what the
+                    // route's map or plan is placed relative to.
+                    self.odom_frame.clone_from(&s.odom.header.frame_id);
+                    return Ok((s, goal));
                 }
                 None => {
                     tracing::warn!("no observation of the new episode's start; resetting again")

@@ -191,11 +191,16 @@ impl RouteTopics {
         if base.is_empty() || scan.is_empty() {
             return None;
         }
-        if base == scan {
+        self.lookup(base, scan)
+    }
+
+    /// `target_from_source` from TF, as heard so far.
+    pub fn lookup(&mut self, target: &str, source: &str) -> Option<Frame> {
+        if target.trim_start_matches('/') == source.trim_start_matches('/') {
             return Some(Frame::IDENTITY);
         }
         self.poll();
-        self.tree.lookup(base, scan)
+        self.tree.lookup(target, source)
     }
 
     fn located<T>(

@@ -297,8 +297,9 @@ def test_one_robot_keeps_the_unprefixed_names(sim):
 
 def test_map_and_tf_tree_as_map_server_and_robot_state_publisher_give_them(sim):
     """/map: the world at 0.05 m in frame `map`, transient local (a late reader gets it);
-    /tf_static map → odom (identity); /tf odom → base_footprint at each step, stamped like
-    the odometry, and base_footprint → base_scan."""
+    /tf_static map → odom (identity) and base_footprint → base_scan (the lidar's mount, as
+    robot_state_publisher sends a URDF's fixed joints); /tf odom → base_footprint at each
+    step, stamped like the odometry."""
     _, peer, node = sim("--mode", "lockstep", world="paper")
     time.sleep(1.0)  # join late: both latched topics must still arrive
     maps = peer.reader("rt/map", OccupancyGrid, LATCHED)
@@ -323,16 +324,17 @@ def test_map_and_tf_tree_as_map_server_and_robot_state_publisher_give_them(sim):
     assert cell(0.6, -0.6) == 100 and cell(-2.5, -1.0) == 0
     s = wait_for(statics, 10.0)
     assert s is not None
-    (t,) = s.transforms
+    t, mount = s.transforms
     assert (t.header.frame_id, t.child_frame_id) == ("map", "odom")
     assert (t.transform.translation.x, t.transform.translation.y, t.transform.rotation.w) == (0.0, 0.0, 1.0)
+    assert (mount.header.frame_id, mount.child_frame_id) == ("base_footprint", "base_scan")
+    assert (mount.transform.translation.x, mount.transform.translation.z) == (0.0, 0.0), "paper's lidar is centred"
     o = step(cmd, odoms, 0.0, 0.2, 0.5)
     o = step(cmd, odoms, stamp(o.header.stamp), 0.2, 0.5)
     tf = wait_for(tfs, 5.0, lambda x: stamp(x.transforms[0].header.stamp) == stamp(o.header.stamp))
     assert tf is not None, "a /tf of the step's stamp"
-    base, scan = tf.transforms
+    (base,) = tf.transforms
     assert (base.header.frame_id, base.child_frame_id) == ("odom", "base_footprint")
-    assert (scan.header.frame_id, scan.child_frame_id) == ("base_footprint", "base_scan")
     assert base.transform.translation.x == o.pose.pose.position.x
     assert base.transform.translation.y == o.pose.pose.position.y
     assert yaw(base.transform.rotation) == pytest.approx(yaw(o.pose.pose.orientation), abs=1e-12)

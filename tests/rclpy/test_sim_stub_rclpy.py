@@ -291,8 +291,9 @@ def test_the_manual_example_calls_reset_episode(nodes, tmp_path):
 
 def test_map_and_tf_tree_seen_from_rclpy(nodes, ros):
     """What a Nav2 user's tools see: /map as map_server serves it (a late subscriber with
-    map_server's QoS still gets it), /tf_static map -> odom, and /tf odom -> base_footprint
-    -> base_scan stamped like the odometry; the types as `ros2 topic list -t` shows them."""
+    map_server's QoS still gets it), /tf_static map -> odom and base_footprint -> base_scan,
+    and /tf odom -> base_footprint stamped like the odometry; the types as `ros2 topic list -t`
+    shows them."""
     from nav_msgs.msg import OccupancyGrid
     from rclpy.qos import QoSProfile
     from tf2_msgs.msg import TFMessage
@@ -316,8 +317,9 @@ def test_map_and_tf_tree_seen_from_rclpy(nodes, ros):
     # The circle at (0.6, -0.6) and the open floor at (-2.5, -1.0).
     assert m.data[int(2.4 / 0.05) * 120 + int(3.6 / 0.05)] == 100
     assert m.data[int(2.0 / 0.05) * 120 + int(0.5 / 0.05)] == 0
-    (t,) = statics[-1].transforms
+    t, mount = statics[-1].transforms
     assert (t.header.frame_id, t.child_frame_id, t.transform.rotation.w) == ("map", "odom", 1.0)
+    assert (mount.header.frame_id, mount.child_frame_id) == ("base_footprint", "base_scan")
     msg = Twist()
     msg.linear.x, msg.angular.z = 0.2, 0.4
     cmd.publish(Twist())
@@ -327,8 +329,8 @@ def test_map_and_tf_tree_seen_from_rclpy(nodes, ros):
         o = answer(r, odoms, stamp(o.header.stamp))
     same = lambda: [x for x in tfs if stamp(x.transforms[0].header.stamp) == stamp(o.header.stamp)]  # noqa: E731
     assert r.spin_until(same, 5.0), "a /tf of the step's stamp"
-    base, scan = same()[0].transforms
-    assert (base.header.frame_id, base.child_frame_id, scan.child_frame_id) == ("odom", "base_footprint", "base_scan")
+    (base,) = same()[0].transforms
+    assert (base.header.frame_id, base.child_frame_id) == ("odom", "base_footprint")
     assert (base.transform.translation.x, base.transform.translation.y) == \
         (o.pose.pose.position.x, o.pose.pose.position.y)
     topics = r.topics()

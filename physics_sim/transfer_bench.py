@@ -33,7 +33,12 @@ CASES = [
     ("generalist (map route)", "results/generalisation-mirror/ddqn_per_gen_mirror", "gen:barn:11"),
     ("lidar only", "results/mapless/ddqn_per_mapless", "paper"),
     ("movers, late-robot shield", "results/movers/ddqn_per_movers_late_shield", "paper:movers=4"),
+    # The classical rival on the same trials: A* on the world's map, DWA on the live scan.
+    ("A* + DWA", None, "paper"),
+    ("A* + DWA", None, "gen:barn:11"),
+    ("A* + DWA", None, "paper:movers=4"),
 ]
+BASELINE_GOAL_DISTANCE = 0.2  # the tuned profile's, which `learner baseline` judges by
 
 
 def run(args, **kwargs):
@@ -43,9 +48,16 @@ def run(args, **kwargs):
     return done
 
 
+def command(checkpoint, world, trials, seed, out):
+    """`learner eval` of a checkpoint, or `learner baseline` (A* + DWA) without one."""
+    if checkpoint is None:
+        return [LEARNER, "baseline", "--world", world, "--trials", trials, "--seed", seed, "--output", out]
+    return [LEARNER, "eval", "--checkpoint", ROOT / checkpoint, "--world", world, "--trials", trials, "--seed", seed,
+            "--output", out]
+
+
 def in_process(checkpoint, world, trials, seed, out):
-    run([LEARNER, "eval", "--checkpoint", ROOT / checkpoint, "--world", world, "--trials", trials, "--seed", seed,
-         "--output", out], timeout=1800)
+    run(command(checkpoint, world, trials, seed, out), timeout=1800)
     return json.loads(Path(out).read_text())["trials"]
 
 
@@ -56,9 +68,9 @@ def in_physics(checkpoint, world, trials, seed, out, domain, log, extra=()):
     try:
         time.sleep(3.0)
         started = time.monotonic()
-        run([LEARNER, "eval", "--checkpoint", ROOT / checkpoint, "--world", world, "--trials", trials, "--seed", seed,
-             "--transport", "ros2", "--output", out, "--ros-args", "-p", "ros2.reset_service:=/physics_sim/reset_episode",
-             "-p", "ros2.global_frame:=map"], timeout=3600, env={**os.environ, "ROS_DOMAIN_ID": str(domain)})
+        run([*command(checkpoint, world, trials, seed, out), "--transport", "ros2", "--ros-args",
+             "-p", "ros2.reset_service:=/physics_sim/reset_episode", "-p", "ros2.global_frame:=map"],
+            timeout=3600, env={**os.environ, "ROS_DOMAIN_ID": str(domain)})
         wall = time.monotonic() - started
     finally:
         sim.terminate()
@@ -76,7 +88,8 @@ def bootstrap(values, statistic, rng, n=5000):
 
 
 def case(label, checkpoint, world, args, domain, rng, work):
-    goal_distance = json.loads((ROOT / checkpoint / "state.json").read_text())["config"]["reward"]["goal_distance"]
+    goal_distance = BASELINE_GOAL_DISTANCE if checkpoint is None else \
+        json.loads((ROOT / checkpoint / "state.json").read_text())["config"]["reward"]["goal_distance"]
     stub = in_process(checkpoint, world, args.trials, args.seed, work / "stub.json")
     phys, reports, wall = in_physics(checkpoint, world, args.trials, args.seed, work / "phys.json", domain,
                                      work / "physics_sim.log", args.physics_arg)

@@ -7,13 +7,18 @@ import math
 import subprocess
 import sys
 
+import pytest
 from geometry_msgs.msg import Twist
 from nav_msgs.msg import OccupancyGrid, Odometry
 from sensor_msgs.msg import LaserScan
 from tf2_msgs.msg import TFMessage
 
 from conftest import ROOT, binary
-from rclpy_peer import LATCHED, RELIABLE, Node, nodes, random_domain, ros  # noqa: F401
+from rclpy_peer import DISTRO, LATCHED, RELIABLE, Node, nodes, random_domain, ros  # noqa: F401
+
+# These test the physics simulator and the learner, not a distribution's wire (the other rclpy tests do, on each):
+# one distribution is enough, and the two suites share the cores.
+pytestmark = pytest.mark.skipif(DISTRO != "jazzy", reason="run on ROS 2 Jazzy only")
 
 PHYSICS_SIM = ROOT / "physics_sim/physics_sim.py"
 POLICY = ROOT / "results/table2/ddqn_per_paper"
@@ -113,3 +118,27 @@ def test_bad_input_is_refused_or_clamped_and_it_keeps_running(ros, tmp_path):
         assert sim.proc.poll() is None
     finally:
         assert sim.stop() == 0, sim.output()[-2000:]
+
+
+def test_a_star_and_dwa_drive_in_it_over_ros2_planning_on_the_world_file(tmp_path):
+    """`learner baseline --transport ros2`: the classical rival on the physics simulator's
+    trials, its A* on the world file the simulator serves."""
+    domain = random_domain()
+    sim = physics_sim(domain, tmp_path, "--world", "paper", "--mode", "stepped")
+    try:
+        results = tmp_path / "baseline.json"
+        done = subprocess.run([binary("learner"), "baseline", "--world", "paper", "--transport", "ros2",
+                               "--trials", "2", "--seed", "5", "--output", results, "--ros-args",
+                               "-p", "ros2.reset_service:=/physics_sim/reset_episode", "-p", "ros2.global_frame:=map"],
+                              env={"ROS_DOMAIN_ID": str(domain)}, capture_output=True, text=True, timeout=240)
+        assert done.returncode == 0, done.stderr[-3000:]
+    finally:
+        assert sim.stop() == 0, sim.output()[-2000:]
+    trials = json.loads(results.read_text())["trials"]
+    assert [t["outcome"] for t in trials] == ["goal", "goal"], trials
+    for t in trials:
+        report = [r for r in truths(sim.output()) if r["goal"] == t["goal"]][-1]
+        assert report["contacts"] == 0 and report["goal_distance"] < 0.3, report
+    refused = subprocess.run([binary("learner"), "baseline", "--world", "gen:barn", "--transport", "ros2",
+                              "--trials", "1"], capture_output=True, text=True, timeout=60)
+    assert refused.returncode != 0 and "world's file" in refused.stderr, refused.stderr[-2000:]

@@ -14,7 +14,11 @@ from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Odometry
 
 from conftest import ROOT, binary
-from rclpy_peer import LATCHED, RELIABLE, Node, nodes, random_domain, ros  # noqa: F401
+from rclpy_peer import DISTRO, LATCHED, RELIABLE, Node, nodes, random_domain, ros  # noqa: F401
+
+# These test our nodes against a foreign simulator, not a distribution's wire (the other rclpy tests do, on each):
+# one distribution is enough, and the two suites share the cores.
+pytestmark = pytest.mark.skipif(DISTRO != "jazzy", reason="run on ROS 2 Jazzy only")
 
 GAZEBO_LIKE = Path(__file__).with_name("gazebo_like.py")
 # Trained on generated worlds (gen:mix), the route from /map; collision rule 0.13 m.

@@ -264,6 +264,11 @@ struct BaselineArgs {
     /// as walls come into sight (the row beside a lidar-only policy; static worlds).
     #[arg(long)]
     mapless: bool,
+    /// `inproc`, or `ros2`: drive the robot of a simulator over ROS 2 (`ros2.*` parameters,
+    /// as for `eval`), planning on the world file `--world` names, which that simulator must
+    /// serve (the physics simulator does).
+    #[arg(long, value_enum, default_value = "inproc")]
+    transport: TransportKind,
     /// Where to write the JSON results.
     #[arg(long, default_value = "runs/baseline.json")]
     output: PathBuf,
@@ -280,20 +285,47 @@ fn baseline(setup: &NodeSetup, args: BaselineArgs) -> Result<()> {
         }
     }
     let config = TrainConfig::from_params(args.profile, &params).map_err(anyhow::Error::msg)?;
-    let mut env = config.inproc()?;
-    let (summary, trials) = learner::baseline::evaluate(
-        |env: &learner::transport::InProc| env.simulator().world(),
-        &config,
-        &mut env,
-        args.trials,
-        args.seed,
-        args.record_paths,
-        if args.mapless {
-            learner::baseline::Knowledge::Scan
-        } else {
-            learner::baseline::Knowledge::Map
-        },
-    )?;
+    let knowledge = if args.mapless {
+        learner::baseline::Knowledge::Scan
+    } else {
+        learner::baseline::Knowledge::Map
+    };
+    let (summary, trials) = match args.transport {
+        TransportKind::Inproc => {
+            let mut env = config.inproc()?;
+            learner::baseline::evaluate(
+                |env: &learner::transport::InProc| env.simulator().world(),
+                &config,
+                &mut env,
+                args.trials,
+                args.seed,
+                args.record_paths,
+                knowledge,
+            )?
+        }
+        TransportKind::Ros2 => {
+            // The map A* plans on is the world file's, as map_server would serve it.
+            let world = sim_stub::World::load(&config.world).with_context(|| {
+                format!(
+                    "--world {:?}: over ROS 2 the planner needs the world's file (a fixed world)",
+                    config.world
+                )
+            })?;
+            let tap = pernav_node::Tap::new(None, None)?;
+            let mut envs = connect(setup, &config, TransportKind::Ros2, &tap)?;
+            let mut env = envs.remove(0);
+            learner::baseline::evaluate(
+                |_| &world,
+                &config,
+                &mut env,
+                args.trials,
+                args.seed,
+                args.record_paths,
+                knowledge,
+            )?
+        }
+        TransportKind::Actors => bail!("--transport actors is for `learner train`"),
+    };
     if let Some(dir) = args.output.parent() {
         std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
     }

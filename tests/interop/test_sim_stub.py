@@ -7,6 +7,7 @@ import subprocess
 import time
 
 import pytest
+import yaml
 
 from conftest import ROOT, binary
 from peer import BEST_EFFORT, LATCHED, Node, Peer, ServiceClient, random_domain, stamp, wait_for, wait_for_match, yaw
@@ -447,7 +448,8 @@ def test_a_generated_world_takes_a_mover_count(sim, tmp_path):
     dump = subprocess.run([binary("sim_stub"), "--world", "gen:clutter:5:movers=3", "--dump-world"],
                           capture_output=True, text=True, timeout=30)
     assert dump.returncode == 0, dump.stderr
-    assert dump.stdout.count("speed:") == 3 and "name: gen:clutter:5:movers=3" in dump.stdout
+    world = yaml.safe_load(dump.stdout)
+    assert len(world["movers"]) == 3 and world["name"] == "gen:clutter:5:movers=3"
     plain = subprocess.run([binary("sim_stub"), "--world", "gen:clutter:5", "--dump-world"],
                            capture_output=True, text=True, timeout=30)
     assert "movers:" not in plain.stdout

@@ -843,6 +843,7 @@ impl TrainConfig {
         for (name, v) in [
             ("ros2.max_skew", r.max_skew),
             ("ros2.reset_settle", r.reset_settle),
+            ("ros2.tf_wait", r.tf_wait),
         ] {
             check(
                 v.is_finite() && (0.0..=60.0).contains(&v),

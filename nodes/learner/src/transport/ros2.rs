@@ -81,6 +81,10 @@ pub struct Ros2Config {
     /// a simulator serves: robots `/robot_<first_robot>` … (unset: `/robot_0` …, or the
     /// unprefixed names for one robot).
     pub first_robot: Option<u32>,
+    /// Seconds the first episode waits for TF to place the scan's frame in the base frame
+    /// (a `/tf_static` that arrives just after the first scan); none came by then: the scan
+    /// is taken as centred.
+    pub tf_wait: f64,
     /// The frame the robot's pose is taken in: empty, the odometry's own; `map`, the
     /// odometry placed by TF's map → odom as a localiser (AMCL, a SLAM node) corrects it,
     /// so a robot whose wheel odometry drifts still reaches goals given in the world.
@@ -105,6 +109,7 @@ impl Default for Ros2Config {
             wait_warn_every: 5.0,
             robots: 1,
             first_robot: None,
+            tf_wait: 1.0,
             global_frame: String::new(),
             use_sim_time: false,
         }
@@ -383,6 +388,17 @@ impl Ros2 {
                 next_tick_sim: i64::MIN,
             })
             .collect())
+    }
+
+    /// Before the first episode: up to `tf_wait` for TF to say where the scan's frame sits
+    /// (transient-local `/tf_static` can land just after the first scan; taking that scan
+    /// as centred would make the first episode another one than in-process).
+    fn wait_for_mount(&mut self, s: &Sensed) {
+        let deadline = Instant::now() + Duration::from_secs_f64(self.config.tf_wait.max(0.0));
+        let (base, scan) = (&s.odom.child_frame_id, &s.scan.header.frame_id);
+        while self.io.route.base_from_scan(base, scan).is_none() && Instant::now() < deadline {
+            std::thread::sleep(Duration::from_millis(10));
+        }
     }
 
     /// The scan with every beam placed in the base frame, where TF says the lidar sits
@@ -953,6 +969,9 @@ impl Transport for Ros2 {
                     self.next_tick = Instant::now();
                     self.next_tick_sim = i64::MIN;
                     self.episodes += 1;
+                    if self.mount_seen.is_none() {
+                        self.wait_for_mount(&s);
+                    }
                     let s = self.placed(s);
                     // The frame the pose is in now (odom, or the global frame): what the
                     // route's map or plan is placed relative to.

@@ -44,7 +44,7 @@ pub const JAZZY: &[(&str, &str)] = &[
     ),
     (
         "pernav_msgs/srv/ResetEpisode",
-        "RIHS01_c099fdf587cf283f8637aff3966a6b01210bc5770d6d4c27b680b72bf72af225",
+        "RIHS01_89e6b54c27e048ff6ffaec2a80ac0a87ce8a2e253dbc6fa8740208ac4d06ba96",
     ),
     (
         "pernav_msgs/msg/TransitionBatch",

@@ -78,13 +78,14 @@ def test_at_three_times_real_time_use_sim_time_keeps_the_trained_period(sim_time
         sim.stop()
 
 
-@pytest.mark.parametrize("order", ["map_first", "learner_first"])
+@pytest.mark.parametrize("order", ["map_first", "learner_first", "republished"])
 def test_a_map_published_once_is_planned_on_before_and_after_the_learner_starts(order, tmp_path):
     """map_server publishes its map once, stamped at load, transient local: a policy trained
     on generated worlds plans on it whenever it came, instead of waiting for one stamped
-    after each reset."""
+    after each reset; and on slam_toolbox's, republished with a change every 2 s."""
     domain = random_domain()
-    sim = gazebo(domain, tmp_path, "--map") if order == "map_first" else None
+    sim = {"map_first": lambda: gazebo(domain, tmp_path, "--map"),
+           "republished": lambda: gazebo(domain, tmp_path, "--map", "--map-every=2")}.get(order, lambda: None)()
     try:
         if sim:
             time.sleep(2.0)

@@ -179,7 +179,15 @@ def mjcf(world):
         movers.append(f'<body name="mover{k}" mocap="true" pos="{x} {y} {WALL_HEIGHT / 2}">'
                       f'<geom name="mover{k}" {shape} group="1" rgba="1 .5 0 1"/></body>')
     radius = (world.get("robot") or {}).get("radius", 0.105)
-    axle = WHEEL_RADIUS
+
+    def wheel(side, y):
+        # A sphere: it touches the floor at one point, as a narrow rubber tyre does (a
+        # cylinder's several contact points across its width scrub in every turn).
+        return (f'<body name="wheel_{side}" pos="0 {y} {WHEEL_RADIUS}">'
+                f'<joint name="wheel_{side}" type="hinge" axis="0 1 0" armature="{ROTOR_INERTIA}"/>'
+                f'<geom name="wheel_{side}" type="sphere" size="{WHEEL_RADIUS}" mass="{WHEEL_MASS}" group="3" '
+                f'solref="0.004 1" solimp="0.99 0.999 0.0005"/></body>')
+
     return f"""
 <mujoco model="pernav_physics">
   <compiler angle="radian"/>
@@ -196,20 +204,8 @@ def mjcf(world):
       <geom name="chassis" type="cylinder" size="{radius} 0.085" pos="0 0 0.105" mass="{BODY_MASS}" group="3"/>
       <geom name="caster" type="sphere" size="0.01" pos="{CASTER_X} 0 0.01" condim="1" mass="0.01" group="3"/>
       <site name="lidar" pos="{LIDAR_MOUNT[0]} {LIDAR_MOUNT[1]} {LIDAR_MOUNT[2]}"/>
-      <body name="wheel_left" pos="0 {WHEEL_SEPARATION / 2} {axle}">
-        <joint name="wheel_left" type="hinge" axis="0 1 0" armature="{ROTOR_INERTIA}"/>
-        <!-- Touches the floor at one point, as a narrow rubber tyre does (a cylinder's
-             several contact points across its width scrub in every turn). -->
-        <geom name="wheel_left" type="sphere" size="{WHEEL_RADIUS}" mass="{WHEEL_MASS}" group="3"
-              solref="0.004 1" solimp="0.99 0.999 0.0005"/>
-      </body>
-      <body name="wheel_right" pos="0 {-WHEEL_SEPARATION / 2} {axle}">
-        <joint name="wheel_right" type="hinge" axis="0 1 0" armature="{ROTOR_INERTIA}"/>
-        <!-- Touches the floor at one point, as a narrow rubber tyre does (a cylinder's
-             several contact points across its width scrub in every turn). -->
-        <geom name="wheel_right" type="sphere" size="{WHEEL_RADIUS}" mass="{WHEEL_MASS}" group="3"
-              solref="0.004 1" solimp="0.99 0.999 0.0005"/>
-      </body>
+      {wheel("left", WHEEL_SEPARATION / 2)}
+      {wheel("right", -WHEEL_SEPARATION / 2)}
     </body>
   </worldbody>
   <actuator>

@@ -29,6 +29,24 @@ def physics_sim(domain, tmp_path, *args):
                 tmp_path / "physics_sim.log")
 
 
+def drive_in_stepped_mode(tmp_path, *learner_args):
+    """Runs `learner <learner_args>` over ROS 2 against the stepped physics simulator on
+    `paper` (pernav's resets, the pose through the localiser); its trials and the
+    simulator's truth reports."""
+    domain = random_domain()
+    sim = physics_sim(domain, tmp_path, "--world", "paper", "--mode", "stepped")
+    results = tmp_path / "trials.json"
+    try:
+        done = subprocess.run([binary("learner"), *learner_args, "--transport", "ros2", "--seed", "5",
+                               "--output", results, "--ros-args",
+                               "-p", "ros2.reset_service:=/physics_sim/reset_episode", "-p", "ros2.global_frame:=map"],
+                              env={"ROS_DOMAIN_ID": str(domain)}, capture_output=True, text=True, timeout=240)
+        assert done.returncode == 0, done.stderr[-3000:]
+    finally:
+        assert sim.stop() == 0, sim.output()[-2000:]
+    return json.loads(results.read_text())["trials"], truths(sim.output()), sim.output()
+
+
 def truths(output):
     return [json.loads(line[len("truth "):]) for line in output.splitlines() if line.startswith("truth ")]
 
@@ -64,19 +82,7 @@ def test_it_serves_gazebos_interface_with_the_turtlebot3s_frames(ros, tmp_path):
 def test_the_learner_drives_sim_stubs_trials_in_stepped_mode_judged_by_the_physics(tmp_path):
     """Lockstep over ROS 2 against the stepped mode: each command one control period of
     physics; success by the simulator's truth (no contact, the true pose at the goal)."""
-    domain = random_domain()
-    sim = physics_sim(domain, tmp_path, "--world", "paper", "--mode", "stepped")
-    try:
-        results = tmp_path / "eval.json"
-        done = subprocess.run([binary("learner"), "eval", "--checkpoint", POLICY, "--transport", "ros2",
-                               "--trials", "3", "--seed", "5", "--output", results, "--ros-args",
-                               "-p", "ros2.reset_service:=/physics_sim/reset_episode", "-p", "ros2.global_frame:=map"],
-                              env={"ROS_DOMAIN_ID": str(domain)}, capture_output=True, text=True, timeout=240)
-        assert done.returncode == 0, done.stderr[-3000:]
-    finally:
-        assert sim.stop() == 0, sim.output()[-2000:]
-    trials = json.loads(results.read_text())["trials"]
-    reports = truths(sim.output())
+    trials, reports, output = drive_in_stepped_mode(tmp_path, "eval", "--checkpoint", POLICY, "--trials", "3")
     assert [t["outcome"] for t in trials] == ["goal"] * 3, trials
     # Each trial's last report (a reset may be retried before the first): where the robot
     # truly ended, and whether it touched anything.
@@ -85,7 +91,7 @@ def test_the_learner_drives_sim_stubs_trials_in_stepped_mode_judged_by_the_physi
         assert report["contacts"] == 0, report
         assert report["goal_distance"] < 0.3, report
         assert report["path_length"] > 1.0, report
-    stopped = next(line for line in sim.output().splitlines() if line.startswith("physics_sim stopped"))
+    stopped = next(line for line in output.splitlines() if line.startswith("physics_sim stopped"))
     assert "x real time" in stopped
 
 
@@ -123,21 +129,10 @@ def test_bad_input_is_refused_or_clamped_and_it_keeps_running(ros, tmp_path):
 def test_a_star_and_dwa_drive_in_it_over_ros2_planning_on_the_world_file(tmp_path):
     """`learner baseline --transport ros2`: the classical rival on the physics simulator's
     trials, its A* on the world file the simulator serves."""
-    domain = random_domain()
-    sim = physics_sim(domain, tmp_path, "--world", "paper", "--mode", "stepped")
-    try:
-        results = tmp_path / "baseline.json"
-        done = subprocess.run([binary("learner"), "baseline", "--world", "paper", "--transport", "ros2",
-                               "--trials", "2", "--seed", "5", "--output", results, "--ros-args",
-                               "-p", "ros2.reset_service:=/physics_sim/reset_episode", "-p", "ros2.global_frame:=map"],
-                              env={"ROS_DOMAIN_ID": str(domain)}, capture_output=True, text=True, timeout=240)
-        assert done.returncode == 0, done.stderr[-3000:]
-    finally:
-        assert sim.stop() == 0, sim.output()[-2000:]
-    trials = json.loads(results.read_text())["trials"]
+    trials, reports, _ = drive_in_stepped_mode(tmp_path, "baseline", "--world", "paper", "--trials", "2")
     assert [t["outcome"] for t in trials] == ["goal", "goal"], trials
     for t in trials:
-        report = [r for r in truths(sim.output()) if r["goal"] == t["goal"]][-1]
+        report = [r for r in reports if r["goal"] == t["goal"]][-1]
         assert report["contacts"] == 0 and report["goal_distance"] < 0.3, report
     refused = subprocess.run([binary("learner"), "baseline", "--world", "gen:barn", "--transport", "ros2",
                               "--trials", "1"], capture_output=True, text=True, timeout=60)

@@ -107,6 +107,18 @@ def test_a_map_published_once_is_planned_on_before_and_after_the_learner_starts(
             sim.stop()
 
 
+def drive_one_goal(nodes, ros, domain, sim):
+    """`learner drive` with the generalist for one goal, beside an rclpy node (RViz's part)
+    that reads the simulator's ground truth and publishes goals."""
+    r = ros(domain, name="rviz")
+    truth = r.collect(Odometry, "/ground_truth", RELIABLE)
+    goal_pub = r.node.create_publisher(PoseStamped, "/goal_pose", LATCHED)
+    assert r.spin_until(lambda: truth, 15.0), sim.output()[-2000:]
+    drive = nodes("learner", "drive", "--checkpoint", GENERALIST, "--max-goals", "1", domain=domain)
+    assert r.wait_for_subscribers(goal_pub, 15.0), drive.output()[-2000:]
+    return r, truth, goal_pub, drive
+
+
 def drive_to(r, drive, truth, goal_pub, goal, frame="map", timeout=120.0):
     """Sends `goal` (in `frame`) and waits for drive to exit; the true position at the end."""
     g = PoseStamped()
@@ -125,12 +137,7 @@ def test_drive_replans_on_a_map_republished_every_two_seconds(nodes, ros, tmp_pa
     domain = random_domain()
     sim = gazebo(domain, tmp_path, "--map", "--map-every=2", "--box=-0.15,-2.0,0.15,0.2", "--start=-1.2,-1.0,0")
     try:
-        r = ros(domain, name="rviz")
-        truth = r.collect(Odometry, "/ground_truth", RELIABLE)
-        goal_pub = r.node.create_publisher(PoseStamped, "/goal_pose", LATCHED)
-        assert r.spin_until(lambda: truth, 15.0), sim.output()[-2000:]
-        drive = nodes("learner", "drive", "--checkpoint", GENERALIST, "--max-goals", "1", domain=domain)
-        assert r.wait_for_subscribers(goal_pub, 15.0), drive.output()[-2000:]
+        r, truth, goal_pub, drive = drive_one_goal(nodes, ros, domain, sim)
         x, y = drive_to(r, drive, truth, goal_pub, (1.2, -1.0))
         assert math.hypot(x - 1.2, y + 1.0) < 0.3, (x, y)
         assert drive.output().count("new map") >= 3, drive.output()[-3000:]
@@ -148,12 +155,7 @@ def test_a_goal_in_map_stays_put_while_the_localiser_moves_map_to_odom(nodes, ro
     sim = gazebo(domain, tmp_path, "--map", f"--map-offset={offset[0]},{offset[1]}", "--drift=0.03,0",
                  "--start=-1.2,-1.0,0")
     try:
-        r = ros(domain, name="rviz")
-        truth = r.collect(Odometry, "/ground_truth", RELIABLE)
-        goal_pub = r.node.create_publisher(PoseStamped, "/goal_pose", LATCHED)
-        assert r.spin_until(lambda: truth, 15.0), sim.output()[-2000:]
-        drive = nodes("learner", "drive", "--checkpoint", GENERALIST, "--max-goals", "1", domain=domain)
-        assert r.wait_for_subscribers(goal_pub, 15.0), drive.output()[-2000:]
+        r, truth, goal_pub, drive = drive_one_goal(nodes, ros, domain, sim)
         goal_in_world = (1.0, 1.0)
         x, y = drive_to(r, drive, truth, goal_pub, (goal_in_world[0] + offset[0], goal_in_world[1] + offset[1]))
         assert math.hypot(x - goal_in_world[0], y - goal_in_world[1]) < 0.3, (x, y)

@@ -288,18 +288,21 @@ fn invalid_given_episode_leaves_the_world_unchanged() {
     assert_eq!((sim.episode(), sim.pose()), before);
 }
 
+/// A simulator on `empty` with the robot at the room's centre facing +x (walls 2 m away).
+fn in_the_middle_of_empty(seed: u64) -> Simulator {
+    let mut sim = Simulator::new(shipped("empty"), seed, 50.0).unwrap();
+    let centre = Pose2 {
+        x: 0.0,
+        y: 0.0,
+        yaw: 0.0,
+    };
+    sim.reset_episode_given(centre, [1.0, 1.0]).unwrap();
+    sim
+}
+
 #[test]
 fn scan_ranges_follow_rep_117() {
-    let mut sim = Simulator::new(shipped("empty"), 3, 50.0).unwrap();
-    sim.reset_episode_given(
-        Pose2 {
-            x: 0.0,
-            y: 0.0,
-            yaw: 0.0,
-        },
-        [1.0, 1.0],
-    )
-    .unwrap();
+    let mut sim = in_the_middle_of_empty(3);
     let scan = sim.scan();
     // 2 m to every wall: all within 3.5 m; beam 0 points +x.
     assert!((scan[0] - 2.0).abs() < 1e-5 && (scan[90] - 2.0).abs() < 1e-5);
@@ -339,17 +342,8 @@ fn sim_time_is_whole_steps_however_long_the_simulator_has_run() {
 /// `/tf_static` says so.
 #[test]
 fn issue_40_the_lidar_casts_from_its_mount_and_tf_static_says_where() {
-    let mut sim = Simulator::new(shipped("empty"), 0, 50.0).unwrap();
-    // In the middle of the 4 m room, facing +x: the wall behind is 2 m from the centre.
-    sim.reset_episode_given(
-        Pose2 {
-            x: 0.0,
-            y: 0.0,
-            yaw: 0.0,
-        },
-        [1.0, 1.0],
-    )
-    .unwrap();
+    // Facing +x: the wall behind is 2 m from the centre.
+    let mut sim = in_the_middle_of_empty(0);
     let spec = sim.lidar().spec.clone();
     let beam = |angle: f64| {
         (((angle - spec.angle_min) / spec.angle_increment()).round() as usize) % spec.beams as usize

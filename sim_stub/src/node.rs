@@ -207,12 +207,14 @@ impl Outputs {
         }
     }
     /// Everything, stamped with the current sim time (after a step or a reset).
-    /// Odometry before the scan: a lockstep client waits for the scan and then finds the
-    /// odometry of the same stamp already there.
+    /// The clock first, as the realtime tick publishes it: no sample is stamped ahead of the
+    /// `/clock` a reader has (with the clock last, the start state's scan reached a reader
+    /// before any clock, one run in about twenty). Odometry before the scan: a lockstep
+    /// client waits for the scan and then finds the odometry of the same stamp already there.
     fn all(&self, sim: &mut Simulator) {
+        self.clock(sim);
         self.odom(sim);
         self.scan(sim);
-        self.clock(sim);
     }
 }
 

@@ -44,8 +44,11 @@ def test_scan_odom_and_clock_follow_the_contract(sim):
             latest_clock = max(latest_clock, stamp(c.clock))
         for s in scans.take(N=10):
             got_scans.append(s)
-            # A scan is never stamped ahead of the clock it was published with.
-            assert stamp(s.header.stamp) <= latest_clock + 0.05
+            # A scan is never stamped ahead of the clock it was published with. Until the
+            # first clock sample is in there is nothing to compare with: the clock's writer
+            # can match after the scan's, and the start state's clock is then not heard.
+            if latest_clock >= 0.0:
+                assert stamp(s.header.stamp) <= latest_clock + 0.05
         got_odoms += odoms.take(N=10)
         time.sleep(0.01)
     assert len(got_scans) >= 8 and len(got_odoms) >= 8, node.output()

@@ -69,6 +69,10 @@ WHEEL_RADIUS = 0.033
 WHEEL_SEPARATION = 0.160
 WHEEL_WIDTH = 0.018
 BODY_MASS = 0.8  # kg, chassis with battery and boards (1 kg in all with the wheels)
+# Most of that mass (battery, boards, plates) sits behind the axle, over the caster, as in
+# turtlebot3_burger.urdf's base_link (x = -0.032 m): with it on the axle the robot tips
+# forward onto the chassis's rim whenever it brakes or turns, and its wheels leave the floor.
+BALLAST_MASS, BALLAST_X = 0.6, -0.032
 WHEEL_MASS = 0.1
 LIDAR_MOUNT = (-0.032, 0.0, 0.172)  # base_footprint -> base_scan
 CASTER_X = -0.081
@@ -86,6 +90,7 @@ PHYSICS_DT = 0.002  # s
 BEAMS, RANGE_MIN, RANGE_MAX, SCAN_RATE = 360, 0.12, 3.5, 5.0
 ODOM_RATE, CLOCK_RATE, TF_RATE = 30.0, 100.0, 30.0
 WALL_HEIGHT, WALL_THICKNESS = 0.5, 0.01
+MOVER_GAP = 1e-3  # a yielding mover turns back this far from the robot, as sim_stub's
 MAP_RESOLUTION = 0.05
 
 RELIABLE = QoSProfile(depth=5, reliability=ReliabilityPolicy.RELIABLE)
@@ -201,8 +206,9 @@ def mjcf(world):
     {''.join(movers)}
     <body name="base_footprint" pos="0 0 0">
       <freejoint name="base"/>
-      <geom name="chassis" type="cylinder" size="{radius} 0.085" pos="0 0 0.105" mass="{BODY_MASS}" group="3"/>
-      <geom name="caster" type="sphere" size="0.01" pos="{CASTER_X} 0 0.01" condim="1" mass="0.01" group="3"/>
+      <geom name="chassis" type="cylinder" size="{radius} 0.085" pos="0 0 0.105" mass="{BODY_MASS - BALLAST_MASS}" group="3"/>
+      <geom name="ballast" type="box" size="0.05 0.06 0.03" pos="{BALLAST_X} 0 0.05" mass="{BALLAST_MASS}" contype="0" conaffinity="0" group="4"/>
+      <geom name="caster" type="sphere" size="0.01" pos="{CASTER_X} 0 0.01" condim="1" priority="1" mass="0.01" group="3"/>
       <site name="lidar" pos="{LIDAR_MOUNT[0]} {LIDAR_MOUNT[1]} {LIDAR_MOUNT[2]}"/>
       {wheel("left", WHEEL_SEPARATION / 2)}
       {wheel("right", -WHEEL_SEPARATION / 2)}
@@ -275,9 +281,13 @@ def transform(parent, child, x, y, yaw, stamp, z=0.0):
 
 @dataclass
 class Mover:
-    """A kinematic body walking its path back and forth (sim_stub's phase, no jitter)."""
+    """A kinematic body walking its path back and forth (sim_stub's phase, no jitter). One
+    that yields turns back where its next step would touch the robot, as sim_stub's movers
+    do; one that does not walks on and pushes the robot aside."""
     path: list
     speed: float
+    radius: float = None  # a circle's, else `half` is a box's half size (axis-aligned)
+    half: tuple = None
     s: float = 0.0
     direction: float = 1.0
     lengths: list = field(default_factory=list)
@@ -287,19 +297,39 @@ class Mover:
         for (ax, ay), (bx, by) in zip(self.path, self.path[1:]):
             self.lengths.append(self.lengths[-1] + math.hypot(bx - ax, by - ay))
 
-    def step(self, dt):
-        total = self.lengths[-1]
-        self.s += self.direction * self.speed * dt
-        if self.s > total:
-            self.s, self.direction = max(2 * total - self.s, 0.0), -1.0
-        elif self.s < 0:
-            self.s, self.direction = min(-self.s, total), 1.0
+    @classmethod
+    def of(cls, spec):
+        if spec.get("circle"):
+            return cls(spec["path"], spec["speed"], radius=spec["circle"]["radius"])
+        w, h = spec["box"]["size"]
+        return cls(spec["path"], spec["speed"], half=(w / 2, h / 2))
 
-    def position(self):
+    def gap_to_disc(self, at, centre, radius):
+        dx, dy = centre[0] - at[0], centre[1] - at[1]
+        if self.radius is not None:
+            return math.hypot(dx, dy) - self.radius - radius
+        ox, oy = max(abs(dx) - self.half[0], 0.0), max(abs(dy) - self.half[1], 0.0)
+        return math.hypot(ox, oy) - radius
+
+    def step(self, dt, robot=None):
+        """`robot`: (centre, radius) to yield to, or None to walk on regardless."""
+        total = self.lengths[-1]
+        s, direction = self.s + self.direction * self.speed * dt, self.direction
+        if s > total:
+            s, direction = max(2 * total - s, 0.0), -1.0
+        elif s < 0:
+            s, direction = min(-s, total), 1.0
+        if robot is not None and self.gap_to_disc(self.position(s), *robot) < MOVER_GAP:
+            self.direction = -self.direction
+            return
+        self.s, self.direction = s, direction
+
+    def position(self, s=None):
+        s = self.s if s is None else s
         for i in range(len(self.path) - 1):
-            if self.s <= self.lengths[i + 1] or i == len(self.path) - 2:
+            if s <= self.lengths[i + 1] or i == len(self.path) - 2:
                 span = self.lengths[i + 1] - self.lengths[i]
-                t = 0.0 if span <= 0 else min(max((self.s - self.lengths[i]) / span, 0.0), 1.0)
+                t = 0.0 if span <= 0 else min(max((s - self.lengths[i]) / span, 0.0), 1.0)
                 (ax, ay), (bx, by) = self.path[i], self.path[i + 1]
                 return ax + t * (bx - ax), ay + t * (by - ay)
         return tuple(self.path[0])
@@ -308,7 +338,7 @@ class Mover:
 class PhysicsSim:
     """The simulation: MuJoCo's model and data, the robot's odometry, episodes and truth."""
 
-    def __init__(self, world, seed=0, max_wheel_speed=0.22, noise=True):
+    def __init__(self, world, seed=0, max_wheel_speed=0.22, noise=True, movers_yield=True):
         self.world = world
         self.model = mujoco.MjModel.from_xml_string(mjcf(world))
         self.data = mujoco.MjData(self.model)
@@ -328,7 +358,9 @@ class PhysicsSim:
         angles = np.arange(BEAMS) * (2 * math.pi / BEAMS)
         self.beam_angles = angles
         self.geomgroup = np.array([1, 1, 0, 0, 0, 0], dtype=np.uint8)  # world and movers only
-        self.movers = [Mover(mv["path"], mv["speed"]) for mv in world.get("movers") or []]
+        self.movers = [Mover.of(mv) for mv in world.get("movers") or []]
+        self.movers_yield = movers_yield
+        self.robot_radius = (world.get("robot") or {}).get("radius", 0.105)
         self.mover_bodies = [m.body(f"mover{k}").mocapid[0] for k in range(len(self.movers))]
         self.command = (0.0, 0.0)
         self.episode = 0
@@ -425,8 +457,9 @@ class PhysicsSim:
     def step(self, n=1):
         m, d = self.model, self.data
         for _ in range(n):
+            robot = (self.true_pose()[:2], self.robot_radius) if self.movers_yield else None
             for k, mover in enumerate(self.movers):
-                mover.step(PHYSICS_DT)
+                mover.step(PHYSICS_DT, robot)
                 mx, my = mover.position()
                 d.mocap_pos[self.mover_bodies[k]] = (mx, my, WALL_HEIGHT / 2)
             self.drive_motors()
@@ -694,6 +727,9 @@ def main(argv=None):
     ap.add_argument("--localiser", choices=["truth", "none"], default="truth",
                     help="map -> odom: from the true pose on /tf (as AMCL would), or the identity on /tf_static")
     ap.add_argument("--no-noise", action="store_true", help="exact ranges (the LDS-01's noise off)")
+    ap.add_argument("--movers", choices=["yield", "push"], default="yield",
+                    help="yield: a mover turns back where it would touch the robot, as sim_stub's do; "
+                         "push: it walks on and shoves the robot")
     ap.add_argument("--start", default=None, help="x,y,yaw of the first episode (default: sim_stub's seed 0)")
     ap.add_argument("--goal", default=None, help="x,y of the first episode's goal")
     ap.add_argument("--sim-stub", default=None, help="the sim_stub binary (reads worlds and trials)")
@@ -706,7 +742,7 @@ def main(argv=None):
     try:
         args.sim_stub_path = sim_stub_binary(args.sim_stub)
         world = load_world(args.world, args.sim_stub_path)
-        sim = PhysicsSim(world, args.seed, args.max_wheel_speed, not args.no_noise)
+        sim = PhysicsSim(world, args.seed, args.max_wheel_speed, not args.no_noise, args.movers == "yield")
         if args.start:
             start = tuple(float(v) for v in args.start.split(","))
             goal = tuple(float(v) for v in (args.goal or "0,0").split(","))

@@ -29,8 +29,10 @@ GOAL_TOLERANCE = 0.02
 
 CASES = [
     # (label, checkpoint, world)
-    ("generalist (map route)", "results/generalisation-mirror/ddqn_per_gen_mirror", "paper"),
-    ("generalist (map route)", "results/generalisation-mirror/ddqn_per_gen_mirror", "gen:barn:11"),
+    # Retrained under the wheel limit (issue 40); the one trained before it beside it.
+    ("generalist (map route)", "results/generalisation-wheels/ddqn_per_gen_wheels", "paper"),
+    ("generalist (map route)", "results/generalisation-wheels/ddqn_per_gen_wheels", "gen:barn:11"),
+    ("generalist, before the wheel limit", "results/generalisation-mirror/ddqn_per_gen_mirror", "paper"),
     ("lidar only", "results/mapless/ddqn_per_mapless", "paper"),
     ("movers, late-robot shield", "results/movers/ddqn_per_movers_late_shield", "paper:movers=4"),
     # The classical rival on the same trials: A* on the world's map, DWA on the live scan.

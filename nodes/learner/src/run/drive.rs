@@ -21,7 +21,7 @@ use crate::{
     config::TrainConfig,
     env::{History, Observation, RouteSource, ScanMemory, Trail},
     run::planner::{Planned, RoutePlanner, grid_from_odom},
-    transport::{TransportError, route_topics::RouteTopics},
+    transport::{TransportError, route_topics::RouteTopics, sim_tick::SimTicker},
 };
 
 /// How the drive loop is set up.
@@ -115,8 +115,9 @@ pub async fn drive(
             options.period
         });
         tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
-        let period_ns = i64::try_from(options.period.as_nanos()).unwrap_or(i64::MAX);
-        let (mut sim_now, mut next_sim_tick) = (None::<i64>, i64::MIN);
+        let mut sim_tick =
+            SimTicker::new(i64::try_from(options.period.as_nanos()).unwrap_or(i64::MAX));
+        let mut sim_now = None::<i64>;
         let mut scan: Option<(LaserScan, Instant)> = None;
         let mut odom: Option<(Odometry, Instant)> = None;
         let mut goal = options.goal;
@@ -172,13 +173,10 @@ pub async fn drive(
                             sim_now = Some(stamp_ns(&c.clock));
                         }
                         let Some(now) = sim_now else { continue };
-                        if now < next_sim_tick && next_sim_tick <= now.saturating_add(2 * period_ns) {
+                        if !sim_tick.due(now) {
                             continue;
                         }
-                        next_sim_tick = next_sim_tick.saturating_add(period_ns);
-                        if next_sim_tick <= now || next_sim_tick > now.saturating_add(2 * period_ns) {
-                            next_sim_tick = now.saturating_add(period_ns);
-                        }
+                        sim_tick.advance(now);
                     }
                     let Some(given) = goal else { stop(&mut stopped); continue };
                     let fresh = |t: Instant| t.elapsed() <= options.silence;
@@ -192,11 +190,8 @@ pub async fn drive(
                     }
                     let position = o.pose.pose.position;
                     let odom_frame = o.header.frame_id.clone();
-                    // Every beam measured from the base's centre, where TF says the lidar sits.
                     let mut placed = s.clone();
-                    if let Some(mount) = topics.base_from_scan(&o.child_frame_id, &s.header.frame_id) {
-                        crate::env::scan_frame::to_base_frame(&mut placed, &mount, &o.child_frame_id);
-                    }
+                    topics.place_scan(&mut placed, &o.child_frame_id);
                     let s = &placed;
                     // The goal in odom, and a route to it when the policy follows one.
                     let ready = topics

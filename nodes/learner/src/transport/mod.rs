@@ -13,6 +13,7 @@ pub mod inproc;
 pub mod record;
 pub mod ros2;
 pub mod route_topics;
+pub mod sim_tick;
 pub mod tf;
 
 pub use inproc::{InProc, InProcError};

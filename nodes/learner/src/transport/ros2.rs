@@ -31,7 +31,7 @@ use pernav_node::{
 };
 use serde::{Deserialize, Serialize};
 
-use crate::transport::{Sensed, Transport, TransportError};
+use crate::transport::{Sensed, Transport, TransportError, sim_tick::SimTicker};
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
@@ -276,10 +276,9 @@ pub struct Ros2 {
     mount_seen: Option<bool>,
     /// Whether the missing transform to `global_frame` has been said.
     warned_no_global: bool,
-    /// `use_sim_time`: the newest `/clock`, and when (in sim time) the current command's
-    /// period ends, nanoseconds.
+    /// `use_sim_time`: the newest `/clock`, nanoseconds, and the control rate in it.
     sim_now: Option<i64>,
-    next_tick_sim: i64,
+    sim_tick: SimTicker,
 }
 
 impl Drop for Ros2 {
@@ -385,7 +384,7 @@ impl Ros2 {
                 mount_seen: None,
                 warned_no_global: false,
                 sim_now: None,
-                next_tick_sim: i64::MIN,
+                sim_tick: SimTicker::new((control_period * 1e9).round() as i64),
             })
             .collect())
     }
@@ -406,7 +405,7 @@ impl Ros2 {
     /// does not say.
     fn placed(&mut self, mut s: Sensed) -> Sensed {
         let base = s.odom.child_frame_id.clone();
-        let mount = self.io.route.base_from_scan(&base, &s.scan.header.frame_id);
+        let mount = self.io.route.place_scan(&mut s.scan, &base);
         if self.mount_seen != Some(mount.is_some()) {
             match &mount {
                 Some(m) => tracing::info!(
@@ -422,9 +421,6 @@ impl Ros2 {
                 ),
             }
             self.mount_seen = Some(mount.is_some());
-        }
-        if let Some(mount) = mount {
-            crate::env::scan_frame::to_base_frame(&mut s.scan, &mount, &base);
         }
         self.localised(s)
     }
@@ -765,16 +761,13 @@ impl Ros2 {
         let warn_every = Duration::from_secs_f64(self.config.wait_warn_every);
         let mut warned = Instant::now();
         loop {
-            if self
-                .poll_clock()
-                .is_some_and(|now| now >= self.next_tick_sim)
-            {
+            if self.poll_clock().is_some_and(|now| self.sim_tick.due(now)) {
                 return;
             }
             if warned.elapsed() > warn_every {
                 tracing::warn!(
                     now = self.sim_now.map_or(f64::NAN, |t| t as f64 * 1e-9),
-                    until = self.next_tick_sim as f64 * 1e-9,
+                    until = self.sim_tick.next() as f64 * 1e-9,
                     "use_sim_time: /clock has not reached the end of the control period; waiting"
                 );
                 warned = Instant::now();
@@ -796,13 +789,8 @@ impl Ros2 {
             tracing::warn!("publishing cmd_vel: {e:?}");
         }
         if self.config.use_sim_time {
-            let period = (self.control_period * 1e9).round() as i64;
             let now = self.poll_clock().unwrap_or(i64::MIN);
-            self.next_tick_sim = self.next_tick_sim.saturating_add(period);
-            // A late learner (or a clock that went back) starts afresh.
-            if self.next_tick_sim < now || self.next_tick_sim > now.saturating_add(2 * period) {
-                self.next_tick_sim = now.saturating_add(period);
-            }
+            self.sim_tick.advance(now);
         }
         let sent = Instant::now();
         // A fixed rate: this command holds until the tick; a late learner starts afresh.
@@ -967,7 +955,7 @@ impl Transport for Ros2 {
                     self.last_scan_stamp = nanos(s.scan.header.stamp);
                     self.reset_stamp = self.last_stamp;
                     self.next_tick = Instant::now();
-                    self.next_tick_sim = i64::MIN;
+                    self.sim_tick = SimTicker::new((self.control_period * 1e9).round() as i64);
                     self.episodes += 1;
                     if self.mount_seen.is_none() {
                         self.wait_for_mount(&s);

@@ -7,6 +7,7 @@ use std::sync::Arc;
 
 use pernav_msgs::{
     nav_msgs::{OccupancyGrid, Path},
+    sensor_msgs::LaserScan,
     tf2_msgs::TFMessage,
 };
 use pernav_node::middleware::{self, Subscription};
@@ -192,6 +193,15 @@ impl RouteTopics {
             return None;
         }
         self.lookup(base, scan)
+    }
+
+    /// Every beam of `scan` measured from the base's centre, where TF says the lidar sits (as
+    /// it came when TF does not say), before the observation, the collision rule, the shield
+    /// or A* + DWA see it. The mount used, if any.
+    pub fn place_scan(&mut self, scan: &mut LaserScan, base_frame: &str) -> Option<Frame> {
+        let mount = self.base_from_scan(base_frame, &scan.header.frame_id)?;
+        crate::env::scan_frame::to_base_frame(scan, &mount, base_frame);
+        Some(mount)
     }
 
     /// `target_from_source` from TF, as heard so far.

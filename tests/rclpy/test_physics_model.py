@@ -1,0 +1,113 @@
+"""The physics simulator's robot as a TurtleBot3 drives (physics_sim/physics_sim.py, MuJoCo,
+no ROS traffic): the speed it is commanded on a flat floor, the arc the clipped wheels give,
+the motor's lag, its wheels on the floor when it brakes and turns, and movers that yield to
+it as sim_stub's do (or push it, when told to)."""
+
+import math
+import statistics
+import sys
+
+import pytest
+
+from conftest import ROOT, binary
+from rclpy_peer import DISTRO
+
+sys.path.insert(0, str(ROOT / "physics_sim"))
+import physics_sim as ps  # noqa: E402
+
+pytestmark = pytest.mark.skipif(DISTRO != "jazzy", reason="run on ROS 2 Jazzy only")
+
+
+@pytest.fixture(scope="module")
+def empty():
+    return ps.load_world("empty", str(binary("sim_stub")))
+
+
+def body_twist(sim):
+    q, (_, _, yaw) = sim.free_qvel, sim.true_pose()
+    v = sim.data.qvel
+    return v[q] * math.cos(yaw) + v[q + 1] * math.sin(yaw), v[q + 5]
+
+
+def contacts(sim):
+    m, d = sim.model, sim.data
+    return {frozenset((m.geom(c.geom1).name, m.geom(c.geom2).name)) for c in d.contact[:d.ncon]}
+
+
+def hold(sim, linear, angular, seconds, settle=0.4):
+    """Drives one command for `seconds`; the mean body twist after `settle` and the share of
+    physics steps with both wheels on the floor."""
+    sim.set_command(linear, angular)
+    twists, both = [], 0
+    steps = int(round(seconds / ps.PHYSICS_DT))
+    for i in range(steps):
+        sim.step(1)
+        if i * ps.PHYSICS_DT >= settle:
+            twists.append(body_twist(sim))
+            c = contacts(sim)
+            both += {frozenset(("floor", "wheel_left")), frozenset(("floor", "wheel_right"))} <= c
+    return (statistics.mean(t[0] for t in twists), statistics.mean(t[1] for t in twists), both / len(twists))
+
+
+def test_it_drives_the_speed_it_is_commanded_with_both_wheels_on_the_floor(empty):
+    # With the mass moved behind the axle onto the caster, a caster that dragged (a contact
+    # takes the larger condim of its two geoms, so condim="1" alone did not make it
+    # frictionless) rocked the robot: 0.206 m/s, both wheels down in 83 % of steps.
+    sim = ps.PhysicsSim(empty, noise=False)
+    v, w, both = hold(sim, 0.22, 0.0, 2.0)
+    assert v == pytest.approx(0.22, rel=0.03) and abs(w) < 0.01
+    assert both > 0.99
+
+
+@pytest.mark.parametrize("command,driven", [((0.22, 1.5), (0.16, 0.75)), ((0.22, -0.75), (0.19, -0.375)),
+                                            ((0.0, 1.5), (0.0, 1.5))])
+def test_a_turn_drives_the_arc_of_the_clipped_wheels(empty, command, driven):
+    sim = ps.PhysicsSim(empty, noise=False)
+    v, w, both = hold(sim, *command, 2.0)
+    assert v == pytest.approx(driven[0], abs=0.01) and w == pytest.approx(driven[1], rel=0.05)
+    assert both > 0.99
+
+
+def test_the_motor_lags_about_50_ms(empty):
+    sim = ps.PhysicsSim(empty, noise=False)
+    sim.set_command(0.22, 0.0)
+    t = 0.0
+    while body_twist(sim)[0] < 0.63 * 0.22:
+        sim.step(1)
+        t += ps.PHYSICS_DT
+        assert t < 0.5
+    assert 0.03 <= t <= 0.08
+
+
+def test_it_stays_on_its_wheels_when_it_brakes_and_turns_hard(empty):
+    # With its mass on the axle it tipped forward onto the chassis's rim in such turns.
+    sim = ps.PhysicsSim(empty, noise=False)
+    for command in [(0.22, 0.0), (0.22, 2.84), (0.22, -2.84), (0.0, 0.0), (-0.22, 0.0), (0.22, 0.0), (0.0, 0.0)]:
+        sim.set_command(*command)
+        for _ in range(150):
+            sim.step(1)
+            assert not any("chassis" in pair for pair in contacts(sim)), command
+
+
+def mover_world(empty):
+    world = dict(empty)
+    world["movers"] = [{"path": [[-1.0, 0.0], [1.0, 0.0]], "speed": 0.3, "circle": {"radius": 0.1}}]
+    return world
+
+
+@pytest.mark.parametrize("yields", [True, False])
+def test_a_mover_yields_to_the_robot_as_sim_stubs_do_or_pushes_it(empty, yields):
+    sim = ps.PhysicsSim(mover_world(empty), noise=False, movers_yield=yields)
+    sim.place((0.6, 0.0, 0.0), phases=[{"s": 0.0, "direction": 1.0}])
+    sim.set_command(0.0, 0.0)
+    closest = math.inf
+    for _ in range(int(6.0 / ps.PHYSICS_DT)):
+        sim.step(1)
+        (rx, ry, _), (mx, my) = sim.true_pose(), sim.movers[0].position()
+        closest = min(closest, math.hypot(rx - mx, ry - my) - 0.1 - sim.robot_radius)
+    moved = math.hypot(sim.true_pose()[0] - 0.6, sim.true_pose()[1])
+    if yields:
+        assert -1e-3 < closest < 0.01 and moved < 1e-3 and sim.contacts == 0
+        assert sim.movers[0].position()[0] < 0.0  # turned back
+    else:
+        assert sim.contacts > 0 and moved > 0.05

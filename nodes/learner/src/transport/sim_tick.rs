@@ -65,9 +65,10 @@ mod tests {
         // Three periods late.
         t.advance(4 * P);
         assert_eq!(t.next(), 5 * P);
-        // A reset: the clock is back at 1 s, far before the tick.
-        assert!(t.due(1_000_000_000));
-        t.advance(1_000_000_000);
-        assert_eq!(t.next(), 1_000_000_000 + P);
+        // A reset: the clock is back at 0.1 s, more than two periods before the tick.
+        assert!(!t.due(5 * P - 1));
+        assert!(t.due(100_000_000));
+        t.advance(100_000_000);
+        assert_eq!(t.next(), 100_000_000 + P);
     }
 }

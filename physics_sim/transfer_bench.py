@@ -33,7 +33,7 @@ CASES = [
     ("generalist (map route)", "results/generalisation-wheels/ddqn_per_gen_wheels", "paper"),
     ("generalist (map route)", "results/generalisation-wheels/ddqn_per_gen_wheels", "gen:barn:11"),
     ("generalist, before the wheel limit", "results/generalisation-mirror/ddqn_per_gen_mirror", "paper"),
-    ("lidar only", "results/mapless/ddqn_per_mapless", "paper"),
+    ("lidar only", "results/mapless-wheels/ddqn_per_mapless", "paper"),
     ("movers, late-robot shield", "results/movers/ddqn_per_movers_late_shield", "paper:movers=4"),
     # The classical rival on the same trials: A* on the world's map, DWA on the live scan.
     ("A* + DWA", None, "paper"),
@@ -58,12 +58,18 @@ def command(checkpoint, world, trials, seed, out):
             "--output", out]
 
 
-def in_process(checkpoint, world, trials, seed, out):
-    run(command(checkpoint, world, trials, seed, out), timeout=1800)
+def learner_params(params):
+    """`-p NAME:=VALUE` for each, after `--ros-args`, for both simulators' runs alike."""
+    return [a for p in params for a in ("-p", p)]
+
+
+def in_process(checkpoint, world, trials, seed, out, params=()):
+    extra = ["--ros-args", *learner_params(params)] if params else []
+    run([*command(checkpoint, world, trials, seed, out), *extra], timeout=1800)
     return json.loads(Path(out).read_text())["trials"]
 
 
-def in_physics(checkpoint, world, trials, seed, out, domain, log, extra=()):
+def in_physics(checkpoint, world, trials, seed, out, domain, log, extra=(), params=()):
     sim = subprocess.Popen([sys.executable, ROOT / "physics_sim/physics_sim.py", "--world", world, "--mode", "stepped",
                             "--domain", str(domain), "--sim-stub", SIM_STUB, *extra], stdout=open(log, "w"),
                            stderr=subprocess.STDOUT)
@@ -71,7 +77,8 @@ def in_physics(checkpoint, world, trials, seed, out, domain, log, extra=()):
         time.sleep(3.0)
         started = time.monotonic()
         run([*command(checkpoint, world, trials, seed, out), "--transport", "ros2", "--ros-args",
-             "-p", "ros2.reset_service:=/physics_sim/reset_episode", "-p", "ros2.global_frame:=map"],
+             "-p", "ros2.reset_service:=/physics_sim/reset_episode", "-p", "ros2.global_frame:=map",
+             *learner_params(params)],
             timeout=3600, env={**os.environ, "ROS_DOMAIN_ID": str(domain)})
         wall = time.monotonic() - started
     finally:
@@ -92,9 +99,9 @@ def bootstrap(values, statistic, rng, n=5000):
 def case(label, checkpoint, world, args, domain, rng, work):
     goal_distance = BASELINE_GOAL_DISTANCE if checkpoint is None else \
         json.loads((ROOT / checkpoint / "state.json").read_text())["config"]["reward"]["goal_distance"]
-    stub = in_process(checkpoint, world, args.trials, args.seed, work / "stub.json")
+    stub = in_process(checkpoint, world, args.trials, args.seed, work / "stub.json", args.learner_param)
     phys, reports, wall = in_physics(checkpoint, world, args.trials, args.seed, work / "phys.json", domain,
-                                     work / "physics_sim.log", args.physics_arg)
+                                     work / "physics_sim.log", args.physics_arg, args.learner_param)
     rows = []
     for a, b in zip(stub, phys):
         # The trial's last report: a reset the learner retried leaves one of its own first.
@@ -149,6 +156,8 @@ def main():
     ap.add_argument("--seed", type=int, default=20261224, help="the trials' seed (learner eval --seed)")
     ap.add_argument("--out", type=Path, default=ROOT / "results/transfer")
     ap.add_argument("--only", default=None, help="run the cases whose policy or world contains this")
+    ap.add_argument("--learner-param", action="append", default=[],
+                    help="a learner parameter for both simulators' runs (repeatable), e.g. --learner-param=shield.margin:=0.05")
     ap.add_argument("--physics-arg", action="append", default=[],
                     help="an argument for the physics simulator (repeatable), e.g. --physics-arg=--no-noise")
     ap.add_argument("--domain", type=int, default=int(os.environ.get("ROS_DOMAIN_ID", "0")) or 171)
@@ -170,7 +179,8 @@ def main():
             results.append(case(label, checkpoint, world, args, args.domain, rng, work))
             print(table(results[-1:]).splitlines()[-1], file=sys.stderr, flush=True)
     write_atomically(args.out / "results.json",
-                     json.dumps({"seed": args.seed, "physics_args": args.physics_arg, "results": results}, indent=1) + "\n")
+                     json.dumps({"seed": args.seed, "physics_args": args.physics_arg, "learner_params": args.learner_param,
+                                 "results": results}, indent=1) + "\n")
     write_atomically(args.out / "table.md", table(results))
     print(table(results))
 

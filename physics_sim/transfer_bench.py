@@ -34,7 +34,9 @@ CASES = [
     ("generalist (map route)", "results/generalisation-wheels/ddqn_per_gen_wheels", "gen:barn:11"),
     ("generalist, before the wheel limit", "results/generalisation-mirror/ddqn_per_gen_mirror", "paper"),
     ("lidar only", "results/mapless-wheels/ddqn_per_mapless", "paper"),
-    ("movers, late-robot shield", "results/movers/ddqn_per_movers_late_shield", "paper:movers=4"),
+    ("movers, late-robot shield", "results/movers-wheels/ddqn_per_movers_wheels", "paper:movers=4"),
+    ("movers, late-robot shield, LDS-01 in training", "results/movers-wheels/ddqn_per_movers_wheels_lds01_training",
+     "paper:movers=4"),
     # The classical rival on the same trials: A* on the world's map, DWA on the live scan.
     ("A* + DWA", None, "paper"),
     ("A* + DWA", None, "gen:barn:11"),
@@ -129,17 +131,38 @@ def case(label, checkpoint, world, args, domain, rng, work):
             "physics_rate": sim_seconds / wall, "rows": rows}
 
 
+def against_classical(results, rng):
+    """Each learned row's physics time over A* + DWA's on the same world, paired over the
+    trials both reached in the physics (below 1: faster there), with a 95 % interval."""
+    classical = {r["world"]: r for r in results if r["checkpoint"] is None}
+    for r in results:
+        rival = classical.get(r["world"])
+        if r["checkpoint"] is None or rival is None or rival["trials"] != r["trials"]:
+            continue
+        pairs = [(a["physics_time"], b["physics_time"]) for a, b in zip(r["rows"], rival["rows"])
+                 if a["physics_goal"] and b["physics_goal"]]
+        ratios = [a / b for a, b in pairs]
+        r["physics_vs_classical"] = float(np.mean(ratios)) if ratios else float("nan")
+        r["physics_vs_classical_ci"] = bootstrap(ratios, np.mean, rng)
+
+
 def table(results):
     lines = ["| policy | world | trials | sim_stub success % | physics success % | change (points, 95 % CI) | "
-             "time sim_stub / physics (s) | time ratio (95 % CI) | contacts | physics × real time |",
-             "|---|---|---|---|---|---|---|---|---|---|"]
+             "time sim_stub / physics (s) | time ratio (95 % CI) | physics time vs A* + DWA (95 % CI) | contacts | "
+             "physics × real time |",
+             "|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in results:
         lo, hi = r["success_change_ci"]
         tlo, thi = r["time_ratio_ci"]
+        if "physics_vs_classical" in r:
+            clo, chi = r["physics_vs_classical_ci"]
+            rival = f"{r['physics_vs_classical']:.3f} [{clo:.3f}, {chi:.3f}]"
+        else:
+            rival = "–"
         lines.append(f"| {r['policy']} | {r['world']} | {r['trials']} | {r['sim_stub_success']:.1f} | "
                      f"{r['physics_success']:.1f} | {r['success_change']:+.1f} [{lo:+.1f}, {hi:+.1f}] | "
                      f"{r['sim_stub_time']:.1f} / {r['physics_time']:.1f} | {r['time_ratio']:.3f} [{tlo:.3f}, {thi:.3f}] | "
-                     f"{r['contacts']} | {r['physics_rate']:.1f} |")
+                     f"{rival} | {r['contacts']} | {r['physics_rate']:.1f} |")
     return "\n".join(lines) + "\n"
 
 
@@ -178,6 +201,7 @@ def main():
             print(f"[transfer-bench] {label} on {world} ({args.trials} trials)", file=sys.stderr, flush=True)
             results.append(case(label, checkpoint, world, args, args.domain, rng, work))
             print(table(results[-1:]).splitlines()[-1], file=sys.stderr, flush=True)
+    against_classical(results, rng)
     write_atomically(args.out / "results.json",
                      json.dumps({"seed": args.seed, "physics_args": args.physics_arg, "learner_params": args.learner_param,
                                  "results": results}, indent=1) + "\n")

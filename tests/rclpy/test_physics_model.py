@@ -111,3 +111,20 @@ def test_a_mover_yields_to_the_robot_as_sim_stubs_do_or_pushes_it(empty, yields)
         assert sim.movers[0].position()[0] < 0.0  # turned back
     else:
         assert sim.contacts > 0 and moved > 0.05
+
+
+def test_the_benchmark_pairs_a_policy_with_a_star_and_dwa_on_the_trials_both_reached():
+    import numpy as np
+    import transfer_bench as tb
+
+    def row(time, goal=True):
+        return {"physics_time": time, "physics_goal": goal}
+
+    learned = {"checkpoint": "x", "world": "paper", "trials": 3, "rows": [row(10.0), row(30.0, False), row(9.0)]}
+    classical = {"checkpoint": None, "world": "paper", "trials": 3, "rows": [row(10.0), row(20.0), row(10.0)]}
+    elsewhere = {"checkpoint": "y", "world": "gen:barn:11", "trials": 3, "rows": [row(1.0)] * 3}
+    tb.against_classical([learned, classical, elsewhere], np.random.default_rng(0))
+    assert learned["physics_vs_classical"] == pytest.approx(0.95)  # (1.0 + 0.9) / 2, the failed trial left out
+    lo, hi = learned["physics_vs_classical_ci"]
+    assert 0.9 <= lo <= 0.95 <= hi <= 1.0
+    assert "physics_vs_classical" not in elsewhere and "physics_vs_classical" not in classical

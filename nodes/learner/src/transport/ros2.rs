@@ -404,7 +404,10 @@ impl Ros2 {
     /// (as the odometry's `child_frame_id` → the scan's `frame_id`); as it came when TF
     /// does not say.
     fn placed(&mut self, mut s: Sensed) -> Sensed {
-        let base = s.odom.child_frame_id.clone();
+        let (base, lidar) = (
+            s.odom.child_frame_id.clone(),
+            s.scan.header.frame_id.clone(),
+        );
         let mount = self.io.route.place_scan(&mut s.scan, &base);
         if self.mount_seen != Some(mount.is_some()) {
             match &mount {
@@ -412,12 +415,10 @@ impl Ros2 {
                     x = m.x,
                     y = m.y,
                     yaw = m.yaw,
-                    "TF places {} in {base}: beams measured from the base's centre",
-                    s.scan.header.frame_id
+                    "TF places {lidar} in {base}: beams measured from the base's centre"
                 ),
                 None => tracing::info!(
-                    "no transform {base} → {} on TF: the scan is taken as centred on the robot",
-                    s.scan.header.frame_id
+                    "no transform {base} → {lidar} on TF: the scan is taken as centred on the robot"
                 ),
             }
             self.mount_seen = Some(mount.is_some());

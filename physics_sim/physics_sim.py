@@ -457,7 +457,8 @@ class PhysicsSim:
     def step(self, n=1):
         m, d = self.model, self.data
         for _ in range(n):
-            robot = (self.true_pose()[:2], self.robot_radius) if self.movers_yield else None
+            # Where this step starts: the last step's end.
+            robot = (self.last_xy, self.robot_radius) if self.movers_yield else None
             for k, mover in enumerate(self.movers):
                 mover.step(PHYSICS_DT, robot)
                 mx, my = mover.position()

@@ -115,8 +115,7 @@ pub async fn drive(
             options.period
         });
         tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
-        let mut sim_tick =
-            SimTicker::new(i64::try_from(options.period.as_nanos()).unwrap_or(i64::MAX));
+        let mut sim_tick = SimTicker::new(options.period);
         let mut sim_now = None::<i64>;
         let mut scan: Option<(LaserScan, Instant)> = None;
         let mut odom: Option<(Odometry, Instant)> = None;

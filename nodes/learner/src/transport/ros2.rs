@@ -384,7 +384,7 @@ impl Ros2 {
                 mount_seen: None,
                 warned_no_global: false,
                 sim_now: None,
-                sim_tick: SimTicker::new((control_period * 1e9).round() as i64),
+                sim_tick: SimTicker::new(Duration::from_secs_f64(control_period)),
             })
             .collect())
     }
@@ -956,7 +956,7 @@ impl Transport for Ros2 {
                     self.last_scan_stamp = nanos(s.scan.header.stamp);
                     self.reset_stamp = self.last_stamp;
                     self.next_tick = Instant::now();
-                    self.sim_tick = SimTicker::new((self.control_period * 1e9).round() as i64);
+                    self.sim_tick.restart();
                     self.episodes += 1;
                     if self.mount_seen.is_none() {
                         self.wait_for_mount(&s);

@@ -2,6 +2,8 @@
 //! `drive`: a simulator at any real-time factor gets one decision per control period of its
 //! own time.
 
+use std::time::Duration;
+
 /// When, in sim time, the current command's period ends.
 #[derive(Debug, Clone, Copy)]
 pub struct SimTicker {
@@ -11,11 +13,16 @@ pub struct SimTicker {
 
 impl SimTicker {
     /// Due at once: the first command starts its period when it is sent.
-    pub fn new(period_ns: i64) -> Self {
+    pub fn new(period: Duration) -> Self {
         Self {
-            period: period_ns.max(1),
+            period: i64::try_from(period.as_nanos()).unwrap_or(i64::MAX).max(1),
             next: i64::MIN,
         }
+    }
+
+    /// Due at once again (a new episode).
+    pub fn restart(&mut self) {
+        self.next = i64::MIN;
     }
 
     /// Whether the period ended by `now`, or the clock went back (a simulator's reset),
@@ -45,9 +52,13 @@ mod tests {
 
     const P: i64 = 250_000_000;
 
+    fn ticker() -> SimTicker {
+        SimTicker::new(Duration::from_millis(250))
+    }
+
     #[test]
     fn ticks_once_a_period_without_drift() {
-        let mut t = SimTicker::new(P);
+        let mut t = ticker();
         assert!(t.due(0));
         t.advance(0);
         assert_eq!(t.next(), P);
@@ -60,7 +71,7 @@ mod tests {
 
     #[test]
     fn a_late_sender_or_a_clock_that_went_back_starts_afresh() {
-        let mut t = SimTicker::new(P);
+        let mut t = ticker();
         t.advance(0);
         // Three periods late.
         t.advance(4 * P);
@@ -70,5 +81,7 @@ mod tests {
         assert!(t.due(100_000_000));
         t.advance(100_000_000);
         assert_eq!(t.next(), 100_000_000 + P);
+        t.restart();
+        assert!(t.due(0));
     }
 }

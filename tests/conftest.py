@@ -29,8 +29,21 @@ def own_domains() -> list[int]:
     worker = os.environ.get("PYTEST_XDIST_WORKER", "gw0")
     workers = int(os.environ.get("PYTEST_XDIST_WORKER_COUNT", "1"))
     slot, slots = slot * workers + int(worker.removeprefix("gw")), slots * workers
-    # Domains 1..200; 200 also keeps every port DDS derives below 65535.
-    return [d for d in range(1, 201) if d % slots == slot]
+    return [d for d in range(1, highest_domain() + 1) if d % slots == slot]
+
+
+def highest_domain() -> int:
+    """The highest domain whose DDS ports (7400 + 250 d onward, RTPS's mapping) all lie below
+    the kernel's ephemeral range, so that no other process's outgoing socket can hold one
+    (a Cyclone peer on domain 177 once failed to bind 51650, "address in use"); 100 with
+    Linux's default 32768-60999, never above 200 (every port below 65535)."""
+    try:
+        with open("/proc/sys/net/ipv4/ip_local_port_range") as f:
+            low = int(f.read().split()[0])
+    except (OSError, ValueError, IndexError):
+        low = 32768
+    highest = (low - 7400) // 250 - 1
+    return min(highest, 200) if highest >= 20 else 200
 
 
 def random_domain() -> int:

@@ -99,6 +99,10 @@ pub struct TrainConfig {
     /// the world's). Over ROS 2 the learner reads it from TF (base frame → scan frame).
     #[serde(default)]
     pub lidar_mount: Option<[f64; 4]>,
+    /// The scan's median over neighbouring beams, in the lidar's own frame (its beams as
+    /// measured), before the scan is placed in the base frame and anything reads it.
+    #[serde(default)]
+    pub scan_filter: crate::env::ScanFilter,
     /// ROS 2's `use_sim_time`: over ROS 2 in realtime, and in `drive`, a control period is
     /// one period of `/clock` time, so a simulator at any real-time factor gets decisions
     /// at the trained rate of its own time.
@@ -289,6 +293,7 @@ impl TrainConfig {
             imperfect: Default::default(),
             drive: Default::default(),
             lidar_mount: None,
+            scan_filter: Default::default(),
             use_sim_time: false,
             control_period: 0.25,
             physics_rate: 50.0,
@@ -386,6 +391,7 @@ impl TrainConfig {
     pub fn ros2_config(&self) -> crate::transport::ros2::Ros2Config {
         crate::transport::ros2::Ros2Config {
             use_sim_time: self.use_sim_time,
+            scan_filter: self.scan_filter.clone(),
             ..self.ros2.clone()
         }
     }
@@ -438,6 +444,7 @@ impl TrainConfig {
         if let Some(mount) = self.lidar_mount {
             env.set_lidar_mount(mount);
         }
+        env.set_scan_filter(self.scan_filter.clone());
         let simulated = &env.simulator().world().spec.robot.limits;
         if *simulated != self.drive {
             tracing::warn!(
@@ -548,6 +555,9 @@ impl TrainConfig {
             sim_stub::world::spec::validate_mount(mount)
                 .map_err(|why| format!("parameter `lidar_mount`: {why}"))?;
         }
+        self.scan_filter
+            .validate()
+            .map_err(|(field, why)| format!("parameter `scan_filter.{field}`: {why}"))?;
         check(
             self.episodes > 0 || self.steps > 0,
             "episodes",
@@ -1095,6 +1105,18 @@ mod tests {
             c.observation.frame_dim(),
             TrainConfig::profile(Profile::Tuned).observation.frame_dim() + 81
         );
+    }
+
+    #[test]
+    fn a_bad_scan_filter_is_refused_by_name() {
+        let mut c = TrainConfig::profile(Profile::Tuned);
+        for median in [0, 4, 17] {
+            c.scan_filter.median = median;
+            let e = c.validate().unwrap_err();
+            assert!(e.contains("scan_filter.median"), "{e}");
+        }
+        c.scan_filter.median = 5;
+        c.validate().unwrap();
     }
 
     #[test]

@@ -5,11 +5,21 @@
 
 use std::path::{Path, PathBuf};
 
-use learner::{checkpoint, env::Frame, env::scan_frame::to_base_frame, eval};
+use learner::{
+    checkpoint,
+    config::{Profile, TrainConfig},
+    env::{Frame, ScanFilter, scan_frame::to_base_frame},
+    eval,
+};
 use pernav_msgs::sensor_msgs::LaserScan;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
-use sim_stub::{Lidar, LidarSpec, Pose2, World, movers::Movers, world::spec::LDS01_MOUNT};
+use sim_stub::{
+    Lidar, LidarSpec, Pose2, World,
+    imperfect::{Imperfections, LidarProfile},
+    movers::Movers,
+    world::spec::LDS01_MOUNT,
+};
 
 fn committed(name: &str) -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR"))
@@ -146,4 +156,58 @@ fn issue_40_a_lidar_behind_the_centre_drives_the_same_episodes_in_process() {
         |trials: &[eval::Trial]| -> f64 { trials.iter().map(|t| t.result.path_length).sum() };
     let ratio = total(&mounted) / total(&centred);
     assert!((ratio - 1.0).abs() < 0.03, "path length ratio {ratio}");
+}
+
+/// The share of `scans` LDS-01 scans, from a TurtleBot3 at `pose`, whose nearest return in
+/// the base frame (after `filter`) is under the tuned profile's collision rule.
+fn false_alarms(world: &World, pose: Pose2, filter: &ScanFilter, scans: u32) -> f64 {
+    let imperfect = Imperfections {
+        lidar_profile: LidarProfile::Lds01,
+        ..Imperfections::default()
+    };
+    let lidar = Lidar::with(world.spec.lidar.clone(), &imperfect);
+    let collision = TrainConfig::profile(Profile::Tuned)
+        .reward
+        .collision_distance as f32;
+    let mut rng = ChaCha8Rng::seed_from_u64(40);
+    let mut under = 0;
+    for _ in 0..scans {
+        let mut ranges = vec![];
+        lidar.scan_into(world, &Movers::new(world), pose, &mut rng, &mut ranges);
+        let spec = &lidar.spec;
+        let mut scan = LaserScan {
+            angle_min: spec.angle_min as f32,
+            angle_increment: spec.angle_increment() as f32,
+            range_min: spec.range_min as f32,
+            range_max: spec.range_max as f32,
+            ranges,
+            ..LaserScan::default()
+        };
+        filter.apply(&mut scan);
+        to_base_frame(&mut scan, &MOUNT, "base_footprint");
+        // The collision rule's reading: -inf (too close to measure) counts as 0.
+        let nearest = scan.ranges.iter().copied().fold(f32::INFINITY, f32::min);
+        under += u32::from(nearest < collision);
+    }
+    f64::from(under) / f64::from(scans)
+}
+
+#[test]
+fn issue_40_the_lds01_noise_trips_the_collision_rule_only_through_a_filter_less_scan() {
+    // A wall 0.16 m ahead of the centre, 3 cm outside the collision rule; then 0.12 m, inside.
+    let room = World::load("empty").unwrap();
+    let at = |clearance: f64| Pose2 {
+        x: 2.0 - clearance,
+        y: 0.0,
+        yaw: 0.0,
+    };
+    let raw = ScanFilter { median: 1 };
+    let median = ScanFilter { median: 5 };
+    let unfiltered = false_alarms(&room, at(0.16), &raw, 400);
+    assert!(unfiltered > 0.2, "{unfiltered}");
+    let filtered = false_alarms(&room, at(0.16), &median, 400);
+    assert!(filtered < 0.01, "{filtered}");
+    // What is inside the rule stays inside it.
+    let inside = false_alarms(&room, at(0.12), &median, 400);
+    assert!(inside > 0.99, "{inside}");
 }

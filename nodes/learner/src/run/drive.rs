@@ -190,6 +190,7 @@ pub async fn drive(
                     let position = o.pose.pose.position;
                     let odom_frame = o.header.frame_id.clone();
                     let mut placed = s.clone();
+                    config.scan_filter.apply(&mut placed);
                     topics.place_scan(&mut placed, &o.child_frame_id);
                     let s = &placed;
                     // The goal in odom, and a route to it when the policy follows one.

@@ -37,6 +37,8 @@ pub struct InProc {
     map: Option<(u64, std::sync::Arc<OccupancyMap>)>,
     /// The name of the world `map` was built for.
     map_world: String,
+    /// Applied to each scan in the lidar's frame, before it is placed in the base frame.
+    scan_filter: crate::env::ScanFilter,
 }
 
 impl InProc {
@@ -67,6 +69,7 @@ impl InProc {
             pending: None,
             map: None,
             map_world: String::new(),
+            scan_filter: crate::env::ScanFilter::default(),
         })
     }
 
@@ -76,6 +79,7 @@ impl InProc {
         let mut scan = messages::scan(&mut self.sim, &self.frames, self.control_period as f32);
         let [x, y, _, yaw] = self.sim.lidar().spec.mount;
         let base_from_scan = Frame { x, y, yaw };
+        self.scan_filter.apply(&mut scan);
         crate::env::scan_frame::to_base_frame(&mut scan, &base_from_scan, &self.frames.base);
         Sensed {
             scan,
@@ -90,6 +94,11 @@ impl InProc {
 
     pub fn simulator(&self) -> &Simulator {
         &self.sim
+    }
+
+    /// The median each scan takes over neighbouring beams (validated by the caller).
+    pub fn set_scan_filter(&mut self, filter: crate::env::ScanFilter) {
+        self.scan_filter = filter;
     }
 
     /// The simulator's imperfections, latency counted in this transport's control period.

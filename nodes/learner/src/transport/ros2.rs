@@ -93,6 +93,9 @@ pub struct Ros2Config {
     /// parameter, set by the run; not a `ros2.*` parameter of its own).
     #[serde(skip)]
     pub use_sim_time: bool,
+    /// The learner's `scan_filter`, applied to each scan before TF places it.
+    #[serde(skip)]
+    pub scan_filter: crate::env::ScanFilter,
 }
 
 impl Default for Ros2Config {
@@ -112,6 +115,7 @@ impl Default for Ros2Config {
             tf_wait: 1.0,
             global_frame: String::new(),
             use_sim_time: false,
+            scan_filter: crate::env::ScanFilter::default(),
         }
     }
 }
@@ -408,6 +412,7 @@ impl Ros2 {
             s.odom.child_frame_id.clone(),
             s.scan.header.frame_id.clone(),
         );
+        self.config.scan_filter.apply(&mut s.scan);
         let mount = self.io.route.place_scan(&mut s.scan, &base);
         if self.mount_seen != Some(mount.is_some()) {
             match &mount {

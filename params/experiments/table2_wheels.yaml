@@ -3,7 +3,7 @@
 # wheel's rim speed to 0.22 m/s (per-wheel clipping, as the TurtleBot3's firmware does).
 # The ablations are left out (table2.yaml has them, before the limit).
 #
-#   learner experiment --config params/experiments/table2_wheels.yaml           # ≈ 13 min on 2 cores
+#   learner experiment --config params/experiments/table2_wheels.yaml           # 37 min on 2 cores, shared
 #   learner experiment --config params/experiments/table2_wheels.yaml --quick
 name: table2-wheels
 profile: tuned

@@ -42,6 +42,9 @@ CASES = [
     ("A* + DWA", None, "gen:barn:11"),
     ("A* + DWA", None, "paper:movers=4"),
 ]
+# The LDS-01's noise, filtered as on a robot (docs/src/ros2-training.md): every run, both
+# simulators; `--learner-param=scan_filter.median:=1` after it turns it off.
+DEFAULT_LEARNER_PARAMS = ["scan_filter.median:=5"]
 BASELINE_GOAL_DISTANCE = 0.2  # the tuned profile's, which `learner baseline` judges by
 
 
@@ -180,11 +183,13 @@ def main():
     ap.add_argument("--out", type=Path, default=ROOT / "results/transfer")
     ap.add_argument("--only", default=None, help="run the cases whose policy or world contains this")
     ap.add_argument("--learner-param", action="append", default=[],
-                    help="a learner parameter for both simulators' runs (repeatable), e.g. --learner-param=shield.margin:=0.05")
+                    help="a learner parameter for both simulators' runs (repeatable; after the default "
+                         f"{' '.join(DEFAULT_LEARNER_PARAMS)}), e.g. --learner-param=shield.margin:=0.05")
     ap.add_argument("--physics-arg", action="append", default=[],
                     help="an argument for the physics simulator (repeatable), e.g. --physics-arg=--no-noise")
     ap.add_argument("--domain", type=int, default=int(os.environ.get("ROS_DOMAIN_ID", "0")) or 171)
     args = ap.parse_args()
+    args.learner_param = DEFAULT_LEARNER_PARAMS + args.learner_param
     if args.trials < 1:
         ap.error("--trials must be at least 1")
     for binary in (LEARNER, SIM_STUB):

@@ -11,11 +11,13 @@ None of sim_stub's assumptions hold unless asked: --mount puts the lidar off the
 (published as base_footprint → base_scan on /tf_static, as robot_state_publisher does);
 --rtf runs sim time faster than wall time; --map-every republishes the map with a change, as
 slam_toolbox does; --drift makes odometry drift off the world, with map → odom on /tf
-correcting it, as AMCL does; --wheel-max clips each wheel as a TurtleBot3's firmware does.
+correcting it, as AMCL does; --wheel-max clips each wheel as a TurtleBot3's firmware does;
+--specks N puts N single-beam returns at 0.125 m (inside the learner's 0.13 m collision rule) in every scan, each at a random beam, no two
+within 5 beams of each other (dust, rain, a glint: what laser_filters' speckle filter removes).
 
     python gazebo_like.py --domain N [--half 2.0] [--start x,y,yaw] [--box x0,y0,x1,y1 ...]
                           [--map] [--map-offset dx,dy] [--map-every S] [--drift vx,vy]
-                          [--mount x,y,yaw] [--rtf F] [--wheel-max V]
+                          [--mount x,y,yaw] [--rtf F] [--wheel-max V] [--specks N]
 
 Prints `resets N contacts M` on every /reset_world call (the tests count them; a contact is a
 step the walls or a box stopped the disc).
@@ -23,6 +25,7 @@ step the walls or a box stopped the disc).
 
 import argparse
 import math
+import random
 
 import rclpy
 from geometry_msgs.msg import TransformStamped, Twist
@@ -110,11 +113,12 @@ def transform(parent, child, x, y, yaw, stamp=None):
 
 class GazeboLike:
     def __init__(self, context, half, start, boxes=(), with_map=False, offset=(0.0, 0.0), mount=(0.0, 0.0, 0.0),
-                 rtf=1.0, map_every=0.0, drift=(0.0, 0.0), wheel_max=math.inf):
+                 rtf=1.0, map_every=0.0, drift=(0.0, 0.0), wheel_max=math.inf, specks=0):
         self.node = rclpy.create_node("gazebo", context=context)
         self.half, self.start, self.boxes = half, start, list(boxes)
         self.with_map, self.offset, self.mount = with_map, offset, mount
         self.map_every, self.drift, self.wheel_max = map_every, drift, wheel_max
+        self.specks, self.rng = specks, random.Random(0)
         self.x, self.y, self.yaw = start
         self.v = self.w = 0.0
         self.tick = 0
@@ -235,7 +239,12 @@ class GazeboLike:
         s.range_min, s.range_max = RANGE_MIN, RANGE_MAX
         ranges = (wall_range(lx, ly, self.yaw + myaw + i * s.angle_increment, self.half, self.boxes)
                   for i in range(BEAMS))
-        s.ranges = [math.inf if r > RANGE_MAX else -math.inf if r < RANGE_MIN else r for r in ranges]
+        ranges = [math.inf if r > RANGE_MAX else -math.inf if r < RANGE_MIN else r for r in ranges]
+        # Specks: one beam in each of N equal arcs, away from the arc's ends.
+        arc = BEAMS // max(self.specks, 1)
+        for k in range(self.specks):
+            ranges[k * arc + self.rng.randrange(3, arc - 2)] = 0.125
+        s.ranges = ranges
         self.scan.publish(s)
 
 
@@ -252,13 +261,14 @@ def main():
     ap.add_argument("--mount", default="0,0,0", help="the lidar's x,y,yaw in base_footprint")
     ap.add_argument("--rtf", type=float, default=1.0, help="sim seconds per wall second")
     ap.add_argument("--wheel-max", type=float, default=math.inf, help="each wheel's top rim speed, m/s")
+    ap.add_argument("--specks", type=int, default=0, help="single-beam returns at 0.125 m in every scan")
     args = ap.parse_args()
     floats = lambda text: tuple(float(v) for v in text.split(","))  # noqa: E731
     context = Context()
     rclpy.init(context=context, domain_id=args.domain)
     sim = GazeboLike(context, args.half, floats(args.start), [floats(b) for b in args.box], args.map,
                      floats(args.map_offset), floats(args.mount), args.rtf, args.map_every, floats(args.drift),
-                     args.wheel_max)
+                     args.wheel_max, args.specks)
     executor = SingleThreadedExecutor(context=context)
     executor.add_node(sim.node)
     print("gazebo_like ready", flush=True)

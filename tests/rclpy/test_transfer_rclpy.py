@@ -56,6 +56,23 @@ def test_a_lidar_mounted_behind_the_centre_raises_no_false_collision(tmp_path):
         sim.stop()
 
 
+@pytest.mark.parametrize("median", [1, 5])
+def test_single_beam_specks_end_no_episode_through_the_scan_filter(median, tmp_path):
+    """18 single-beam returns at 0.125 m in every scan, inside the 0.13 m collision rule: taken
+    as they come they end the episode at its first step; scan_filter.median:=5, applied over
+    ROS 2 as in-process, removes every one and the robot drives to its goal."""
+    domain = random_domain()
+    sim = gazebo(domain, tmp_path, "--map", "--specks=18")
+    try:
+        trials, log = evaluate(domain, tmp_path / "eval.json", "-p", f"scan_filter.median:={median}")
+        if median == 1:
+            assert trials[0]["outcome"] == "collision" and trials[0]["steps"] <= 1, (trials, log[-2000:])
+        else:
+            assert trials[0]["outcome"] == "goal", (trials, log[-2000:])
+    finally:
+        sim.stop()
+
+
 @pytest.mark.parametrize("sim_time", [True, False])
 def test_at_three_times_real_time_use_sim_time_keeps_the_trained_period(sim_time, tmp_path):
     """Realtime holds a command one control period (0.25 s) of /clock time with use_sim_time,

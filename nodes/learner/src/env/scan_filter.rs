@@ -2,10 +2,12 @@
 //! ranges are noisy beam by beam (the LDS-01: ±15 mm under 0.5 m), and the collision rule,
 //! the observation's sector minima and the shield all take a minimum over many beams: the
 //! minimum of noisy beams sits well below the true clearance. With 360 beams and a wall
-//! 0.16 m away, one scan in three has a beam under the 0.13 m collision rule; the median of
-//! 5 neighbours leaves about one in a thousand, while any obstacle that covers three of the
-//! five beams (a 1 cm post at 0.13 m covers four) keeps its range. laser_filters'
-//! `LaserScanSpeckleFilter` does the same job on ROS 2 robots, by dropping outliers.
+//! 0.16 m away, 4 scans in 10 have a beam under the 0.13 m collision rule; after a median of
+//! 5 neighbours none of 400 do (`tests/transfer.rs`), while any obstacle that covers three
+//! of the five beams (a 1 cm post at 0.13 m covers four) keeps its range. It runs on the
+//! beams as measured, before the scan is placed in the base frame: the placement fills empty
+//! bins with a neighbour's reading, which would copy a noisy beam before the median saw it.
+//! laser_filters' `LaserScanSpeckleFilter` does the same job on ROS 2 robots.
 
 use pernav_msgs::sensor_msgs::LaserScan;
 use serde::{Deserialize, Serialize};

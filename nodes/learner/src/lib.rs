@@ -16,4 +16,4 @@ pub mod run;
 pub mod transport;
 
 pub use rl::{Agent, AgentConfig, Algorithm, QNetwork, agent, optim, q_network, recurrent, replay};
-pub use run::{baseline, checkpoint, drive, eval, failures, rollout, train};
+pub use run::{baseline, checkpoint, drive, eval, failures, oracle, rollout, train};

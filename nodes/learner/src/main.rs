@@ -264,6 +264,14 @@ struct BaselineArgs {
     /// as walls come into sight (the row beside a lidar-only policy; static worlds).
     #[arg(long)]
     mapless: bool,
+    /// The oracle instead of A* + DWA: told every mover's future, it searches the action
+    /// sequence in space and time (the ceiling of any policy; in-process only). Its verdict
+    /// per trial (solved, unsolvable, out of budget) goes into the results as `oracle`.
+    #[arg(long, conflicts_with = "mapless")]
+    oracle: bool,
+    /// The oracle's search budget per plan, nodes expanded.
+    #[arg(long, default_value_t = 200_000, value_parser = clap::value_parser!(u64).range(1..=100_000_000))]
+    oracle_budget: u64,
     /// `inproc`, or `ros2`: drive the robot of a simulator over ROS 2 (`ros2.*` parameters,
     /// as for `eval`), planning on the world file `--world` names, which that simulator must
     /// serve (the physics simulator does).
@@ -290,6 +298,41 @@ fn baseline(setup: &NodeSetup, args: BaselineArgs) -> Result<()> {
     } else {
         learner::baseline::Knowledge::Map
     };
+    if args.oracle {
+        if args.transport != TransportKind::Inproc {
+            bail!("--oracle reads the simulator's movers: it runs with --transport inproc only");
+        }
+        let mut env = config.inproc()?;
+        let (summary, trials, verdicts) = learner::oracle::evaluate(
+            &config,
+            &mut env,
+            args.trials,
+            args.seed,
+            args.record_paths,
+            args.oracle_budget as usize,
+        )?;
+        if let Some(dir) = args.output.parent() {
+            std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+        }
+        let json = serde_json::json!({ "summary": summary, "trials": trials, "oracle": verdicts });
+        learner::checkpoint::write_atomic(
+            &args.output,
+            serde_json::to_string_pretty(&json)?.as_bytes(),
+        )
+        .with_context(|| format!("writing {}", args.output.display()))?;
+        print!("{}", summary.table());
+        let count = |f: fn(&learner::oracle::Verdict) -> bool| {
+            verdicts.iter().filter(|t| f(&t.verdict)).count()
+        };
+        println!(
+            "oracle: {} solved, {} unsolvable, {} out of budget",
+            count(|v| matches!(v, learner::oracle::Verdict::Solved { .. })),
+            count(|v| *v == learner::oracle::Verdict::Unsolvable),
+            count(|v| *v == learner::oracle::Verdict::OutOfBudget),
+        );
+        println!("results: {}", args.output.display());
+        return Ok(());
+    }
     let (summary, trials) = match args.transport {
         TransportKind::Inproc => {
             let mut env = config.inproc()?;

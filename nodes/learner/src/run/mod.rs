@@ -12,6 +12,7 @@ pub mod failures;
 pub mod figures;
 pub mod gym;
 pub mod lockstep;
+pub mod oracle;
 pub mod planner;
 pub mod replay;
 pub mod rollout;

@@ -134,38 +134,42 @@ def case(label, checkpoint, world, args, domain, rng, work):
             "physics_rate": sim_seconds / wall, "rows": rows}
 
 
-def against_classical(results, rng):
-    """Each learned row's physics time over A* + DWA's on the same world, paired over the
-    trials both reached in the physics (below 1: faster there), with a 95 % interval."""
+def against_classical(results, rng, sims=("stub", "physics")):
+    """Each learned row's time over A* + DWA's on the same world, in each simulator, paired
+    over the trials both reached there (below 1: faster), with a 95 % interval: the standing
+    the policy had in sim_stub beside the one it keeps in the physics."""
     classical = {r["world"]: r for r in results if r["checkpoint"] is None}
     for r in results:
         rival = classical.get(r["world"])
         if r["checkpoint"] is None or rival is None or rival["trials"] != r["trials"]:
             continue
-        pairs = [(a["physics_time"], b["physics_time"]) for a, b in zip(r["rows"], rival["rows"])
-                 if a["physics_goal"] and b["physics_goal"]]
-        ratios = [a / b for a, b in pairs]
-        r["physics_vs_classical"] = float(np.mean(ratios)) if ratios else float("nan")
-        r["physics_vs_classical_ci"] = bootstrap(ratios, np.mean, rng)
+        for sim in sims:
+            pairs = [(a[f"{sim}_time"], b[f"{sim}_time"]) for a, b in zip(r["rows"], rival["rows"])
+                     if a[f"{sim}_goal"] and b[f"{sim}_goal"]]
+            ratios = [a / b for a, b in pairs]
+            r[f"{sim}_vs_classical"] = float(np.mean(ratios)) if ratios else float("nan")
+            r[f"{sim}_vs_classical_ci"] = bootstrap(ratios, np.mean, rng)
 
 
 def table(results):
     lines = ["| policy | world | trials | sim_stub success % | physics success % | change (points, 95 % CI) | "
-             "time sim_stub / physics (s) | time ratio (95 % CI) | physics time vs A* + DWA (95 % CI) | contacts | "
-             "physics × real time |",
-             "|---|---|---|---|---|---|---|---|---|---|---|"]
+             "time sim_stub / physics (s) | time ratio (95 % CI) | time vs A* + DWA, sim_stub (95 % CI) | "
+             "time vs A* + DWA, physics (95 % CI) | contacts | physics × real time |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+
+    def rival(r, sim):
+        if f"{sim}_vs_classical" not in r:
+            return "–"
+        lo, hi = r[f"{sim}_vs_classical_ci"]
+        return f"{r[f'{sim}_vs_classical']:.3f} [{lo:.3f}, {hi:.3f}]"
+
     for r in results:
         lo, hi = r["success_change_ci"]
         tlo, thi = r["time_ratio_ci"]
-        if "physics_vs_classical" in r:
-            clo, chi = r["physics_vs_classical_ci"]
-            rival = f"{r['physics_vs_classical']:.3f} [{clo:.3f}, {chi:.3f}]"
-        else:
-            rival = "–"
         lines.append(f"| {r['policy']} | {r['world']} | {r['trials']} | {r['sim_stub_success']:.1f} | "
                      f"{r['physics_success']:.1f} | {r['success_change']:+.1f} [{lo:+.1f}, {hi:+.1f}] | "
                      f"{r['sim_stub_time']:.1f} / {r['physics_time']:.1f} | {r['time_ratio']:.3f} [{tlo:.3f}, {thi:.3f}] | "
-                     f"{rival} | {r['contacts']} | {r['physics_rate']:.1f} |")
+                     f"{rival(r, 'stub')} | {rival(r, 'physics')} | {r['contacts']} | {r['physics_rate']:.1f} |")
     return "\n".join(lines) + "\n"
 
 

@@ -117,14 +117,22 @@ def test_the_benchmark_pairs_a_policy_with_a_star_and_dwa_on_the_trials_both_rea
     import numpy as np
     import transfer_bench as tb
 
-    def row(time, goal=True):
-        return {"physics_time": time, "physics_goal": goal}
+    def row(time, goal=True, stub=(10.0, True)):
+        return {"physics_time": time, "physics_goal": goal, "stub_time": stub[0], "stub_goal": stub[1]}
 
-    learned = {"checkpoint": "x", "world": "paper", "trials": 3, "rows": [row(10.0), row(30.0, False), row(9.0)]}
+    learned = {"checkpoint": "x", "world": "paper", "trials": 3,
+               "rows": [row(10.0), row(30.0, False, (11.0, True)), row(9.0, True, (12.0, False))]}
     classical = {"checkpoint": None, "world": "paper", "trials": 3, "rows": [row(10.0), row(20.0), row(10.0)]}
     elsewhere = {"checkpoint": "y", "world": "gen:barn:11", "trials": 3, "rows": [row(1.0)] * 3}
     tb.against_classical([learned, classical, elsewhere], np.random.default_rng(0))
     assert learned["physics_vs_classical"] == pytest.approx(0.95)  # (1.0 + 0.9) / 2, the failed trial left out
     lo, hi = learned["physics_vs_classical_ci"]
     assert 0.9 <= lo <= 0.95 <= hi <= 1.0
+    # In sim_stub on the trials both reached there: (1.0 + 1.1) / 2, the third failed in sim_stub.
+    assert learned["stub_vs_classical"] == pytest.approx(1.05)
     assert "physics_vs_classical" not in elsewhere and "physics_vs_classical" not in classical
+    shown = {"policy": "p", "sim_stub_success": 100.0, "physics_success": 100.0, "success_change": 0.0,
+             "success_change_ci": [0.0, 0.0], "sim_stub_time": 1.0, "physics_time": 1.0, "time_ratio": 1.0,
+             "time_ratio_ci": [1.0, 1.0], "contacts": 0, "physics_rate": 1.0}
+    line = tb.table([{**shown, **learned}, {**shown, **classical}]).splitlines()[2]
+    assert "| 1.050 [" in line and "| 0.950 [" in line

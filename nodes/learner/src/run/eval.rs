@@ -35,6 +35,12 @@ pub struct EvalSummary {
     pub mean_path_length: f64,
     pub seed: u64,
     pub world: String,
+    /// Among movers (in-process): the mean over trials of each trial's smallest gap to a
+    /// mover, metres, and of its share of steps within 0.2 m of one (discomfort).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub mean_min_mover_gap: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub mean_discomfort: Option<f64>,
 }
 
 /// JSON has no NaN: serde_json writes it as null, and this reads null back as NaN.
@@ -210,6 +216,10 @@ pub fn summarize(trials: &[Trial], seed: u64, world: &str) -> EvalSummary {
         }
     };
     let n = trials.len() as u32;
+    let over_trials = |f: fn(&EpisodeResult) -> Option<f64>| {
+        let values: Vec<f64> = trials.iter().filter_map(|t| f(&t.result)).collect();
+        (!values.is_empty()).then(|| values.iter().sum::<f64>() / values.len() as f64)
+    };
     EvalSummary {
         trials: n,
         successes: count(Outcome::Goal),
@@ -224,6 +234,8 @@ pub fn summarize(trials: &[Trial], seed: u64, world: &str) -> EvalSummary {
         mean_path_length: mean(&|t| t.result.path_length),
         seed,
         world: world.into(),
+        mean_min_mover_gap: over_trials(|r| r.min_mover_gap),
+        mean_discomfort: over_trials(|r| r.discomfort),
     }
 }
 

@@ -583,6 +583,7 @@ mod tests {
         config.world = "paper:movers=4".into();
         let (trials, seed) = (8, 20261225);
         let mut env = config.inproc().unwrap();
+        let radius = env.simulator().world().spec.robot.radius;
         let (_, oracle, verdicts) = evaluate(&config, &mut env, trials, seed, 0, 200_000).unwrap();
         let mut env = config.inproc().unwrap();
         let (_, classical) = crate::baseline::evaluate(
@@ -618,8 +619,27 @@ mod tests {
                     t.result.outcome
                 );
                 assert_eq!((v.plans, t.result.steps), (1, steps), "trial {}", t.index);
+                // Measured by the simulator's truth after each step, as for every method.
+                let gap = t.result.min_mover_gap.unwrap();
+                let rule = config.reward.collision_distance - radius;
+                assert!(gap >= rule, "trial {}: {gap}", t.index);
             }
+            let discomfort = t.result.discomfort.unwrap();
+            assert!((0.0..=1.0).contains(&discomfort));
         }
+        // A* + DWA's collisions with movers come within the rule's 2.5 cm of one.
+        assert!(
+            classical
+                .iter()
+                .any(|t| t.result.min_mover_gap.unwrap() < 0.025)
+        );
+        // With no movers there is nothing to measure.
+        let mut still = config.clone();
+        still.world = "paper".into();
+        let mut env = still.inproc().unwrap();
+        let (_, static_trials, _) = evaluate(&still, &mut env, 1, seed, 0, 10_000).unwrap();
+        assert_eq!(static_trials[0].result.min_mover_gap, None);
+        assert_eq!(static_trials[0].result.discomfort, None);
     }
 
     /// A dead-end corridor 0.3 m wide, the robot at its closed end, a mover as wide as the

@@ -82,7 +82,21 @@ pub struct EpisodeResult {
     /// the path is kept), for drawing their tracks.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub movers: Vec<Vec<[f64; 2]>>,
+    /// Among movers (in-process, from the simulator's truth): the smallest gap between the
+    /// robot's disc and any mover after a step, metres, and the share of steps that ended
+    /// within [`DISCOMFORT`] of one (CrowdNav's discomfort).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub min_mover_gap: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub discomfort: Option<f64>,
+    /// Steps that ended within [`DISCOMFORT`] of a mover so far.
+    #[serde(skip)]
+    pub close_steps: u32,
 }
+
+/// A robot closer than this to a mover (disc to surface) is uncomfortably close, metres:
+/// CrowdNav's threshold.
+pub const DISCOMFORT: f64 = 0.2;
 
 fn observe(
     sensed: &Sensed,
@@ -416,6 +430,15 @@ impl Running {
         let p = sensed.odom.pose.pose.position;
         result.path_length += (p.x - self.position.x).hypot(p.y - self.position.y);
         self.position = p;
+        if let Some(sim) = transport.simulator()
+            && !sim.movers().is_empty()
+        {
+            let at = sim.pose();
+            let gap = sim.movers().distance_to([at.x, at.y]) - sim.world().spec.robot.radius;
+            result.min_mover_gap = Some(result.min_mover_gap.map_or(gap, |g| g.min(gap)));
+            result.close_steps += u32::from(gap < DISCOMFORT);
+            result.discomfort = Some(f64::from(result.close_steps) / f64::from(result.steps));
+        }
         if self.record_path {
             result.path.push([p.x, p.y]);
             let movers = transport.movers();

@@ -14,6 +14,7 @@ pub mod scan_filter;
 pub mod scan_frame;
 pub mod scan_memory;
 pub mod shield;
+pub mod tracker;
 pub mod trail;
 
 pub use action::ActionTable;

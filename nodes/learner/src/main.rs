@@ -269,6 +269,11 @@ struct BaselineArgs {
     /// per trial (solved, unsolvable, out of budget) goes into the results as `oracle`.
     #[arg(long, conflicts_with = "mapless")]
     oracle: bool,
+    /// `A* + DWA, tracked`: movers clustered from the scan's returns the map does not
+    /// explain, tracked with constant-velocity Kalman filters, and each arc kept clear of
+    /// their predicted positions (the lidar only, never the simulator's movers).
+    #[arg(long, conflicts_with = "oracle")]
+    tracked: bool,
     /// The oracle's search budget per plan, nodes expanded.
     #[arg(long, default_value_t = 200_000, value_parser = clap::value_parser!(u64).range(1..=100_000_000))]
     oracle_budget: u64,
@@ -336,7 +341,7 @@ fn baseline(setup: &NodeSetup, args: BaselineArgs) -> Result<()> {
     let (summary, trials) = match args.transport {
         TransportKind::Inproc => {
             let mut env = config.inproc()?;
-            learner::baseline::evaluate(
+            learner::baseline::evaluate_tracked(
                 |env: &learner::transport::InProc| env.simulator().world(),
                 &config,
                 &mut env,
@@ -344,6 +349,7 @@ fn baseline(setup: &NodeSetup, args: BaselineArgs) -> Result<()> {
                 args.seed,
                 args.record_paths,
                 knowledge,
+                args.tracked,
             )?
         }
         TransportKind::Ros2 => {
@@ -357,7 +363,7 @@ fn baseline(setup: &NodeSetup, args: BaselineArgs) -> Result<()> {
             let tap = pernav_node::Tap::new(None, None)?;
             let mut envs = connect(setup, &config, TransportKind::Ros2, &tap)?;
             let mut env = envs.remove(0);
-            learner::baseline::evaluate(
+            learner::baseline::evaluate_tracked(
                 |_| &world,
                 &config,
                 &mut env,
@@ -365,6 +371,7 @@ fn baseline(setup: &NodeSetup, args: BaselineArgs) -> Result<()> {
                 args.seed,
                 args.record_paths,
                 knowledge,
+                args.tracked,
             )?
         }
         TransportKind::Actors => bail!("--transport actors is for `learner train`"),

@@ -19,6 +19,7 @@ use crate::{
         StepJudge,
         grid::{Grid, RESOLUTION},
         shield::predict_arc,
+        tracker::{Track, Tracker, TrackerConfig, clusters},
     },
     eval::{EvalSummary, Trial, summarize, trial_seed},
     rollout::{EpisodeSpec, RolloutError, Running},
@@ -229,6 +230,13 @@ impl Follower {
 
     /// The action for the current scan and odometry.
     pub fn act(&mut self, sensed: &Sensed) -> i64 {
+        self.act_among(sensed, &[])
+    }
+
+    /// As [`Self::act`], each arc also kept clear of every track's position predicted at
+    /// constant velocity over [`TRACK_HORIZON`]: the dynamic window of a planner that
+    /// predicts movers (the scan still counts where a mover is now).
+    pub fn act_among(&mut self, sensed: &Sensed, tracks: &[&Track]) -> i64 {
         let here = pose_of(sensed);
         // Closest path point ahead of the last one, then the carrot LOOKAHEAD further on.
         let window = (self.progress + 40).min(self.path.len());
@@ -268,10 +276,20 @@ impl Follower {
             .collect();
         let actions = &self.actions;
         let mut best = (f64::INFINITY, 0);
+        // Among arcs clear of the scan, the one that keeps furthest from the tracks.
+        let mut widest = (f64::NEG_INFINITY, -1);
         for (a, command) in actions.driven(&self.drive).enumerate() {
             let (closest, p) = predict_arc(here, command, HORIZON, 6, &points);
             let min_gap = closest - self.radius;
             if min_gap < SAFETY {
+                continue;
+            }
+            let track_gap = gap_to_tracks(here, command, tracks, self.radius);
+            if track_gap < SAFETY {
+                // Clear of the scan, not of a predicted mover: kept as the way out.
+                if track_gap > widest.0 {
+                    widest = (track_gap, a as i64);
+                }
                 continue;
             }
             let to_carrot = (carrot[0] - p.x).hypot(carrot[1] - p.y);
@@ -281,6 +299,10 @@ impl Follower {
             if cost < best.0 {
                 best = (cost, a as i64);
             }
+        }
+        if best.0.is_infinite() && widest.1 >= 0 {
+            // Every arc clear of the scan meets a predicted mover: the one that meets it least.
+            return widest.1;
         }
         if best.0.is_infinite() {
             // Every arc is blocked: turn in place toward the carrot (the slowest, safest move).
@@ -301,6 +323,37 @@ impl Follower {
         }
         best.1
     }
+}
+
+/// How far ahead the tracked follower predicts movers, seconds: two DWA horizons, about
+/// the time a mover at walking pace needs to cross the robot's path.
+const TRACK_HORIZON: f64 = 1.5;
+
+/// The smallest gap between the robot's disc, `(v, ω)` held from `start`, and any track's
+/// disc at its constant-velocity prediction, sampled every 0.15 s (infinite: no track).
+fn gap_to_tracks(
+    start: Pose2,
+    (linear, angular): (f64, f64),
+    tracks: &[&Track],
+    radius: f64,
+) -> f64 {
+    let mut gap = f64::INFINITY;
+    if tracks.is_empty() {
+        return gap;
+    }
+    let samples = 10;
+    let dt = TRACK_HORIZON / f64::from(samples);
+    let velocity = sim_stub::kinematics::Velocity { linear, angular };
+    let mut pose = start;
+    for k in 1..=samples {
+        pose = sim_stub::kinematics::integrate(pose, velocity, dt);
+        let t = f64::from(k) * dt;
+        for track in tracks {
+            let [x, y] = track.predict(t);
+            gap = gap.min((x - pose.x).hypot(y - pose.y) - track.radius - radius);
+        }
+    }
+    gap
 }
 
 /// How far a teacher's grid reaches from the episode's start, metres.
@@ -389,6 +442,35 @@ pub fn evaluate<T: Transport>(
     record_paths: u32,
     knowledge: Knowledge,
 ) -> Result<(EvalSummary, Vec<Trial>), RolloutError> {
+    evaluate_tracked(
+        world_of,
+        config,
+        env,
+        trials,
+        seed,
+        record_paths,
+        knowledge,
+        false,
+    )
+}
+
+/// As [`evaluate`]; with `tracked`, `A* + DWA, tracked`: the returns the world's map does
+/// not explain are clustered and tracked ([`Tracker`], from the scan alone) and each arc is
+/// kept clear of every confirmed track's predicted position.
+///
+/// # Errors
+/// The transport failed.
+#[allow(clippy::too_many_arguments)]
+pub fn evaluate_tracked<T: Transport>(
+    world_of: impl Fn(&T) -> &World,
+    config: &TrainConfig,
+    env: &mut T,
+    trials: u32,
+    seed: u64,
+    record_paths: u32,
+    knowledge: Knowledge,
+    tracked: bool,
+) -> Result<(EvalSummary, Vec<Trial>), RolloutError> {
     let mut planned_on = world_of(env).spec.name.clone();
     let mut planner = Planner::with(world_of(env), knowledge);
     let judge = StepJudge {
@@ -429,13 +511,31 @@ pub fn evaluate<T: Transport>(
             planner.mark(&running.sensed().scan, pose_of(running.sensed()));
         }
         let mut follower = Follower::new(config, radius, route(&planner, running.sensed()));
+        let mut tracker = tracked.then(|| Tracker::new(TrackerConfig::default()));
         let result = loop {
             if knowledge == Knowledge::Scan
                 && planner.mark(&running.sensed().scan, pose_of(running.sensed()))
             {
                 follower = Follower::new(config, radius, route(&planner, running.sensed()));
             }
-            let action = follower.act(running.sensed());
+            let action = match &mut tracker {
+                None => follower.act(running.sensed()),
+                Some(tracker) => {
+                    let sensed = running.sensed();
+                    let at = pose_of(sensed);
+                    let world = world_of(env);
+                    let margin = tracker.config.map_margin;
+                    // What the map does not explain, in beam order.
+                    let unexplained: Vec<[f64; 2]> =
+                        crate::env::scan_memory::returns(&sensed.scan, at.x, at.y, at.yaw)
+                            .filter(|&p| world.distance_to_obstacles(p) > margin)
+                            .collect();
+                    let seen = clusters(&unexplained, [at.x, at.y], &tracker.config);
+                    tracker.update(&seen, config.control_period);
+                    let tracks: Vec<&Track> = tracker.tracks().collect();
+                    follower.act_among(sensed, &tracks)
+                }
+            };
             if let Some(result) = running.step(env, &spec, action, &mut ignore)? {
                 break result;
             }
@@ -530,6 +630,60 @@ mod tests {
                 .iter()
                 .all(|p| (p[0] - 1.0).abs() > radius || p[1].abs() > 1.0 + radius - 0.05),
             "{around:?}"
+        );
+    }
+
+    #[test]
+    fn the_tracked_window_keeps_off_a_mover_crossing_ahead_that_the_plain_one_drives_into() {
+        // Open space, the robot at the origin facing the goal 2 m ahead; a mover 0.56 m to
+        // the right of its path at x = 0.55, walking left across it at 0.4 m/s: it crosses
+        // in 1.4 s, where the robot at full speed would be.
+        let scan = pernav_msgs::sensor_msgs::LaserScan {
+            angle_min: -std::f32::consts::PI,
+            angle_increment: std::f32::consts::TAU / 360.0,
+            range_min: 0.12,
+            range_max: 3.5,
+            ranges: vec![f32::INFINITY; 360],
+            ..Default::default()
+        };
+        let sensed = Sensed {
+            scan,
+            odom: Default::default(),
+        };
+        let config = TrainConfig::profile(crate::config::Profile::Tuned);
+        let path = vec![[0.0, 0.0], [1.0, 0.0], [2.0, 0.0]];
+        let mut tracker = Tracker::new(TrackerConfig::default());
+        for k in 0..10 {
+            let t = f64::from(k - 9) * 0.25;
+            let seen = [crate::env::tracker::Cluster {
+                centre: [0.55, -0.56 + 0.4 * t],
+                radius: 0.15,
+            }];
+            tracker.update(&seen, 0.25);
+        }
+        let tracks: Vec<&Track> = tracker.tracks().collect();
+        assert_eq!(tracks.len(), 1);
+        let plain = Follower::new(&config, 0.105, path.clone()).act(&sensed);
+        let tracked = Follower::new(&config, 0.105, path).act_among(&sensed, &tracks);
+        let commands: Vec<(f64, f64)> = config.actions.driven(&config.drive).collect();
+        let here = Pose2 {
+            x: 0.0,
+            y: 0.0,
+            yaw: 0.0,
+        };
+        let gap = |a: i64| gap_to_tracks(here, commands[a as usize], &tracks, 0.105);
+        // Full speed ahead meets the mover; the tracked window takes an arc that does not.
+        assert!(
+            gap(plain) < SAFETY,
+            "plain {:?}: {}",
+            commands[plain as usize],
+            gap(plain)
+        );
+        assert!(
+            gap(tracked) >= SAFETY,
+            "tracked {:?}: {}",
+            commands[tracked as usize],
+            gap(tracked)
         );
     }
 

@@ -1,0 +1,76 @@
+//! Issue 41: the lidar-only tracker on scans sim_stub takes with known movers. The robot
+//! stands in `paper` among 4 movers; each period's scan goes through what `A* + DWA,
+//! tracked` does (the returns the map does not explain, clustered, tracked), and every
+//! confirmed track is matched with the nearest true mover: where it is and how fast it goes.
+
+use learner::{
+    config::{Profile, TrainConfig},
+    env::{
+        scan_memory::returns,
+        tracker::{Tracker, TrackerConfig, clusters},
+    },
+    transport::Transport,
+};
+use pernav_msgs::geometry_msgs::Twist;
+
+#[test]
+fn issue_41_tracks_from_the_scan_follow_the_true_movers() {
+    let mut config = TrainConfig::profile(Profile::Tuned);
+    config.world = "paper:movers=4".into();
+    let mut env = config.inproc().unwrap();
+    let period = config.control_period;
+    let (mut position_errors, mut velocity_errors, mut unmatched) = (vec![], vec![], 0);
+    for episode in 0..4 {
+        env.reset(41 + episode).unwrap();
+        let mut tracker = Tracker::new(TrackerConfig::default());
+        let mut before: Vec<[f64; 2]> = env.movers();
+        for step in 0..60 {
+            let sensed = env.step(&Twist::planar(0.0, 0.0)).unwrap();
+            let sim = env.simulator();
+            let (world, pose) = (sim.world(), sim.pose());
+            let margin = tracker.config.map_margin;
+            let unexplained: Vec<[f64; 2]> = returns(&sensed.scan, pose.x, pose.y, pose.yaw)
+                .filter(|&p| world.distance_to_obstacles(p) > margin)
+                .collect();
+            let seen = clusters(&unexplained, [pose.x, pose.y], &tracker.config);
+            tracker.update(&seen, period);
+            let now = env.movers();
+            // Past the filters' settling, every confirmed track against its nearest mover.
+            if step >= 10 {
+                for track in tracker.tracks() {
+                    let p = track.position();
+                    let (k, d) = now
+                        .iter()
+                        .enumerate()
+                        .map(|(k, m)| (k, (m[0] - p[0]).hypot(m[1] - p[1])))
+                        .min_by(|a, b| a.1.total_cmp(&b.1))
+                        .unwrap();
+                    if d > 0.3 {
+                        unmatched += 1;
+                        continue;
+                    }
+                    let truth = [
+                        (now[k][0] - before[k][0]) / period,
+                        (now[k][1] - before[k][1]) / period,
+                    ];
+                    let v = track.velocity();
+                    position_errors.push(d);
+                    velocity_errors.push((v[0] - truth[0]).hypot(v[1] - truth[1]));
+                }
+            }
+            before = now;
+        }
+    }
+    let median = |v: &mut Vec<f64>| {
+        v.sort_by(f64::total_cmp);
+        v[v.len() / 2]
+    };
+    let n = position_errors.len();
+    assert!(n > 200, "{n} matched track-steps");
+    let (p, v) = (median(&mut position_errors), median(&mut velocity_errors));
+    eprintln!("{n} matched track-steps, {unmatched} unmatched; median error {p:.3} m, {v:.3} m/s");
+    assert!(p < 0.05, "median position error {p} m");
+    assert!(v < 0.1, "median velocity error {v} m/s");
+    // Tracks of nothing (a corner the map half explains): rare.
+    assert!(unmatched * 10 < n, "{unmatched} unmatched against {n}");
+}

@@ -108,8 +108,14 @@ def test_learner_follows_an_episode_another_node_starts(tmp_path):
         end = time.monotonic() + 120
         while time.monotonic() < end and not (metrics.exists() and len(rows(metrics)) > 3):
             time.sleep(0.05)
-        reply = client.call(random=False, start=Pose(position=Point(x=0.4, y=0.5)), goal=Point(x=2.6, y=0.45))
-        assert reply is not None and reply.success, reply
+        # A reset that lands while the learner ends an episode and resets it itself is
+        # superseded at once by the learner's own (the simulator serves both, the last one
+        # wins): there is then no other node's episode to follow, and the call is made again.
+        for _ in range(5):
+            reply = client.call(random=False, start=Pose(position=Point(x=0.4, y=0.5)), goal=Point(x=2.6, y=0.45))
+            assert reply is not None and reply.success, reply
+            if learner.wait_for_output("following it", 0.5) or learner.proc.poll() is not None:
+                break
         learner.proc.wait(timeout=240)
         assert learner.proc.returncode == 0, learner.output()[-3000:]
         log = learner.output()

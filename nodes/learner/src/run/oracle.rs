@@ -41,7 +41,7 @@ const MAX_TURN_PER_PIECE: f64 = 0.05;
 #[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Verdict {
-    /// A plan that reaches the goal, one action index per control period.
+    /// A plan that reaches the goal in `steps` control periods.
     Solved { steps: u32 },
     /// Every state reachable within the step limit was searched: no method can reach the
     /// goal on this trial (up to the search's grid).

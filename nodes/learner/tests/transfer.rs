@@ -43,6 +43,11 @@ fn scan_at(world: &World, pose: Pose2, mount: [f64; 4]) -> LaserScan {
     let mut ranges = vec![];
     let mut rng = ChaCha8Rng::seed_from_u64(0);
     lidar.scan_into(world, &Movers::new(world), pose, &mut rng, &mut ranges);
+    message(&spec, ranges)
+}
+
+/// `ranges` as the LaserScan a lidar of `spec` publishes.
+fn message(spec: &LidarSpec, ranges: Vec<f32>) -> LaserScan {
     LaserScan {
         angle_min: spec.angle_min as f32,
         angle_increment: spec.angle_increment() as f32,
@@ -174,15 +179,7 @@ fn false_alarms(world: &World, pose: Pose2, filter: &ScanFilter, scans: u32) -> 
     for _ in 0..scans {
         let mut ranges = vec![];
         lidar.scan_into(world, &Movers::new(world), pose, &mut rng, &mut ranges);
-        let spec = &lidar.spec;
-        let mut scan = LaserScan {
-            angle_min: spec.angle_min as f32,
-            angle_increment: spec.angle_increment() as f32,
-            range_min: spec.range_min as f32,
-            range_max: spec.range_max as f32,
-            ranges,
-            ..LaserScan::default()
-        };
+        let mut scan = message(&lidar.spec, ranges);
         filter.apply(&mut scan);
         to_base_frame(&mut scan, &MOUNT, "base_footprint");
         // The collision rule's reading: -inf (too close to measure) counts as 0.

@@ -481,17 +481,13 @@ pub fn evaluate_tracked<T: Transport>(
     let route = crate::run::planner::RoutePlanner::new(config).map_err(RolloutError::Map)?;
     let mut all = vec![];
     for index in 0..trials {
-        let spec = EpisodeSpec {
-            observation: &config.observation,
-            actions: &config.actions,
-            judge: &judge,
-            record_path: index < record_paths,
-            n_step: 1,
-            gamma: config.agent.gamma,
-            planner: &route,
-            memory: 0,
-            sequences: None,
-        };
+        let spec = EpisodeSpec::one_step(
+            config,
+            &config.actions,
+            &judge,
+            &route,
+            index < record_paths,
+        );
         let s = trial_seed(seed, index);
         let mut running = Running::start(env, &spec, index, s, None)?;
         let world = world_of(env);

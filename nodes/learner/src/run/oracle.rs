@@ -481,17 +481,7 @@ pub fn evaluate(
         |_: crate::replay::Transition| -> Result<(), crate::optim::OptimError> { Ok(()) };
     let (mut all, mut verdicts) = (vec![], vec![]);
     for index in 0..trials {
-        let spec = EpisodeSpec {
-            observation: &config.observation,
-            actions: &table,
-            judge: &judge,
-            record_path: index < record_paths,
-            n_step: 1,
-            gamma: config.agent.gamma,
-            planner: &route,
-            memory: 0,
-            sequences: None,
-        };
+        let spec = EpisodeSpec::one_step(config, &table, &judge, &route, index < record_paths);
         let s = trial_seed(seed, index);
         let mut running = Running::start(env, &spec, index, s, None)?;
         let goal = running.goal();

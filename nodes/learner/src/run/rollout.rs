@@ -35,6 +35,30 @@ pub struct EpisodeSpec<'a> {
     pub sequences: Option<SequenceShape>,
 }
 
+impl<'a> EpisodeSpec<'a> {
+    /// Episodes with one-step transitions and no recurrent state, judged as the policies'
+    /// are: what a planner (A* + DWA, the oracle) or a Gym agent drives, over `actions`.
+    pub fn one_step(
+        config: &'a crate::config::TrainConfig,
+        actions: &'a ActionTable,
+        judge: &'a StepJudge,
+        planner: &'a super::planner::RoutePlanner,
+        record_path: bool,
+    ) -> Self {
+        Self {
+            observation: &config.observation,
+            actions,
+            judge,
+            record_path,
+            n_step: 1,
+            gamma: config.agent.gamma,
+            planner,
+            memory: 0,
+            sequences: None,
+        }
+    }
+}
+
 /// How a recurrent learner cuts an episode (R2D2): sequences start every `unroll` steps;
 /// each has up to `burn_in` steps before its start, `unroll` trained steps, and n more
 /// for the targets.

@@ -45,17 +45,7 @@ fn spec<'a>(
     judge: &'a StepJudge,
     planner: &'a RoutePlanner,
 ) -> EpisodeSpec<'a> {
-    EpisodeSpec {
-        observation: &config.observation,
-        actions: &config.actions,
-        judge,
-        record_path: false,
-        n_step: 1,
-        gamma: config.agent.gamma,
-        planner,
-        memory: 0,
-        sequences: None,
-    }
+    EpisodeSpec::one_step(config, &config.actions, judge, planner, false)
 }
 
 /// One in-process world with the learner's episode rules.

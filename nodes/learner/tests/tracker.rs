@@ -5,10 +5,7 @@
 
 use learner::{
     config::{Profile, TrainConfig},
-    env::{
-        scan_memory::returns,
-        tracker::{Tracker, TrackerConfig, clusters},
-    },
+    env::tracker::{Tracker, TrackerConfig},
     transport::Transport,
 };
 use pernav_msgs::geometry_msgs::Twist;
@@ -27,13 +24,7 @@ fn issue_41_tracks_from_the_scan_follow_the_true_movers() {
         for step in 0..60 {
             let sensed = env.step(&Twist::planar(0.0, 0.0)).unwrap();
             let sim = env.simulator();
-            let (world, pose) = (sim.world(), sim.pose());
-            let margin = tracker.config.map_margin;
-            let unexplained: Vec<[f64; 2]> = returns(&sensed.scan, pose.x, pose.y, pose.yaw)
-                .filter(|&p| world.distance_to_obstacles(p) > margin)
-                .collect();
-            let seen = clusters(&unexplained, [pose.x, pose.y], &tracker.config);
-            tracker.update(&seen, period);
+            tracker.observe(&sensed.scan, sim.pose(), sim.world(), period);
             let now = env.movers();
             // Past the filters' settling, every confirmed track against its nearest mover.
             if step >= 10 {

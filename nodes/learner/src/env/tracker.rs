@@ -151,6 +151,24 @@ impl Tracker {
         self.tracks.iter().filter(move |t| t.hits >= confirm)
     }
 
+    /// One scan from a robot at `at` (odom frame), `dt` seconds after the last: its returns
+    /// that `world`'s obstacles do not explain (within `map_margin`), clustered in beam
+    /// order, then [`Self::update`].
+    pub fn observe(
+        &mut self,
+        scan: &pernav_msgs::sensor_msgs::LaserScan,
+        at: sim_stub::kinematics::Pose2,
+        world: &sim_stub::World,
+        dt: f64,
+    ) {
+        let margin = self.config.map_margin;
+        let unexplained: Vec<[f64; 2]> = super::scan_memory::returns(scan, at.x, at.y, at.yaw)
+            .filter(|&p| world.distance_to_obstacles(p) > margin)
+            .collect();
+        let seen = clusters(&unexplained, [at.x, at.y], &self.config);
+        self.update(&seen, dt);
+    }
+
     /// One scan's clusters, `dt` seconds after the last: predict every track, associate
     /// (nearest pairs first, within the gate), correct, start tracks for what is left and
     /// drop tracks missed too often.

@@ -19,7 +19,7 @@ use crate::{
         StepJudge,
         grid::{Grid, RESOLUTION},
         shield::predict_arc,
-        tracker::{Track, Tracker, TrackerConfig, clusters},
+        tracker::{Track, Tracker, TrackerConfig},
     },
     eval::{EvalSummary, Trial, summarize, trial_seed},
     rollout::{EpisodeSpec, RolloutError, Running},
@@ -519,15 +519,7 @@ pub fn evaluate_tracked<T: Transport>(
                 Some(tracker) => {
                     let sensed = running.sensed();
                     let at = pose_of(sensed);
-                    let world = world_of(env);
-                    let margin = tracker.config.map_margin;
-                    // What the map does not explain, in beam order.
-                    let unexplained: Vec<[f64; 2]> =
-                        crate::env::scan_memory::returns(&sensed.scan, at.x, at.y, at.yaw)
-                            .filter(|&p| world.distance_to_obstacles(p) > margin)
-                            .collect();
-                    let seen = clusters(&unexplained, [at.x, at.y], &tracker.config);
-                    tracker.update(&seen, config.control_period);
+                    tracker.observe(&sensed.scan, at, world_of(env), config.control_period);
                     let tracks: Vec<&Track> = tracker.tracks().collect();
                     follower.act_among(sensed, &tracks)
                 }

@@ -175,6 +175,9 @@ def mjcf(world):
             geoms.append(f'<geom name="obstacle{k}" type="mesh" mesh="polygon{k}" group="0"/>')
     movers = []
     for k, mover in enumerate(world.get("movers") or []):
+        if "agent" in mover:
+            raise SystemExit(f"world {world.get('name')!r}: movers[{k}] is an agent; this simulator "
+                             "walks path movers only (agents steer by sim_stub's social force)")
         x, y = mover["path"][0]
         if mover.get("circle"):
             shape = f'type="cylinder" size="{mover["circle"]["radius"]} {WALL_HEIGHT / 2}"'

@@ -10,6 +10,7 @@ pub mod lidar;
 pub mod messages;
 pub mod movers;
 pub mod sim;
+pub mod social_force;
 pub mod world;
 
 pub use world::occupancy;

@@ -56,7 +56,8 @@ struct Cli {
     #[arg(long)]
     dump_world: bool,
     /// Print the episode that `reset_episode` with `use_seed` draws from SEED (start, goal,
-    /// each mover's phase) as YAML and exit: another simulator serves the same trials.
+    /// each path mover's phase, each agent's start and first goal) as YAML and exit: another
+    /// simulator serves the same trials.
     #[arg(long, value_name = "SEED")]
     episode: Vec<u64>,
 }
@@ -77,9 +78,18 @@ fn episodes(
         let movers: Vec<String> = sim
             .movers()
             .iter()
-            .map(|m| {
-                let (s, direction) = m.phase();
-                format!("{{s: {s}, direction: {direction}}}")
+            .map(|m| match m.goal() {
+                Some(goal) => {
+                    let at = m.position();
+                    format!(
+                        "{{at: [{}, {}], goal: [{}, {}]}}",
+                        at[0], at[1], goal[0], goal[1]
+                    )
+                }
+                None => {
+                    let (s, direction) = m.phase();
+                    format!("{{s: {s}, direction: {direction}}}")
+                }
             })
             .collect();
         out.push_str(&format!(

@@ -1,24 +1,69 @@
-//! Moving obstacles: each goes back and forth along its polyline at its speed, with an
-//! optional per-step jitter on that speed, and a random phase (where on the path, which way)
-//! drawn per episode. They are dynamic state of the [`crate::Simulator`], never part of the
-//! [`World`]'s static geometry: the lidar and the collision test see them, `/map` and the
-//! route do not.
+//! Moving obstacles. A path mover goes back and forth along its polyline at its speed, with
+//! an optional per-step jitter on that speed, and a random phase (where on the path, which
+//! way) drawn per episode. An agent walks to goals of its own, drawn from its region's free
+//! space (a new one as it arrives), steering by the social force model
+//! ([`crate::social_force`]); its start and goals are drawn per episode. Both are dynamic
+//! state of the [`crate::Simulator`], never part of the [`World`]'s static geometry: the
+//! lidar and the collision test see them, `/map` and the route do not. Everything random
+//! comes from the episode's seed, so a trial replays exactly.
 
 use parry2d::{
     math::{Pose, Vector},
-    query::{self, Ray, ShapeCastOptions},
+    query::{self, PointQuery, Ray, ShapeCastOptions},
     shape::{Ball, SharedShape},
 };
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Normal};
 
-use crate::world::{Point2, World, spec::MoverSpec, v};
+use crate::social_force::{self, Neighbour};
+use crate::world::{
+    Point2, Region, World,
+    spec::{AgentSpec, MoverSpec},
+    v,
+};
 
 /// Gap kept between a mover and a wall or the robot when it turns back, metres.
 const GAP: f64 = 1e-3;
 /// Phase draws tried per mover to start it clear of the robot.
 const PHASE_TRIES: usize = 32;
+/// Draws tried for an agent's start or goal before the region is searched on a grid.
+const POINT_TRIES: usize = 64;
+/// Free space an agent's start or goal keeps from walls and the bounds, metres (the walls'
+/// push holds an agent about half a metre off them).
+const POINT_CLEARANCE: f64 = 0.25;
+/// An agent's goal is at least this far from where it is drawn (where one is), metres.
+const MIN_GOAL_DISTANCE: f64 = 1.0;
+/// An agent arrives with its centre within this of its goal, metres.
+const ARRIVAL: f64 = 0.3;
+/// An agent that came no nearer its goal for this long draws another, s.
+const PATIENCE: f64 = 8.0;
+
+/// The robot as movers see it: a disc, moving (world frame, m/s).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct RobotDisc {
+    pub centre: Point2,
+    pub radius: f64,
+    pub velocity: Point2,
+}
+
+/// What one mover's step did.
+enum Move {
+    To(Point2),
+    /// It stayed where it was: the robot (or else a wall or another mover) was in the way.
+    Blocked {
+        by_robot: bool,
+    },
+}
+
+/// An agent's state beyond its position.
+#[derive(Clone, Debug, PartialEq)]
+struct Walk {
+    goal: Point2,
+    /// The nearest it has come to `goal`, and for how long it has not come nearer.
+    best: f64,
+    stalled: f64,
+}
 
 /// One mover: its shape, its path as cumulative lengths, and where it is now.
 #[derive(Clone, Debug)]
@@ -31,6 +76,19 @@ pub struct Mover {
     s: f64,
     direction: f64,
     position: Point2,
+    /// Its velocity over its last step (world frame, m/s).
+    velocity: Point2,
+    walk: Option<Walk>,
+}
+
+impl Walk {
+    fn to(goal: Point2, from: Point2) -> Self {
+        Self {
+            goal,
+            best: (goal[0] - from[0]).hypot(goal[1] - from[1]),
+            stalled: 0.0,
+        }
+    }
 }
 
 impl Mover {
@@ -45,7 +103,17 @@ impl Mover {
             let last = cumulative[cumulative.len() - 1];
             cumulative.push(last + (pair[1][0] - pair[0][0]).hypot(pair[1][1] - pair[0][1]));
         }
-        let position = spec.path[0];
+        let position = spec
+            .path
+            .first()
+            .copied()
+            .or(spec.agent.as_ref().and_then(|a| a.start))
+            .unwrap_or_default();
+        let walk = spec.agent.as_ref().map(|_| Walk {
+            goal: position,
+            best: 0.0,
+            stalled: 0.0,
+        });
         Self {
             spec,
             shape,
@@ -53,11 +121,39 @@ impl Mover {
             s: 0.0,
             direction: 1.0,
             position,
+            velocity: [0.0; 2],
+            walk,
         }
     }
 
+    /// Its path's length (0 for an agent).
     pub fn length(&self) -> f64 {
         self.cumulative[self.cumulative.len() - 1]
+    }
+
+    /// Its velocity over its last step (world frame, m/s).
+    pub fn velocity(&self) -> Point2 {
+        self.velocity
+    }
+
+    /// Whether it is an agent (walks to goals of its own) rather than a path mover.
+    pub fn is_agent(&self) -> bool {
+        self.walk.is_some()
+    }
+
+    /// An agent's goal now (`None` for a path mover).
+    pub fn goal(&self) -> Option<Point2> {
+        self.walk.as_ref().map(|w| w.goal)
+    }
+
+    /// Its disc's radius, or the half-diagonal of its box: no part of it is farther.
+    pub fn reach(&self) -> f64 {
+        let [hx, hy] = self.spec.half_extents();
+        if self.spec.circle.is_some() {
+            hx
+        } else {
+            hx.hypot(hy)
+        }
     }
 
     /// Where its centre is.
@@ -69,6 +165,98 @@ impl Mover {
     /// the path's last point, −1 back): what another simulator needs to start it the same.
     pub fn phase(&self) -> (f64, f64) {
         (self.s, self.direction)
+    }
+
+    /// Whether it fits at `p`: inside the bounds and clear of the static world by `margin`.
+    fn fits(&self, p: Point2, world: &World, margin: f64) -> bool {
+        let b = world.spec.bounds;
+        let r = self.reach() + margin;
+        p[0] - b.min[0] >= r
+            && b.max[0] - p[0] >= r
+            && p[1] - b.min[1] >= r
+            && b.max[1] - p[1] >= r
+            && self.gap_to_world(p, world) > margin
+    }
+
+    /// A point of `agent`'s region where it fits, from `rng`: with `from`, a goal it can
+    /// walk to in a straight line at least [`MIN_GOAL_DISTANCE`] away where a draw finds one
+    /// (else any free point); `None` if no draw fits.
+    fn free_point(
+        &self,
+        agent: &AgentSpec,
+        world: &World,
+        rng: &mut ChaCha8Rng,
+        from: Option<Point2>,
+    ) -> Option<Point2> {
+        let region = region_of(agent, world);
+        let mut fallback = None;
+        for _ in 0..POINT_TRIES {
+            let p = [
+                rng.random_range(region.min[0]..=region.max[0]),
+                rng.random_range(region.min[1]..=region.max[1]),
+            ];
+            if !self.fits(p, world, POINT_CLEARANCE) {
+                continue;
+            }
+            let Some(from) = from else {
+                return Some(p);
+            };
+            fallback = fallback.or(Some(p));
+            if (p[0] - from[0]).hypot(p[1] - from[1]) >= MIN_GOAL_DISTANCE
+                && self.clear_line(from, p, world)
+            {
+                return Some(p);
+            }
+        }
+        fallback.or_else(|| first_fit(self, &region, world))
+    }
+
+    /// Whether its shape can go straight from `from` to `to` without meeting a wall.
+    fn clear_line(&self, from: Point2, to: Point2, world: &World) -> bool {
+        let options = ShapeCastOptions {
+            max_time_of_impact: 1.0,
+            target_distance: GAP as f32,
+            ..Default::default()
+        };
+        query::cast_shapes(
+            &Self::pose_at(from),
+            v([to[0] - from[0], to[1] - from[1]]),
+            &*self.shape,
+            &Pose::IDENTITY,
+            Vector::ZERO,
+            world.compound(),
+            options,
+        )
+        .ok()
+        .flatten()
+        .is_none()
+    }
+
+    /// A path mover's step at `speed`: where it goes, or `None` where it turns back at a
+    /// wall or the robot (it turns at either end of its path too, within the step).
+    fn pace(&mut self, speed: f64, dt: f64, world: &World, robot: RobotDisc) -> Move {
+        if speed == 0.0 {
+            return Move::To(self.position);
+        }
+        let length = self.length();
+        let mut s = self.s + self.direction * speed * dt;
+        let mut direction = self.direction;
+        // Reflect off either end of the path.
+        if s > length {
+            s = (2.0 * length - s).max(0.0);
+            direction = -1.0;
+        } else if s < 0.0 {
+            s = (-s).min(length);
+            direction = 1.0;
+        }
+        let next = self.point_at(s);
+        let by_robot = self.gap_to_disc(next, robot.centre, robot.radius) < GAP;
+        if by_robot || self.gap_to_world(next, world) < GAP {
+            self.direction = -self.direction;
+            return Move::Blocked { by_robot };
+        }
+        (self.s, self.direction) = (s, direction);
+        Move::To(next)
     }
 
     fn segment(&self, s: f64) -> usize {
@@ -122,6 +310,63 @@ impl Mover {
     }
 }
 
+/// Where `agent` draws its start and goals.
+fn region_of(agent: &AgentSpec, world: &World) -> Region {
+    agent.region.unwrap_or(world.spec.bounds)
+}
+
+/// The first point of `region` on a 5 cm grid where `m` fits: a draw's last resort, and the
+/// validation's test that a region has room at all.
+fn first_fit(m: &Mover, region: &Region, world: &World) -> Option<Point2> {
+    let step = 0.05;
+    let nx = ((region.max[0] - region.min[0]) / step).floor() as usize;
+    let ny = ((region.max[1] - region.min[1]) / step).floor() as usize;
+    (0..=ny)
+        .flat_map(|j| (0..=nx).map(move |i| (i, j)))
+        .map(|(i, j)| {
+            [
+                region.min[0] + i as f64 * step,
+                region.min[1] + j as f64 * step,
+            ]
+        })
+        .find(|&p| m.fits(p, world, POINT_CLEARANCE))
+}
+
+/// Why `spec` (a validated mover of `world`) cannot move there: a path point or start in a
+/// wall or obstacle, or an agent's region with no free point. `(field, reason)`.
+pub fn check_placement(spec: &MoverSpec, world: &World) -> Result<(), (String, String)> {
+    let m = Mover::new(spec.clone());
+    for (k, p) in spec.path.iter().enumerate() {
+        if m.gap_to_world(*p, world) <= 0.0 {
+            return Err((
+                format!("path[{k}]"),
+                format!("{p:?} puts the mover inside a wall or obstacle"),
+            ));
+        }
+    }
+    if let Some(agent) = &spec.agent {
+        if let Some(p) = agent.start
+            && !m.fits(p, world, 0.0)
+        {
+            return Err((
+                "agent.start".into(),
+                format!("{p:?} puts the agent inside a wall, an obstacle or out of bounds"),
+            ));
+        }
+        let region = region_of(agent, world);
+        if first_fit(&m, &region, world).is_none() {
+            return Err((
+                "agent.region".into(),
+                format!(
+                    "{region:?} has no free point for the agent (radius {} m, {POINT_CLEARANCE} m from walls and the bounds)",
+                    m.reach()
+                ),
+            ));
+        }
+    }
+    Ok(())
+}
+
 /// The movers of a world, their random phases and their jitter.
 #[derive(Clone, Debug)]
 pub struct Movers {
@@ -154,12 +399,62 @@ impl Movers {
         self.movers.iter()
     }
 
-    /// Every mover at a phase drawn from `seed`: a point on its path and a direction, away
-    /// from `robot` (a disc `(centre, radius)`) and from the robot's disc at `goal` by
-    /// `clearance` where a draw allows (else as far as the draws found).
-    pub fn reset(&mut self, seed: u64, robot: (Point2, f64), goal: Point2, clearance: f64) {
+    /// Every mover at a phase drawn from `seed`: a path mover at a point on its path and a
+    /// direction, an agent at its start (or a free point of its region) with a goal; each
+    /// away from `robot` (a disc `(centre, radius)`), from the robot's disc at `goal` and
+    /// (agents) from the agents placed before it by `clearance` where a draw allows (else
+    /// as far as the draws found).
+    pub fn reset(
+        &mut self,
+        seed: u64,
+        world: &World,
+        robot: (Point2, f64),
+        goal: Point2,
+        clearance: f64,
+    ) {
         self.rng = ChaCha8Rng::seed_from_u64(seed ^ 0x6d6f_7665_7273);
-        for m in &mut self.movers {
+        for i in 0..self.movers.len() {
+            let (placed, rest) = self.movers.split_at_mut(i);
+            let m = &mut rest[0];
+            m.velocity = [0.0; 2];
+            let gap_at = |m: &Mover, p: Point2, others: &[Mover]| {
+                others
+                    .iter()
+                    .filter(|o| o.is_agent())
+                    .map(|o| o.distance_to(p) - m.reach())
+                    .fold(
+                        m.gap_to_disc(p, robot.0, robot.1)
+                            .min(m.gap_to_disc(p, goal, robot.1)),
+                        f64::min,
+                    )
+            };
+            if let Some(agent) = m.spec.agent.clone() {
+                let start = match agent.start {
+                    Some(p) => p,
+                    None => {
+                        let mut best = (f64::NEG_INFINITY, m.position);
+                        for _ in 0..PHASE_TRIES {
+                            let Some(p) = m.free_point(&agent, world, &mut self.rng, None) else {
+                                break;
+                            };
+                            let gap = gap_at(m, p, placed);
+                            if gap > best.0 {
+                                best = (gap, p);
+                            }
+                            if gap >= clearance {
+                                break;
+                            }
+                        }
+                        best.1
+                    }
+                };
+                let goal = m
+                    .free_point(&agent, world, &mut self.rng, Some(start))
+                    .unwrap_or(start);
+                m.position = start;
+                m.walk = Some(Walk::to(goal, start));
+                continue;
+            }
             let mut best = (f64::NEG_INFINITY, 0.0, 1.0);
             for _ in 0..PHASE_TRIES {
                 let s = self.rng.random_range(0.0..=m.length());
@@ -180,45 +475,140 @@ impl Movers {
         }
     }
 
-    /// Moves every mover by `dt`. One that would enter a wall or the robot (a disc
-    /// `(centre, radius)`) stays where it is and turns back; at a path's end it turns too.
-    pub fn step(&mut self, dt: f64, world: &World, robot: (Point2, f64)) -> MoverStep {
+    /// Moves every mover by `dt`. A path mover that would enter a wall or the robot stays
+    /// where it is and turns back; at a path's end it turns too. An agent steers (all from
+    /// where every mover stood before the step), and one that would enter a wall, the robot
+    /// or another mover stays where it is, stopped.
+    pub fn step(&mut self, dt: f64, world: &World, robot: RobotDisc) -> MoverStep {
         let mut out = MoverStep::default();
-        for m in &mut self.movers {
-            let mut speed = m.spec.speed;
-            if m.spec.jitter > 0.0 {
-                let noise = Normal::new(0.0, m.spec.jitter).expect("validated jitter");
+        let before: Vec<(Point2, Point2)> = self
+            .movers
+            .iter()
+            .map(|m| (m.position, m.velocity))
+            .collect();
+        for i in 0..self.movers.len() {
+            let mut speed = self.movers[i].spec.speed;
+            if self.movers[i].spec.jitter > 0.0 {
+                let noise = Normal::new(0.0, self.movers[i].spec.jitter).expect("validated jitter");
                 speed = (speed + noise.sample(&mut self.rng)).max(0.0);
             }
-            if speed == 0.0 {
-                continue;
+            let moved = if self.movers[i].is_agent() {
+                self.walk(i, speed, dt, world, robot, &before)
+            } else {
+                self.movers[i].pace(speed, dt, world, robot)
+            };
+            let m = &mut self.movers[i];
+            match moved {
+                Move::To(next) => {
+                    let travel = [next[0] - m.position[0], next[1] - m.position[1]];
+                    out.max_travel = out.max_travel.max(travel[0].hypot(travel[1]));
+                    m.velocity = [travel[0] / dt, travel[1] / dt];
+                    m.position = next;
+                }
+                Move::Blocked { by_robot } => {
+                    m.velocity = [0.0; 2];
+                    out.hit_robot |= by_robot;
+                }
             }
-            let length = m.length();
-            let mut s = m.s + m.direction * speed * dt;
-            let mut direction = m.direction;
-            // Reflect off either end of the path.
-            if s > length {
-                s = (2.0 * length - s).max(0.0);
-                direction = -1.0;
-            } else if s < 0.0 {
-                s = (-s).min(length);
-                direction = 1.0;
-            }
-            let next = m.point_at(s);
-            if m.gap_to_disc(next, robot.0, robot.1) < GAP {
-                out.hit_robot = true;
-                m.direction = -m.direction;
-                continue;
-            }
-            if m.gap_to_world(next, world) < GAP {
-                m.direction = -m.direction;
-                continue;
-            }
-            let travel = (next[0] - m.position[0]).hypot(next[1] - m.position[1]);
-            out.max_travel = out.max_travel.max(travel);
-            (m.s, m.direction, m.position) = (s, direction, next);
         }
         out
+    }
+
+    /// An agent's step: the social force from where everything stood `before`, then the
+    /// position it would reach, or `None` where that enters a wall, the robot or another
+    /// mover. Draws a new goal on arrival or when it has stalled.
+    fn walk(
+        &mut self,
+        i: usize,
+        speed: f64,
+        dt: f64,
+        world: &World,
+        robot: RobotDisc,
+        before: &[(Point2, Point2)],
+    ) -> Move {
+        let m = &self.movers[i];
+        let agent = m.spec.agent.clone().expect("an agent");
+        let walk = m.walk.clone().expect("an agent");
+        let (p, radius) = (m.position, m.reach());
+        let to_surface = |centre: Point2, surface_gap: f64| -> Point2 {
+            let (dx, dy) = (p[0] - centre[0], p[1] - centre[1]);
+            let d = dx.hypot(dy).max(1e-9);
+            [dx / d * surface_gap, dy / d * surface_gap]
+        };
+        let mut neighbours = Vec::new();
+        for (j, o) in self.movers.iter().enumerate() {
+            if j == i {
+                continue;
+            }
+            let gap = f64::from(o.shape.distance_to_point(
+                &Mover::pose_at(before[j].0),
+                v(p),
+                true,
+            )) - radius;
+            if gap < social_force::MOVER_RANGE {
+                neighbours.push(Neighbour {
+                    offset: to_surface(before[j].0, gap),
+                    velocity: before[j].1,
+                });
+            }
+        }
+        let robot_gap =
+            (p[0] - robot.centre[0]).hypot(p[1] - robot.centre[1]) - robot.radius - radius;
+        if agent.sees_robot && robot_gap < social_force::MOVER_RANGE {
+            neighbours.push(Neighbour {
+                offset: to_surface(robot.centre, robot_gap),
+                velocity: robot.velocity,
+            });
+        }
+        // The nearest wall or obstacle, from the agent's centre; the bounds hold it by the
+        // step's rule alone (a world's outer walls usually lie on them).
+        let mut walls = Vec::new();
+        let nearest = world.compound().project_point(&Pose::IDENTITY, v(p), true);
+        let wall = [f64::from(nearest.point.x), f64::from(nearest.point.y)];
+        if !nearest.is_inside && (p[0] - wall[0]).hypot(p[1] - wall[1]) < social_force::WALL_RANGE {
+            walls.push([p[0] - wall[0], p[1] - wall[1]]);
+        }
+        let to_goal = [walk.goal[0] - p[0], walk.goal[1] - p[1]];
+        let velocity =
+            social_force::step_velocity(m.velocity, to_goal, speed, &neighbours, &walls, dt);
+        let next = [p[0] + velocity[0] * dt, p[1] + velocity[1] * dt];
+        let by_robot = m.gap_to_disc(next, robot.centre, robot.radius) < GAP;
+        let blocked = by_robot
+            || !m.fits(next, world, GAP)
+            || self.movers.iter().enumerate().any(|(j, o)| {
+                j != i && {
+                    let gap = |at: Point2| {
+                        f64::from(o.shape.distance_to_point(
+                            &Mover::pose_at(o.position),
+                            v(at),
+                            true,
+                        )) - radius
+                    };
+                    gap(next) < GAP && gap(next) < gap(p)
+                }
+            });
+        // The goal: a new one on arrival, or after PATIENCE without coming nearer.
+        let at = if blocked { p } else { next };
+        let distance = (walk.goal[0] - at[0]).hypot(walk.goal[1] - at[1]);
+        let mut walk = walk;
+        if distance < walk.best - 0.05 {
+            (walk.best, walk.stalled) = (distance, 0.0);
+        } else {
+            walk.stalled += dt;
+        }
+        if distance < ARRIVAL || walk.stalled > PATIENCE {
+            let goal = self.movers[i]
+                .free_point(&agent, world, &mut self.rng, Some(at))
+                .unwrap_or(walk.goal);
+            walk = Walk::to(goal, at);
+        }
+        let m = &mut self.movers[i];
+        m.walk = Some(walk);
+        if blocked {
+            Move::Blocked { by_robot }
+        } else {
+            Move::To(next)
+        }
     }
 
     /// Distance from `p` to the nearest mover's surface (infinite: none).

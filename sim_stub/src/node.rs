@@ -409,7 +409,7 @@ pub async fn run(setup: NodeSetup, config: SimConfig, world: WorldSource, tap: T
     let mapping = ros::service_mapping(&config.service_mapping)?;
     let with_movers = match &world {
         WorldSource::Fixed(w) => !w.spec.movers.is_empty(),
-        WorldSource::PerEpisode(recipe) => recipe.movers > 0,
+        WorldSource::PerEpisode(recipe) => recipe.moves(),
     };
 
     let context = middleware::Context::new(setup.domain_id)?;

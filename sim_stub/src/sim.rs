@@ -20,7 +20,7 @@ use crate::{
     imperfect::Imperfections,
     kinematics::{Pose2, Velocity, integrate},
     lidar::Lidar,
-    movers::Movers,
+    movers::{Movers, RobotDisc},
     world::{Point2, World},
 };
 
@@ -321,7 +321,12 @@ impl Simulator {
         if !self.movers.is_empty() {
             // Movers first: one that reaches the robot is the robot's collision (keeping
             // out of the way is the robot's job), and the robot stops there.
-            let robot = ([self.pose.x, self.pose.y], self.world.spec.robot.radius);
+            let (c, s) = (self.pose.yaw.cos(), self.pose.yaw.sin());
+            let robot = RobotDisc {
+                centre: [self.pose.x, self.pose.y],
+                radius: self.world.spec.robot.radius,
+                velocity: [self.velocity.linear * c, self.velocity.linear * s],
+            };
             let moved = self.movers.step(dt, &self.world, robot);
             self.free_radius -= moved.max_travel;
             if moved.hit_robot {
@@ -494,6 +499,7 @@ impl Simulator {
         let start = [self.episode.start.x, self.episode.start.y];
         self.movers.reset(
             self.mover_seed,
+            &self.world,
             (start, self.world.spec.robot.radius),
             self.episode.goal,
             clearance,

@@ -12,8 +12,8 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
 use super::spec::{
-    EpisodeSpec, MoverBox, MoverCircle, MoverSpec, Obstacle, Point2, Region, Wall, WorldError,
-    WorldSpec,
+    AgentSpec, EpisodeSpec, MoverBox, MoverCircle, MoverSpec, Obstacle, Point2, Region, Wall,
+    WorldError, WorldSpec,
 };
 
 /// The prefix of a generated world's name.
@@ -50,28 +50,49 @@ impl Family {
     }
 }
 
-/// How a generated world is made: its family, and how many movers walk in it.
+/// How a generated world is made: its family, how many path movers walk in it and how many
+/// agents (movers that walk to goals of their own and react).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct Recipe {
     pub family: Family,
     pub movers: u32,
+    pub agents: u32,
 }
 
 impl Recipe {
     pub fn of(family: Family) -> Self {
-        Self { family, movers: 0 }
+        Self {
+            family,
+            movers: 0,
+            agents: 0,
+        }
+    }
+
+    /// Whether anything moves in its worlds.
+    pub fn moves(&self) -> bool {
+        self.movers + self.agents > 0
+    }
+
+    /// The options as a name writes them (`:movers=4:agents=2`, or nothing).
+    fn options(&self) -> String {
+        let mut out = String::new();
+        if self.movers > 0 {
+            out += &format!(":movers={}", self.movers);
+        }
+        if self.agents > 0 {
+            out += &format!(":agents={}", self.agents);
+        }
+        out
     }
 
     /// As the name writes it after `gen:` (`barn`, `barn:movers=4`), without the seed.
     pub fn label(&self) -> String {
-        match self.movers {
-            0 => self.family.name().into(),
-            n => format!("{}:movers={n}", self.family.name()),
-        }
+        format!("{}{}", self.family.name(), self.options())
     }
 }
 
-/// The most movers a generated world takes (each is a lidar and collision query).
+/// The most movers a generated world takes (each is a lidar and collision query), and the
+/// most agents.
 pub const MAX_MOVERS: u32 = 64;
 
 /// What a `gen:` name asks for: a recipe, and a seed (`None`: a new world per episode).
@@ -82,7 +103,8 @@ pub struct Generated {
 }
 
 impl Generated {
-    /// `None` for a name that is not a `gen:` name: `gen:<family>[:<seed>][:movers=<n>]`.
+    /// `None` for a name that is not a `gen:` name:
+    /// `gen:<family>[:<seed>][:movers=<n>][:agents=<n>]`.
     ///
     /// # Errors
     /// A `gen:` name with an unknown family, a seed that is not a number, or a bad option.
@@ -100,18 +122,21 @@ impl Generated {
                 "unknown family {family:?} (families: barn, rooms, clutter, mix; e.g. gen:barn:7)"
             ))));
         };
-        let (mut seed, mut movers) = (None, None);
+        let (mut seed, mut movers, mut agents) = (None, None, None);
         for part in parts {
-            if let Some(n) = part.strip_prefix("movers=") {
+            let option = [("movers=", &mut movers), ("agents=", &mut agents)]
+                .into_iter()
+                .find_map(|(key, slot)| part.strip_prefix(key).map(|n| (key, n, slot)));
+            if let Some((key, n, slot)) = option {
                 match n.parse::<u32>() {
-                    Ok(n) if n <= MAX_MOVERS && movers.is_none() => movers = Some(n),
+                    Ok(n) if n <= MAX_MOVERS && slot.is_none() => *slot = Some(n),
                     _ => {
                         return Some(Err(bad(format!(
-                            "`movers=` in {name:?} takes one whole number from 0 to {MAX_MOVERS}"
+                            "`{key}` in {name:?} takes one whole number from 0 to {MAX_MOVERS}"
                         ))));
                     }
                 }
-            } else if seed.is_none() && movers.is_none() {
+            } else if seed.is_none() && movers.is_none() && agents.is_none() {
                 match part.parse::<u64>() {
                     Ok(s) => seed = Some(s),
                     Err(_) => {
@@ -122,7 +147,7 @@ impl Generated {
                 }
             } else {
                 return Some(Err(bad(format!(
-                    "{part:?} in {name:?}: a generated world is gen:<family>[:<seed>][:movers=<n>]"
+                    "{part:?} in {name:?}: a generated world is gen:<family>[:<seed>][:movers=<n>][:agents=<n>]"
                 ))));
             }
         }
@@ -130,6 +155,7 @@ impl Generated {
             recipe: Recipe {
                 family,
                 movers: movers.unwrap_or(0),
+                agents: agents.unwrap_or(0),
             },
             seed,
         }))
@@ -137,10 +163,11 @@ impl Generated {
 
     /// The name of the world of `seed` made by `recipe`.
     pub fn name_of(recipe: Recipe, seed: u64) -> String {
-        match recipe.movers {
-            0 => format!("{PREFIX}{}:{seed}", recipe.family.name()),
-            n => format!("{PREFIX}{}:{seed}:movers={n}", recipe.family.name()),
-        }
+        format!(
+            "{PREFIX}{}:{seed}{}",
+            recipe.family.name(),
+            recipe.options()
+        )
     }
 }
 
@@ -171,9 +198,10 @@ pub fn world(recipe: Recipe, seed: u64) -> Result<super::World, WorldError> {
         let mut spec = draw(&mut rng);
         spec.name = Generated::name_of(recipe, seed);
         match super::World::new(spec) {
-            Ok(world) if recipe.movers == 0 => return Ok(world),
+            Ok(world) if !recipe.moves() => return Ok(world),
             Ok(world) => {
-                let movers = draw_movers(&world, recipe.movers, (seed, attempt));
+                let mut movers = draw_movers(&world, recipe.movers, (seed, attempt));
+                movers.extend(draw_agents(recipe.agents, (seed, attempt)));
                 return world.with_movers(movers);
             }
             Err(e) => last = Some(e),
@@ -188,6 +216,30 @@ pub fn draw_movers(world: &super::World, n: u32, (seed, stream): (u64, u64)) -> 
     let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0x6d6f_7665_7273);
     rng.set_stream(stream);
     (0..n).filter_map(|_| mover(world, &mut rng)).collect()
+}
+
+/// `n` agents for `world`, from the stream `(seed, stream)`: person-sized discs (radius
+/// 0.1–0.18 m) at a preferred 0.1–0.3 m/s (a little jitter, as the path movers), that see
+/// the robot and draw their starts and goals over the whole world per episode.
+pub fn draw_agents(n: u32, (seed, stream): (u64, u64)) -> Vec<MoverSpec> {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0x6167_656e_7473);
+    rng.set_stream(stream);
+    (0..n)
+        .map(|_| MoverSpec {
+            circle: Some(MoverCircle {
+                radius: rng.random_range(0.1..0.18),
+            }),
+            rectangle: None,
+            path: vec![],
+            agent: Some(AgentSpec {
+                start: None,
+                region: None,
+                sees_robot: true,
+            }),
+            speed: rng.random_range(0.1..0.3),
+            jitter: 0.03,
+        })
+        .collect()
 }
 
 /// A mover in `world`'s free space: a person-sized disc (or, one in five, a box the size of
@@ -243,6 +295,7 @@ fn mover(world: &super::World, rng: &mut ChaCha8Rng) -> Option<MoverSpec> {
             circle,
             rectangle,
             path: vec![a, end],
+            agent: None,
             speed: rng.random_range(0.1..0.3),
             jitter: 0.03,
         });
@@ -558,7 +611,11 @@ mod tests {
         for family in Family::ALL {
             for seed in 0..10 {
                 let plain = World::load(&Generated::name_of(Recipe::of(family), seed)).unwrap();
-                let recipe = Recipe { family, movers: 6 };
+                let recipe = Recipe {
+                    family,
+                    movers: 6,
+                    agents: 0,
+                };
                 let name = Generated::name_of(recipe, seed);
                 let moving = World::load(&name).unwrap();
                 assert_eq!(moving.spec.name, name);
@@ -600,7 +657,15 @@ mod tests {
     #[test]
     fn a_dumped_world_loads_back_as_the_same_world() {
         for family in Family::ALL {
-            let world = World::load(&Generated::name_of(Recipe { family, movers: 3 }, 3)).unwrap();
+            let world = World::load(&Generated::name_of(
+                Recipe {
+                    family,
+                    movers: 3,
+                    agents: 0,
+                },
+                3,
+            ))
+            .unwrap();
             assert_eq!(world.spec.movers.len(), 3);
             let text = serde_yaml_ng::to_string(&world.spec).unwrap();
             let back = WorldSpec::from_yaml(&text, "dumped.yaml").unwrap();

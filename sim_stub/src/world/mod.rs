@@ -301,12 +301,28 @@ impl World {
                 "nothing in it is reachable from the start region".into(),
             ));
         }
-        Ok(Self {
+        let world = Self {
             spec,
             compound,
             ray_compound,
             occupancy,
-        })
+        };
+        world.check_movers(&world.spec.movers)?;
+        Ok(world)
+    }
+
+    /// Each of `movers` can move here: no path point or start in a wall, a region with room.
+    fn check_movers(&self, movers: &[spec::MoverSpec]) -> Result<(), WorldError> {
+        for (i, mover) in movers.iter().enumerate() {
+            crate::movers::check_placement(mover, self).map_err(|(f, why)| {
+                WorldError::Invalid {
+                    world: self.spec.name.clone(),
+                    field: format!("movers[{i}].{f}"),
+                    reason: why,
+                }
+            })?;
+        }
+        Ok(())
     }
 
     /// This world with `movers` walking in it (validated as a file's would be).
@@ -323,6 +339,7 @@ impl World {
                 reason: why,
             })?;
         }
+        self.check_movers(&movers)?;
         self.spec.movers = movers;
         Ok(self)
     }
@@ -339,29 +356,39 @@ impl World {
     /// path to a YAML file.
     ///
     /// `<world>:movers=<n>` (a shipped world or a file) adds n movers drawn as a generated
-    /// world's are, from a fixed stream: the same paths every time, phases per episode.
+    /// world's are, from a fixed stream: the same paths every time, phases per episode;
+    /// `:agents=<n>` adds n agents (either or both, in that order).
     pub fn load(name_or_path: &str) -> Result<Self, WorldError> {
-        if !name_or_path.starts_with(generate::PREFIX)
-            && let Some((base, n)) = name_or_path.rsplit_once(":movers=")
-        {
-            let n = n
-                .parse::<u32>()
-                .ok()
-                .filter(|n| *n <= generate::MAX_MOVERS)
-                .ok_or_else(|| WorldError::Invalid {
-                    world: name_or_path.into(),
-                    field: "world".into(),
-                    reason: format!(
-                        "`movers=` takes one whole number from 0 to {}",
-                        generate::MAX_MOVERS
-                    ),
-                })?;
-            let mut world = Self::new(WorldSpec::load(base)?)?;
-            let movers = generate::draw_movers(&world, n, (0, 0));
-            world.spec.name = name_or_path.into();
-            let mut all = world.spec.movers.clone();
-            all.extend(movers);
-            return world.with_movers(all);
+        if !name_or_path.starts_with(generate::PREFIX) {
+            let count = |text: &str, key: &str| {
+                text.parse::<u32>()
+                    .ok()
+                    .filter(|n| *n <= generate::MAX_MOVERS)
+                    .ok_or_else(|| WorldError::Invalid {
+                        world: name_or_path.into(),
+                        field: "world".into(),
+                        reason: format!(
+                            "`{key}=` takes one whole number from 0 to {}",
+                            generate::MAX_MOVERS
+                        ),
+                    })
+            };
+            let (rest, agents) = match name_or_path.rsplit_once(":agents=") {
+                Some((base, n)) => (base, Some(count(n, "agents")?)),
+                None => (name_or_path, None),
+            };
+            let (base, movers) = match rest.rsplit_once(":movers=") {
+                Some((base, n)) => (base, Some(count(n, "movers")?)),
+                None => (rest, None),
+            };
+            if movers.is_some() || agents.is_some() {
+                let mut world = Self::new(WorldSpec::load(base)?)?;
+                world.spec.name = name_or_path.into();
+                let mut all = world.spec.movers.clone();
+                all.extend(generate::draw_movers(&world, movers.unwrap_or(0), (0, 0)));
+                all.extend(generate::draw_agents(agents.unwrap_or(0), (0, 0)));
+                return world.with_movers(all);
+            }
         }
         Self::new(WorldSpec::load(name_or_path)?)
     }
@@ -409,7 +436,33 @@ fn validate_mover(
             ));
         }
     }
-    if m.path.len() < 2 {
+    if let Some(agent) = &m.agent {
+        if m.circle.is_none() {
+            return Err((
+                "agent",
+                "an agent is a disc: give `circle: {radius}`".into(),
+            ));
+        }
+        if !m.path.is_empty() {
+            return Err((
+                "path",
+                "an agent walks to goals of its own: give `path` or `agent`, not both".into(),
+            ));
+        }
+        if let Some(p) = agent.start
+            && !inside(p)
+        {
+            return Err(("agent.start", format!("{p:?} is outside the bounds")));
+        }
+        if let Some(r) = agent.region
+            && !(inside(r.min) && inside(r.max) && r.min[0] <= r.max[0] && r.min[1] <= r.max[1])
+        {
+            return Err((
+                "agent.region",
+                format!("{r:?} must lie within the bounds, min below max"),
+            ));
+        }
+    } else if m.path.len() < 2 {
         return Err((
             "path",
             format!("needs at least two points, got {}", m.path.len()),

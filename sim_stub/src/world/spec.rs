@@ -68,9 +68,31 @@ pub struct MoverBox {
     pub size: [f64; 2],
 }
 
-/// An obstacle that goes back and forth along `path` at `speed` m/s: a person or another
-/// robot. Hit by the lidar and by the collision test, never in `/map` or the route. Its
-/// shape is `circle` or `box` (one of the two).
+/// What makes a mover an agent: it walks to goals of its own, drawn from `region`, and
+/// steers around walls, obstacles, other movers and (where `sees_robot`) the robot by the
+/// social force model (see [`crate::social_force`]).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct AgentSpec {
+    /// Where it stands when an episode starts; drawn per episode in `region` when absent.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub start: Option<Point2>,
+    /// Where its start (when not given) and its goals are drawn; the bounds when absent.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub region: Option<Region>,
+    /// false: it does not see the robot and walks into it (CrowdNav's invisible robot).
+    #[serde(default = "yes")]
+    pub sees_robot: bool,
+}
+
+fn yes() -> bool {
+    true
+}
+
+/// An obstacle that moves: a person or another robot. Hit by the lidar and by the collision
+/// test, never in `/map` or the route. Its shape is `circle` or `box` (one of the two). It
+/// goes back and forth along `path` at `speed` m/s, or, given `agent`, walks to goals of
+/// its own at a preferred `speed` (a disc only).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct MoverSpec {
@@ -78,8 +100,11 @@ pub struct MoverSpec {
     pub circle: Option<MoverCircle>,
     #[serde(default, rename = "box", skip_serializing_if = "Option::is_none")]
     pub rectangle: Option<MoverBox>,
-    /// The polyline it walks, two points or more, metres.
+    /// The polyline it walks, two points or more, metres (none for an agent).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub path: Vec<Point2>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub agent: Option<AgentSpec>,
     pub speed: f64,
     /// Standard deviation of a per-step change to its speed, m/s (0: steady).
     #[serde(default)]

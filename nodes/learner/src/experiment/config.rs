@@ -277,26 +277,31 @@ impl ExperimentConfig {
             "must be a non-empty file name (letters, digits, _ - .)",
         )?;
         check(!self.worlds.is_empty(), "worlds", "must name a world")?;
-        // A mover count (`:movers=<n>`) may follow any world name.
+        // Mover and agent counts (`:movers=<n>`, `:agents=<n>`) may follow any world name.
         let world_name = |w: &str| {
-            let w = match w.rsplit_once(":movers=") {
-                Some((base, n)) if !n.is_empty() && n.bytes().all(|b| b.is_ascii_digit()) => base,
-                _ => w,
-            };
+            let mut w = w;
+            for key in [":agents=", ":movers="] {
+                if let Some((base, n)) = w.rsplit_once(key)
+                    && !n.is_empty()
+                    && n.bytes().all(|b| b.is_ascii_digit())
+                {
+                    w = base;
+                }
+            }
             safe(w) || w.ends_with(".yaml") || w.strip_prefix("gen:").is_some_and(&safe)
         };
         for w in &self.worlds {
             check(
                 world_name(w),
                 "worlds",
-                "entries are shipped world names, gen:<family>[:<seed>] or .yaml paths, each with an optional :movers=<n>",
+                "entries are shipped world names, gen:<family>[:<seed>] or .yaml paths, each with an optional :movers=<n> and :agents=<n>",
             )?;
         }
         for w in &self.held_out {
             check(
                 world_name(w),
                 "held_out",
-                "entries are shipped world names, gen:<family>[:<seed>] or .yaml paths, each with an optional :movers=<n>",
+                "entries are shipped world names, gen:<family>[:<seed>] or .yaml paths, each with an optional :movers=<n> and :agents=<n>",
             )?;
         }
         for (i, c) in self.conditions.iter().enumerate() {

@@ -17,7 +17,7 @@ use std::collections::{BinaryHeap, HashSet};
 use sim_stub::{
     DriveLimits, World,
     kinematics::{Pose2, Velocity, integrate},
-    movers::Movers,
+    movers::{Movers, RobotDisc},
 };
 
 use crate::env::{FreeSpace, PathClearance};
@@ -36,6 +36,44 @@ const WEIGHTS: [f64; 2] = [2.5, 1.25];
 const FAR: [f64; 2] = [1e9, 1e9];
 /// sim_stub's arc pieces: a substep's turn is integrated in pieces of at most this, rad.
 const MAX_TURN_PER_PIECE: f64 = 0.05;
+/// Searches again against the movers' rollout beside the last plan, at most this often.
+const REACT_ROUNDS: usize = 4;
+
+/// `movers` stepped `total` substeps, beside the robot at `discs` (one per substep, then
+/// [`FAR`]): each substep's movers, and the furthest each goes in one control period.
+fn rollout(
+    movers: &Movers,
+    world: &World,
+    substeps: &[f64],
+    total: usize,
+    discs: &[RobotDisc],
+    radius: f64,
+) -> (Vec<Movers>, Vec<f64>) {
+    let mut future = Vec::with_capacity(total);
+    let mut now = movers.clone();
+    let far = RobotDisc {
+        centre: FAR,
+        radius,
+        velocity: [0.0; 2],
+    };
+    for k in 0..total {
+        let dt = substeps[k % substeps.len()];
+        now.step(dt, world, discs.get(k).copied().unwrap_or(far));
+        future.push(now.clone());
+    }
+    let per_period = substeps.len();
+    let mut travel = vec![0.0f64; movers.iter().count()];
+    let mut last: Vec<[f64; 2]> = movers.iter().map(|m| m.position()).collect();
+    for snapshot in &future {
+        for (i, m) in snapshot.iter().enumerate() {
+            let p = m.position();
+            let d = (p[0] - last[i][0]).hypot(p[1] - last[i][1]);
+            travel[i] = travel[i].max(d * per_period as f64);
+            last[i] = p;
+        }
+    }
+    (future, travel)
+}
 
 /// How the search for one trial ended.
 #[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -55,6 +93,10 @@ pub struct Model<'a> {
     pub world: &'a World,
     /// Every mover after each substep of the episode (index 0: after the first).
     pub future: Vec<Movers>,
+    /// The movers when the model's time starts, and whether any of them reacts to the robot
+    /// (then `future` is their rollout beside the robot driving the last plan tried).
+    start: Movers,
+    reacts: bool,
     pub drive: DriveLimits,
     pub radius: f64,
     pub collision_distance: f64,
@@ -101,26 +143,12 @@ impl<'a> Model<'a> {
             substeps.push(dt);
             left -= dt;
         }
-        let mut future = Vec::with_capacity(reward.max_steps as usize * substeps.len());
-        let mut now = movers.clone();
         let radius = world.spec.robot.radius;
-        for _ in 0..reward.max_steps {
-            for &dt in &substeps {
-                now.step(dt, world, (FAR, radius));
-                future.push(now.clone());
-            }
-        }
-        let per_period = substeps.len();
-        let mut travel = vec![0.0f64; movers.iter().count()];
-        let mut last: Vec<[f64; 2]> = movers.iter().map(|m| m.position()).collect();
-        for snapshot in &future {
-            for (i, m) in snapshot.iter().enumerate() {
-                let p = m.position();
-                let d = (p[0] - last[i][0]).hypot(p[1] - last[i][1]);
-                travel[i] = travel[i].max(d * per_period as f64);
-                last[i] = p;
-            }
-        }
+        let reacts = movers
+            .iter()
+            .any(|m| m.spec.agent.as_ref().is_some_and(|a| a.sees_robot));
+        let total = reward.max_steps as usize * substeps.len();
+        let (future, travel) = rollout(movers, world, &substeps, total, &[], radius);
         let free = FreeSpace::new(
             world,
             PathClearance {
@@ -131,6 +159,8 @@ impl<'a> Model<'a> {
         );
         Self {
             world,
+            start: movers.clone(),
+            reacts,
             future,
             drive,
             radius,
@@ -198,14 +228,7 @@ impl<'a> Model<'a> {
             if gap(movers, [pose.x, pose.y]) < self.radius + CONTACT_MARGIN {
                 return None;
             }
-            velocity = self.drive.accelerate(velocity, target, dt);
-            let pieces = ((velocity.angular * dt).abs() / MAX_TURN_PER_PIECE)
-                .ceil()
-                .max(1.0) as u32;
-            let piece = dt / f64::from(pieces);
-            for _ in 0..pieces {
-                pose = integrate(pose, velocity, piece);
-            }
+            (pose, velocity) = self.drive_substep(pose, velocity, target, dt);
             let at = [pose.x, pose.y];
             if self.static_gap(at, self.radius + CONTACT_MARGIN) < self.radius + CONTACT_MARGIN
                 || gap(movers, at) < self.radius + CONTACT_MARGIN
@@ -248,9 +271,104 @@ impl<'a> Model<'a> {
         d / (self.drive.max_linear * self.period)
     }
 
-    /// An action sequence to the goal from `start`, the shortest of a greedy search and a
-    /// closer-to-optimal one, each within `budget` node expansions; the nodes expanded.
-    pub fn search(&self, start: State, budget: usize) -> (Verdict, Vec<usize>, usize) {
+    /// An action sequence to the goal from `start` within `budget` node expansions a search,
+    /// and the nodes expanded. Where movers react to the robot their future depends on the
+    /// plan: the movers are rolled out beside the robot driving the plan found, and the
+    /// search runs again against that future, until a plan is safe among the movers it
+    /// itself makes (then it is exact: the simulator is deterministic) or
+    /// [`REACT_ROUNDS`] have passed (then the last plan stands, and the executor replans
+    /// where the movers leave the rollout).
+    pub fn search(&mut self, start: State, budget: usize) -> (Verdict, Vec<usize>, usize) {
+        let (mut verdict, mut plan, mut expanded) = self.search_fixed(start, budget);
+        if !self.reacts {
+            return (verdict, plan, expanded);
+        }
+        for _ in 0..REACT_ROUNDS {
+            if !matches!(verdict, Verdict::Solved { .. }) {
+                break;
+            }
+            self.react_to(start, &plan);
+            if self.drives(start, &plan) {
+                break;
+            }
+            let n;
+            (verdict, plan, n) = self.search_fixed(start, budget);
+            expanded += n;
+        }
+        (verdict, plan, expanded)
+    }
+
+    /// The movers' future rolled out again beside the robot driving `plan` from `start`
+    /// (the robot as far away as never to matter after the plan's end).
+    fn react_to(&mut self, start: State, plan: &[usize]) {
+        let mut discs = Vec::with_capacity(plan.len() * self.substeps.len());
+        let target = |a: usize| Velocity {
+            linear: self.commands[a].0,
+            angular: self.commands[a].1,
+        };
+        let (mut pose, mut velocity) = (start.pose, start.velocity);
+        for &a in plan {
+            for &dt in &self.substeps {
+                // The movers of a substep step before the robot, seeing it where it stands.
+                let (c, s) = (pose.yaw.cos(), pose.yaw.sin());
+                discs.push(RobotDisc {
+                    centre: [pose.x, pose.y],
+                    radius: self.radius,
+                    velocity: [velocity.linear * c, velocity.linear * s],
+                });
+                (pose, velocity) = self.drive_substep(pose, velocity, target(a), dt);
+            }
+        }
+        let total = self.max_steps as usize * self.substeps.len();
+        (self.future, self.travel) = rollout(
+            &self.start,
+            self.world,
+            &self.substeps,
+            total,
+            &discs,
+            self.radius,
+        );
+    }
+
+    /// Whether `plan` from `start` reaches the goal safely against the current future.
+    fn drives(&self, start: State, plan: &[usize]) -> bool {
+        let mut s = start;
+        for (k, &a) in plan.iter().enumerate() {
+            match self.advance(&s, self.commands[a]) {
+                Some((next, goal)) => {
+                    if goal {
+                        return k + 1 == plan.len();
+                    }
+                    s = next;
+                }
+                None => return false,
+            }
+        }
+        false
+    }
+
+    /// One substep of sim_stub's drive: accelerate, then integrate in arc pieces.
+    fn drive_substep(
+        &self,
+        mut pose: Pose2,
+        velocity: Velocity,
+        target: Velocity,
+        dt: f64,
+    ) -> (Pose2, Velocity) {
+        let velocity = self.drive.accelerate(velocity, target, dt);
+        let pieces = ((velocity.angular * dt).abs() / MAX_TURN_PER_PIECE)
+            .ceil()
+            .max(1.0) as u32;
+        let piece = dt / f64::from(pieces);
+        for _ in 0..pieces {
+            pose = integrate(pose, velocity, piece);
+        }
+        (pose, velocity)
+    }
+
+    /// The shortest of a greedy search and a closer-to-optimal one against the current
+    /// future, each within `budget` node expansions; the nodes expanded.
+    fn search_fixed(&self, start: State, budget: usize) -> (Verdict, Vec<usize>, usize) {
         let mut best: Option<(Verdict, Vec<usize>)> = None;
         let mut expanded = 0;
         for weight in WEIGHTS {
@@ -486,8 +604,8 @@ pub fn evaluate(
         let mut running = Running::start(env, &spec, index, s, None)?;
         let goal = running.goal();
         let (mut plan, mut predicted, mut verdict) = (vec![], vec![], Verdict::Unsolvable);
-        // Where the plan put the robot now (None before the first step).
-        let mut expected: Option<State> = None;
+        // Where the plan put the robot and the movers now (None before the first step).
+        let mut expected: Option<(State, Vec<[f64; 2]>)> = None;
         let (mut expanded, mut plans, mut step) = (0, 0u32, 0u32);
         let result = loop {
             let sim = env.simulator();
@@ -496,8 +614,11 @@ pub fn evaluate(
                 velocity: sim.velocity(),
                 step: 0,
             };
-            let off = expected.is_some_and(|p: State| {
+            let off = expected.as_ref().is_some_and(|(p, movers)| {
                 (p.pose.x - here.pose.x).hypot(p.pose.y - here.pose.y) > DRIFT
+                    || sim.movers().iter().zip(movers).any(|(m, q)| {
+                        (m.position()[0] - q[0]).hypot(m.position()[1] - q[1]) > DRIFT
+                    })
             });
             // Plan at the start, and again where the robot left the plan's states; a
             // search that found nothing is not repeated (standing still is all there is).
@@ -524,9 +645,11 @@ pub fn evaluate(
                 }
                 predicted.clear();
                 let mut s = start;
+                let per_period = model.substeps.len();
                 for &a in &actions {
                     if let Some((next, _)) = model.advance(&s, commands[a]) {
-                        predicted.push(next);
+                        let movers = &model.future[next.step as usize * per_period - 1];
+                        predicted.push((next, movers.iter().map(|m| m.position()).collect()));
                         s = next;
                     }
                 }
@@ -657,7 +780,7 @@ mod tests {
             step: 0,
         };
         let verdict = |w: &World, goal: [f64; 2]| {
-            let model = Model::new(
+            let mut model = Model::new(
                 w,
                 &Movers::new(w),
                 w.spec.robot.limits.clone(),
@@ -677,5 +800,71 @@ mod tests {
             verdict(&passing, [2.8, 0.5]),
             Verdict::Solved { .. }
         ));
+    }
+
+    /// Head-on in a room: an agent walks from the goal's side toward the robot's start.
+    /// Seeing the robot, it steps aside: the oracle plans against that reaction (its plan
+    /// is safe among the movers it makes) and drives it exactly.
+    #[test]
+    fn the_oracle_plans_against_agents_reacting_to_its_own_plan() {
+        let path = std::env::temp_dir().join(format!("pernav-head-on-{}.yaml", std::process::id()));
+        std::fs::write(
+            &path,
+            "name: head_on\nbounds: {min: [0, 0], max: [4, 3]}\nwalls:\n  - polyline: [[0, 0], [4, 0], [4, 3], [0, 3], [0, 0]]\n\
+             start_region: {min: [0.4, 1.45], max: [0.6, 1.55]}\ngoal_region: {min: [3.4, 1.45], max: [3.6, 1.55]}\n\
+             episode: {min_separation: 1.0, clearance: 0.1, start_yaw: [0, 0]}\n\
+             movers:\n  - {circle: {radius: 0.15}, speed: 0.25, agent: {start: [2.6, 1.5], region: {min: [0.3, 1.3], max: [0.7, 1.7]}}}\n",
+        )
+        .unwrap();
+        let mut config = TrainConfig::profile(Profile::Tuned);
+        config.world = path.display().to_string();
+        let mut env = config.inproc().unwrap();
+        let (_, trials, verdicts) = evaluate(&config, &mut env, 3, 5, 0, 200_000).unwrap();
+        for (t, v) in trials.iter().zip(&verdicts) {
+            let Verdict::Solved { steps } = v.verdict else {
+                panic!("trial {}: {:?}", t.index, v.verdict);
+            };
+            assert_eq!(t.result.outcome, Some(crate::env::Outcome::Goal));
+            assert_eq!((v.plans, t.result.steps), (1, steps), "trial {}", t.index);
+        }
+        // The plan's movers are not the movers of a robot far away: the agent reacted.
+        let rate = 1.0 / env.simulator().physics_dt();
+        let mut sim =
+            sim_stub::Simulator::new(World::load(&config.world).unwrap(), 0, rate).unwrap();
+        std::fs::remove_file(&path).unwrap();
+        let episode = sim.reset_episode_random(Some(5)).unwrap();
+        let table = actions(&config.actions);
+        let mut model = Model::new(
+            sim.world(),
+            sim.movers(),
+            sim.world().spec.robot.limits.clone(),
+            table.commands().collect(),
+            &config.reward,
+            episode.goal,
+            config.control_period,
+            sim.physics_dt(),
+        );
+        let positions = |m: &Model| -> Vec<[f64; 2]> {
+            m.future
+                .iter()
+                .map(|f| f.iter().next().unwrap().position())
+                .collect()
+        };
+        let alone = positions(&model);
+        let start = State {
+            pose: episode.start,
+            velocity: Velocity::default(),
+            step: 0,
+        };
+        let (verdict, plan, _) = model.search(start, 200_000);
+        assert!(matches!(verdict, Verdict::Solved { .. }));
+        assert!(model.drives(start, &plan));
+        let beside = positions(&model);
+        let apart = alone
+            .iter()
+            .zip(&beside)
+            .map(|(a, b)| (a[0] - b[0]).hypot(a[1] - b[1]))
+            .fold(0.0, f64::max);
+        assert!(apart > 0.05, "the agent walked {apart} m off its lone path");
     }
 }

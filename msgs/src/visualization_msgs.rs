@@ -55,6 +55,7 @@ pub struct Marker {
 ros_message!(Marker, "visualization_msgs/msg/Marker");
 
 impl Marker {
+    pub const ARROW: i32 = 0;
     pub const CUBE: i32 = 1;
     pub const CYLINDER: i32 = 3;
     pub const LINE_STRIP: i32 = 4;

@@ -312,3 +312,71 @@ def test_a_bad_condition_is_named(tmp_path):
     config.write_text(DYNAMIC.replace("lidar_dropout: 0.1", "lidar_dropout: 3"))
     done = run(config, tmp_path / "out")
     assert done.returncode != 0 and "conditions[0].imperfect.lidar_dropout" in done.stderr, done.stderr[-2000:]
+
+
+CROWDS = """
+name: crowds-tiny
+profile: tuned
+worlds: [gen:mix:movers=2:agents=2]
+methods: [ddqn_per]
+seeds: 1
+eval_trials: 8
+eval_seed: 13
+held_out: [paper:movers=8, paper:agents=4]
+baseline_tracked: true
+baseline_oracle: true
+oracle_budget: 50000
+jobs: 1
+trajectories: 0
+train:
+  episodes: 6
+  threads: 1
+  envs: 2
+  learning_starts: 100
+  eval_every: 6
+  eval_trials: 2
+  reward: {max_steps: 160}
+  route: {source: map}
+"""
+
+
+def test_the_oracle_and_the_tracked_rival_stand_beside_the_learned_rows(tmp_path):
+    """Issue 41's rows: A* + DWA, tracked and the oracle on the held-out trials of path
+    movers and of agents; every row's share of the oracle's success with its failures split
+    by the oracle's verdict; the learned row's failed trials with the verdict on each."""
+    config = tmp_path / "crowds.yaml"
+    config.write_text(CROWDS)
+    out = tmp_path / "results"
+    done = run(config, out)
+    assert done.returncode == 0, done.stderr[-3000:]
+    report = json.loads((out / "results.json").read_text())
+    worlds = ["paper:movers=8", "paper:agents=4"]
+    for key in ("held_out_baselines", "held_out_tracked", "held_out_oracle"):
+        assert [b["summary"]["world"] for b in report[key]] == worlds, key
+    (run_,) = report["runs"]
+    for o in report["held_out_oracle"]:
+        assert len(o["oracle"]) == 8 and len(o["outcomes"]) == 8
+        learned = next(h for h in run_["held_out"] if h["summary"]["world"] == o["summary"]["world"])
+        assert len(learned["outcomes"]) == 8
+        # Among movers the metrics people report are there, for every row.
+        for row in [o, learned]:
+            assert row["summary"]["mean_min_mover_gap"] is not None
+            assert 0 <= row["summary"]["mean_discomfort"] <= 1
+    ceiling = {(c["world"], c["label"]): c for c in report["ceiling"]}
+    for world in worlds:
+        oracle = next(c for (w, label), c in ceiling.items() if w == world and label.startswith("oracle"))
+        assert oracle["share"]["value"] == 100.0 or oracle["success"] == 0
+        learned = ceiling[(world, "DDQN+PER")]
+        failures = learned["avoidable"] + learned["unavoidable"] + learned["unknown"]
+        assert failures == 8 - round(learned["success"] * 8 / 100)
+    # Eight path movers in the paper room beat A* + DWA that does not predict more often
+    # than they beat the oracle.
+    by = {o["summary"]["world"]: o["summary"]["success_rate"] for o in report["held_out_oracle"]}
+    plain = {b["summary"]["world"]: b["summary"]["success_rate"] for b in report["held_out_baselines"]}
+    assert by["paper:movers=8"] > plain["paper:movers=8"]
+    table = (out / "table2.md").read_text()
+    assert "| `paper:movers=8` | A* + DWA, tracked" in table
+    assert "## Against the ceiling" in table and "discomfort %" in table
+    failed = [t for t in report["failed_trials"] if t["world"] == "paper:movers=8"]
+    assert failed, "an 8-mover room and a barely trained policy: it fails some trial"
+    assert "failed trials" in (out / "failed_trials.md").read_text().lower()

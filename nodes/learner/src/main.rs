@@ -472,6 +472,11 @@ struct EvalArgs {
     /// map, and the collision rule checked against exact geometry) into this directory.
     #[arg(long)]
     report: Option<PathBuf>,
+    /// With --report: the results `learner baseline --oracle` wrote for the same world, seed
+    /// and trials; each failure is then marked avoidable (the oracle solved its trial),
+    /// unavoidable (unsolvable) or unknown (out of its budget).
+    #[arg(long, requires = "report")]
+    oracle_verdicts: Option<PathBuf>,
 }
 
 #[derive(Debug, Args)]
@@ -492,6 +497,12 @@ struct DriveArgs {
     /// Exit after this many goals (0: until SIGINT/SIGTERM).
     #[arg(long, default_value_t = 0)]
     max_goals: u32,
+    /// Track movers on the live scan (its returns the world file `--world` names does not
+    /// explain, clustered, constant-velocity Kalman filters) and publish them on `tracks`
+    /// (visualization_msgs/MarkerArray in the odometry's frame: a cylinder per track, an arrow
+    /// of its velocity over one second).
+    #[arg(long)]
+    track_movers: bool,
 }
 
 fn drive(setup: &NodeSetup, args: DriveArgs) -> Result<()> {
@@ -527,6 +538,7 @@ fn drive(setup: &NodeSetup, args: DriveArgs) -> Result<()> {
         goal,
         max_goals: args.max_goals,
         tap: args.tap.open()?,
+        track_movers: args.track_movers,
     };
     tracing::info!(period, "driving");
     let runtime = tokio::runtime::Builder::new_multi_thread()
@@ -753,8 +765,17 @@ fn evaluate(setup: &NodeSetup, args: EvalArgs) -> Result<()> {
     bar.finish_and_clear();
     if let Some(dir) = &args.report {
         let title = format!("{} on `{}`", args.checkpoint.display(), config.world);
+        let verdicts = args
+            .oracle_verdicts
+            .as_deref()
+            .map(|path| oracle_verdicts(path, &summary))
+            .transpose()?;
         let report = learner::failures::FailureReport::write_with_trajectories(
-            dir, &title, &config, &trials,
+            dir,
+            &title,
+            &config,
+            &trials,
+            verdicts.as_deref(),
         )
         .map_err(anyhow::Error::msg)?;
         println!("trajectories: {}", dir.join("trajectories.png").display());
@@ -768,6 +789,47 @@ fn evaluate(setup: &NodeSetup, args: EvalArgs) -> Result<()> {
     println!("results: {}", out.display());
     drop(envs);
     finish_tap(tap)
+}
+
+/// The oracle's verdicts in `path` (`learner baseline --oracle`'s results), checked to be
+/// for the trials `summary` evaluated: the same world and seed, at least as many trials.
+fn oracle_verdicts(
+    path: &std::path::Path,
+    summary: &learner::eval::EvalSummary,
+) -> Result<Vec<learner::oracle::OracleTrial>> {
+    #[derive(serde::Deserialize)]
+    struct OracleResults {
+        summary: learner::eval::EvalSummary,
+        oracle: Vec<learner::oracle::OracleTrial>,
+    }
+    let text = std::fs::read_to_string(path)
+        .with_context(|| format!("--oracle-verdicts {}", path.display()))?;
+    let results: OracleResults = serde_json::from_str(&text).with_context(|| {
+        format!(
+            "--oracle-verdicts {}: not the results of `learner baseline --oracle` (needs `summary` and `oracle`)",
+            path.display()
+        )
+    })?;
+    let theirs = &results.summary;
+    if theirs.world != summary.world || theirs.seed != summary.seed {
+        bail!(
+            "--oracle-verdicts {}: summary.world {:?} and summary.seed {} are not this evaluation's ({:?}, {})",
+            path.display(),
+            theirs.world,
+            theirs.seed,
+            summary.world,
+            summary.seed
+        );
+    }
+    if results.oracle.len() < summary.trials as usize {
+        bail!(
+            "--oracle-verdicts {}: oracle has {} trials, this evaluation {}",
+            path.display(),
+            results.oracle.len(),
+            summary.trials
+        );
+    }
+    Ok(results.oracle)
 }
 
 fn experiment(args: ExperimentArgs) -> Result<()> {

@@ -114,6 +114,17 @@ pub struct ExperimentConfig {
     /// far, unknown space free): the classical row beside a lidar-only policy.
     #[serde(default)]
     pub baseline_mapless: bool,
+    /// Also `A* + DWA, tracked` (movers tracked from the scan and predicted at constant
+    /// velocity) on the held-out trials: the classical planner that predicts.
+    #[serde(default)]
+    pub baseline_tracked: bool,
+    /// Also the oracle (told every mover's future) on the held-out trials: the ceiling, each
+    /// method's share of it, and its verdict on every trial.
+    #[serde(default)]
+    pub baseline_oracle: bool,
+    /// The oracle's search budget per plan, nodes expanded.
+    #[serde(default = "oracle_budget")]
+    pub oracle_budget: usize,
     /// Worlds none of the runs trained on (shipped names, files, or `gen:<family>` for a
     /// new world each trial): when given, every run is evaluated on each of these, with
     /// `eval_trials` pairs of `eval_seed`, instead of on its training world.
@@ -130,6 +141,10 @@ pub struct ExperimentConfig {
     /// What `--quick` changes.
     #[serde(default)]
     pub quick: Option<QuickConfig>,
+}
+
+fn oracle_budget() -> usize {
+    200_000
 }
 
 fn yes() -> bool {

@@ -108,6 +108,13 @@ pub struct HeldOut {
     /// generated family's trials are each on another world).
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub paths: Vec<Trial>,
+    /// How each trial ended, in trial order (`None`: not ended; the oracle's verdicts are
+    /// set against these).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub outcomes: Vec<Option<crate::env::Outcome>>,
+    /// The oracle's verdict on each trial (the oracle's row only).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub oracle: Vec<crate::oracle::OracleTrial>,
 }
 
 /// What a finished run leaves behind (`result.json`): everything the report needs.
@@ -332,6 +339,8 @@ pub fn run_one(
             mover_collisions,
             condition: case.condition_name().to_string(),
             paths,
+            outcomes: trials.iter().map(|t| t.result.outcome).collect(),
+            oracle: vec![],
         });
     }
     let mut eval_config = trained;

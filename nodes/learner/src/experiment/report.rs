@@ -78,6 +78,51 @@ pub struct HeldOutRow {
     /// interval over seeds and trials (none: no baseline, or runs without trial times).
     #[serde(default)]
     pub paired_time: Option<Estimate>,
+    /// Among movers: the mean over seeds of each run's mean smallest gap to any mover,
+    /// metres, and of its share of steps within 0.2 m of one (NaN: no movers).
+    #[serde(default = "nan")]
+    pub min_mover_gap: f64,
+    #[serde(default = "nan")]
+    pub discomfort: f64,
+}
+
+fn nan() -> f64 {
+    f64::NAN
+}
+
+/// A method against the ceiling on one held-out world: its success as a share of the
+/// oracle's, and where its failures fall by the oracle's verdict on the same trial.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct CeilingRow {
+    pub world: String,
+    #[serde(default)]
+    pub condition: String,
+    pub label: String,
+    /// Success %, mean over seeds (one run for the rows that are not learned).
+    pub success: f64,
+    /// Success over the oracle's, %: per seed, mean with a 95 % bootstrap interval.
+    pub share: Estimate,
+    /// Collisions, % of trials (mean over seeds).
+    pub collision_rate: f64,
+    /// Failed trials per run where the oracle reached the goal (avoidable), where it showed
+    /// none can (unavoidable), and where its search ran out of budget (unknown).
+    pub avoidable: f64,
+    pub unavoidable: f64,
+    pub unknown: f64,
+}
+
+/// One trial the main learned row failed in some seed, with the oracle's verdict on it.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct FailedTrial {
+    pub world: String,
+    pub index: u32,
+    /// Seeds whose run failed it, of `seeds`; of them, by collision.
+    pub failed: u32,
+    pub seeds: u32,
+    pub collisions: u32,
+    pub oracle: crate::oracle::Verdict,
+    /// How `A* + DWA, tracked` ended it (where that row ran).
+    pub tracked: Option<crate::env::Outcome>,
 }
 
 /// A difference between two groups of runs.
@@ -128,6 +173,12 @@ pub struct Report {
     /// the same trials.
     #[serde(default)]
     pub held_out: Vec<HeldOutRow>,
+    /// Every row against the oracle's (with `baseline_oracle`), and the main learned row's
+    /// failed trials with the oracle's verdicts.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub ceiling: Vec<CeilingRow>,
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub failed_trials: Vec<FailedTrial>,
     #[serde(default)]
     pub held_out_baselines: Vec<super::HeldOut>,
     /// A* + DWA with no map (`baseline_mapless`): on each world's pairs, and on the
@@ -136,6 +187,12 @@ pub struct Report {
     pub mapless_baselines: Vec<crate::eval::EvalSummary>,
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub held_out_mapless: Vec<super::HeldOut>,
+    /// `A* + DWA, tracked` (`baseline_tracked`) and the oracle (`baseline_oracle`) on the
+    /// held-out trials.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub held_out_tracked: Vec<super::HeldOut>,
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub held_out_oracle: Vec<super::HeldOut>,
     /// The action table's top speed, m/s (what OT is driven at).
     #[serde(default)]
     pub top_speed: f64,
@@ -220,6 +277,10 @@ pub struct Classical {
     /// The same two with no map (empty unless `baseline_mapless`).
     pub mapless_baselines: Vec<crate::eval::EvalSummary>,
     pub held_out_mapless: Vec<super::HeldOut>,
+    /// `A* + DWA, tracked` and the oracle on each held-out world's trials (empty unless
+    /// `baseline_tracked`, `baseline_oracle`).
+    pub held_out_tracked: Vec<super::HeldOut>,
+    pub held_out_oracle: Vec<super::HeldOut>,
     pub top_speed: f64,
 }
 
@@ -237,6 +298,8 @@ pub fn summarize(
         held_out_baselines,
         mapless_baselines,
         held_out_mapless,
+        held_out_tracked,
+        held_out_oracle,
         top_speed,
     } = classical;
     let mut methods = vec![];
@@ -394,13 +457,27 @@ pub fn summarize(
                     time_over_optimal: per(&|o| o.time.time_over_optimal),
                     barn_score: stats::bootstrap(&barn, stats::mean, 4000 + h as u64),
                     paired_time,
+                    min_mover_gap: per(&|o| o.summary.mean_min_mover_gap.unwrap_or(f64::NAN)),
+                    discomfort: per(&|o| o.summary.mean_discomfort.unwrap_or(f64::NAN)),
                 });
             }
         }
     }
+    let (ceiling, failed_trials) = ceiling(
+        &runs_held_out(&runs, config),
+        [
+            ("A* + DWA (classical)", &held_out_baselines),
+            (TRACKED, &held_out_tracked),
+        ],
+        &held_out_oracle,
+    );
     Report {
+        ceiling,
+        failed_trials,
         held_out,
         held_out_baselines,
+        held_out_tracked,
+        held_out_oracle,
         mapless_baselines,
         held_out_mapless,
         top_speed,
@@ -424,19 +501,212 @@ pub fn summarize(
 const MAPLESS: &str = "A* + DWA, no map (classical: lidar hits so far)";
 
 /// A classical planner's row of the held-out table, `vs` its time against the map's.
+/// Each learned row's runs on each held-out case: (label, [(seed, held-out result)]), the
+/// main row first.
+type Learned<'a> = Vec<(String, Vec<(u64, &'a super::HeldOut)>)>;
+
+fn runs_held_out<'a>(
+    runs: &'a [RunResult],
+    config: &ExperimentConfig,
+) -> Vec<(String, String, Learned<'a>)> {
+    let mut out = vec![];
+    let Some(world) = config.worlds.first() else {
+        return out;
+    };
+    // DDQN+PER (the main row) first.
+    let mut methods = config.methods.clone();
+    methods.sort_by_key(|m| *m != Method::DdqnPer);
+    let mut groups: Vec<(Method, String)> =
+        methods.into_iter().map(|m| (m, String::new())).collect();
+    groups.extend(
+        config
+            .ablations
+            .iter()
+            .map(|a| (Method::DdqnPer, a.name.clone())),
+    );
+    for case in config.held_out_cases() {
+        let (held, condition) = (case.world, case.condition_name());
+        let mut learned = vec![];
+        for (method, variant) in &groups {
+            let on: Vec<(u64, &super::HeldOut)> = runs
+                .iter()
+                .filter(|r| {
+                    r.id.world == *world && r.id.method == *method && r.id.variant == *variant
+                })
+                .filter_map(|r| {
+                    let o = r
+                        .held_out
+                        .iter()
+                        .find(|o| o.summary.world == held && o.condition == condition)?;
+                    Some((r.id.seed, o))
+                })
+                .collect();
+            if !on.is_empty() {
+                let label = if variant.is_empty() {
+                    method.label().to_string()
+                } else {
+                    format!("{} `{variant}`", method.label())
+                };
+                learned.push((label, on));
+            }
+        }
+        out.push((held.to_string(), condition.to_string(), learned));
+    }
+    out
+}
+
+/// Failed trials of `outcomes` by the oracle's verdict on each: (avoidable, unavoidable,
+/// unknown).
+fn by_verdict(
+    outcomes: &[Option<crate::env::Outcome>],
+    verdicts: &[crate::oracle::OracleTrial],
+) -> (f64, f64, f64) {
+    use crate::oracle::Verdict;
+    let mut split = (0.0, 0.0, 0.0);
+    for (i, o) in outcomes.iter().enumerate() {
+        if *o == Some(crate::env::Outcome::Goal) {
+            continue;
+        }
+        match verdicts
+            .iter()
+            .find(|v| v.index as usize == i)
+            .map(|v| &v.verdict)
+        {
+            Some(Verdict::Solved { .. }) => split.0 += 1.0,
+            Some(Verdict::Unsolvable) => split.1 += 1.0,
+            _ => split.2 += 1.0,
+        }
+    }
+    split
+}
+
+/// Every row's share of the oracle's success on each held-out case, and the main learned
+/// row's failed trials with the oracle's verdicts (nothing without the oracle's row).
+fn ceiling(
+    learned: &[(String, String, Learned<'_>)],
+    classical: [(&str, &Vec<super::HeldOut>); 2],
+    oracle: &[super::HeldOut],
+) -> (Vec<CeilingRow>, Vec<FailedTrial>) {
+    let (mut rows, mut failed) = (vec![], vec![]);
+    for (h, (world, condition, learned)) in learned.iter().enumerate() {
+        let Some(o) = oracle
+            .iter()
+            .find(|o| o.summary.world == *world && o.condition == *condition)
+        else {
+            continue;
+        };
+        let ceiling = o.summary.success_rate;
+        let share = |x: f64| {
+            if ceiling > 0.0 {
+                100.0 * x / ceiling
+            } else {
+                f64::NAN
+            }
+        };
+        let rate = |s: &crate::eval::EvalSummary| {
+            100.0 * f64::from(s.collisions) / f64::from(s.trials.max(1))
+        };
+        let mut push = |label: &str, runs: &[&super::HeldOut], seed: u64| {
+            let n = runs.len() as f64;
+            let success: Vec<f64> = runs.iter().map(|r| r.summary.success_rate).collect();
+            let shares: Vec<f64> = success.iter().map(|&x| share(x)).collect();
+            let splits: Vec<(f64, f64, f64)> = runs
+                .iter()
+                .map(|r| by_verdict(&r.outcomes, &o.oracle))
+                .collect();
+            rows.push(CeilingRow {
+                world: world.clone(),
+                condition: condition.clone(),
+                label: label.into(),
+                success: stats::mean(&success),
+                share: if runs.len() > 1 {
+                    stats::bootstrap(&shares, stats::mean, seed)
+                } else {
+                    Estimate {
+                        value: shares[0],
+                        low: f64::NAN,
+                        high: f64::NAN,
+                    }
+                },
+                collision_rate: runs.iter().map(|r| rate(&r.summary)).sum::<f64>() / n,
+                avoidable: splits.iter().map(|s| s.0).sum::<f64>() / n,
+                unavoidable: splits.iter().map(|s| s.1).sum::<f64>() / n,
+                unknown: splits.iter().map(|s| s.2).sum::<f64>() / n,
+            });
+        };
+        push(ORACLE, &[o], 0);
+        for (label, base) in classical {
+            if let Some(b) = base
+                .iter()
+                .find(|b| b.summary.world == *world && b.condition == *condition)
+            {
+                push(label, &[b], 0);
+            }
+        }
+        for (k, (label, on)) in learned.iter().enumerate() {
+            let runs: Vec<&super::HeldOut> = on.iter().map(|(_, r)| *r).collect();
+            push(label, &runs, 8000 + 10 * h as u64 + k as u64);
+        }
+        // The main row's failed trials, one line each.
+        let tracked = classical[1]
+            .1
+            .iter()
+            .find(|b| b.summary.world == *world && b.condition == *condition);
+        if let Some((_, on)) = learned.first() {
+            for v in &o.oracle {
+                let i = v.index as usize;
+                let ends: Vec<crate::env::Outcome> = on
+                    .iter()
+                    .filter_map(|(_, r)| r.outcomes.get(i).copied().flatten())
+                    .collect();
+                let lost = ends
+                    .iter()
+                    .filter(|e| **e != crate::env::Outcome::Goal)
+                    .count() as u32;
+                if lost == 0 {
+                    continue;
+                }
+                failed.push(FailedTrial {
+                    world: world.clone(),
+                    index: v.index,
+                    failed: lost,
+                    seeds: on.len() as u32,
+                    collisions: ends
+                        .iter()
+                        .filter(|e| **e == crate::env::Outcome::Collision)
+                        .count() as u32,
+                    oracle: v.verdict.clone(),
+                    tracked: tracked.and_then(|t| t.outcomes.get(i).copied().flatten()),
+                });
+            }
+        }
+    }
+    (rows, failed)
+}
+
 fn classical_held_out_row(held: &str, label: &str, b: &super::HeldOut, vs: &str) -> String {
     format!(
-        "| {held} | {label} | {:.1} (one run) | {} | {vs} | {} | {} ({}) | {} | {} | {} |\n",
+        "| {held} | {label} | {:.1} (one run) | {} | {vs} | {} | {} ({}) | {} | {} | {} | {} | {} |\n",
         b.summary.success_rate,
         num(b.summary.mean_time, 2),
         num(b.summary.mean_path_length, 2),
         b.summary.collisions,
         b.mover_collisions,
         b.summary.timeouts,
+        num(b.summary.mean_min_mover_gap.unwrap_or(f64::NAN), 3),
+        percent(b.summary.mean_discomfort.unwrap_or(f64::NAN)),
         num(b.time.time_over_optimal, 2),
         num(b.time.barn_score, 3),
     )
 }
+
+/// A share as a percentage with one decimal ("–" where there is none).
+fn percent(x: f64) -> String {
+    num(100.0 * x, 1)
+}
+
+const TRACKED: &str = "A* + DWA, tracked (classical, predicts movers)";
+const ORACLE: &str = "oracle (told every mover's future; not deployable)";
 
 fn num(x: f64, digits: usize) -> String {
     if x.is_finite() {
@@ -463,8 +733,11 @@ impl Report {
              mean over {} seeds with a 95 % bootstrap interval. Time vs A* + DWA is paired: \
              the learned runs' mean time over A* + DWA's on the trials both reached, with a \
              95 % bootstrap interval over seeds and trials (below 1: faster on the same trials).\n\n\
-             | world | method | success % (95 % CI) | time to goal (s) | time vs A* + DWA (95 % CI) | path (m) | collisions (with movers) | timeouts | T / OT | BARN score (95 % CI) |\n\
-             |---|---|---|---|---|---|---|---|---|---|\n",
+             Among movers, the smallest gap between the robot's disc and any mover over a trial \
+             (mean over trials), and discomfort: the share of steps that ended within 0.2 m of one \
+             (CrowdNav's), both from the simulator's truth.\n\n\
+             | world | method | success % (95 % CI) | time to goal (s) | time vs A* + DWA (95 % CI) | path (m) | collisions (with movers) | timeouts | min gap to a mover (m) | discomfort % | T / OT | BARN score (95 % CI) |\n\
+             |---|---|---|---|---|---|---|---|---|---|---|---|\n",
             c.worlds.first().map_or("", String::as_str),
             c.eval_trials,
             c.eval_seed,
@@ -504,6 +777,28 @@ impl Report {
                     .unwrap_or_else(|| "–".into());
                 out += &classical_held_out_row(&held, MAPLESS, m, &vs);
             }
+            for (label, rows) in [
+                (TRACKED, &self.held_out_tracked),
+                (ORACLE, &self.held_out_oracle),
+            ] {
+                if let Some(m) = rows
+                    .iter()
+                    .find(|m| m.summary.world == world && m.condition == condition)
+                {
+                    let vs = base
+                        .filter(|b| !b.time.times.is_empty() && !m.time.times.is_empty())
+                        .map(|b| {
+                            stats::paired_time_ratio(
+                                std::slice::from_ref(&m.time.times),
+                                &b.time.times,
+                                6100,
+                            )
+                            .show(3)
+                        })
+                        .unwrap_or_else(|| "–".into());
+                    out += &classical_held_out_row(&held, label, m, &vs);
+                }
+            }
             for r in self
                 .held_out
                 .iter()
@@ -525,7 +820,7 @@ impl Report {
                     format!("{} `{}`", r.method.label(), r.variant)
                 };
                 out += &format!(
-                    "| {held} | {} | {} | {} | {} | {} | {} ({}) | {} | {} | {} |\n",
+                    "| {held} | {} | {} | {} | {} | {} | {} ({}) | {} | {} | {} | {} | {} |\n",
                     label,
                     r.success_mean.show(1),
                     num(r.time_to_goal, 2),
@@ -534,10 +829,119 @@ impl Report {
                     num(r.collisions, 1),
                     num(r.mover_collisions, 1),
                     num(r.timeouts, 1),
+                    num(r.min_mover_gap, 3),
+                    percent(r.discomfort),
                     num(r.time_over_optimal, 2),
                     r.barn_score.show(3),
                 );
             }
+        }
+        out
+    }
+
+    /// Each row against the oracle's, and whether the main learned row meets issue 41's
+    /// goals (≥ 95 % of the oracle, ≥ 10 points above the tracked rival, at most half its
+    /// collisions).
+    fn ceiling_markdown(&self) -> String {
+        if self.ceiling.is_empty() {
+            return String::new();
+        }
+        let mut out = String::from(
+            "\n## Against the ceiling: each method's share of the oracle's success\n\n\
+             The oracle is told every mover's future (agents that see the robot: rolled out beside \
+             its own plan) and searches the action sequence in space and time with the \
+             simulator's drive; it is the ceiling of any policy on these trials. A learned row's \
+             share is per seed, mean with a 95 % bootstrap interval. Failures per run, by the \
+             oracle's verdict on the same trial: avoidable (the oracle reached the goal), \
+             unavoidable (its search showed nothing can; path movers only: an agent's reaction \
+             to other plans is not searched), unknown (its search ran out of budget). \
+             The goal for the main learned row: at least 95 % of the oracle's success, 10 points \
+             above `A* + DWA, tracked`, and at most half its collision rate.\n\n\
+             | world | method | success % | share of the oracle's % (95 % CI) | collisions % of trials | failures: avoidable / unavoidable / unknown | goal |\n\
+             |---|---|---|---|---|---|---|\n",
+        );
+        let learned_main = self.held_out.first().map(|r| {
+            if r.variant.is_empty() {
+                r.method.label().to_string()
+            } else {
+                String::new()
+            }
+        });
+        for r in &self.ceiling {
+            let held = if r.condition.is_empty() {
+                format!("`{}`", r.world)
+            } else {
+                format!("`{}` ({})", r.world, r.condition)
+            };
+            let goal = if Some(&r.label) == learned_main.as_ref() {
+                let tracked = self.ceiling.iter().find(|t| {
+                    t.world == r.world && t.condition == r.condition && t.label == TRACKED
+                });
+                match tracked {
+                    Some(t) => {
+                        let met = [
+                            r.share.value >= 95.0,
+                            r.success >= t.success + 10.0,
+                            r.collision_rate <= 0.5 * t.collision_rate,
+                        ];
+                        let marks: Vec<&str> =
+                            met.iter().map(|m| if *m { "yes" } else { "no" }).collect();
+                        format!(
+                            "≥ 95 %: {}; +10 over tracked: {}; ≤ ½ its collisions: {}",
+                            marks[0], marks[1], marks[2]
+                        )
+                    }
+                    None => "–".into(),
+                }
+            } else {
+                String::new()
+            };
+            out += &format!(
+                "| {held} | {} | {} | {} | {} | {} / {} / {} | {goal} |\n",
+                r.label,
+                num(r.success, 1),
+                if r.share.low.is_nan() {
+                    format!("{} (one run)", num(r.share.value, 1))
+                } else {
+                    r.share.show(1)
+                },
+                num(r.collision_rate, 1),
+                num(r.avoidable, 1),
+                num(r.unavoidable, 1),
+                num(r.unknown, 1),
+            );
+        }
+        out
+    }
+
+    /// `failed_trials.md`: every trial the main learned row failed in some seed, with the
+    /// oracle's verdict and how the tracked rival ended it.
+    pub fn failed_trials_markdown(&self) -> String {
+        let mut out = format!(
+            "# Failed trials of `{}` against the oracle's verdicts\n\n\
+             Each trial the main learned row failed in at least one seed (eval seed {}): how many \
+             seeds failed it (of them, by collision), the oracle's verdict on it (solved in N \
+             control periods, unsolvable: nothing reaches the goal, out of budget: unknown) and \
+             how `A* + DWA, tracked` ended it.\n\n\
+             | world | trial | seeds failed (collisions) | oracle | A* + DWA, tracked |\n|---|---|---|---|---|\n",
+            self.name, self.config.eval_seed
+        );
+        for f in &self.failed_trials {
+            let oracle = match &f.oracle {
+                crate::oracle::Verdict::Solved { steps } => format!("solved in {steps}"),
+                crate::oracle::Verdict::Unsolvable => "unsolvable (unavoidable)".into(),
+                crate::oracle::Verdict::OutOfBudget => "out of budget".into(),
+            };
+            out += &format!(
+                "| `{}` | {} | {} of {} ({}) | {oracle} | {} |\n",
+                f.world,
+                f.index,
+                f.failed,
+                f.seeds,
+                f.collisions,
+                f.tracked
+                    .map_or("–".to_string(), |o| format!("{o:?}").to_lowercase()),
+            );
         }
         out
     }
@@ -689,6 +1093,7 @@ impl Report {
             c.eval_trials,
         );
         out += &self.held_out_markdown();
+        out += &self.ceiling_markdown();
         out += &self.robustness_markdown();
         let mut by_world: BTreeMap<usize, Vec<&MethodSummary>> = BTreeMap::new();
         for m in &self.methods {

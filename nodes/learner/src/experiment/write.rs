@@ -35,18 +35,28 @@ pub fn git_revision() -> String {
     }
 }
 
-/// The classical baseline on `world`'s evaluation pairs, with the experiment's reward rules
-/// and action table; also the settings it ran with.
+/// A row that is not learned: A* + DWA (on the map or on the scan), A* + DWA tracked, or
+/// the oracle (with its node budget).
+#[derive(Clone, Copy, Debug)]
+pub enum Rival {
+    Classical(Knowledge),
+    Tracked,
+    Oracle(usize),
+}
+
+/// `rival` on `world`'s evaluation pairs, with the experiment's reward rules and action
+/// table; also the settings it ran with, and the oracle's verdicts (empty for the others).
 fn classical(
     config: &ExperimentConfig,
     world: &str,
     imperfect: Option<sim_stub::imperfect::Imperfections>,
-    knowledge: Knowledge,
+    rival: Rival,
 ) -> Result<
     (
         crate::config::TrainConfig,
         EvalSummary,
         Vec<crate::eval::Trial>,
+        Vec<crate::oracle::OracleTrial>,
     ),
     String,
 > {
@@ -65,17 +75,35 @@ fn classical(
         train.imperfect = imperfect;
     }
     let mut env = train.inproc().map_err(|e| e.to_string())?;
-    let (summary, trials) = crate::baseline::evaluate(
-        |env: &crate::transport::InProc| env.simulator().world(),
-        &train,
-        &mut env,
-        config.eval_trials,
-        config.eval_seed,
-        0,
-        knowledge,
-    )
-    .map_err(|e| e.to_string())?;
-    Ok((train, summary, trials))
+    fn world_of(env: &crate::transport::InProc) -> &sim_stub::World {
+        env.simulator().world()
+    }
+    let (trials, seed) = (config.eval_trials, config.eval_seed);
+    let (summary, trials, verdicts) = match rival {
+        Rival::Classical(knowledge) => {
+            let (s, t) =
+                crate::baseline::evaluate(world_of, &train, &mut env, trials, seed, 0, knowledge)
+                    .map_err(|e| e.to_string())?;
+            (s, t, vec![])
+        }
+        Rival::Tracked => {
+            let (s, t) = crate::baseline::evaluate_tracked(
+                world_of,
+                &train,
+                &mut env,
+                trials,
+                seed,
+                0,
+                Knowledge::Map,
+                true,
+            )
+            .map_err(|e| e.to_string())?;
+            (s, t, vec![])
+        }
+        Rival::Oracle(budget) => crate::oracle::evaluate(&train, &mut env, trials, seed, 0, budget)
+            .map_err(|e| e.to_string())?,
+    };
+    Ok((train, summary, trials, verdicts))
 }
 
 /// The classical baseline on every world's evaluation pairs.
@@ -88,7 +116,7 @@ pub fn baselines(
 ) -> Result<Vec<EvalSummary>, String> {
     let mut out = vec![];
     for world in &config.worlds {
-        let (_, summary, _) = classical(config, world, None, knowledge)?;
+        let (_, summary, _, _) = classical(config, world, None, Rival::Classical(knowledge))?;
         tracing::info!(
             world,
             success = summary.success_rate,
@@ -100,18 +128,18 @@ pub fn baselines(
     Ok(out)
 }
 
-/// The classical baseline on every held-out world's trials, with its time scores.
+/// `rival` on every held-out world's trials, with its time scores.
 ///
 /// # Errors
 /// A world or its settings cannot be used.
 pub fn held_out_baselines(
     config: &ExperimentConfig,
-    knowledge: Knowledge,
+    rival: Rival,
 ) -> Result<Vec<super::HeldOut>, String> {
     let mut out = vec![];
     for case in config.held_out_cases() {
         let world = case.world;
-        let (train, summary, trials) = classical(config, world, case.imperfect(), knowledge)?;
+        let (train, summary, trials, oracle) = classical(config, world, case.imperfect(), rival)?;
         let routes = super::shortest_routes(&train, config.eval_trials, config.eval_seed)?;
         let time = crate::run::barn::time_score(&trials, &routes, train.actions.top_speed());
         let mover_collisions =
@@ -119,8 +147,8 @@ pub fn held_out_baselines(
         tracing::info!(
             world,
             success = summary.success_rate,
-            ?knowledge,
-            "classical baseline, held out"
+            ?rival,
+            "not learned, held out"
         );
         out.push(super::HeldOut {
             summary,
@@ -128,6 +156,8 @@ pub fn held_out_baselines(
             mover_collisions,
             condition: case.condition_name().to_string(),
             paths: vec![],
+            outcomes: trials.iter().map(|t| t.result.outcome).collect(),
+            oracle,
         });
     }
     Ok(out)
@@ -175,19 +205,24 @@ pub fn results(
     } else {
         vec![]
     };
-    let held_out_baselines = if config.baseline {
-        held_out_baselines(config, Knowledge::Map)?
-    } else {
-        vec![]
+    let rows = |on: bool, rival: Rival| {
+        if on {
+            held_out_baselines(config, rival)
+        } else {
+            Ok(vec![])
+        }
     };
+    let held_out_baselines = rows(config.baseline, Rival::Classical(Knowledge::Map))?;
     let (mapless_baselines, held_out_mapless) = if config.baseline_mapless {
         (
             self::baselines(config, Knowledge::Scan)?,
-            self::held_out_baselines(config, Knowledge::Scan)?,
+            rows(true, Rival::Classical(Knowledge::Scan))?,
         )
     } else {
         (vec![], vec![])
     };
+    let held_out_tracked = rows(config.baseline_tracked, Rival::Tracked)?;
+    let held_out_oracle = rows(config.baseline_oracle, Rival::Oracle(config.oracle_budget))?;
     let report = report::summarize(
         config,
         runs,
@@ -200,6 +235,8 @@ pub fn results(
             held_out_baselines,
             mapless_baselines,
             held_out_mapless,
+            held_out_tracked,
+            held_out_oracle,
             top_speed: top_speed(config),
         },
     );
@@ -285,6 +322,11 @@ pub fn results(
                 .map_or_else(String::new, |n| n.to_string_lossy().into_owned()),
             to.display()
         );
+    }
+    if !report.failed_trials.is_empty() {
+        let failed = output.join("failed_trials.md");
+        checkpoint::write_atomic(&failed, report.failed_trials_markdown().as_bytes())
+            .map_err(|e| io(&failed, &e))?;
     }
     let table = output.join("table2.md");
     checkpoint::write_atomic(&table, markdown.as_bytes()).map_err(|e| io(&table, &e))?;

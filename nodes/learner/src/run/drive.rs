@@ -10,16 +10,22 @@ use pernav_msgs::{
     nav_msgs::Odometry,
     rosgraph_msgs::Clock,
     sensor_msgs::LaserScan,
+    visualization_msgs::{Marker, MarkerArray},
 };
 use pernav_node::{
     NameResolver,
-    ros::{self, CLOCK, COMMAND, LATCHED, RELIABLE_SUBSCRIBER, SENSOR_SUBSCRIBER},
+    ros::{
+        self, CLOCK, COMMAND, LATCHED, RELIABLE_SUBSCRIBER, SENSOR_PUBLISHER, SENSOR_SUBSCRIBER,
+    },
 };
 
 use crate::{
     Agent,
     config::TrainConfig,
-    env::{History, Observation, RouteSource, ScanMemory, Trail},
+    env::{
+        History, Observation, RouteSource, ScanMemory, Trail,
+        tracker::{Track, Tracker, TrackerConfig},
+    },
     run::planner::{Planned, RoutePlanner, grid_from_odom},
     transport::{TransportError, route_topics::RouteTopics, sim_tick::SimTicker},
 };
@@ -37,6 +43,125 @@ pub struct DriveOptions {
     pub max_goals: u32,
     /// `--record` / `--foxglove`: what arrived and what was sent.
     pub tap: pernav_node::Tap,
+    /// Track movers on the live scan (returns the world file's map does not explain) and
+    /// publish the tracks on `tracks`.
+    pub track_movers: bool,
+}
+
+/// The tracker on the live scan, and where its tracks go.
+struct LiveTracker {
+    tracker: Tracker,
+    world: sim_stub::World,
+    publisher: pernav_node::middleware::Publisher<MarkerArray>,
+    /// The stamp of the last scan tracked, nanoseconds.
+    last_ns: Option<i64>,
+}
+
+impl LiveTracker {
+    /// One scan (placed in the base frame) with the odometry of the same moment: the
+    /// tracks updated and published in the odometry's frame, stamped with the scan's time.
+    fn on_scan(&mut self, scan: &LaserScan, odom: &Odometry, period: f64) {
+        let now = stamp_ns(&scan.header.stamp);
+        // The time between scans from their stamps (sim time or wall time alike).
+        let dt = match self.last_ns {
+            Some(last) if now > last => (now - last) as f64 * 1e-9,
+            Some(_) => return,
+            None => period,
+        };
+        self.last_ns = Some(now);
+        let p = &odom.pose.pose;
+        let at = sim_stub::kinematics::Pose2 {
+            x: p.position.x,
+            y: p.position.y,
+            yaw: p.orientation.yaw(),
+        };
+        self.tracker.observe(scan, at, &self.world, dt);
+        let header = pernav_msgs::std_msgs::Header {
+            stamp: scan.header.stamp,
+            frame_id: odom.header.frame_id.clone(),
+        };
+        let _ = self
+            .publisher
+            .publish(tracks_markers(&header, self.tracker.tracks()));
+    }
+}
+
+/// A DELETEALL, then per track a cylinder at its position (id: the track's) and an arrow of
+/// its velocity over one second (namespace `velocities`).
+fn tracks_markers<'a>(
+    header: &pernav_msgs::std_msgs::Header,
+    tracks: impl Iterator<Item = &'a Track>,
+) -> MarkerArray {
+    use pernav_msgs::{
+        geometry_msgs::{Pose, Quaternion, Vector3},
+        std_msgs::ColorRGBA,
+    };
+    let colour = ColorRGBA {
+        r: 0.1,
+        g: 0.6,
+        b: 1.0,
+        a: 0.8,
+    };
+    let mut markers = vec![Marker {
+        header: header.clone(),
+        ns: "tracks".into(),
+        action: Marker::DELETEALL,
+        pose: Pose {
+            orientation: Quaternion::from_yaw(0.0),
+            ..Default::default()
+        },
+        ..Default::default()
+    }];
+    for t in tracks {
+        let [x, y] = t.position();
+        let [vx, vy] = t.velocity();
+        let at = Pose {
+            position: Point { x, y, z: 0.25 },
+            orientation: Quaternion::from_yaw(0.0),
+        };
+        markers.push(Marker {
+            header: header.clone(),
+            ns: "tracks".into(),
+            id: t.id as i32,
+            kind: Marker::CYLINDER,
+            action: Marker::ADD,
+            pose: at,
+            scale: Vector3 {
+                x: 2.0 * t.radius,
+                y: 2.0 * t.radius,
+                z: 0.5,
+            },
+            color: colour,
+            ..Default::default()
+        });
+        markers.push(Marker {
+            header: header.clone(),
+            ns: "velocities".into(),
+            id: t.id as i32,
+            kind: Marker::ARROW,
+            action: Marker::ADD,
+            pose: Pose {
+                orientation: Quaternion::from_yaw(0.0),
+                ..Default::default()
+            },
+            points: vec![
+                Point { x, y, z: 0.5 },
+                Point {
+                    x: x + vx,
+                    y: y + vy,
+                    z: 0.5,
+                },
+            ],
+            scale: Vector3 {
+                x: 0.03,
+                y: 0.06,
+                z: 0.0,
+            },
+            color: colour,
+            ..Default::default()
+        });
+    }
+    MarkerArray { markers }
 }
 
 fn stamp_ns(t: &pernav_msgs::builtin_interfaces::Time) -> i64 {
@@ -81,6 +206,22 @@ pub async fn drive(
         .then(|| ros::subscription::<Clock>(&mut node, names, "clock", CLOCK).map_err(err))
         .transpose()?;
     let cmd = ros::publisher::<Twist>(&mut node, names, "cmd_vel", COMMAND).map_err(err)?;
+    let mut tracking = if options.track_movers {
+        let world = sim_stub::World::load(&config.world).map_err(|e| {
+            DriveError(format!(
+                "--track-movers tells movers from walls by the world file: {e}"
+            ))
+        })?;
+        Some(LiveTracker {
+            tracker: Tracker::new(TrackerConfig::default()),
+            world,
+            publisher: ros::publisher::<MarkerArray>(&mut node, names, "tracks", SENSOR_PUBLISHER)
+                .map_err(err)?,
+            last_ns: None,
+        })
+    } else {
+        None
+    };
     let mut topics = RouteTopics::new(&mut node, names, config.route.source).map_err(err)?;
     let tap = &options.tap;
     let name = |n: &str| names.resolve(n).map_err(err);
@@ -148,6 +289,12 @@ pub async fn drive(
                 Some(Ok((s, _))) = scan_stream.next() => {
                     tap.log(&scan_topic, &SENSOR_SUBSCRIBER, stamp_ns(&s.header.stamp), &s);
                     if let Some(s) = guard.scan(s) {
+                        if let (Some(t), Some((o, _))) = (&mut tracking, &odom) {
+                            let mut placed = s.clone();
+                            config.scan_filter.apply(&mut placed);
+                            topics.place_scan(&mut placed, &o.child_frame_id);
+                            t.on_scan(&placed, o, options.period.as_secs_f64());
+                        }
                         scan = Some((s, Instant::now()));
                     }
                 }
@@ -301,7 +448,7 @@ pub async fn drive(
         tokio::time::sleep(Duration::from_millis(50)).await;
         reached
     };
-    drop((cmd, scans, odoms, goals, topics, clock));
+    drop((cmd, scans, odoms, goals, topics, clock, tracking));
     drop(node);
     let _ = tokio::time::timeout(Duration::from_secs(1), spinner).await;
     drop(context);

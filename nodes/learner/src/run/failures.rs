@@ -35,6 +35,10 @@ pub struct Failure {
     /// static surface is (the world has movers).
     #[serde(default)]
     pub with_mover: bool,
+    /// The oracle's verdict on the same trial (with `eval --oracle-verdicts`): solved means
+    /// the failure was avoidable, unsolvable that no method could have reached the goal.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub oracle: Option<crate::oracle::Verdict>,
 }
 
 #[derive(Clone, Debug, Default, Serialize, Deserialize)]
@@ -56,6 +60,10 @@ pub struct FailureReport {
     /// Collisions called where the exact nearest surface was further than the threshold
     /// (plus slack): the scan disagreeing with geometry. Must be 0.
     pub false_collisions: u32,
+    /// With the oracle's verdicts: the failures it solved (avoidable), showed unsolvable
+    /// (unavoidable) or ran out of budget on.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub against_oracle: Option<[u32; 3]>,
     pub failures: Vec<Failure>,
 }
 
@@ -97,7 +105,8 @@ pub fn mover_collisions(
 
 impl FailureReport {
     /// `eval --report DIR`: the report of `trials` on the config's world and the first
-    /// dozen trials drawn on its map, both in `dir`.
+    /// dozen trials drawn on its map, both in `dir`; with `oracle`, each failure beside the
+    /// oracle's verdict on its trial.
     ///
     /// # Errors
     /// The world cannot be loaded (a report needs its map), or a file not written.
@@ -106,10 +115,14 @@ impl FailureReport {
         title: &str,
         config: &TrainConfig,
         trials: &[Trial],
+        oracle: Option<&[crate::oracle::OracleTrial]>,
     ) -> Result<Self, String> {
         let world = World::load(&config.world)
             .map_err(|e| format!("world {:?} (the report needs its map): {e}", config.world))?;
-        let report = Self::new(&world, config, trials);
+        let mut report = Self::new(&world, config, trials);
+        if let Some(verdicts) = oracle {
+            report.with_oracle(verdicts);
+        }
         report.write(dir, title, &config.world, trials)?;
         let shown = trials.len().min(12);
         crate::run::figures::trials_on_map(
@@ -121,6 +134,25 @@ impl FailureReport {
             &trials[..shown],
         )?;
         Ok(report)
+    }
+
+    /// Each failure beside the oracle's verdict on the same trial (matched by index; the
+    /// verdicts must come from the same trials, which the caller checks).
+    pub fn with_oracle(&mut self, verdicts: &[crate::oracle::OracleTrial]) {
+        use crate::oracle::Verdict;
+        let mut split = [0u32; 3];
+        for f in &mut self.failures {
+            f.oracle = verdicts
+                .iter()
+                .find(|v| v.index == f.index)
+                .map(|v| v.verdict.clone());
+            match &f.oracle {
+                Some(Verdict::Solved { .. }) => split[0] += 1,
+                Some(Verdict::Unsolvable) => split[1] += 1,
+                _ => split[2] += 1,
+            }
+        }
+        self.against_oracle = Some(split);
     }
 
     /// One line on where the report is and what it found.
@@ -205,6 +237,7 @@ impl FailureReport {
                 scan_min_range: r.final_min_range,
                 obstacle_distance,
                 with_mover: unexplained && has_movers,
+                oracle: None,
             });
         }
         report
@@ -222,9 +255,9 @@ impl FailureReport {
              | trials | collisions | with movers | at > half speed | timeouts | near goal (< 0.5 m) | stuck (< 0.5 m driven) | missed contacts | false collisions |\n\
              |---|---|---|---|---|---|---|---|---|\n\
              | {} | {} | {} | {} | {} | {} | {} | {} | {} |\n\n\
-             Collision rule vs simulator contact: {}.\n\n\
-             | trial | outcome | steps | x | y | v (m/s) | ω (rad/s) | scan min (m) | nearest surface (m) | to goal (m) |\n\
-             |---|---|---|---|---|---|---|---|---|---|\n",
+             Collision rule vs simulator contact: {}.\n\n{}\
+             | trial | outcome | steps | x | y | v (m/s) | ω (rad/s) | scan min (m) | nearest surface (m) | to goal (m) | oracle |\n\
+             |---|---|---|---|---|---|---|---|---|---|---|\n",
             self.trials,
             self.collisions,
             self.mover_collisions,
@@ -238,11 +271,16 @@ impl FailureReport {
                 "agree on every step of every trial"
             } else {
                 "DISAGREE (see the counts above)"
-            }
+            },
+            self.against_oracle.map_or(String::new(), |[a, u, k]| format!(
+                "Against the oracle (told every mover's future) on the same trials: {a} avoidable \
+                 (it reached the goal), {u} unavoidable (nothing can), {k} unknown (its search ran \
+                 out of budget).\n\n"
+            ))
         );
         for f in &self.failures {
             s += &format!(
-                "| {} | {:?}{} | {} | {:.2} | {:.2} | {:.2} | {:.2} | {:.3} | {:.3} | {:.2} |\n",
+                "| {} | {:?}{} | {} | {:.2} | {:.2} | {:.2} | {:.2} | {:.3} | {:.3} | {:.2} | {} |\n",
                 f.index,
                 f.outcome,
                 if f.with_mover { " (mover)" } else { "" },
@@ -253,7 +291,15 @@ impl FailureReport {
                 f.speed[1],
                 f.scan_min_range,
                 f.obstacle_distance,
-                f.goal_distance
+                f.goal_distance,
+                match &f.oracle {
+                    None => "–".to_string(),
+                    Some(crate::oracle::Verdict::Solved { steps }) => {
+                        format!("solved in {steps} (avoidable)")
+                    }
+                    Some(crate::oracle::Verdict::Unsolvable) => "unsolvable (unavoidable)".into(),
+                    Some(crate::oracle::Verdict::OutOfBudget) => "out of budget".into(),
+                }
             );
         }
         s
@@ -294,5 +340,55 @@ impl FailureReport {
             ),
             &failed,
         )
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::oracle::{OracleTrial, Verdict};
+
+    fn failure(index: u32) -> Failure {
+        Failure {
+            index,
+            seed: 0,
+            outcome: Outcome::Collision,
+            steps: 1,
+            position: [0.0; 2],
+            goal: [1.0, 0.0],
+            goal_distance: 1.0,
+            speed: [0.0; 2],
+            scan_min_range: 0.1,
+            obstacle_distance: 1.0,
+            with_mover: true,
+            oracle: None,
+        }
+    }
+
+    #[test]
+    fn each_failure_is_set_beside_the_oracles_verdict_on_its_trial() {
+        let mut report = FailureReport {
+            failures: vec![failure(1), failure(4), failure(6), failure(9)],
+            ..Default::default()
+        };
+        let verdict = |index, verdict| OracleTrial {
+            index,
+            verdict,
+            expanded: 0,
+            plans: 1,
+        };
+        report.with_oracle(&[
+            verdict(1, Verdict::Solved { steps: 80 }),
+            verdict(4, Verdict::Unsolvable),
+            verdict(5, Verdict::Solved { steps: 60 }),
+            verdict(6, Verdict::OutOfBudget),
+        ]);
+        // Trial 9 has no verdict: unknown, as out of budget is.
+        assert_eq!(report.against_oracle, Some([1, 1, 2]));
+        assert_eq!(report.failures[1].oracle, Some(Verdict::Unsolvable));
+        assert_eq!(report.failures[3].oracle, None);
+        let text = report.markdown("t");
+        assert!(text.contains("1 avoidable") && text.contains("1 unavoidable"));
+        assert!(text.contains("solved in 80 (avoidable)"));
     }
 }

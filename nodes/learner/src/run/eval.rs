@@ -242,7 +242,7 @@ pub fn summarize(trials: &[Trial], seed: u64, world: &str) -> EvalSummary {
 impl EvalSummary {
     /// A readable table.
     pub fn table(&self) -> String {
-        format!(
+        let mut out = format!(
             "| world | trials | success % | mean time (s) | mean path (m) | collisions | timeouts |\n\
              |---|---|---|---|---|---|---|\n\
              | {} | {} | {:.1} | {:.2} | {:.2} | {} | {} |\n",
@@ -253,6 +253,14 @@ impl EvalSummary {
             self.mean_path_length,
             self.collisions,
             self.timeouts
-        )
+        );
+        if let (Some(gap), Some(discomfort)) = (self.mean_min_mover_gap, self.mean_discomfort) {
+            out += &format!(
+                "\nAmong movers: smallest gap to one {gap:.3} m (mean over trials), discomfort \
+                 {:.1} % of steps within 0.2 m of one.\n",
+                100.0 * discomfort
+            );
+        }
+        out
     }
 }

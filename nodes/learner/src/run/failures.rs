@@ -39,6 +39,9 @@ pub struct Failure {
     /// the failure was avoidable, unsolvable that no method could have reached the goal.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub oracle: Option<crate::oracle::Verdict>,
+    /// Among movers: the smallest gap to one over the trial, metres (the simulator's truth).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub min_mover_gap: Option<f64>,
 }
 
 #[derive(Clone, Debug, Default, Serialize, Deserialize)]
@@ -64,6 +67,12 @@ pub struct FailureReport {
     /// (unavoidable) or ran out of budget on.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub against_oracle: Option<[u32; 3]>,
+    /// Among movers, over every trial: the mean smallest gap to one (metres) and the mean
+    /// share of steps within 0.2 m of one (discomfort).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub mean_min_mover_gap: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub mean_discomfort: Option<f64>,
     pub failures: Vec<Failure>,
 }
 
@@ -238,8 +247,15 @@ impl FailureReport {
                 obstacle_distance,
                 with_mover: unexplained && has_movers,
                 oracle: None,
+                min_mover_gap: r.min_mover_gap,
             });
         }
+        let mean = |f: fn(&Trial) -> Option<f64>| {
+            let x: Vec<f64> = trials.iter().filter_map(f).collect();
+            (!x.is_empty()).then(|| x.iter().sum::<f64>() / x.len() as f64)
+        };
+        report.mean_min_mover_gap = mean(|t| t.result.min_mover_gap);
+        report.mean_discomfort = mean(|t| t.result.discomfort);
         report
     }
 
@@ -255,9 +271,9 @@ impl FailureReport {
              | trials | collisions | with movers | at > half speed | timeouts | near goal (< 0.5 m) | stuck (< 0.5 m driven) | missed contacts | false collisions |\n\
              |---|---|---|---|---|---|---|---|---|\n\
              | {} | {} | {} | {} | {} | {} | {} | {} | {} |\n\n\
-             Collision rule vs simulator contact: {}.\n\n{}\
-             | trial | outcome | steps | x | y | v (m/s) | ω (rad/s) | scan min (m) | nearest surface (m) | to goal (m) | oracle |\n\
-             |---|---|---|---|---|---|---|---|---|---|---|\n",
+             Collision rule vs simulator contact: {}.\n\n{}{}\
+             | trial | outcome | steps | x | y | v (m/s) | ω (rad/s) | scan min (m) | nearest surface (m) | to goal (m) | min gap to a mover (m) | oracle |\n\
+             |---|---|---|---|---|---|---|---|---|---|---|---|\n",
             self.trials,
             self.collisions,
             self.mover_collisions,
@@ -272,6 +288,14 @@ impl FailureReport {
             } else {
                 "DISAGREE (see the counts above)"
             },
+            match (self.mean_min_mover_gap, self.mean_discomfort) {
+                (Some(gap), Some(d)) => format!(
+                    "Among movers, over every trial: smallest gap to one {gap:.3} m (mean), \
+                     discomfort {:.1} % of steps within 0.2 m of one.\n\n",
+                    100.0 * d
+                ),
+                _ => String::new(),
+            },
             self.against_oracle.map_or(String::new(), |[a, u, k]| format!(
                 "Against the oracle (told every mover's future) on the same trials: {a} avoidable \
                  (it reached the goal), {u} unavoidable (nothing can), {k} unknown (its search ran \
@@ -280,7 +304,7 @@ impl FailureReport {
         );
         for f in &self.failures {
             s += &format!(
-                "| {} | {:?}{} | {} | {:.2} | {:.2} | {:.2} | {:.2} | {:.3} | {:.3} | {:.2} | {} |\n",
+                "| {} | {:?}{} | {} | {:.2} | {:.2} | {:.2} | {:.2} | {:.3} | {:.3} | {:.2} | {} | {} |\n",
                 f.index,
                 f.outcome,
                 if f.with_mover { " (mover)" } else { "" },
@@ -292,6 +316,7 @@ impl FailureReport {
                 f.scan_min_range,
                 f.obstacle_distance,
                 f.goal_distance,
+                f.min_mover_gap.map_or("–".to_string(), |g| format!("{g:.3}")),
                 match &f.oracle {
                     None => "–".to_string(),
                     Some(crate::oracle::Verdict::Solved { steps }) => {
@@ -362,6 +387,7 @@ mod tests {
             obstacle_distance: 1.0,
             with_mover: true,
             oracle: None,
+            min_mover_gap: Some(0.02),
         }
     }
 

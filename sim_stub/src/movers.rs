@@ -232,7 +232,7 @@ impl Mover {
         .is_none()
     }
 
-    /// A path mover's step at `speed`: where it goes, or `None` where it turns back at a
+    /// A path mover's step at `speed`: where it goes, or blocked where it turns back at a
     /// wall or the robot (it turns at either end of its path too, within the step).
     fn pace(&mut self, speed: f64, dt: f64, world: &World, robot: RobotDisc) -> Move {
         if speed == 0.0 {
@@ -515,8 +515,8 @@ impl Movers {
     }
 
     /// An agent's step: the social force from where everything stood `before`, then the
-    /// position it would reach, or `None` where that enters a wall, the robot or another
-    /// mover. Draws a new goal on arrival or when it has stalled.
+    /// position it would reach, or blocked where that enters a wall, the bounds, the robot
+    /// or another mover. Draws a new goal on arrival or when it has stalled.
     fn walk(
         &mut self,
         i: usize,

@@ -316,7 +316,8 @@ impl FailureReport {
                 f.scan_min_range,
                 f.obstacle_distance,
                 f.goal_distance,
-                f.min_mover_gap.map_or("–".to_string(), |g| format!("{g:.3}")),
+                f.min_mover_gap
+                    .map_or("–".to_string(), |g| format!("{g:.3}")),
                 match &f.oracle {
                     None => "–".to_string(),
                     Some(crate::oracle::Verdict::Solved { steps }) => {

@@ -7,13 +7,16 @@ import math
 
 import pytest
 from nav_msgs.msg import Odometry
-from visualization_msgs.msg import MarkerArray
 
 from conftest import ROOT
 from rclpy_peer import DISTRO, RELIABLE, SENSOR, nodes, random_domain, ros, stamp  # noqa: F401
 
-# One distribution is enough: this tests our nodes among movers, not a distribution's wire.
-pytestmark = pytest.mark.skipif(DISTRO != "jazzy", reason="run on ROS 2 Jazzy only")
+# One distribution is enough: this tests our nodes among movers, not a distribution's wire
+# (and only the Jazzy venv has visualization_msgs).
+if DISTRO != "jazzy":
+    pytest.skip("run on ROS 2 Jazzy only", allow_module_level=True)
+
+from visualization_msgs.msg import MarkerArray  # noqa: E402
 
 # Trained among path movers on generated worlds, the route from /map (results/movers-wheels).
 POLICY = ROOT / "results/movers-wheels/ddqn_per_movers_wheels"

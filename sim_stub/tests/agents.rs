@@ -230,6 +230,36 @@ fn generated_and_shipped_worlds_take_an_agent_count() {
         let e = World::load(bad).unwrap_err().to_string();
         assert!(e.contains("agents="), "{bad}: {e}");
     }
+    // CrowdNav's invisible robot: the same agents, blind to the robot.
+    for (seeing, blind) in [
+        ("gen:barn:3:agents=4", "gen:barn:3:agents=4:invisible"),
+        ("paper:agents=3", "paper:agents=3:invisible"),
+    ] {
+        let (a, b) = (World::load(seeing).unwrap(), World::load(blind).unwrap());
+        assert_eq!(b.spec.name, blind);
+        assert!(
+            a.spec
+                .movers
+                .iter()
+                .all(|m| m.agent.as_ref().unwrap().sees_robot)
+        );
+        assert!(
+            b.spec
+                .movers
+                .iter()
+                .all(|m| !m.agent.as_ref().unwrap().sees_robot)
+        );
+        let radii = |w: &World| w.spec.movers.iter().map(|m| m.circle).collect::<Vec<_>>();
+        assert_eq!(radii(&a), radii(&b));
+    }
+    for bad in [
+        "paper:invisible",
+        "gen:barn:invisible",
+        "gen:barn:agents=2:invisible:invisible",
+    ] {
+        let e = World::load(bad).unwrap_err().to_string();
+        assert!(e.contains("invisible"), "{bad}: {e}");
+    }
     // Every agent of a generated world starts clear, episode after episode.
     let mut sim = Simulator::new(World::load("gen:barn:3:agents=8").unwrap(), 0, 50.0).unwrap();
     for seed in 0..20 {

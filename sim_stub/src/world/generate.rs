@@ -57,6 +57,8 @@ pub struct Recipe {
     pub family: Family,
     pub movers: u32,
     pub agents: u32,
+    /// The agents do not see the robot (CrowdNav's invisible robot): `:invisible`.
+    pub invisible: bool,
 }
 
 impl Recipe {
@@ -65,6 +67,7 @@ impl Recipe {
             family,
             movers: 0,
             agents: 0,
+            invisible: false,
         }
     }
 
@@ -81,6 +84,9 @@ impl Recipe {
         }
         if self.agents > 0 {
             out += &format!(":agents={}", self.agents);
+            if self.invisible {
+                out += ":invisible";
+            }
         }
         out
     }
@@ -104,7 +110,7 @@ pub struct Generated {
 
 impl Generated {
     /// `None` for a name that is not a `gen:` name:
-    /// `gen:<family>[:<seed>][:movers=<n>][:agents=<n>]`.
+    /// `gen:<family>[:<seed>][:movers=<n>][:agents=<n>[:invisible]]`.
     ///
     /// # Errors
     /// A `gen:` name with an unknown family, a seed that is not a number, or a bad option.
@@ -123,7 +129,17 @@ impl Generated {
             ))));
         };
         let (mut seed, mut movers, mut agents) = (None, None, None);
+        let mut invisible = false;
         for part in parts {
+            if part == "invisible" {
+                if agents.is_none() || invisible {
+                    return Some(Err(bad(format!(
+                        "`invisible` in {name:?} follows `agents=<n>`, once"
+                    ))));
+                }
+                invisible = true;
+                continue;
+            }
             let option = [("movers=", &mut movers), ("agents=", &mut agents)]
                 .into_iter()
                 .find_map(|(key, slot)| part.strip_prefix(key).map(|n| (key, n, slot)));
@@ -147,7 +163,7 @@ impl Generated {
                 }
             } else {
                 return Some(Err(bad(format!(
-                    "{part:?} in {name:?}: a generated world is gen:<family>[:<seed>][:movers=<n>][:agents=<n>]"
+                    "{part:?} in {name:?}: a generated world is gen:<family>[:<seed>][:movers=<n>][:agents=<n>[:invisible]]"
                 ))));
             }
         }
@@ -156,6 +172,7 @@ impl Generated {
                 family,
                 movers: movers.unwrap_or(0),
                 agents: agents.unwrap_or(0),
+                invisible,
             },
             seed,
         }))
@@ -201,7 +218,11 @@ pub fn world(recipe: Recipe, seed: u64) -> Result<super::World, WorldError> {
             Ok(world) if !recipe.moves() => return Ok(world),
             Ok(world) => {
                 let mut movers = draw_movers(&world, recipe.movers, (seed, attempt));
-                movers.extend(draw_agents(recipe.agents, (seed, attempt)));
+                movers.extend(draw_agents(
+                    recipe.agents,
+                    !recipe.invisible,
+                    (seed, attempt),
+                ));
                 return world.with_movers(movers);
             }
             Err(e) => last = Some(e),
@@ -220,8 +241,9 @@ pub fn draw_movers(world: &super::World, n: u32, (seed, stream): (u64, u64)) -> 
 
 /// `n` agents for `world`, from the stream `(seed, stream)`: person-sized discs (radius
 /// 0.1–0.18 m) at a preferred 0.1–0.3 m/s (a little jitter, as the path movers), that see
-/// the robot and draw their starts and goals over the whole world per episode.
-pub fn draw_agents(n: u32, (seed, stream): (u64, u64)) -> Vec<MoverSpec> {
+/// the robot (unless not `sees_robot`) and draw their starts and goals over the whole world
+/// per episode.
+pub fn draw_agents(n: u32, sees_robot: bool, (seed, stream): (u64, u64)) -> Vec<MoverSpec> {
     let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0x6167_656e_7473);
     rng.set_stream(stream);
     (0..n)
@@ -234,7 +256,7 @@ pub fn draw_agents(n: u32, (seed, stream): (u64, u64)) -> Vec<MoverSpec> {
             agent: Some(AgentSpec {
                 start: None,
                 region: None,
-                sees_robot: true,
+                sees_robot,
             }),
             speed: rng.random_range(0.1..0.3),
             jitter: 0.03,
@@ -615,6 +637,7 @@ mod tests {
                     family,
                     movers: 6,
                     agents: 0,
+                    invisible: false,
                 };
                 let name = Generated::name_of(recipe, seed);
                 let moving = World::load(&name).unwrap();
@@ -662,6 +685,7 @@ mod tests {
                     family,
                     movers: 3,
                     agents: 0,
+                    invisible: false,
                 },
                 3,
             ))

@@ -357,7 +357,8 @@ impl World {
     ///
     /// `<world>:movers=<n>` (a shipped world or a file) adds n movers drawn as a generated
     /// world's are, from a fixed stream: the same paths every time, phases per episode;
-    /// `:agents=<n>` adds n agents (either or both, in that order).
+    /// `:agents=<n>` adds n agents (either or both, in that order), `:agents=<n>:invisible`
+    /// agents that do not see the robot.
     pub fn load(name_or_path: &str) -> Result<Self, WorldError> {
         if !name_or_path.starts_with(generate::PREFIX) {
             let count = |text: &str, key: &str| {
@@ -373,10 +374,21 @@ impl World {
                         ),
                     })
             };
-            let (rest, agents) = match name_or_path.rsplit_once(":agents=") {
-                Some((base, n)) => (base, Some(count(n, "agents")?)),
-                None => (name_or_path, None),
+            let (name, invisible) = match name_or_path.strip_suffix(":invisible") {
+                Some(base) => (base, true),
+                None => (name_or_path, false),
             };
+            let (rest, agents) = match name.rsplit_once(":agents=") {
+                Some((base, n)) => (base, Some(count(n, "agents")?)),
+                None => (name, None),
+            };
+            if invisible && agents.is_none() {
+                return Err(WorldError::Invalid {
+                    world: name_or_path.into(),
+                    field: "world".into(),
+                    reason: "`:invisible` follows `:agents=<n>`".into(),
+                });
+            }
             let (base, movers) = match rest.rsplit_once(":movers=") {
                 Some((base, n)) => (base, Some(count(n, "movers")?)),
                 None => (rest, None),
@@ -386,7 +398,11 @@ impl World {
                 world.spec.name = name_or_path.into();
                 let mut all = world.spec.movers.clone();
                 all.extend(generate::draw_movers(&world, movers.unwrap_or(0), (0, 0)));
-                all.extend(generate::draw_agents(agents.unwrap_or(0), (0, 0)));
+                all.extend(generate::draw_agents(
+                    agents.unwrap_or(0),
+                    !invisible,
+                    (0, 0),
+                ));
                 return world.with_movers(all);
             }
         }

@@ -294,7 +294,7 @@ impl ExperimentConfig {
         check(!self.worlds.is_empty(), "worlds", "must name a world")?;
         // Mover and agent counts (`:movers=<n>`, `:agents=<n>`) may follow any world name.
         let world_name = |w: &str| {
-            let mut w = w;
+            let mut w = w.strip_suffix(":invisible").unwrap_or(w);
             for key in [":agents=", ":movers="] {
                 if let Some((base, n)) = w.rsplit_once(key)
                     && !n.is_empty()

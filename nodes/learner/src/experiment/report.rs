@@ -403,24 +403,9 @@ pub fn summarize(
                 .map(|a| (Method::DdqnPer, a.name.clone())),
         );
         for (method, variant) in groups {
-            let g: Vec<&RunResult> = runs
-                .iter()
-                .filter(|r| {
-                    r.id.world == *world && r.id.method == method && r.id.variant == variant
-                })
-                .collect();
             for (h, case) in config.held_out_cases().into_iter().enumerate() {
                 let (held, condition) = (case.world, case.condition_name());
-                let on: Vec<(u64, &super::HeldOut)> = g
-                    .iter()
-                    .filter_map(|r| {
-                        let o = r
-                            .held_out
-                            .iter()
-                            .find(|o| o.summary.world == held && o.condition == condition)?;
-                        Some((r.id.seed, o))
-                    })
-                    .collect();
+                let on = seeds_on(&runs, (world, method, &variant), (held, condition));
                 if on.is_empty() {
                     continue;
                 }
@@ -501,6 +486,31 @@ pub fn summarize(
 const MAPLESS: &str = "A* + DWA, no map (classical: lidar hits so far)";
 
 /// A classical planner's row of the held-out table, `vs` its time against the map's.
+/// Each seed's result of `method` (`variant`) trained on `world` on one held-out case.
+fn seeds_on<'a>(
+    runs: impl IntoIterator<Item = &'a RunResult>,
+    (world, method, variant): (&str, Method, &str),
+    (held, condition): (&str, &str),
+) -> Vec<(u64, &'a super::HeldOut)> {
+    runs.into_iter()
+        .filter(|r| r.id.world == world && r.id.method == method && r.id.variant == variant)
+        .filter_map(|r| {
+            let o = r
+                .held_out
+                .iter()
+                .find(|o| o.summary.world == held && o.condition == condition)?;
+            Some((r.id.seed, o))
+        })
+        .collect()
+}
+
+/// The main learned row's method: DDQN+PER where the experiment has it, else its first.
+fn main_method(config: &ExperimentConfig) -> Option<Method> {
+    let mut methods = config.methods.clone();
+    methods.sort_by_key(|m| *m != Method::DdqnPer);
+    methods.first().copied()
+}
+
 /// Each learned row's runs on each held-out case: (label, [(seed, held-out result)]), the
 /// main row first.
 type Learned<'a> = Vec<(String, Vec<(u64, &'a super::HeldOut)>)>;
@@ -513,11 +523,13 @@ fn runs_held_out<'a>(
     let Some(world) = config.worlds.first() else {
         return out;
     };
-    // DDQN+PER (the main row) first.
-    let mut methods = config.methods.clone();
-    methods.sort_by_key(|m| *m != Method::DdqnPer);
-    let mut groups: Vec<(Method, String)> =
-        methods.into_iter().map(|m| (m, String::new())).collect();
+    // The main row first.
+    let main = main_method(config);
+    let mut groups: Vec<(Method, String)> = main
+        .into_iter()
+        .chain(config.methods.iter().copied().filter(|m| Some(*m) != main))
+        .map(|m| (m, String::new()))
+        .collect();
     groups.extend(
         config
             .ablations
@@ -528,19 +540,7 @@ fn runs_held_out<'a>(
         let (held, condition) = (case.world, case.condition_name());
         let mut learned = vec![];
         for (method, variant) in &groups {
-            let on: Vec<(u64, &super::HeldOut)> = runs
-                .iter()
-                .filter(|r| {
-                    r.id.world == *world && r.id.method == *method && r.id.variant == *variant
-                })
-                .filter_map(|r| {
-                    let o = r
-                        .held_out
-                        .iter()
-                        .find(|o| o.summary.world == held && o.condition == condition)?;
-                    Some((r.id.seed, o))
-                })
-                .collect();
+            let on = seeds_on(runs, (world, *method, variant), (held, condition));
             if !on.is_empty() {
                 let label = if variant.is_empty() {
                     method.label().to_string()
@@ -758,28 +758,12 @@ impl Report {
             if let Some(b) = base {
                 out += &classical_held_out_row(&held, "A* + DWA (classical)", b, "1.00");
             }
-            if let Some(m) = self
-                .held_out_mapless
-                .iter()
-                .find(|m| m.summary.world == world && m.condition == condition)
-            {
-                // Paired with the map's A* + DWA on the trials both reached.
-                let vs = base
-                    .filter(|b| !b.time.times.is_empty() && !m.time.times.is_empty())
-                    .map(|b| {
-                        stats::paired_time_ratio(
-                            std::slice::from_ref(&m.time.times),
-                            &b.time.times,
-                            6000,
-                        )
-                        .show(3)
-                    })
-                    .unwrap_or_else(|| "–".into());
-                out += &classical_held_out_row(&held, MAPLESS, m, &vs);
-            }
-            for (label, rows) in [
-                (TRACKED, &self.held_out_tracked),
-                (ORACLE, &self.held_out_oracle),
+            // The other rows that are not learned, paired with the map's A* + DWA on the
+            // trials both reached.
+            for (label, rows, seed) in [
+                (MAPLESS, &self.held_out_mapless, 6000),
+                (TRACKED, &self.held_out_tracked, 6100),
+                (ORACLE, &self.held_out_oracle, 6100),
             ] {
                 if let Some(m) = rows
                     .iter()
@@ -791,7 +775,7 @@ impl Report {
                             stats::paired_time_ratio(
                                 std::slice::from_ref(&m.time.times),
                                 &b.time.times,
-                                6100,
+                                seed,
                             )
                             .show(3)
                         })
@@ -860,13 +844,7 @@ impl Report {
              | world | method | success % | share of the oracle's % (95 % CI) | collisions % of trials | failures: avoidable / unavoidable / unknown | goal |\n\
              |---|---|---|---|---|---|---|\n",
         );
-        let learned_main = self.held_out.first().map(|r| {
-            if r.variant.is_empty() {
-                r.method.label().to_string()
-            } else {
-                String::new()
-            }
-        });
+        let learned_main = main_method(&self.config).map(|m| m.label().to_string());
         for r in &self.ceiling {
             let held = if r.condition.is_empty() {
                 format!("`{}`", r.world)

@@ -4,7 +4,6 @@
 
 use serde::{Deserialize, Serialize};
 
-use pernav_msgs::sensor_msgs::LaserScan;
 use sim_stub::world::WorldSource;
 
 use crate::{
@@ -396,31 +395,38 @@ impl TrainConfig {
         }
     }
 
-    /// The shield's mask for each robot's scan, if the shield masks this kind of stepping
-    /// (`training`: the learner's and actors' steps; else greedy ones); `last[i]` is the
-    /// command robot i was last sent in this episode.
+    /// The shield's mask for each robot, if the shield masks this kind of stepping
+    /// (`training`: the learner's and actors' steps; else greedy ones).
     pub fn shield_masks<'a>(
         &self,
         training: bool,
-        scans: impl IntoIterator<Item = &'a LaserScan>,
-        last: &[Option<i64>],
+        around: impl IntoIterator<Item = crate::env::shield::Surroundings<'a>>,
     ) -> Option<Vec<Vec<bool>>> {
         self.shield.active(training).then(|| {
-            scans
+            around
                 .into_iter()
-                .enumerate()
-                .map(|(i, scan)| {
-                    let late = (last.get(i).copied().flatten(), self.control_period);
+                .map(|s| {
                     (self.shield).safe(
                         &self.actions,
                         &self.drive,
-                        scan,
+                        s.scan,
                         self.reward.collision_distance,
-                        late,
+                        (s.last, self.control_period),
+                        s.tracks,
                     )
                 })
                 .collect()
         })
+    }
+
+    /// The world file's static map, for the shield's tracker where the transport runs no
+    /// simulator (`None`: `shield.movers` is off, or the world is not a loadable file;
+    /// in-process the simulator's own world serves).
+    pub fn movers_map(&self) -> Option<sim_stub::World> {
+        if !self.shield.movers {
+            return None;
+        }
+        sim_stub::World::load(&self.world).ok()
     }
 
     /// The in-process simulator of the configured world, physics rate and control period.

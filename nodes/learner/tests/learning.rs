@@ -377,6 +377,8 @@ fn a_scripted_goal_seeker_reaches_goals_in_the_empty_room() {
         planner: &learner::run::planner::RoutePlanner::none(),
         memory: 0,
         sequences: None,
+        track_movers: false,
+        static_world: None,
     };
     let mut driver = GoalSeeker {
         actions: config.actions.clone(),
@@ -412,6 +414,8 @@ fn scripted_transitions(
         planner: &learner::run::planner::RoutePlanner::none(),
         memory: 0,
         sequences: None,
+        track_movers: false,
+        static_world: None,
     };
     let mut running = learner::rollout::Running::start(&mut env, &spec, 0, 11, None).unwrap();
     let mut out = vec![];
@@ -871,6 +875,8 @@ impl SpecParts {
             planner: &self.planner,
             memory: 0,
             sequences: None,
+            track_movers: false,
+            static_world: None,
         }
     }
 }
@@ -1067,6 +1073,8 @@ fn a_recurrent_learner_cuts_episodes_into_overlapping_sequences() {
         gamma: 0.9,
         memory: 2,
         sequences: Some(shape),
+        track_movers: false,
+        static_world: None,
         ..parts.spec(&config)
     };
     let mut running = learner::rollout::Running::start(&mut envs[0], &spec, 0, 11, None).unwrap();

@@ -65,3 +65,103 @@ fn issue_41_tracks_from_the_scan_follow_the_true_movers() {
     // Tracks of nothing (a corner the map half explains): rare.
     assert!(unmatched * 10 < n, "{unmatched} unmatched against {n}");
 }
+
+/// What the shield gets with `shield.movers`: each episode's confirmed tracks, in the
+/// robot's base frame at its scan, next to the true movers seen from where the robot is.
+#[test]
+fn issue_41_an_episode_hands_the_shield_its_tracked_movers_in_the_base_frame() {
+    let mut config = TrainConfig::profile(Profile::Tuned);
+    config.world = "paper:movers=4".into();
+    config.shield.movers = true;
+    config.observation.waypoint = false;
+    let mut env = config.inproc().unwrap();
+    let judge = learner::env::StepJudge {
+        config: config.reward.clone(),
+    };
+    let planner = learner::run::planner::RoutePlanner::none();
+    let spec = |track_movers| learner::rollout::EpisodeSpec {
+        observation: &config.observation,
+        actions: &config.actions,
+        judge: &judge,
+        record_path: false,
+        n_step: 1,
+        gamma: config.agent.gamma,
+        planner: &planner,
+        memory: 0,
+        sequences: None,
+        track_movers,
+        static_world: None,
+    };
+    // The slowest action (the table may have no stop): the robot turns about where it is.
+    let slowest = config
+        .actions
+        .commands()
+        .enumerate()
+        .min_by(|a, b| {
+            (a.1.0.abs() + 0.1 * a.1.1.abs()).total_cmp(&(b.1.0.abs() + 0.1 * b.1.1.abs()))
+        })
+        .map(|(k, _)| k as i64)
+        .unwrap();
+    let mut errors = vec![];
+    for episode in 0..12 {
+        let spec = spec(true);
+        let mut running = learner::rollout::Running::start(
+            &mut env,
+            &spec,
+            episode,
+            41 + u64::from(episode),
+            None,
+        )
+        .unwrap();
+        for step in 0..40 {
+            if let Some(r) = running
+                .step(&mut env, &spec, slowest, &mut |_| Ok(()))
+                .unwrap()
+            {
+                eprintln!("episode {episode} ended at step {step}: {:?}", r.outcome);
+                break;
+            }
+            let at = env.simulator().pose();
+            let (s, c) = (-at.yaw).sin_cos();
+            let seen: Vec<[f64; 2]> = env
+                .movers()
+                .iter()
+                .map(|m| {
+                    let (dx, dy) = (m[0] - at.x, m[1] - at.y);
+                    [c * dx - s * dy, s * dx + c * dy]
+                })
+                .collect();
+            let tracks = running.surroundings().tracks;
+            if step >= 10 {
+                for t in tracks {
+                    let d = seen
+                        .iter()
+                        .map(|m| (m[0] - t.position[0]).hypot(m[1] - t.position[1]))
+                        .fold(f64::INFINITY, f64::min);
+                    errors.push(d);
+                }
+            }
+        }
+    }
+    errors.sort_by(f64::total_cmp);
+    eprintln!(
+        "{} track-steps, median {:.3} m",
+        errors.len(),
+        errors[errors.len() / 2]
+    );
+    assert!(errors.len() > 100, "{} track-steps", errors.len());
+    let median = errors[errors.len() / 2];
+    assert!(
+        median < 0.05,
+        "median distance to the nearest true mover {median} m"
+    );
+    // Off, an episode tracks nothing.
+    let spec = spec(false);
+    let mut running = learner::rollout::Running::start(&mut env, &spec, 0, 41, None).unwrap();
+    for _ in 0..15 {
+        running
+            .step(&mut env, &spec, slowest, &mut |_| Ok(()))
+            .unwrap();
+    }
+    assert!(running.surroundings().tracks.is_empty());
+}

@@ -1,13 +1,15 @@
 //! A safety shield over the policy's choice, as Nav2's collision monitor sits under its
 //! controller: every action's arc is predicted for a short horizon against the current scan,
 //! and the policy's best action among those that keep clear is taken. It uses the scan
-//! alone (no map), so it runs on a real robot as it does here.
+//! alone (no map), so it runs on a real robot as it does here. With `movers` it also keeps
+//! each arc clear of the movers the tracker follows, at their constant-velocity prediction
+//! (the tracker tells movers from walls by the static map).
 
 use pernav_msgs::sensor_msgs::LaserScan;
 use serde::{Deserialize, Serialize};
 use sim_stub::kinematics::{DriveLimits, Pose2, Velocity, integrate};
 
-use super::ActionTable;
+use super::{ActionTable, tracker::RelativeTrack};
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -28,6 +30,29 @@ pub struct ShieldConfig {
     /// action's arc is then checked twice: starting now, and after the last command has
     /// run this long; it is safe only if both keep clear. 0 checks the first only.
     pub latency: u32,
+    /// Also keep every arc clear of each tracked mover's constant-velocity prediction over
+    /// `mover_horizon` (movers tracked from the scan, told from walls by the world's map).
+    /// Among the actions clear of the scan, those clear of the movers too; if none is, the
+    /// ones that come closest to clear.
+    pub movers: bool,
+    /// How far ahead movers are predicted, seconds.
+    pub mover_horizon: f64,
+    /// An arc keeps clear of a mover when its centre stays the collision rule's distance
+    /// plus this margin from the mover's disc, metres. Wider than the scan's: a track's
+    /// prediction is uncertain, and a mover that does not yield closes any gap (0.25 m
+    /// did best on validation trials among path movers, against 0.07, 0.15 and 0.4).
+    pub mover_margin: f64,
+}
+
+/// What the shield judges one robot's actions against.
+#[derive(Clone, Copy, Debug)]
+pub struct Surroundings<'a> {
+    /// The latest scan, placed in the base frame.
+    pub scan: &'a LaserScan,
+    /// The command the robot may still be executing (the last one sent; `None`: at rest).
+    pub last: Option<i64>,
+    /// The tracked movers, in the base frame of the scan's moment (empty: none tracked).
+    pub tracks: &'a [RelativeTrack],
 }
 
 impl Default for ShieldConfig {
@@ -38,6 +63,9 @@ impl Default for ShieldConfig {
             horizon: 0.5,
             margin: 0.07,
             latency: 0,
+            movers: false,
+            mover_horizon: 1.5,
+            mover_margin: 0.25,
         }
     }
 }
@@ -66,6 +94,21 @@ impl ShieldConfig {
                 self.margin
             ));
         }
+        if !(self.mover_horizon.is_finite()
+            && self.mover_horizon > 0.0
+            && self.mover_horizon <= 10.0)
+        {
+            return Err(format!(
+                "`shield.mover_horizon` must be in (0, 10] s, got {}",
+                self.mover_horizon
+            ));
+        }
+        if !(self.mover_margin.is_finite() && (0.0..=5.0).contains(&self.mover_margin)) {
+            return Err(format!(
+                "`shield.mover_margin` must be in [0, 5] m, got {}",
+                self.mover_margin
+            ));
+        }
         if self.latency > sim_stub::imperfect::MAX_LATENCY {
             return Err(format!(
                 "`shield.latency` must be at most {} control periods, got {}",
@@ -87,6 +130,7 @@ impl ShieldConfig {
         scan: &LaserScan,
         collision_distance: f64,
         late: (Option<i64>, f64),
+        tracks: &[RelativeTrack],
     ) -> Vec<bool> {
         let clearance = collision_distance + self.margin;
         let mut gaps = self.gaps(actions, drive, scan, clearance, None);
@@ -111,7 +155,29 @@ impl ShieldConfig {
             let best = gaps.iter().copied().fold(f64::NEG_INFINITY, f64::max);
             return gaps.iter().map(|&g| g >= best).collect();
         }
-        gaps.iter().map(|&g| g >= clearance).collect()
+        let clear: Vec<bool> = gaps.iter().map(|&g| g >= clearance).collect();
+        if !self.movers || tracks.is_empty() {
+            return clear;
+        }
+        let to_movers: Vec<f64> = actions
+            .driven(drive)
+            .map(|command| gap_to_movers(command, tracks, self.mover_horizon))
+            .collect();
+        // Among the arcs clear of the scan: those clear of every predicted mover, or if
+        // none is, those that come closest to clear (within a centimetre of the best).
+        let best = clear
+            .iter()
+            .zip(&to_movers)
+            .filter(|(c, _)| **c)
+            .map(|(_, g)| *g)
+            .fold(f64::NEG_INFINITY, f64::max);
+        let apart = collision_distance + self.mover_margin;
+        let enough = if best >= apart { apart } else { best - 0.01 };
+        clear
+            .iter()
+            .zip(&to_movers)
+            .map(|(&c, &g)| c && g >= enough)
+            .collect()
     }
 
     /// Per action, the smallest distance from a predicted centre to a scan point (robot
@@ -156,6 +222,29 @@ impl ShieldConfig {
             })
             .collect()
     }
+}
+
+/// How often a mover's prediction is compared with the arc, per second of horizon.
+const MOVER_SAMPLES_PER_SECOND: f64 = 20.0 / 3.0;
+
+/// The closest the robot's centre comes to any track's disc (centre distance less its
+/// radius) with `(v, ω)` held from the base frame's origin for `horizon` seconds, each
+/// track at its constant-velocity prediction at the same moment.
+fn gap_to_movers((linear, angular): (f64, f64), tracks: &[RelativeTrack], horizon: f64) -> f64 {
+    let samples = (horizon * MOVER_SAMPLES_PER_SECOND).ceil().max(1.0) as u32;
+    let dt = horizon / f64::from(samples);
+    let velocity = Velocity { linear, angular };
+    let mut pose = Pose2::default();
+    let mut gap = f64::INFINITY;
+    for k in 1..=samples {
+        pose = integrate(pose, velocity, dt);
+        let t = f64::from(k) * dt;
+        for track in tracks {
+            let [x, y] = track.predict(t);
+            gap = gap.min((x - pose.x).hypot(y - pose.y) - track.radius);
+        }
+    }
+    gap
 }
 
 /// The command `(v, ω)` held for `horizon` seconds from `start`, sampled `samples` times
@@ -228,7 +317,7 @@ mod tests {
         };
         let actions = ActionTable::default();
         // 0.2 m ahead: full speed straight on comes within 0.09 m of it in 0.5 s.
-        let safe = shield.safe(&actions, &DRIVE, &scan(0.2, 3.0), 0.13, (None, 0.1));
+        let safe = shield.safe(&actions, &DRIVE, &scan(0.2, 3.0), 0.13, (None, 0.1), &[]);
         let straight_fast = 4 * 5 + 2;
         assert!(!safe[straight_fast]);
         assert!(safe[2], "standing still is safe");
@@ -236,7 +325,7 @@ mod tests {
         // Open space: everything is safe.
         assert!(
             shield
-                .safe(&actions, &DRIVE, &scan(3.0, 3.0), 0.13, (None, 0.1))
+                .safe(&actions, &DRIVE, &scan(3.0, 3.0), 0.13, (None, 0.1), &[])
                 .iter()
                 .all(|&s| s)
         );
@@ -255,9 +344,9 @@ mod tests {
             ..ShieldConfig::default()
         };
         let moving = (Some(straight_fast as i64), 0.25);
-        assert!(on_time.safe(&actions, &DRIVE, &wall, 0.13, moving)[straight_fast]);
+        assert!(on_time.safe(&actions, &DRIVE, &wall, 0.13, moving, &[])[straight_fast]);
         // One period (0.25 s) more of full speed first: it would end 0.185 m off.
-        let safe = late.safe(&actions, &DRIVE, &wall, 0.13, moving);
+        let safe = late.safe(&actions, &DRIVE, &wall, 0.13, moving, &[]);
         assert!(!safe[straight_fast]);
         assert!(
             safe[still],
@@ -265,8 +354,8 @@ mod tests {
         );
         // Sent from rest, the late robot stays where it is: as on time.
         assert_eq!(
-            late.safe(&actions, &DRIVE, &wall, 0.13, (None, 0.25)),
-            on_time.safe(&actions, &DRIVE, &wall, 0.13, (None, 0.25))
+            late.safe(&actions, &DRIVE, &wall, 0.13, (None, 0.25), &[]),
+            on_time.safe(&actions, &DRIVE, &wall, 0.13, (None, 0.25), &[])
         );
         assert!(
             ShieldConfig {
@@ -304,16 +393,16 @@ mod tests {
         let actions = ActionTable::default();
         let fast_left = 4 * 5 + 4;
         assert_eq!(actions.twist(fast_left as i64), Twist::planar(0.22, 1.5));
-        assert!(shield.safe(&actions, &DRIVE, &scan, 0.12, (None, 0.1))[fast_left]);
+        assert!(shield.safe(&actions, &DRIVE, &scan, 0.12, (None, 0.1), &[])[fast_left]);
         let turtlebot3 = DriveLimits::default();
-        assert!(!shield.safe(&actions, &turtlebot3, &scan, 0.12, (None, 0.1))[fast_left]);
+        assert!(!shield.safe(&actions, &turtlebot3, &scan, 0.12, (None, 0.1), &[])[fast_left]);
     }
 
     #[test]
     fn with_nothing_safe_only_the_farthest_arc_is_allowed() {
         let shield = ShieldConfig::default();
         let actions = ActionTable::default();
-        let safe = shield.safe(&actions, &DRIVE, &scan(0.1, 0.1), 0.13, (None, 0.1));
+        let safe = shield.safe(&actions, &DRIVE, &scan(0.1, 0.1), 0.13, (None, 0.1), &[]);
         assert!(safe.iter().filter(|&&s| s).count() >= 1);
         assert!(!safe[4 * 5 + 2]);
     }
@@ -330,5 +419,57 @@ mod tests {
             ..ShieldConfig::default()
         };
         assert!(bad.validate().unwrap_err().contains("shield.margin"));
+        let bad = ShieldConfig {
+            mover_horizon: 0.0,
+            ..ShieldConfig::default()
+        };
+        assert!(bad.validate().unwrap_err().contains("shield.mover_horizon"));
+    }
+
+    #[test]
+    fn a_tracked_mover_crossing_ahead_masks_driving_into_its_way() {
+        let actions = ActionTable::default();
+        let (straight_fast, still) = (4 * 5 + 2, 2);
+        // A 0.1 m mover 0.5 m ahead and 0.6 m to the right, walking left at 0.5 m/s: in
+        // 1.2 s it crosses the robot's heading where full speed straight on would be.
+        let crossing = [RelativeTrack {
+            position: [0.5, -0.6],
+            velocity: [0.0, 0.5],
+            radius: 0.1,
+        }];
+        let open = scan(3.0, 3.0);
+        let blind = ShieldConfig::default();
+        let seeing = ShieldConfig {
+            movers: true,
+            ..ShieldConfig::default()
+        };
+        assert!(blind.safe(&actions, &DRIVE, &open, 0.13, (None, 0.1), &crossing)[straight_fast]);
+        let safe = seeing.safe(&actions, &DRIVE, &open, 0.13, (None, 0.1), &crossing);
+        assert!(!safe[straight_fast], "into the mover's way");
+        assert!(safe[still], "waiting lets it pass 0.4 m ahead");
+        // A mover walking away masks nothing.
+        let leaving = [RelativeTrack {
+            velocity: [0.0, -0.5],
+            ..crossing[0]
+        }];
+        let safe = seeing.safe(&actions, &DRIVE, &open, 0.13, (None, 0.1), &leaving);
+        assert!(safe.iter().all(|&s| s));
+        // Boxed in by movers, the arcs that keep furthest from them stay allowed, and the
+        // scan still has the last word.
+        let around: Vec<RelativeTrack> = (0..12)
+            .map(|k| {
+                let a = f64::from(k) * std::f64::consts::TAU / 12.0;
+                RelativeTrack {
+                    position: [0.3 * a.cos(), 0.3 * a.sin()],
+                    velocity: [-0.1 * a.cos(), -0.1 * a.sin()],
+                    radius: 0.1,
+                }
+            })
+            .collect();
+        let wall = scan(0.2, 3.0);
+        let safe = seeing.safe(&actions, &DRIVE, &wall, 0.13, (None, 0.1), &around);
+        assert!(safe.iter().any(|&s| s));
+        let clear_of_wall = blind.safe(&actions, &DRIVE, &wall, 0.13, (None, 0.1), &[]);
+        assert!(safe.iter().zip(&clear_of_wall).all(|(s, c)| !s || *c));
     }
 }

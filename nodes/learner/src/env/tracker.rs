@@ -74,6 +74,90 @@ impl Track {
     }
 }
 
+impl Track {
+    /// As seen from a robot at `at` (odom frame): in its base frame, x ahead.
+    pub fn relative_to(&self, at: sim_stub::kinematics::Pose2) -> RelativeTrack {
+        let (s, c) = (-at.yaw).sin_cos();
+        let rotate = |[x, y]: [f64; 2]| [c * x - s * y, s * x + c * y];
+        RelativeTrack {
+            position: rotate([self.state[0] - at.x, self.state[1] - at.y]),
+            velocity: rotate(self.velocity()),
+            radius: self.radius,
+        }
+    }
+}
+
+/// A confirmed track in the robot's base frame at the moment of the scan (x ahead): what
+/// the shield and the observation, which reason in that frame, take of the tracker.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct RelativeTrack {
+    pub position: [f64; 2],
+    /// The mover's own velocity (not relative to the robot's), turned into the base frame.
+    pub velocity: [f64; 2],
+    pub radius: f64,
+}
+
+impl RelativeTrack {
+    /// Where it will be `dt` seconds on at constant velocity.
+    pub fn predict(&self, dt: f64) -> [f64; 2] {
+        [
+            self.position[0] + dt * self.velocity[0],
+            self.position[1] + dt * self.velocity[1],
+        ]
+    }
+}
+
+/// The tracker over one robot's scans, timed by their stamps (sim time or wall time
+/// alike), with the confirmed tracks as the robot saw them at the last scan.
+#[derive(Clone, Debug, Default)]
+pub struct Watch {
+    pub tracker: Tracker,
+    last_ns: Option<i64>,
+    around: Vec<RelativeTrack>,
+}
+
+impl Watch {
+    pub fn new(config: TrackerConfig) -> Self {
+        Self {
+            tracker: Tracker::new(config),
+            ..Self::default()
+        }
+    }
+
+    /// One scan (placed in the base frame) with the odometry of the same moment, the static
+    /// `world` telling movers from walls. Returns whether it was new (a scan not later than
+    /// the last changes nothing).
+    pub fn see(
+        &mut self,
+        scan: &pernav_msgs::sensor_msgs::LaserScan,
+        odom: &pernav_msgs::nav_msgs::Odometry,
+        world: &sim_stub::World,
+    ) -> bool {
+        let now = scan.header.stamp.to_nanos();
+        let dt = match self.last_ns {
+            Some(last) if now > last => (now - last) as f64 * 1e-9,
+            Some(_) => return false,
+            // The first scan only starts tracks: there is nothing to predict yet.
+            None => 0.0,
+        };
+        self.last_ns = Some(now);
+        let p = &odom.pose.pose;
+        let at = sim_stub::kinematics::Pose2 {
+            x: p.position.x,
+            y: p.position.y,
+            yaw: p.orientation.yaw(),
+        };
+        self.tracker.observe(scan, at, world, dt);
+        self.around = self.tracker.tracks().map(|t| t.relative_to(at)).collect();
+        true
+    }
+
+    /// The confirmed tracks at the last scan, in the robot's base frame then.
+    pub fn around(&self) -> &[RelativeTrack] {
+        &self.around
+    }
+}
+
 /// A cluster of returns: the centre of the disc its arc suggests, and that disc's radius.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Cluster {
@@ -336,5 +420,34 @@ mod tests {
             tracker.update(&[], 0.2);
         }
         assert_eq!(tracker.tracks().count(), 0);
+    }
+
+    #[test]
+    fn a_track_seen_from_a_turned_robot_is_in_its_base_frame() {
+        let mut tracker = Tracker::new(TrackerConfig::default());
+        let seen = [Cluster {
+            centre: [2.0, 1.0],
+            radius: 0.1,
+        }];
+        tracker.update(&seen, 0.2);
+        tracker.update(&seen, 0.2);
+        let track = tracker.tracks().next().expect("confirmed");
+        // A robot at (1, 1) facing +y sees (2, 1) on its right.
+        let at = sim_stub::kinematics::Pose2 {
+            x: 1.0,
+            y: 1.0,
+            yaw: std::f64::consts::FRAC_PI_2,
+        };
+        let seen = track.relative_to(at);
+        assert!(
+            (seen.position[0]).abs() < 1e-9 && (seen.position[1] + 1.0).abs() < 1e-9,
+            "{seen:?}"
+        );
+        let moving = Track {
+            state: Vector4::new(2.0, 1.0, 0.3, 0.0),
+            ..track.clone()
+        };
+        let v = moving.relative_to(at).velocity;
+        assert!(v[0].abs() < 1e-9 && (v[1] + 0.3).abs() < 1e-9, "{v:?}");
     }
 }

@@ -190,7 +190,16 @@ pub struct Ablation {
     /// What it changes, for the table.
     pub description: String,
     pub train: Mapping,
+    /// The lever acts at deployment only (`train` may then set only [`DEPLOY_KEYS`]): no
+    /// training of its own, each seed's policy is the main DDQN+PER run's, evaluated with
+    /// `train` laid over the settings it trained with.
+    #[serde(default)]
+    pub deploy_only: bool,
 }
+
+/// What a deploy-only ablation may change: what acts on a trained policy's choices or
+/// inputs without changing the network (the shield, the scan filter).
+pub const DEPLOY_KEYS: [&str; 2] = ["shield", "scan_filter"];
 
 /// `over` laid onto `base`, mappings merged key by key (so `{agent: {n_step: 1}}` keeps the
 /// other agent settings).
@@ -372,6 +381,22 @@ impl ExperimentConfig {
                 "ablations.name",
                 "must be distinct file names (letters, digits, _ - .)",
             )?;
+            if a.deploy_only {
+                let key = a.train.keys().find_map(|k| {
+                    let k = k.as_str().unwrap_or_default();
+                    (!DEPLOY_KEYS.contains(&k)).then(|| k.to_string())
+                });
+                check(
+                    key.is_none(),
+                    "ablations.train",
+                    &format!(
+                        "of a deploy-only ablation may set only {} (not {:?}: it would \
+                         change what the policy was trained as)",
+                        DEPLOY_KEYS.join(", "),
+                        key.unwrap_or_default()
+                    ),
+                )?;
+            }
         }
         for key in ["world", "seed", "agent.algorithm", "replay", "transport"] {
             let top = key.split('.').next().unwrap_or(key);

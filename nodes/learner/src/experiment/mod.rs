@@ -239,7 +239,17 @@ pub(crate) fn evaluation_imperfections(
     Ok(train_config(config, &base)?.imperfect)
 }
 
-/// Trains (or resumes) and evaluates one run; returns what `result.json` holds.
+/// The ablation `id` belongs to, if it is a deploy-only one.
+fn deploy_only<'a>(config: &'a ExperimentConfig, id: &RunId) -> Option<&'a config::Ablation> {
+    config
+        .ablations
+        .iter()
+        .find(|a| a.name == id.variant && a.deploy_only)
+}
+
+/// Trains (or resumes) and evaluates one run; returns what `result.json` holds. A
+/// deploy-only ablation's run trains nothing: it evaluates the main run's policy of its
+/// seed (which must have finished) with the lever laid over.
 ///
 /// # Errors
 /// Training, checkpoint or evaluation failures, naming the run.
@@ -251,11 +261,37 @@ pub fn run_one(
     let err = run_err(id);
     let dir = id.dir(runs);
     let done = dir.join("result.json");
-    if let Ok(text) = std::fs::read_to_string(&done)
-        && let Ok(result) = serde_json::from_str::<RunResult>(&text)
-    {
-        tracing::info!(run = %id, "already finished");
-        return Ok(result);
+    let cached = std::fs::read_to_string(&done)
+        .ok()
+        .and_then(|text| serde_json::from_str::<RunResult>(&text).ok());
+    if let Some(result) = cached {
+        if evaluated_as(&result, config) {
+            tracing::info!(run = %id, "already finished");
+            return Ok(result);
+        }
+        if deploy_only(config, id).is_none() {
+            // Trained, but evaluated on other pairs or worlds than the file now gives:
+            // evaluated again, the training kept.
+            tracing::info!(run = %id, "evaluating again (the evaluation settings changed)");
+            let (agent, trained) =
+                checkpoint::load_agent(&dir.join(&result.policy), tch::Device::Cpu)
+                    .map_err(|e| err(&e))?;
+            let train = train_config(config, id).map_err(|e| err(&e))?;
+            let (held_out, summary, trials) =
+                evaluate_policy(config, id, &agent, trained, &train).map_err(|e| err(&e))?;
+            let result = RunResult {
+                summary,
+                trials,
+                held_out,
+                ..result
+            };
+            let json = serde_json::to_vec(&result).map_err(|e| err(&e))?;
+            checkpoint::write_atomic(&done, &json).map_err(|e| err(&e))?;
+            return Ok(result);
+        }
+    }
+    if deploy_only(config, id).is_some() {
+        return deploy_one(config, id, runs);
     }
     let train = train_config(config, id).map_err(|e| err(&e))?;
     let ckpt = dir.join("checkpoint");
@@ -288,6 +324,7 @@ pub fn run_one(
     let train_seconds = trainer.wall_time();
     let env_steps = trainer.env_steps;
     drop(trainer);
+    drop(envs);
 
     let best = dir.join("best");
     let policy = if best.join("state.json").exists() {
@@ -297,65 +334,8 @@ pub fn run_one(
     };
     let (agent, trained) =
         checkpoint::load_agent(&dir.join(policy), tch::Device::Cpu).map_err(|e| err(&e))?;
-    let robot = evaluation_imperfections(config, id).map_err(|e| err(&e))?;
-    let mut held_out = vec![];
-    for case in config.held_out_cases() {
-        let world = case.world;
-        let mut eval_config = held_out_config(&trained, world);
-        eval_config.imperfect = case.imperfect().unwrap_or_else(|| robot.clone());
-        let mut envs = eval_config.inproc_envs().map_err(|e| err(&e))?;
-        // Paths for the figures: fixed worlds, as trained.
-        let fixed =
-            !sim_stub::world::WorldSource::is_per_episode(world) && case.condition.is_none();
-        let record = if fixed { config.trajectories } else { 0 };
-        let (summary, trials) = eval::evaluate(
-            &agent,
-            &eval_config,
-            &mut envs,
-            config.eval_trials,
-            config.eval_seed,
-            record,
-            |_| {},
-        )
-        .map_err(|e| err(&e))?;
-        let routes = shortest_routes(&eval_config, config.eval_trials, config.eval_seed)
-            .map_err(|e| err(&e))?;
-        let time = barn::time_score(&trials, &routes, eval_config.actions.top_speed());
-        let mover_collisions = crate::failures::mover_collisions(
-            world,
-            &trials,
-            eval_config.reward.collision_distance,
-        )
-        .map_err(|e| err(&e))?;
-        tracing::info!(run = %id, world, success = summary.success_rate, time = summary.mean_time, "held out");
-        let paths = trials
-            .iter()
-            .filter(|t| !t.result.path.is_empty())
-            .cloned()
-            .collect();
-        held_out.push(HeldOut {
-            summary,
-            time,
-            mover_collisions,
-            condition: case.condition_name().to_string(),
-            paths,
-            outcomes: trials.iter().map(|t| t.result.outcome).collect(),
-            oracle: vec![],
-        });
-    }
-    let mut eval_config = trained;
-    eval_config.world = train.world.clone();
-    eval_config.imperfect = train.imperfect.clone();
-    let (summary, trials) = eval::evaluate(
-        &agent,
-        &eval_config,
-        &mut envs,
-        config.eval_trials,
-        config.eval_seed,
-        config.trajectories,
-        |_| {},
-    )
-    .map_err(|e| err(&e))?;
+    let (held_out, summary, trials) =
+        evaluate_policy(config, id, &agent, trained, &train).map_err(|e| err(&e))?;
     let (returns, successes, episode_steps) =
         read_metrics(&dir.join("metrics.csv")).map_err(|e| err(&e))?;
     let validation = read_validation(&dir.join("validation.csv")).map_err(|e| err(&e))?;
@@ -375,6 +355,145 @@ pub fn run_one(
     let json = serde_json::to_vec(&result).map_err(|e| err(&e))?;
     checkpoint::write_atomic(&done, &json).map_err(|e| err(&e))?;
     Ok(result)
+}
+
+/// Whether `result` was evaluated on the pairs and held-out cases `config` gives now.
+fn evaluated_as(result: &RunResult, config: &ExperimentConfig) -> bool {
+    let cases = config.held_out_cases();
+    result.summary.seed == config.eval_seed
+        && result.summary.trials == config.eval_trials
+        && result.held_out.len() == cases.len()
+        && result
+            .held_out
+            .iter()
+            .zip(&cases)
+            .all(|(h, c)| h.summary.world == c.world && h.condition == c.condition_name())
+}
+
+/// A deploy-only ablation's run: the main run's policy of the same seed, evaluated with
+/// the lever laid over the settings it trained with; its training record is the main
+/// run's (the same training).
+fn deploy_one(
+    config: &ExperimentConfig,
+    id: &RunId,
+    runs: &Path,
+) -> Result<RunResult, ExperimentError> {
+    let err = run_err(id);
+    let main = RunId {
+        variant: String::new(),
+        ..id.clone()
+    };
+    let main_done = main.dir(runs).join("result.json");
+    let main_result: RunResult = std::fs::read_to_string(&main_done)
+        .map_err(|e| e.to_string())
+        .and_then(|t| serde_json::from_str(&t).map_err(|e| e.to_string()))
+        .map_err(|e| {
+            err(&format!(
+                "a deploy-only ablation evaluates the main run's policy, and {} is not \
+                 readable: {e}",
+                main_done.display()
+            ))
+        })?;
+    let (agent, trained) =
+        checkpoint::load_agent(&main.dir(runs).join(&main_result.policy), tch::Device::Cpu)
+            .map_err(|e| err(&e))?;
+    // The settings it trained with, then the lever (the ablation's `train`, which may set
+    // only what acts at deployment).
+    let lever = train_config(config, id).map_err(|e| err(&e))?;
+    let trained = TrainConfig {
+        shield: lever.shield.clone(),
+        scan_filter: lever.scan_filter.clone(),
+        ..trained
+    };
+    let train = TrainConfig {
+        shield: lever.shield,
+        scan_filter: lever.scan_filter,
+        ..train_config(config, &main).map_err(|e| err(&e))?
+    };
+    let (held_out, summary, trials) =
+        evaluate_policy(config, id, &agent, trained, &train).map_err(|e| err(&e))?;
+    let result = RunResult {
+        id: id.clone(),
+        summary,
+        trials,
+        held_out,
+        ..main_result
+    };
+    let dir = id.dir(runs);
+    std::fs::create_dir_all(&dir).map_err(|e| err(&e))?;
+    let json = serde_json::to_vec(&result).map_err(|e| err(&e))?;
+    checkpoint::write_atomic(&dir.join("result.json"), &json).map_err(|e| err(&e))?;
+    Ok(result)
+}
+
+/// A trained policy on every held-out case, then on its training world (`train`'s world
+/// and robot): what a run's result reports.
+fn evaluate_policy(
+    config: &ExperimentConfig,
+    id: &RunId,
+    agent: &crate::agent::Agent,
+    trained: TrainConfig,
+    train: &TrainConfig,
+) -> Result<(Vec<HeldOut>, EvalSummary, Vec<Trial>), String> {
+    let robot = evaluation_imperfections(config, id)?;
+    let mut held_out = vec![];
+    for case in config.held_out_cases() {
+        let world = case.world;
+        let mut eval_config = held_out_config(&trained, world);
+        eval_config.imperfect = case.imperfect().unwrap_or_else(|| robot.clone());
+        let mut envs = eval_config.inproc_envs().map_err(|e| e.to_string())?;
+        // Paths for the figures: fixed worlds, as trained.
+        let fixed =
+            !sim_stub::world::WorldSource::is_per_episode(world) && case.condition.is_none();
+        let record = if fixed { config.trajectories } else { 0 };
+        let (summary, trials) = eval::evaluate(
+            agent,
+            &eval_config,
+            &mut envs,
+            config.eval_trials,
+            config.eval_seed,
+            record,
+            |_| {},
+        )
+        .map_err(|e| e.to_string())?;
+        let routes = shortest_routes(&eval_config, config.eval_trials, config.eval_seed)?;
+        let time = barn::time_score(&trials, &routes, eval_config.actions.top_speed());
+        let mover_collisions = crate::failures::mover_collisions(
+            world,
+            &trials,
+            eval_config.reward.collision_distance,
+        )?;
+        tracing::info!(run = %id, world, success = summary.success_rate, time = summary.mean_time, "held out");
+        let paths = trials
+            .iter()
+            .filter(|t| !t.result.path.is_empty())
+            .cloned()
+            .collect();
+        held_out.push(HeldOut {
+            summary,
+            time,
+            mover_collisions,
+            condition: case.condition_name().to_string(),
+            paths,
+            outcomes: trials.iter().map(|t| t.result.outcome).collect(),
+            oracle: vec![],
+        });
+    }
+    let mut eval_config = trained;
+    eval_config.world = train.world.clone();
+    eval_config.imperfect = train.imperfect.clone();
+    let mut envs = train.inproc_envs().map_err(|e| e.to_string())?;
+    let (summary, trials) = eval::evaluate(
+        agent,
+        &eval_config,
+        &mut envs,
+        config.eval_trials,
+        config.eval_seed,
+        config.trajectories,
+        |_| {},
+    )
+    .map_err(|e| e.to_string())?;
+    Ok((held_out, summary, trials))
 }
 
 /// [`barn::shortest_routes`], computed once per world and pairs for all runs.
@@ -446,28 +565,35 @@ pub fn run_all(
                 .map_err(|e| run_err(id)(&format!("held-out world {:?}: {e}", case.world)))?;
         }
     }
-    let queue = Mutex::new(plan.iter().enumerate().collect::<VecDeque<_>>());
+    // Deploy-only ablations evaluate the main runs' policies: they go once those are done.
+    let (later, first): (Vec<_>, Vec<_>) = plan
+        .iter()
+        .enumerate()
+        .partition(|(_, id)| deploy_only(config, id).is_some());
     let results: Mutex<Vec<(usize, Result<RunResult, ExperimentError>)>> = Mutex::new(vec![]);
     let finished = std::sync::atomic::AtomicUsize::new(0);
-    std::thread::scope(|scope| {
-        for _ in 0..config.jobs.min(total) {
-            scope.spawn(|| {
-                loop {
-                    let next = queue.lock().map(|mut q| q.pop_front()).unwrap_or(None);
-                    let Some((index, id)) = next else { break };
-                    let result = run_one(config, id, runs);
-                    if let Err(e) = &result {
-                        tracing::error!("{e}");
+    for phase in [first, later] {
+        let queue = Mutex::new(phase.into_iter().collect::<VecDeque<_>>());
+        std::thread::scope(|scope| {
+            for _ in 0..config.jobs.min(total) {
+                scope.spawn(|| {
+                    loop {
+                        let next = queue.lock().map(|mut q| q.pop_front()).unwrap_or(None);
+                        let Some((index, id)) = next else { break };
+                        let result = run_one(config, id, runs);
+                        if let Err(e) = &result {
+                            tracing::error!("{e}");
+                        }
+                        let n = finished.fetch_add(1, std::sync::atomic::Ordering::SeqCst) + 1;
+                        on_done(id, n, total);
+                        if let Ok(mut r) = results.lock() {
+                            r.push((index, result));
+                        }
                     }
-                    let n = finished.fetch_add(1, std::sync::atomic::Ordering::SeqCst) + 1;
-                    on_done(id, n, total);
-                    if let Ok(mut r) = results.lock() {
-                        r.push((index, result));
-                    }
-                }
-            });
-        }
-    });
+                });
+            }
+        });
+    }
     let mut results = results.into_inner().unwrap_or_default();
     results.sort_by_key(|(i, _)| *i);
     let failed: Vec<String> = results
@@ -535,6 +661,62 @@ mod tests {
         assert_eq!(
             held_out_config(&trained, "gen:barn:7").route.source,
             crate::env::RouteSource::World
+        );
+    }
+
+    fn experiment_file(text: &str) -> Result<ExperimentConfig, String> {
+        let path = std::env::temp_dir().join(format!(
+            "pernav-exp-{}-{}.yaml",
+            std::process::id(),
+            text.len()
+        ));
+        std::fs::write(&path, text).unwrap();
+        let config = ExperimentConfig::from_file(&path);
+        let _ = std::fs::remove_file(&path);
+        config
+    }
+
+    #[test]
+    fn a_deploy_only_ablation_evaluates_the_main_policy_and_a_changed_seed_evaluates_again() {
+        let text = |seed: u64| {
+            format!(
+                "name: t\nprofile: tuned\nworlds: [corridor]\nmethods: [ddqn_per]\nseeds: 1\n\
+                 eval_trials: 3\neval_seed: {seed}\njobs: 1\ntrajectories: 0\n\
+                 held_out: [paper:movers=2]\nbaseline: false\n\
+                 train: {{episodes: 2, eval_every: 0}}\n\
+                 ablations:\n  - {{name: seeing, description: d, deploy_only: true, \
+                 train: {{shield: {{greedy: true, movers: true}}}}}}\n"
+            )
+        };
+        let runs = std::env::temp_dir().join(format!("pernav-deploy-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&runs);
+        let config = experiment_file(&text(5)).unwrap();
+        let results = run_all(&config, &runs, |_, _, _| {}).unwrap();
+        let (main, seeing) = (&results[0], &results[1]);
+        assert_eq!(seeing.id.variant, "seeing");
+        // No training of its own: the main run's record, and no checkpoint beside it.
+        assert!(!seeing.id.dir(&runs).join("checkpoint").exists());
+        assert_eq!(seeing.returns, main.returns);
+        assert_eq!(seeing.env_steps, main.env_steps);
+        assert_eq!(seeing.held_out.len(), 1);
+        assert_eq!(seeing.held_out[0].summary.world, "paper:movers=2");
+        // Another eval seed: both evaluated again on it, the training kept.
+        let config = experiment_file(&text(6)).unwrap();
+        let again = run_all(&config, &runs, |_, _, _| {}).unwrap();
+        assert_eq!(again[0].summary.seed, 6);
+        assert_eq!(again[1].held_out[0].summary.seed, 6);
+        assert_eq!(again[0].train_seconds, main.train_seconds);
+        assert_eq!(again[0].returns, main.returns);
+        let _ = std::fs::remove_dir_all(&runs);
+        // A lever that would change what the policy is cannot be deploy-only.
+        let bad = text(5).replace(
+            "shield: {greedy: true, movers: true}",
+            "observation: {history: 8}",
+        );
+        let e = experiment_file(&bad).unwrap_err();
+        assert!(
+            e.contains("ablations.train") && e.contains("observation"),
+            "{e}"
         );
     }
 

@@ -823,8 +823,8 @@ impl Report {
         out
     }
 
-    /// Each row against the oracle's, and whether the main learned row meets issue 41's
-    /// goals (≥ 95 % of the oracle, ≥ 10 points above the tracked rival, at most half its
+    /// Each row against the oracle's, and whether the main learned rows (the main method's
+    /// and its ablations') meet issue 41's goals (≥ 95 % of the oracle, ≥ 10 points above the tracked rival, at most half its
     /// collisions).
     fn ceiling_markdown(&self) -> String {
         if self.ceiling.is_empty() {
@@ -839,7 +839,8 @@ impl Report {
              oracle's verdict on the same trial: avoidable (the oracle reached the goal), \
              unavoidable (its search showed nothing can; path movers only: an agent's reaction \
              to other plans is not searched), unknown (its search ran out of budget). \
-             The goal for the main learned row: at least 95 % of the oracle's success, 10 points \
+             The goal for each row of the main learned method and its ablations: at least 95 % \
+             of the oracle's success, 10 points \
              above `A* + DWA, tracked`, and at most half its collision rate.\n\n\
              | world | method | success % | share of the oracle's % (95 % CI) | collisions % of trials | failures: avoidable / unavoidable / unknown | goal |\n\
              |---|---|---|---|---|---|---|\n",
@@ -851,7 +852,10 @@ impl Report {
             } else {
                 format!("`{}` ({})", r.world, r.condition)
             };
-            let goal = if Some(&r.label) == learned_main.as_ref() {
+            let learned = learned_main
+                .as_ref()
+                .is_some_and(|m| r.label.starts_with(m.as_str()));
+            let goal = if learned {
                 let tracked = self.ceiling.iter().find(|t| {
                     t.world == r.world && t.condition == r.condition && t.label == TRACKED
                 });

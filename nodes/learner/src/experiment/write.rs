@@ -128,16 +128,22 @@ pub fn baselines(
     Ok(out)
 }
 
-/// `rival` on every held-out world's trials, with its time scores.
+/// Each of `rivals` on every held-out world's trials (a list of rows per rival), the
+/// (rival, world) pairs spread over `config.jobs` threads: they are independent, and the
+/// oracle's take minutes each.
 ///
 /// # Errors
 /// A world or its settings cannot be used.
-pub fn held_out_baselines(
+pub fn held_out_rivals(
     config: &ExperimentConfig,
-    rival: Rival,
-) -> Result<Vec<super::HeldOut>, String> {
-    let mut out = vec![];
-    for case in config.held_out_cases() {
+    rivals: &[Rival],
+) -> Result<Vec<Vec<super::HeldOut>>, String> {
+    let cases = config.held_out_cases();
+    let work: Vec<(usize, usize)> = (0..rivals.len())
+        .flat_map(|r| (0..cases.len()).map(move |c| (r, c)))
+        .collect();
+    let one = |(r, c): (usize, usize)| -> Result<super::HeldOut, String> {
+        let (case, rival) = (&cases[c], rivals[r]);
         let world = case.world;
         let (train, summary, trials, oracle) = classical(config, world, case.imperfect(), rival)?;
         let routes = super::shortest_routes(&train, config.eval_trials, config.eval_seed)?;
@@ -150,7 +156,7 @@ pub fn held_out_baselines(
             ?rival,
             "not learned, held out"
         );
-        out.push(super::HeldOut {
+        Ok(super::HeldOut {
             summary,
             time,
             mover_collisions,
@@ -158,7 +164,29 @@ pub fn held_out_baselines(
             paths: vec![],
             outcomes: trials.iter().map(|t| t.result.outcome).collect(),
             oracle,
-        });
+        })
+    };
+    let queue = std::sync::Mutex::new(work.iter().copied().enumerate());
+    let done = std::sync::Mutex::new(Vec::with_capacity(work.len()));
+    std::thread::scope(|scope| {
+        for _ in 0..config.jobs.clamp(1, work.len().max(1)) {
+            scope.spawn(|| {
+                loop {
+                    let next = queue.lock().ok().and_then(|mut q| q.next());
+                    let Some((i, pair)) = next else { break };
+                    let row = one(pair);
+                    if let Ok(mut d) = done.lock() {
+                        d.push((i, row));
+                    }
+                }
+            });
+        }
+    });
+    let mut done = done.into_inner().unwrap_or_default();
+    done.sort_by_key(|(i, _)| *i);
+    let mut out: Vec<Vec<super::HeldOut>> = rivals.iter().map(|_| vec![]).collect();
+    for ((r, _), (_, row)) in work.iter().zip(done) {
+        out[*r].push(row?);
     }
     Ok(out)
 }
@@ -205,24 +233,37 @@ pub fn results(
     } else {
         vec![]
     };
-    let rows = |on: bool, rival: Rival| {
+    // Every held-out rival at once, spread over the experiment's jobs.
+    let mut wanted = vec![];
+    if config.baseline {
+        wanted.push(Rival::Classical(Knowledge::Map));
+    }
+    if config.baseline_mapless {
+        wanted.push(Rival::Classical(Knowledge::Scan));
+    }
+    if config.baseline_tracked {
+        wanted.push(Rival::Tracked);
+    }
+    if config.baseline_oracle {
+        wanted.push(Rival::Oracle(config.oracle_budget));
+    }
+    let mut rows = held_out_rivals(config, &wanted)?.into_iter();
+    let mut take = |on: bool| {
         if on {
-            held_out_baselines(config, rival)
+            rows.next().unwrap_or_default()
         } else {
-            Ok(vec![])
+            vec![]
         }
     };
-    let held_out_baselines = rows(config.baseline, Rival::Classical(Knowledge::Map))?;
-    let (mapless_baselines, held_out_mapless) = if config.baseline_mapless {
-        (
-            self::baselines(config, Knowledge::Scan)?,
-            rows(true, Rival::Classical(Knowledge::Scan))?,
-        )
+    let held_out_baselines = take(config.baseline);
+    let held_out_mapless = take(config.baseline_mapless);
+    let held_out_tracked = take(config.baseline_tracked);
+    let held_out_oracle = take(config.baseline_oracle);
+    let mapless_baselines = if config.baseline_mapless {
+        self::baselines(config, Knowledge::Scan)?
     } else {
-        (vec![], vec![])
+        vec![]
     };
-    let held_out_tracked = rows(config.baseline_tracked, Rival::Tracked)?;
-    let held_out_oracle = rows(config.baseline_oracle, Rival::Oracle(config.oracle_budget))?;
     let report = report::summarize(
         config,
         runs,

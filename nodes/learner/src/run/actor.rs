@@ -8,7 +8,7 @@ use pernav_msgs::std_msgs::Header;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
-use pernav_msgs::sensor_msgs::LaserScan;
+use crate::env::shield::Surroundings;
 
 use crate::{
     agent::Agent,
@@ -123,14 +123,8 @@ impl<T: Transport> Steps<T> for Acting<'_> {
         }
     }
 
-    fn act(
-        &mut self,
-        features: &[f32],
-        memory: &mut [f32],
-        scans: &[&LaserScan],
-        last: &[Option<i64>],
-    ) -> Vec<i64> {
-        let allowed = self.config.shield_masks(true, scans.iter().copied(), last);
+    fn act(&mut self, features: &[f32], memory: &mut [f32], around: &[Surroundings]) -> Vec<i64> {
+        let allowed = self.config.shield_masks(true, around.iter().copied());
         self.agent.act_batch_within(
             features,
             memory,
@@ -216,6 +210,7 @@ pub fn run_actor<T: Transport>(
     };
     let planner = crate::run::planner::RoutePlanner::new(config)
         .map_err(|e| ActorError::Rollout(RolloutError::Map(e)))?;
+    let movers_map = config.movers_map();
     let spec = EpisodeSpec {
         observation: &config.observation,
         actions: &config.actions,
@@ -226,6 +221,8 @@ pub fn run_actor<T: Transport>(
         planner: &planner,
         memory: 0,
         sequences: None,
+        track_movers: config.shield.movers,
+        static_world: movers_map.as_ref(),
     };
     let mut stats = ActorStats::default();
     let mut lockstep = Lockstep::new(envs.len());

@@ -24,7 +24,8 @@ use crate::{
     config::TrainConfig,
     env::{
         History, Observation, RouteSource, ScanMemory, Trail,
-        tracker::{Track, Tracker, TrackerConfig},
+        shield::Surroundings,
+        tracker::{Track, TrackerConfig, Watch},
     },
     run::planner::{Planned, RoutePlanner, grid_from_odom},
     transport::{TransportError, route_topics::RouteTopics, sim_tick::SimTicker},
@@ -48,41 +49,29 @@ pub struct DriveOptions {
     pub track_movers: bool,
 }
 
-/// The tracker on the live scan, and where its tracks go.
+/// The tracker on the live scan (for `--track-movers` or the shield's `movers`), and where
+/// its tracks go.
 struct LiveTracker {
-    tracker: Tracker,
+    watch: Watch,
     world: sim_stub::World,
-    publisher: pernav_node::middleware::Publisher<MarkerArray>,
-    /// The stamp of the last scan tracked, nanoseconds.
-    last_ns: Option<i64>,
+    /// `--track-movers`: `/tracks`.
+    publisher: Option<pernav_node::middleware::Publisher<MarkerArray>>,
 }
 
 impl LiveTracker {
     /// One scan (placed in the base frame) with the odometry of the same moment: the
     /// tracks updated and published in the odometry's frame, stamped with the scan's time.
-    fn on_scan(&mut self, scan: &LaserScan, odom: &Odometry, period: f64) {
-        let now = stamp_ns(&scan.header.stamp);
-        // The time between scans from their stamps (sim time or wall time alike).
-        let dt = match self.last_ns {
-            Some(last) if now > last => (now - last) as f64 * 1e-9,
-            Some(_) => return,
-            None => period,
-        };
-        self.last_ns = Some(now);
-        let p = &odom.pose.pose;
-        let at = sim_stub::kinematics::Pose2 {
-            x: p.position.x,
-            y: p.position.y,
-            yaw: p.orientation.yaw(),
-        };
-        self.tracker.observe(scan, at, &self.world, dt);
+    fn on_scan(&mut self, scan: &LaserScan, odom: &Odometry) {
+        if !self.watch.see(scan, odom, &self.world) {
+            return;
+        }
         let header = pernav_msgs::std_msgs::Header {
             stamp: scan.header.stamp,
             frame_id: odom.header.frame_id.clone(),
         };
-        let _ = self
-            .publisher
-            .publish(tracks_markers(&header, self.tracker.tracks()));
+        if let Some(publisher) = &self.publisher {
+            let _ = publisher.publish(tracks_markers(&header, self.watch.tracker.tracks()));
+        }
     }
 }
 
@@ -206,18 +195,26 @@ pub async fn drive(
         .then(|| ros::subscription::<Clock>(&mut node, names, "clock", CLOCK).map_err(err))
         .transpose()?;
     let cmd = ros::publisher::<Twist>(&mut node, names, "cmd_vel", COMMAND).map_err(err)?;
-    let mut tracking = if options.track_movers {
+    let mut tracking = if options.track_movers || config.shield.movers {
         let world = sim_stub::World::load(&config.world).map_err(|e| {
+            let by = if options.track_movers {
+                "--track-movers"
+            } else {
+                "shield.movers"
+            };
             DriveError(format!(
-                "--track-movers tells movers from walls by the world file: {e}"
+                "{by} tells movers from walls by the world file: {e}"
             ))
         })?;
+        let publisher = options
+            .track_movers
+            .then(|| ros::publisher::<MarkerArray>(&mut node, names, "tracks", SENSOR_PUBLISHER))
+            .transpose()
+            .map_err(err)?;
         Some(LiveTracker {
-            tracker: Tracker::new(TrackerConfig::default()),
+            watch: Watch::new(TrackerConfig::default()),
             world,
-            publisher: ros::publisher::<MarkerArray>(&mut node, names, "tracks", SENSOR_PUBLISHER)
-                .map_err(err)?,
-            last_ns: None,
+            publisher,
         })
     } else {
         None
@@ -293,7 +290,7 @@ pub async fn drive(
                             let mut placed = s.clone();
                             config.scan_filter.apply(&mut placed);
                             topics.place_scan(&mut placed, &o.child_frame_id);
-                            t.on_scan(&placed, o, options.period.as_secs_f64());
+                            t.on_scan(&placed, o);
                         }
                         scan = Some((s, Instant::now()));
                     }
@@ -430,7 +427,9 @@ pub async fn drive(
                     }
                     // A stop left the robot at rest; else it may still run the last command.
                     let last = if stopped { None } else { last_command };
-                    let allowed = config.shield_masks(false, [s], &[last]);
+                    let tracks = tracking.as_ref().map_or(&[][..], |t| t.watch.around());
+                    let around = Surroundings { scan: s, last, tracks };
+                    let allowed = config.shield_masks(false, [around]);
                     if memory_goal != Some(given) || stopped {
                         memory.fill(0.0);
                         memory_goal = Some(given);

@@ -3,7 +3,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use pernav_msgs::sensor_msgs::LaserScan;
+use crate::env::shield::Surroundings;
 
 use crate::{
     agent::Agent,
@@ -81,6 +81,7 @@ pub fn evaluate<T: Transport>(
         config: config.reward.clone(),
     };
     let planner = crate::run::planner::RoutePlanner::new(config).map_err(RolloutError::Map)?;
+    let movers_map = config.movers_map();
     let spec = EpisodeSpec {
         observation: &config.observation,
         actions: &config.actions,
@@ -91,6 +92,8 @@ pub fn evaluate<T: Transport>(
         planner: &planner,
         memory: agent.memory_width(),
         sequences: None,
+        track_movers: config.shield.movers,
+        static_world: movers_map.as_ref(),
     };
     let mut greedy = Greedy {
         agent,
@@ -155,14 +158,8 @@ impl<T: Transport> Steps<T> for Greedy<'_> {
         Ok(Some((running, ())))
     }
 
-    fn act(
-        &mut self,
-        features: &[f32],
-        memory: &mut [f32],
-        scans: &[&LaserScan],
-        last: &[Option<i64>],
-    ) -> Vec<i64> {
-        let allowed = self.config.shield_masks(false, scans.iter().copied(), last);
+    fn act(&mut self, features: &[f32], memory: &mut [f32], around: &[Surroundings]) -> Vec<i64> {
+        let allowed = self.config.shield_masks(false, around.iter().copied());
         self.agent
             .greedy_batch_within(features, memory, allowed.as_deref())
     }

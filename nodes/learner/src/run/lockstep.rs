@@ -7,9 +7,8 @@
 //! Sending all commands before receiving any answer overlaps the round trips: N robots
 //! over DDS step in one round trip's time, not N.
 
-use pernav_msgs::sensor_msgs::LaserScan;
-
 use crate::{
+    env::shield::Surroundings,
     optim::OptimError,
     replay::{Sequence, Transition},
     rollout::{EpisodeResult, EpisodeSpec, RolloutError, Running},
@@ -34,16 +33,9 @@ pub trait Steps<T: Transport> {
 
     /// The action of every episode in flight, in slot order: `features` holds their
     /// network inputs one after another, `memory` a recurrent policy's states before them
-    /// (to be left holding the states after; empty for a feed-forward one), `scans` their
-    /// latest scans, `last` the action each was last sent in its episode (the shield's
-    /// view of a late robot).
-    fn act(
-        &mut self,
-        features: &[f32],
-        memory: &mut [f32],
-        scans: &[&LaserScan],
-        last: &[Option<i64>],
-    ) -> Vec<i64>;
+    /// (to be left holding the states after; empty for a feed-forward one), `around` what
+    /// the shield judges each one's actions against.
+    fn act(&mut self, features: &[f32], memory: &mut [f32], around: &[Surroundings]) -> Vec<i64>;
 
     /// An action to send in place of the policy's in `running`'s episode (a teacher's),
     /// or `None` to send the policy's. The transitions it leads to come marked as
@@ -137,19 +129,13 @@ impl<Tag> Lockstep<Tag> {
             self.features.extend_from_slice(running.features());
             self.memory.extend_from_slice(running.memory());
         }
-        let scans: Vec<&LaserScan> = self
+        let around: Vec<Surroundings> = self
             .slots
             .iter()
             .flatten()
-            .map(|(r, _)| &r.sensed().scan)
+            .map(|(r, _)| r.surroundings())
             .collect();
-        let last: Vec<Option<i64>> = self
-            .slots
-            .iter()
-            .flatten()
-            .map(|(r, _)| r.last_sent())
-            .collect();
-        let chosen = steps.act(&self.features, &mut self.memory, &scans, &last);
+        let chosen = steps.act(&self.features, &mut self.memory, &around);
         // A guided slot's action is its teacher's, and so are its transitions (a teacher
         // drives its whole episode, so every n-step window in it starts on its action).
         let (actions, guided): (Vec<i64>, Vec<bool>) = self

@@ -7,7 +7,8 @@ use pernav_msgs::geometry_msgs::Point;
 
 use crate::{
     env::{
-        ActionTable, History, Observation, ObservationConfig, Outcome, ScanMemory, StepJudge, Trail,
+        ActionTable, History, Observation, ObservationConfig, Outcome, ScanMemory, StepJudge,
+        Trail, shield::Surroundings, tracker::Watch,
     },
     optim::OptimError,
     replay::{Sequence, Transition},
@@ -33,6 +34,11 @@ pub struct EpisodeSpec<'a> {
     /// A recurrent learner's sequences: cut the episode into them instead of emitting
     /// transitions.
     pub sequences: Option<SequenceShape>,
+    /// Track movers on every scan for the shield (`shield.movers`).
+    pub track_movers: bool,
+    /// The static map the tracker tells movers from walls by, where the transport runs no
+    /// simulator of its own (the world file); in-process, the simulator's world serves.
+    pub static_world: Option<&'a sim_stub::World>,
 }
 
 impl<'a> EpisodeSpec<'a> {
@@ -55,8 +61,32 @@ impl<'a> EpisodeSpec<'a> {
             planner,
             memory: 0,
             sequences: None,
+            track_movers: false,
+            static_world: None,
         }
     }
+}
+
+/// Updates `watch` with a new scan, on the simulator's world in-process or else `spec`'s.
+fn watch_movers(
+    watch: &mut Watch,
+    transport: &dyn Transport,
+    spec: &EpisodeSpec,
+    sensed: &Sensed,
+) -> Result<(), TransportError> {
+    let world = transport
+        .simulator()
+        .map(sim_stub::Simulator::world)
+        .or(spec.static_world)
+        .ok_or_else(|| {
+            TransportError::Route(
+                "`shield.movers` tells movers from walls by the world's static map, and \
+                 neither the transport nor the world file gives one"
+                    .into(),
+            )
+        })?;
+    watch.see(&sensed.scan, &sensed.odom, world);
+    Ok(())
 }
 
 /// How a recurrent learner cuts an episode (R2D2): sequences start every `unroll` steps;
@@ -198,6 +228,8 @@ pub struct Running {
     trail: Option<Trail>,
     /// What its lidar has hit this episode (`observation.scan_memory` > 0).
     scan_memory: Option<ScanMemory>,
+    /// The movers tracked on its scans (`shield.movers`).
+    watch: Option<Watch>,
     /// A recurrent policy's state before the current observation, and the one before
     /// the observation the last action was chosen on.
     memory: Vec<f32>,
@@ -245,6 +277,10 @@ impl Running {
         let keeps_trail = spec.observation.trail > 0 || spec.judge.config.revisit != 0.0;
         let mut trail = keeps_trail.then(Trail::default);
         let mut scan_memory = (spec.observation.scan_memory > 0).then(ScanMemory::default);
+        let mut watch = spec.track_movers.then(Watch::default);
+        if let Some(watch) = &mut watch {
+            watch_movers(watch, transport, spec, &sensed)?;
+        }
         let mut observation = observe(
             &sensed,
             goal,
@@ -286,6 +322,7 @@ impl Running {
             history,
             trail,
             scan_memory,
+            watch,
             memory: vec![0.0; spec.memory],
             memory_before: vec![0.0; spec.memory],
             trace: Vec::new(),
@@ -356,6 +393,16 @@ impl Running {
         &self.sensed
     }
 
+    /// What the shield judges the next action against: the scan, the last command sent
+    /// and the movers tracked (if any).
+    pub fn surroundings(&self) -> Surroundings<'_> {
+        Surroundings {
+            scan: &self.sensed.scan,
+            last: self.last_sent,
+            tracks: self.watch.as_ref().map_or(&[], Watch::around),
+        }
+    }
+
     pub fn goal(&self) -> Point {
         self.goal
     }
@@ -415,6 +462,9 @@ impl Running {
             .take()
             .ok_or_else(|| TransportError::Silent("finish without an action sent".into()))?;
         let sensed = transport.receive()?;
+        if let Some(watch) = &mut self.watch {
+            watch_movers(watch, transport, spec, &sensed)?;
+        }
         if let Some(planned) = &mut self.route {
             let p = sensed.odom.pose.pose.position;
             spec.planner.refresh(transport, planned, p, self.goal)?;

@@ -5,7 +5,9 @@
 
 use std::path::{Path, PathBuf};
 
-use pernav_msgs::{geometry_msgs::Point, sensor_msgs::LaserScan};
+use pernav_msgs::geometry_msgs::Point;
+
+use crate::env::shield::Surroundings;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
@@ -127,16 +129,10 @@ impl<T: Transport> Steps<T> for Learning<'_> {
         Ok(Some((running, t.config.epsilon(t.env_steps))))
     }
 
-    fn act(
-        &mut self,
-        features: &[f32],
-        memory: &mut [f32],
-        scans: &[&LaserScan],
-        last: &[Option<i64>],
-    ) -> Vec<i64> {
+    fn act(&mut self, features: &[f32], memory: &mut [f32], around: &[Surroundings]) -> Vec<i64> {
         let t = &mut *self.trainer;
         let epsilon = t.config.epsilon(t.env_steps);
-        let allowed = t.config.shield_masks(true, scans.iter().copied(), last);
+        let allowed = t.config.shield_masks(true, around.iter().copied());
         t.agent
             .act_batch_within(features, memory, epsilon, &mut t.rng, allowed.as_deref())
     }
@@ -485,6 +481,7 @@ impl Trainer {
         let actions = self.config.actions.clone();
         let planner =
             crate::run::planner::RoutePlanner::new(&self.config).map_err(TrainError::Map)?;
+        let movers_map = self.config.movers_map();
         let spec = EpisodeSpec {
             observation: &observation,
             actions: &actions,
@@ -498,6 +495,8 @@ impl Trainer {
                 burn_in: self.config.agent.burn_in as usize,
                 unroll: self.config.agent.unroll.max(1) as usize,
             }),
+            track_movers: self.config.shield.movers,
+            static_world: movers_map.as_ref(),
         };
         // Episodes in flight, one slot per environment, with ε at their start; episode
         // indices (and so seeds) are handed out in slot order.

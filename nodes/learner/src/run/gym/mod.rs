@@ -45,7 +45,10 @@ fn spec<'a>(
     judge: &'a StepJudge,
     planner: &'a RoutePlanner,
 ) -> EpisodeSpec<'a> {
-    EpisodeSpec::one_step(config, &config.actions, judge, planner, false)
+    EpisodeSpec {
+        track_movers: config.shield.movers,
+        ..EpisodeSpec::one_step(config, &config.actions, judge, planner, false)
+    }
 }
 
 /// One in-process world with the learner's episode rules.
@@ -204,7 +207,7 @@ impl GymEnv {
             return vec![true; self.actions()];
         };
         self.config
-            .shield_masks(false, [&running.sensed().scan], &[running.last_sent()])
+            .shield_masks(false, [running.surroundings()])
             .and_then(|mut masks| masks.pop())
             .unwrap_or_else(|| vec![true; self.actions()])
     }

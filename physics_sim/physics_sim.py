@@ -11,7 +11,14 @@ is a map_server's, published once at start; time is the simulator's own (`/clock
 Topics: /scan, /odom, /tf (odom -> base_footprint, and map -> odom from the true pose as a
 localiser would), /tf_static (base_footprint -> base_scan, base_footprint -> base_link),
 /clock, /map (transient local, once), /goal_pose (each episode's goal, transient local),
-/cmd_vel in, and ~/truth (nav_msgs/Odometry: the true pose in the world).
+/cmd_vel in, ~/truth (nav_msgs/Odometry: the true pose in the world) and, in a world with
+movers, ~/movers (geometry_msgs/PoseArray: every mover's true position with each scan, map
+frame, the scan's stamp).
+
+Movers: path movers walk their paths back and forth (sim_stub's phases); agents walk to goals
+of their own, drawn from this simulator's map with its own random stream, and steer by
+sampling velocities (not sim_stub's social force; see AGENT_HEADINGS), yielding to the robot
+unless the world says `sees_robot: false`.
 Services: /reset_world, /reset_simulation (std_srvs/Empty, as Gazebo's), /pause_physics and
 /unpause_physics (gazebo_ros's world control), ~/reset_episode (pernav_msgs/ResetEpisode:
 sim_stub's seeded trials, the same starts, goals and mover phases as sim_stub's for a seed).
@@ -47,7 +54,7 @@ import yaml
 
 import rclpy
 from builtin_interfaces.msg import Time
-from geometry_msgs.msg import PoseStamped, TransformStamped, Twist
+from geometry_msgs.msg import Pose, PoseArray, PoseStamped, TransformStamped, Twist
 from nav_msgs.msg import OccupancyGrid, Odometry
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
@@ -175,10 +182,9 @@ def mjcf(world):
             geoms.append(f'<geom name="obstacle{k}" type="mesh" mesh="polygon{k}" group="0"/>')
     movers = []
     for k, mover in enumerate(world.get("movers") or []):
-        if "agent" in mover:
-            raise SystemExit(f"world {world.get('name')!r}: movers[{k}] is an agent; this simulator "
-                             "walks path movers only (agents steer by sim_stub's social force)")
-        x, y = mover["path"][0]
+        if "agent" in mover and not mover.get("circle"):
+            raise WorldError(f"movers[{k}]: an agent must be a circle")
+        x, y = mover["path"][0] if mover.get("path") else (mover.get("agent") or {}).get("start") or (0.0, 0.0)
         if mover.get("circle"):
             shape = f'type="cylinder" size="{mover["circle"]["radius"]} {WALL_HEIGHT / 2}"'
         else:
@@ -338,6 +344,120 @@ class Mover:
         return tuple(self.path[0])
 
 
+# Agents (movers with goals of their own) steer by sampling velocities, as a person picks a
+# heading that stays clear (a velocity-sampling avoider; sim_stub's agents steer by the social
+# force model instead): every AGENT_DECISION seconds each takes, of the headings within ±90°
+# of its goal's and two speeds, the one nearest its goal's at full speed that keeps AGENT_GAP
+# from the walls, the other agents and (when it sees it) the robot over AGENT_LOOKAHEAD at
+# their current velocities; if none does, it stands.
+AGENT_DECISION = 0.1  # s
+AGENT_LOOKAHEAD = 1.0  # s
+AGENT_GAP = 0.05  # m, surface to surface
+AGENT_HEADINGS = [0.0, 20.0, -20.0, 40.0, -40.0, 60.0, -60.0, 90.0, -90.0]  # degrees off the goal's
+AGENT_ARRIVAL = 0.3  # m: a new goal
+AGENT_PATIENCE = 8.0  # s without getting 0.1 m closer: a new goal
+AGENT_GOAL_DISTANCE = 1.0  # m: a new goal is at least this far
+
+
+@dataclass
+class Agent:
+    """A disc walking to goals of its own, drawn from the free cells of the simulator's own
+    rasterised map with its own random stream (not sim_stub's)."""
+    radius: float
+    speed: float
+    sees_robot: bool = True
+    region: tuple = None  # (x0, y0, x1, y1) its goals are drawn in; None: the world's bounds
+    start: tuple = None
+    x: float = 0.0
+    y: float = 0.0
+    vx: float = 0.0
+    vy: float = 0.0
+    goal: tuple = (0.0, 0.0)
+    best: float = math.inf
+    since: float = 0.0
+    clock: float = 0.0
+
+    @classmethod
+    def of(cls, spec):
+        a = spec.get("agent") or {}
+        region = a.get("region")
+        return cls(spec["circle"]["radius"], spec["speed"], a.get("sees_robot", True),
+                   (*region["min"], *region["max"]) if region else None,
+                   tuple(a["start"]) if a.get("start") else None)
+
+    def position(self):
+        return self.x, self.y
+
+
+class FreeSpace:
+    """Where a disc of a given radius fits: the rasterised map's free cells, the occupied ones
+    grown by the radius."""
+
+    def __init__(self, world, radius):
+        grid = occupancy_grid(world)
+        info = grid.info
+        occupied = np.array(grid.data, dtype=np.int16).reshape(info.height, info.width) > 50
+        cells = int(math.ceil(radius / MAP_RESOLUTION))
+        padded = np.pad(occupied, cells, constant_values=True)  # out of bounds is not free
+        h, w = occupied.shape
+        grown = occupied.copy()
+        for dy in range(-cells, cells + 1):
+            for dx in range(-cells, cells + 1):
+                if math.hypot(dx, dy) * MAP_RESOLUTION <= radius:
+                    grown |= padded[cells + dy:cells + dy + h, cells + dx:cells + dx + w]
+        self.blocked = grown
+        self.origin = (info.origin.position.x, info.origin.position.y)
+        self.shape = occupied.shape
+
+    def free(self, x, y):
+        i = int((y - self.origin[1]) // MAP_RESOLUTION)
+        j = int((x - self.origin[0]) // MAP_RESOLUTION)
+        return 0 <= i < self.shape[0] and 0 <= j < self.shape[1] and not self.blocked[i, j]
+
+    def draw(self, rng, region=None, away_from=None, distance=0.0, tries=500):
+        """A free point (in `region`, at least `distance` from `away_from`), or None."""
+        (x0, y0) = self.origin
+        x1, y1 = x0 + self.shape[1] * MAP_RESOLUTION, y0 + self.shape[0] * MAP_RESOLUTION
+        if region:
+            x0, y0, x1, y1 = max(x0, region[0]), max(y0, region[1]), min(x1, region[2]), min(y1, region[3])
+        for _ in range(tries):
+            x, y = rng.uniform(x0, x1), rng.uniform(y0, y1)
+            if self.free(x, y) and (away_from is None or math.dist((x, y), away_from) >= distance):
+                return x, y
+        return None
+
+
+def steer(agent, others, robot, space, rng):
+    """The agent's velocity for the next AGENT_DECISION seconds (see AGENT_HEADINGS); a new goal
+    on arrival or when it has made no progress for AGENT_PATIENCE."""
+    to_goal = math.dist(agent.position(), agent.goal)
+    if to_goal < agent.best - 0.1:
+        agent.best, agent.since = to_goal, agent.clock
+    if to_goal < AGENT_ARRIVAL or agent.clock - agent.since > AGENT_PATIENCE:
+        goal = space.draw(rng, agent.region, agent.position(), AGENT_GOAL_DISTANCE) or agent.goal
+        agent.goal, agent.best, agent.since = goal, math.dist(agent.position(), goal), agent.clock
+    bearing = math.atan2(agent.goal[1] - agent.y, agent.goal[0] - agent.x)
+    discs = [(o.x, o.y, o.vx, o.vy, o.radius) for o in others]
+    if agent.sees_robot and robot is not None:
+        discs.append(robot)
+    for speed in (agent.speed, agent.speed / 2):
+        for offset in AGENT_HEADINGS:
+            a = bearing + math.radians(offset)
+            vx, vy = speed * math.cos(a), speed * math.sin(a)
+            clear = True
+            # Where it is at the next decision, then over the lookahead.
+            for t in (AGENT_DECISION, *(AGENT_LOOKAHEAD * k / 4 for k in range(1, 5))):
+                px, py = agent.x + vx * t, agent.y + vy * t
+                if not space.free(px, py) or any(
+                        math.hypot(px - (ox + ovx * t), py - (oy + ovy * t)) < agent.radius + r + AGENT_GAP
+                        for ox, oy, ovx, ovy, r in discs):
+                    clear = False
+                    break
+            if clear:
+                return vx, vy
+    return 0.0, 0.0
+
+
 class PhysicsSim:
     """The simulation: MuJoCo's model and data, the robot's odometry, episodes and truth."""
 
@@ -361,7 +481,12 @@ class PhysicsSim:
         angles = np.arange(BEAMS) * (2 * math.pi / BEAMS)
         self.beam_angles = angles
         self.geomgroup = np.array([1, 1, 0, 0, 0, 0], dtype=np.uint8)  # world and movers only
-        self.movers = [Mover.of(mv) for mv in world.get("movers") or []]
+        self.movers = [Agent.of(mv) if "agent" in mv else Mover.of(mv) for mv in world.get("movers") or []]
+        self.agent_space = {}
+        for mover in self.movers:
+            if isinstance(mover, Agent) and mover.radius not in self.agent_space:
+                self.agent_space[mover.radius] = FreeSpace(world, mover.radius + AGENT_GAP)
+        self.agent_clock = 0.0
         self.movers_yield = movers_yield
         self.robot_radius = (world.get("robot") or {}).get("radius", 0.105)
         self.mover_bodies = [m.body(f"mover{k}").mocapid[0] for k in range(len(self.movers))]
@@ -401,8 +526,11 @@ class PhysicsSim:
         self.wheel_target = [0.0, 0.0]
         self.wheel_integral = [0.0, 0.0]
         for k, mover in enumerate(self.movers):
-            if phases and k < len(phases):
-                mover.s, mover.direction = phases[k]["s"], phases[k]["direction"]
+            phase = phases[k] if phases and k < len(phases) else None
+            if isinstance(mover, Agent):
+                self.start_agent(mover, phase, (x, y))
+            elif phase:
+                mover.s, mover.direction = phase["s"], phase["direction"]
             else:
                 mover.s, mover.direction = 0.0, 1.0
             mx, my = mover.position()
@@ -420,6 +548,37 @@ class PhysicsSim:
         self.last_xy = (x, y)
         self.started_ns = self.time_ns()
         return report
+
+    def start_agent(self, agent, phase, robot):
+        """An agent at the trial's start for it (sim_stub's trials give one), else at its
+        world's `start`, else a free point 0.8 m or more from the robot; a first goal of its own."""
+        space = self.agent_space[agent.radius]
+        at = (phase or {}).get("at") or agent.start or space.draw(self.rng, agent.region, robot, 0.8)
+        if at is None:
+            raise WorldError("an agent has no free point to start from")
+        agent.x, agent.y = at
+        agent.vx = agent.vy = 0.0
+        agent.goal = space.draw(self.rng, agent.region, at, AGENT_GOAL_DISTANCE) or tuple(at)
+        agent.best, agent.since, agent.clock = math.dist(at, agent.goal), 0.0, 0.0
+
+    def step_agents(self, dt):
+        """Each agent walks on at the velocity it chose; every AGENT_DECISION it chooses again."""
+        agents = [m for m in self.movers if isinstance(m, Agent)]
+        if not agents:
+            return
+        self.agent_clock += dt
+        if self.agent_clock >= AGENT_DECISION:
+            self.agent_clock = 0.0
+            (rx, ry), (v, w) = self.last_xy, self.wheel_twist()
+            _, _, yaw = self.true_pose()
+            robot = (rx, ry, v * math.cos(yaw), v * math.sin(yaw), self.robot_radius)
+            for agent in agents:
+                others = [o for o in agents if o is not agent]
+                agent.vx, agent.vy = steer(agent, others, robot, self.agent_space[agent.radius], self.rng)
+        for agent in agents:
+            agent.clock += dt
+            agent.x += agent.vx * dt
+            agent.y += agent.vy * dt
 
     def report(self):
         x, y, _ = self.true_pose()
@@ -462,8 +621,10 @@ class PhysicsSim:
         for _ in range(n):
             # Where this step starts: the last step's end.
             robot = (self.last_xy, self.robot_radius) if self.movers_yield else None
+            self.step_agents(PHYSICS_DT)
             for k, mover in enumerate(self.movers):
-                mover.step(PHYSICS_DT, robot)
+                if not isinstance(mover, Agent):
+                    mover.step(PHYSICS_DT, robot)
                 mx, my = mover.position()
                 d.mocap_pos[self.mover_bodies[k]] = (mx, my, WALL_HEIGHT / 2)
             self.drive_motors()
@@ -537,6 +698,9 @@ class Node:
         self.pub_map = n.create_publisher(OccupancyGrid, "/map", LATCHED)
         self.pub_goal = n.create_publisher(PoseStamped, "/goal_pose", LATCHED)
         self.pub_truth = n.create_publisher(Odometry, "~/truth", RELIABLE)
+        # Every mover's true position with each scan (map frame, the scan's stamp): what a
+        # test compares a tracker with, as Gazebo's model states are.
+        self.pub_movers = n.create_publisher(PoseArray, "~/movers", RELIABLE) if sim.movers else None
         n.create_subscription(Twist, "/cmd_vel", self.on_cmd, 10)
         n.create_subscription(UInt32, "~/step_physics", self.on_step_physics, 10)
         n.create_service(Empty, "/reset_world", self.on_reset_world)
@@ -605,6 +769,15 @@ class Node:
         s.range_min, s.range_max = RANGE_MIN, RANGE_MAX
         s.ranges = self.sim.scan().tolist()
         self.pub_scan.publish(s)
+        if self.pub_movers is not None:
+            movers = PoseArray()
+            movers.header.stamp, movers.header.frame_id = s.header.stamp, "map"
+            for mover in self.sim.movers:
+                pose = Pose()
+                pose.position.x, pose.position.y = (float(v) for v in mover.position())
+                pose.orientation.w = 1.0
+                movers.poses.append(pose)
+            self.pub_movers.publish(movers)
 
     def publish_all(self):
         """Odometry before the scan of the same stamp (a lockstep client waits on the scan)."""

@@ -1,7 +1,7 @@
 """The physics simulator's robot as a TurtleBot3 drives (physics_sim/physics_sim.py, MuJoCo,
 no ROS traffic): the speed it is commanded on a flat floor, the arc the clipped wheels give,
 the motor's lag, its wheels on the floor when it brakes and turns, and movers that yield to
-it as sim_stub's do (or push it, when told to)."""
+it as sim_stub's do (or push it, when told to), and agents that walk to goals of their own."""
 
 import math
 import statistics
@@ -111,6 +111,62 @@ def test_a_mover_yields_to_the_robot_as_sim_stubs_do_or_pushes_it(empty, yields)
         assert sim.movers[0].position()[0] < 0.0  # turned back
     else:
         assert sim.contacts > 0 and moved > 0.05
+
+
+def test_agents_walk_to_goals_of_their_own_and_keep_apart_and_off_the_walls():
+    """Six agents in `paper` (sim_stub's trial 5 starts them) walk 20 s around a robot that
+    stands still: they stay in free space and apart, draw new goals, and never touch it."""
+    sim_stub = str(binary("sim_stub"))
+    world = ps.load_world("paper:agents=6", sim_stub)
+    trial = ps.Trials("paper:agents=6", sim_stub)(5)
+    sim = ps.PhysicsSim(world, seed=3, noise=False)
+    agents = [m for m in sim.movers if isinstance(m, ps.Agent)]
+    assert len(agents) == 6
+    sim.place((0.5, -0.1, 0.0), trial["goal"], trial.get("movers"))
+    assert [a.position() for a in agents] == [tuple(m["at"]) for m in trial["movers"]]
+    sim.set_command(0.0, 0.0)
+    walked, apart, to_robot, goals = [0.0] * 6, math.inf, math.inf, [set() for _ in agents]
+    for _ in range(200):  # 20 s
+        before = [a.position() for a in agents]
+        sim.step(50)
+        rx, ry, _ = sim.true_pose()
+        for k, a in enumerate(agents):
+            walked[k] += math.dist(before[k], a.position())
+            goals[k].add(a.goal)
+            assert sim.agent_space[a.radius].free(*a.position()), (k, a.position())
+            to_robot = min(to_robot, math.hypot(a.x - rx, a.y - ry) - a.radius - sim.robot_radius)
+            for b in agents[k + 1:]:
+                apart = min(apart, math.dist(a.position(), b.position()) - a.radius - b.radius)
+    assert min(walked) > 0.5, walked
+    assert sum(len(g) > 1 for g in goals) >= 3, "agents draw new goals on arrival"
+    assert apart > 0.0 and to_robot > 0.0 and sim.contacts == 0, (apart, to_robot, sim.contacts)
+
+
+@pytest.mark.parametrize("sees_robot", [True, False])
+def test_an_agent_walks_around_the_robot_in_its_way_unless_it_is_invisible(empty, sees_robot):
+    """One agent from (-1, 0) to a goal region just past a robot standing at the origin:
+    seeing it, it goes round; blind to it (CrowdNav's invisible robot), it walks into it."""
+    world = dict(empty)
+    world["movers"] = [{"circle": {"radius": 0.15}, "speed": 0.25, "agent": {
+        "start": [-1.0, 0.0], "region": {"min": [0.9, -0.05], "max": [1.1, 0.05]}, "sees_robot": sees_robot}}]
+    sim = ps.PhysicsSim(world, noise=False)
+    sim.place((0.0, 0.0, 0.0))
+    sim.set_command(0.0, 0.0)
+    agent, closest = sim.movers[0], math.inf
+    for _ in range(80):  # 8 s: far enough to pass
+        sim.step(50)
+        closest = min(closest, math.hypot(agent.x, agent.y) - agent.radius - sim.robot_radius)
+    if sees_robot:
+        assert closest > 0.0 and sim.contacts == 0 and agent.x > 0.5, (closest, sim.contacts, agent.position())
+    else:
+        assert sim.contacts > 0, (closest, agent.position())
+
+
+def test_a_box_agent_is_refused_naming_the_mover(empty):
+    world = dict(empty)
+    world["movers"] = [{"box": {"size": [0.2, 0.2]}, "speed": 0.2, "agent": {"start": [0.5, 0.5]}}]
+    with pytest.raises(ps.WorldError, match=r"movers\[0\]"):
+        ps.PhysicsSim(world)
 
 
 def test_the_benchmark_pairs_a_policy_with_a_star_and_dwa_on_the_trials_both_reached():

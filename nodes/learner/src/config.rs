@@ -81,6 +81,10 @@ pub struct TrainConfig {
     /// The safety shield under the policy (`tuned`: on; `paper`: off).
     #[serde(default)]
     pub shield: ShieldConfig,
+    /// The lidar-only mover tracker (`shield.movers`, `observation.tracks`, `A* + DWA,
+    /// tracked`, `drive --track-movers`).
+    #[serde(default)]
+    pub tracker: crate::env::tracker::TrackerConfig,
     /// Where the route of the waypoint and geodesic progress comes from: the world file,
     /// `/map` or `/plan`.
     #[serde(default)]
@@ -288,6 +292,7 @@ impl TrainConfig {
                 training: true,
                 ..ShieldConfig::default()
             },
+            tracker: Default::default(),
             route: RouteConfig::default(),
             imperfect: Default::default(),
             drive: Default::default(),
@@ -338,6 +343,7 @@ impl TrainConfig {
                 // The paper's 25 actions, nothing under the policy.
                 actions: ActionTable::default(),
                 shield: ShieldConfig::default(),
+                tracker: Default::default(),
                 ..tuned
             },
         }
@@ -420,13 +426,19 @@ impl TrainConfig {
     }
 
     /// The world file's static map, for the shield's tracker where the transport runs no
-    /// simulator (`None`: `shield.movers` is off, or the world is not a loadable file;
+    /// simulator (`None`: nothing tracks movers, or the world is not a loadable file;
     /// in-process the simulator's own world serves).
     pub fn movers_map(&self) -> Option<sim_stub::World> {
-        if !self.shield.movers {
+        if !self.tracks_movers() {
             return None;
         }
         sim_stub::World::load(&self.world).ok()
+    }
+
+    /// Whether episodes track movers on their scans: for the shield (`shield.movers`) or the
+    /// observation (`observation.tracks`).
+    pub fn tracks_movers(&self) -> bool {
+        self.shield.movers || self.observation.tracks > 0
     }
 
     /// The in-process simulator of the configured world, physics rate and control period.
@@ -845,6 +857,7 @@ impl TrainConfig {
             }
         }
         self.shield.validate()?;
+        self.tracker.validate()?;
         let r = &self.ros2;
         for (name, v) in [
             ("ros2.step_timeout", r.step_timeout),

@@ -377,7 +377,7 @@ fn a_scripted_goal_seeker_reaches_goals_in_the_empty_room() {
         planner: &learner::run::planner::RoutePlanner::none(),
         memory: 0,
         sequences: None,
-        track_movers: false,
+        tracker: None,
         static_world: None,
     };
     let mut driver = GoalSeeker {
@@ -414,7 +414,7 @@ fn scripted_transitions(
         planner: &learner::run::planner::RoutePlanner::none(),
         memory: 0,
         sequences: None,
-        track_movers: false,
+        tracker: None,
         static_world: None,
     };
     let mut running = learner::rollout::Running::start(&mut env, &spec, 0, 11, None).unwrap();
@@ -875,7 +875,7 @@ impl SpecParts {
             planner: &self.planner,
             memory: 0,
             sequences: None,
-            track_movers: false,
+            tracker: None,
             static_world: None,
         }
     }
@@ -1073,7 +1073,7 @@ fn a_recurrent_learner_cuts_episodes_into_overlapping_sequences() {
         gamma: 0.9,
         memory: 2,
         sequences: Some(shape),
-        track_movers: false,
+        tracker: None,
         static_world: None,
         ..parts.spec(&config)
     };

@@ -79,7 +79,7 @@ fn issue_41_an_episode_hands_the_shield_its_tracked_movers_in_the_base_frame() {
         config: config.reward.clone(),
     };
     let planner = learner::run::planner::RoutePlanner::none();
-    let spec = |track_movers| learner::rollout::EpisodeSpec {
+    let spec = |track: bool| learner::rollout::EpisodeSpec {
         observation: &config.observation,
         actions: &config.actions,
         judge: &judge,
@@ -89,7 +89,7 @@ fn issue_41_an_episode_hands_the_shield_its_tracked_movers_in_the_base_frame() {
         planner: &planner,
         memory: 0,
         sequences: None,
-        track_movers,
+        tracker: track.then_some(&config.tracker),
         static_world: None,
     };
     // The slowest action (the table may have no stop): the robot turns about where it is.

@@ -37,6 +37,13 @@ pub fn mirror(observation: &ObservationConfig, actions: &ActionTable) -> Result<
     for _ in 0..observation.scan_memory {
         frame.reversed(observation.scan_memory, 1);
     }
+    // Each track: present, x, y, vx, vy (nearest first, which the mirror keeps).
+    for _ in 0..observation.tracks {
+        frame.kept(2);
+        frame.negated(1);
+        frame.kept(1);
+        frame.negated(1);
+    }
     // The stack: K frames, then K − 1 scaled actions (v, ω).
     let k = observation.history.max(1);
     let mut all = Layout::default();
@@ -192,6 +199,42 @@ mod tests {
         let m = mirror(&config, &ActionTable::default()).unwrap();
         let (left, right) = (world(1.0), world(-1.0));
         assert!(left[17..].iter().filter(|&&x| x > 0.0).count() == 2);
+        assert_ne!(left[17..], right[17..]);
+        assert_eq!(m.observations(&left)[17..], right[17..]);
+        assert_eq!(m.observations(&right)[17..], left[17..]);
+    }
+
+    #[test]
+    fn the_tracks_of_the_mirrored_world_are_the_mirror_of_the_tracks() {
+        use crate::env::tracker::RelativeTrack;
+        let config = ObservationConfig {
+            tracks: 3,
+            ..ObservationConfig::default()
+        };
+        // Two movers, one ahead-left walking right, one behind-right walking ahead; the
+        // third slot empty; and the same world mirrored about the robot's heading.
+        let world = |side: f64| {
+            let tracks = [
+                RelativeTrack {
+                    position: [1.0, side * 0.5],
+                    velocity: [0.1, -side * 0.2],
+                    radius: 0.1,
+                },
+                RelativeTrack {
+                    position: [-0.4, -side * 1.2],
+                    velocity: [0.3, 0.0],
+                    radius: 0.15,
+                },
+            ];
+            let mut features = vec![0.5; 17];
+            features.extend(config.track_features(&tracks));
+            features
+        };
+        let m = mirror(&config, &ActionTable::default()).unwrap();
+        let (left, right) = (world(1.0), world(-1.0));
+        assert_eq!(left.len(), config.dim());
+        assert_eq!(left[17], 1.0, "the nearest first");
+        assert_eq!(left[27..], [0.0; 5], "an absent track is all zero");
         assert_ne!(left[17..], right[17..]);
         assert_eq!(m.observations(&left)[17..], right[17..]);
         assert_eq!(m.observations(&right)[17..], left[17..]);

@@ -77,7 +77,18 @@ pub struct ObservationConfig {
     /// own scans. No map is handed to it.
     pub scan_memory: usize,
     pub scan_memory_cell: f64,
+    /// Append the nearest `tracks` movers the tracker follows from the scan (0: none), each
+    /// as (present, x, y, vx, vy) in the robot's frame: positions over `tracks_range`,
+    /// velocities over `max_linear`; absent ones all zero. What a policy needs to predict
+    /// movers, not only to see them ([`super::tracker`]; the static map tells movers from
+    /// walls, as for the shield's `movers`).
+    pub tracks: usize,
+    /// Tracks further than this are left out, metres.
+    pub tracks_range: f64,
 }
+
+/// Features per tracked mover in the observation.
+pub const TRACK_FEATURES: usize = 5;
 
 fn one() -> usize {
     1
@@ -105,6 +116,8 @@ impl Default for ObservationConfig {
             trail_radius: 1.5,
             scan_memory: 0,
             scan_memory_cell: 0.5,
+            tracks: 0,
+            tracks_range: 3.5,
         }
     }
 }
@@ -119,7 +132,7 @@ impl ObservationConfig {
 
     /// One observation: sector features + goal distance + goal heading (+ v, ω) (+ x, y,
     /// cos, sin, goal x, y) (+ waypoint heading, distance) (+ trail sectors) (+ the scan
-    /// memory's squares).
+    /// memory's squares) (+ the tracks).
     pub fn frame_dim(&self) -> usize {
         self.sectors * self.range_encoding.per_sector()
             + 2
@@ -128,6 +141,28 @@ impl ObservationConfig {
             + if self.waypoint { 2 } else { 0 }
             + self.trail
             + self.scan_memory * self.scan_memory
+            + self.tracks * TRACK_FEATURES
+    }
+
+    /// The tracks' features: the nearest `self.tracks` within `tracks_range`, nearest first.
+    pub fn track_features(&self, tracks: &[super::tracker::RelativeTrack]) -> Vec<f32> {
+        let mut near: Vec<&super::tracker::RelativeTrack> = tracks
+            .iter()
+            .filter(|t| t.position[0].hypot(t.position[1]) <= self.tracks_range)
+            .collect();
+        let distance = |t: &&super::tracker::RelativeTrack| t.position[0].hypot(t.position[1]);
+        near.sort_by(|a, b| distance(a).total_cmp(&distance(b)));
+        let mut out = vec![0.0; self.tracks * TRACK_FEATURES];
+        for (slot, t) in out.chunks_mut(TRACK_FEATURES).zip(near) {
+            slot.copy_from_slice(&[
+                1.0,
+                (t.position[0] / self.tracks_range) as f32,
+                (t.position[1] / self.tracks_range) as f32,
+                (t.velocity[0] / self.max_linear) as f32,
+                (t.velocity[1] / self.max_linear) as f32,
+            ]);
+        }
+        out
     }
 
     /// # Errors
@@ -174,6 +209,13 @@ impl ObservationConfig {
             ));
         }
         positive("scan_memory_cell", self.scan_memory_cell)?;
+        if self.tracks > 16 {
+            return Err(format!(
+                "parameter `observation.tracks`: must be in 0..=16, got {}",
+                self.tracks
+            ));
+        }
+        positive("tracks_range", self.tracks_range)?;
         positive("waypoint_lookahead", self.waypoint_lookahead)
     }
 }

@@ -8,15 +8,20 @@
 
 use nalgebra::{Matrix2, Matrix2x4, Matrix4, Vector2, Vector4};
 
-/// How clusters are cut and tracks kept.
-#[derive(Clone, Debug, PartialEq)]
+/// How clusters are cut and tracks kept (`tracker.*`).
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields, default)]
 pub struct TrackerConfig {
     /// Neighbouring returns further apart than this start a new cluster, metres.
     pub cluster_gap: f64,
     /// A cluster wider than this is a wall the map does not have, not a mover, metres.
     pub max_width: f64,
-    /// A return within this of the map's obstacles is the map's, metres.
+    /// A return within this of the map's obstacles is the map's, metres ...
     pub map_margin: f64,
+    /// ... plus this much per metre of its range: a lidar whose error grows with range (the
+    /// LDS-01's ±5 % beyond 0.5 m) scatters a far wall's returns further off the map than a
+    /// near one's. 0: a fixed margin.
+    pub range_margin: f64,
     /// A measurement further than this from a track's prediction starts a new track, metres.
     pub gate: f64,
     /// White-noise acceleration of the constant-velocity model, m/s².
@@ -28,12 +33,40 @@ pub struct TrackerConfig {
     pub drop_after: u32,
 }
 
+impl TrackerConfig {
+    /// # Errors
+    /// The first field out of range, named.
+    pub fn validate(&self) -> Result<(), String> {
+        let fields = [
+            ("cluster_gap", self.cluster_gap, false),
+            ("max_width", self.max_width, false),
+            ("map_margin", self.map_margin, true),
+            ("range_margin", self.range_margin, true),
+            ("gate", self.gate, false),
+            ("acceleration_noise", self.acceleration_noise, false),
+            ("measurement_noise", self.measurement_noise, false),
+        ];
+        for (name, v, zero_ok) in fields {
+            let ok = v.is_finite() && (v > 0.0 || (zero_ok && v == 0.0)) && v <= 10.0;
+            if !ok {
+                let range = if zero_ok { "[0, 10]" } else { "(0, 10]" };
+                return Err(format!("`tracker.{name}` must be in {range}, got {v}"));
+            }
+        }
+        if self.confirm == 0 || self.drop_after == 0 {
+            return Err("`tracker.confirm` and `tracker.drop_after` must be at least 1".into());
+        }
+        Ok(())
+    }
+}
+
 impl Default for TrackerConfig {
     fn default() -> Self {
         Self {
             cluster_gap: 0.12,
             max_width: 0.8,
             map_margin: 0.08,
+            range_margin: 0.0,
             gate: 0.5,
             acceleration_noise: 1.0,
             measurement_noise: 0.03,
@@ -245,9 +278,12 @@ impl Tracker {
         world: &sim_stub::World,
         dt: f64,
     ) {
-        let margin = self.config.map_margin;
+        let (margin, per_metre) = (self.config.map_margin, self.config.range_margin);
         let unexplained: Vec<[f64; 2]> = super::scan_memory::returns(scan, at.x, at.y, at.yaw)
-            .filter(|&p| world.distance_to_obstacles(p) > margin)
+            .filter(|&p| {
+                let range = (p[0] - at.x).hypot(p[1] - at.y);
+                world.distance_to_obstacles(p) > margin + per_metre * range
+            })
             .collect();
         let seen = clusters(&unexplained, [at.x, at.y], &self.config);
         self.update(&seen, dt);
@@ -449,5 +485,71 @@ mod tests {
         };
         let v = moving.relative_to(at).velocity;
         assert!(v[0].abs() < 1e-9 && (v[1] + 0.3).abs() < 1e-9, "{v:?}");
+    }
+
+    #[test]
+    fn bad_tracker_settings_are_refused_by_name() {
+        assert!(TrackerConfig::default().validate().is_ok());
+        let bad = TrackerConfig {
+            range_margin: -0.1,
+            ..TrackerConfig::default()
+        };
+        assert!(bad.validate().unwrap_err().contains("tracker.range_margin"));
+        let bad = TrackerConfig {
+            gate: f64::NAN,
+            ..TrackerConfig::default()
+        };
+        assert!(bad.validate().unwrap_err().contains("tracker.gate"));
+        let bad = TrackerConfig {
+            confirm: 0,
+            ..TrackerConfig::default()
+        };
+        assert!(bad.validate().unwrap_err().contains("tracker.confirm"));
+    }
+
+    #[test]
+    fn a_range_margin_leaves_a_far_walls_scatter_to_the_map() {
+        // A wall along x = 3 seen ahead, a 30 cm stretch of its returns 12 cm behind it, as
+        // a noisy lidar's at 3 m: outside the fixed 8 cm margin, inside 8 cm + 5 cm per metre
+        // of range.
+        let text = "name: w\nbounds: {min: [-4, -4], max: [4, 4]}\n\
+                    walls:\n  - polyline: [[-4, -4], [4, -4], [4, 4], [-4, 4], [-4, -4]]\n  \
+                    - polyline: [[3, -3], [3, 3]]\n";
+        let world =
+            sim_stub::World::new(sim_stub::world::WorldSpec::from_yaml(text, "w.yaml").unwrap())
+                .unwrap();
+        let n = 360;
+        let increment = std::f32::consts::TAU / n as f32;
+        let scan = pernav_msgs::sensor_msgs::LaserScan {
+            angle_min: -std::f32::consts::PI,
+            angle_increment: increment,
+            range_max: 3.5,
+            ranges: (0..n)
+                .map(|k| {
+                    let a = -std::f32::consts::PI + k as f32 * increment;
+                    match a.abs() {
+                        x if x < 0.05 => 3.12 / a.cos(),
+                        x if x < 0.4 => 3.0 / a.cos(),
+                        _ => f32::INFINITY,
+                    }
+                })
+                .collect(),
+            ..Default::default()
+        };
+        let at = sim_stub::kinematics::Pose2::default();
+        let mut fixed = Tracker::new(TrackerConfig::default());
+        let mut widened = Tracker::new(TrackerConfig {
+            range_margin: 0.05,
+            ..TrackerConfig::default()
+        });
+        for _ in 0..3 {
+            fixed.observe(&scan, at, &world, 0.2);
+            widened.observe(&scan, at, &world, 0.2);
+        }
+        assert!(
+            fixed.tracks().count() > 0,
+            "the scatter is tracked with a fixed margin"
+        );
+        assert_eq!(widened.tracks().count(), 0);
     }
 }

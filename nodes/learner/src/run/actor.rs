@@ -221,7 +221,7 @@ pub fn run_actor<T: Transport>(
         planner: &planner,
         memory: 0,
         sequences: None,
-        track_movers: config.shield.movers,
+        tracker: config.tracks_movers().then_some(&config.tracker),
         static_world: movers_map.as_ref(),
     };
     let mut stats = ActorStats::default();

@@ -19,7 +19,7 @@ use crate::{
         StepJudge,
         grid::{Grid, RESOLUTION},
         shield::predict_arc,
-        tracker::{Track, Tracker, TrackerConfig},
+        tracker::{Track, Tracker},
     },
     eval::{EvalSummary, Trial, summarize, trial_seed},
     rollout::{EpisodeSpec, RolloutError, Running},
@@ -507,7 +507,7 @@ pub fn evaluate_tracked<T: Transport>(
             planner.mark(&running.sensed().scan, pose_of(running.sensed()));
         }
         let mut follower = Follower::new(config, radius, route(&planner, running.sensed()));
-        let mut tracker = tracked.then(|| Tracker::new(TrackerConfig::default()));
+        let mut tracker = tracked.then(|| Tracker::new(config.tracker.clone()));
         let result = loop {
             if knowledge == Knowledge::Scan
                 && planner.mark(&running.sensed().scan, pose_of(running.sensed()))
@@ -640,7 +640,7 @@ mod tests {
         };
         let config = TrainConfig::profile(crate::config::Profile::Tuned);
         let path = vec![[0.0, 0.0], [1.0, 0.0], [2.0, 0.0]];
-        let mut tracker = Tracker::new(TrackerConfig::default());
+        let mut tracker = Tracker::new(crate::env::tracker::TrackerConfig::default());
         for k in 0..10 {
             let t = f64::from(k - 9) * 0.25;
             let seen = [crate::env::tracker::Cluster {

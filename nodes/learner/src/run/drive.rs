@@ -25,7 +25,7 @@ use crate::{
     env::{
         History, Observation, RouteSource, ScanMemory, Trail,
         shield::Surroundings,
-        tracker::{Track, TrackerConfig, Watch},
+        tracker::{Track, Watch},
     },
     run::planner::{Planned, RoutePlanner, grid_from_odom},
     transport::{TransportError, route_topics::RouteTopics, sim_tick::SimTicker},
@@ -195,12 +195,14 @@ pub async fn drive(
         .then(|| ros::subscription::<Clock>(&mut node, names, "clock", CLOCK).map_err(err))
         .transpose()?;
     let cmd = ros::publisher::<Twist>(&mut node, names, "cmd_vel", COMMAND).map_err(err)?;
-    let mut tracking = if options.track_movers || config.shield.movers {
+    let mut tracking = if options.track_movers || config.tracks_movers() {
         let world = sim_stub::World::load(&config.world).map_err(|e| {
             let by = if options.track_movers {
                 "--track-movers"
-            } else {
+            } else if config.shield.movers {
                 "shield.movers"
+            } else {
+                "observation.tracks"
             };
             DriveError(format!(
                 "{by} tells movers from walls by the world file: {e}"
@@ -212,7 +214,7 @@ pub async fn drive(
             .transpose()
             .map_err(err)?;
         Some(LiveTracker {
-            watch: Watch::new(TrackerConfig::default()),
+            watch: Watch::new(config.tracker.clone()),
             world,
             publisher,
         })
@@ -387,6 +389,11 @@ pub async fn drive(
                         if let Some((_, m)) = &mut scan_memory {
                             observation.features.extend(m.observe(s, o, &config.observation));
                         }
+                    }
+                    // And the movers tracked on the live scan (the tracker runs on every scan).
+                    if config.observation.tracks > 0 {
+                        let tracks = tracking.as_ref().map_or(&[][..], |t| t.watch.around());
+                        observation.features.extend(config.observation.track_features(tracks));
                     }
                     // The stack runs on while the robot drives to one goal; a stop or a new
                     // goal starts it afresh, as an episode's start does.

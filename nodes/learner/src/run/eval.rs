@@ -92,7 +92,7 @@ pub fn evaluate<T: Transport>(
         planner: &planner,
         memory: agent.memory_width(),
         sequences: None,
-        track_movers: config.shield.movers,
+        tracker: config.tracks_movers().then_some(&config.tracker),
         static_world: movers_map.as_ref(),
     };
     let mut greedy = Greedy {

@@ -34,8 +34,9 @@ pub struct EpisodeSpec<'a> {
     /// A recurrent learner's sequences: cut the episode into them instead of emitting
     /// transitions.
     pub sequences: Option<SequenceShape>,
-    /// Track movers on every scan for the shield (`shield.movers`).
-    pub track_movers: bool,
+    /// Track movers on every scan with these settings (`shield.movers`,
+    /// `observation.tracks`; `None`: nothing tracks them).
+    pub tracker: Option<&'a crate::env::tracker::TrackerConfig>,
     /// The static map the tracker tells movers from walls by, where the transport runs no
     /// simulator of its own (the world file); in-process, the simulator's world serves.
     pub static_world: Option<&'a sim_stub::World>,
@@ -61,7 +62,7 @@ impl<'a> EpisodeSpec<'a> {
             planner,
             memory: 0,
             sequences: None,
-            track_movers: false,
+            tracker: None,
             static_world: None,
         }
     }
@@ -80,8 +81,8 @@ fn watch_movers(
         .or(spec.static_world)
         .ok_or_else(|| {
             TransportError::Route(
-                "`shield.movers` tells movers from walls by the world's static map, and \
-                 neither the transport nor the world file gives one"
+                "`shield.movers` and `observation.tracks` tell movers from walls by the \
+                 world's static map, and neither the transport nor the world file gives one"
                     .into(),
             )
         })?;
@@ -159,6 +160,7 @@ fn observe(
     route: Option<&super::planner::Planned>,
     trail: Option<&mut Trail>,
     scan_memory: Option<&mut ScanMemory>,
+    watch: Option<&Watch>,
 ) -> Result<Observation, TransportError> {
     let mut observation = Observation::with_map(
         &sensed.scan,
@@ -175,6 +177,10 @@ fn observe(
     if let Some(memory) = scan_memory {
         let features = memory.observe(&sensed.scan, &sensed.odom, config);
         observation.features.extend(features);
+    }
+    if config.tracks > 0 {
+        let tracks = watch.map_or(&[][..], Watch::around);
+        observation.features.extend(config.track_features(tracks));
     }
     Ok(observation)
 }
@@ -228,7 +234,7 @@ pub struct Running {
     trail: Option<Trail>,
     /// What its lidar has hit this episode (`observation.scan_memory` > 0).
     scan_memory: Option<ScanMemory>,
-    /// The movers tracked on its scans (`shield.movers`).
+    /// The movers tracked on its scans (`shield.movers`, `observation.tracks`).
     watch: Option<Watch>,
     /// A recurrent policy's state before the current observation, and the one before
     /// the observation the last action was chosen on.
@@ -277,7 +283,7 @@ impl Running {
         let keeps_trail = spec.observation.trail > 0 || spec.judge.config.revisit != 0.0;
         let mut trail = keeps_trail.then(Trail::default);
         let mut scan_memory = (spec.observation.scan_memory > 0).then(ScanMemory::default);
-        let mut watch = spec.track_movers.then(Watch::default);
+        let mut watch = spec.tracker.map(|c| Watch::new(c.clone()));
         if let Some(watch) = &mut watch {
             watch_movers(watch, transport, spec, &sensed)?;
         }
@@ -288,6 +294,7 @@ impl Running {
             route.as_ref(),
             trail.as_mut(),
             scan_memory.as_mut(),
+            watch.as_ref(),
         )?;
         let history = (spec.observation.history > 1).then(|| {
             let h = History::start(spec.observation.history, &observation.features);
@@ -476,6 +483,7 @@ impl Running {
             self.route.as_ref(),
             self.trail.as_mut(),
             self.scan_memory.as_mut(),
+            self.watch.as_ref(),
         )?;
         if let Some(h) = &mut self.history {
             h.push(

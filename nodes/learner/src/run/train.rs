@@ -478,6 +478,10 @@ impl Trainer {
             config: self.config.reward.clone(),
         };
         let observation = self.config.observation.clone();
+        let tracker = self
+            .config
+            .tracks_movers()
+            .then(|| self.config.tracker.clone());
         let actions = self.config.actions.clone();
         let planner =
             crate::run::planner::RoutePlanner::new(&self.config).map_err(TrainError::Map)?;
@@ -495,7 +499,7 @@ impl Trainer {
                 burn_in: self.config.agent.burn_in as usize,
                 unroll: self.config.agent.unroll.max(1) as usize,
             }),
-            track_movers: self.config.shield.movers,
+            tracker: tracker.as_ref(),
             static_world: movers_map.as_ref(),
         };
         // Episodes in flight, one slot per environment, with ε at their start; episode

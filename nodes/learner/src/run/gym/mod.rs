@@ -46,7 +46,7 @@ fn spec<'a>(
     planner: &'a RoutePlanner,
 ) -> EpisodeSpec<'a> {
     EpisodeSpec {
-        track_movers: config.shield.movers,
+        tracker: config.tracks_movers().then_some(&config.tracker),
         ..EpisodeSpec::one_step(config, &config.actions, judge, planner, false)
     }
 }

@@ -67,14 +67,18 @@ fn issue_41_tracks_from_the_scan_follow_the_true_movers() {
 }
 
 /// What the shield gets with `shield.movers`: each episode's confirmed tracks, in the
-/// robot's base frame at its scan, next to the true movers seen from where the robot is.
+/// robot's base frame at its scan, next to the true movers seen from where the robot is;
+/// and the observation's track slots (`observation.tracks`) filled from the same tracks.
 #[test]
 fn issue_41_an_episode_hands_the_shield_its_tracked_movers_in_the_base_frame() {
     let mut config = TrainConfig::profile(Profile::Tuned);
     config.world = "paper:movers=4".into();
     config.shield.movers = true;
     config.observation.waypoint = false;
+    config.observation.history = 1;
+    config.observation.tracks = 2;
     let mut env = config.inproc().unwrap();
+    let tracks_at = config.observation.frame_dim() - 2 * learner::env::observation::TRACK_FEATURES;
     let judge = learner::env::StepJudge {
         config: config.reward.clone(),
     };
@@ -132,6 +136,14 @@ fn issue_41_an_episode_hands_the_shield_its_tracked_movers_in_the_base_frame() {
                 })
                 .collect();
             let tracks = running.surroundings().tracks;
+            // The observation's track slots: the nearest within range, present, in order.
+            let features = &running.features()[tracks_at..];
+            let within = tracks
+                .iter()
+                .filter(|t| t.position[0].hypot(t.position[1]) <= config.observation.tracks_range)
+                .count();
+            assert_eq!(features[0] == 1.0, within >= 1, "{features:?}");
+            assert_eq!(features[5] == 1.0, within >= 2, "{features:?}");
             if step >= 10 {
                 for t in tracks {
                     let d = seen

@@ -198,8 +198,8 @@ pub struct Ablation {
 }
 
 /// What a deploy-only ablation may change: what acts on a trained policy's choices or
-/// inputs without changing the network (the shield, the scan filter).
-pub const DEPLOY_KEYS: [&str; 2] = ["shield", "scan_filter"];
+/// inputs without changing the network (the shield, the scan filter, the mover tracker).
+pub const DEPLOY_KEYS: [&str; 3] = ["shield", "scan_filter", "tracker"];
 
 /// `over` laid onto `base`, mappings merged key by key (so `{agent: {n_step: 1}}` keeps the
 /// other agent settings).

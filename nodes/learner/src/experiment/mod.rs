@@ -403,11 +403,13 @@ fn deploy_one(
     let trained = TrainConfig {
         shield: lever.shield.clone(),
         scan_filter: lever.scan_filter.clone(),
+        tracker: lever.tracker.clone(),
         ..trained
     };
     let train = TrainConfig {
         shield: lever.shield,
         scan_filter: lever.scan_filter,
+        tracker: lever.tracker,
         ..train_config(config, &main).map_err(|e| err(&e))?
     };
     let (held_out, summary, trials) =

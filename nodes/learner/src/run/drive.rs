@@ -49,8 +49,8 @@ pub struct DriveOptions {
     pub track_movers: bool,
 }
 
-/// The tracker on the live scan (for `--track-movers` or the shield's `movers`), and where
-/// its tracks go.
+/// The tracker on the live scan (for `--track-movers`, the shield's `movers` or the
+/// observation's `tracks`), and where its tracks go.
 struct LiveTracker {
     watch: Watch,
     world: sim_stub::World,

@@ -277,6 +277,13 @@ pub fn run_one(
                 checkpoint::load_agent(&dir.join(&result.policy), tch::Device::Cpu)
                     .map_err(|e| err(&e))?;
             let train = train_config(config, id).map_err(|e| err(&e))?;
+            if trained != train {
+                return Err(err(&format!(
+                    "{} was trained with other settings than the experiment file now gives; \
+                     delete it or choose another --runs directory",
+                    dir.display()
+                )));
+            }
             let (held_out, summary, trials) =
                 evaluate_policy(config, id, &agent, trained, &train).map_err(|e| err(&e))?;
             let result = RunResult {

@@ -3,6 +3,7 @@ domain, spun by the test itself. Runs only in the rclpy venv (scripts/bootstrap-
 `pernav_msgs` is the colcon-built interface package."""
 
 import os
+import sys
 import time
 
 import pytest
@@ -12,7 +13,7 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
 
-from conftest import Node, binary, random_domain  # noqa: F401  (re-exported for the tests)
+from conftest import ROOT, Node, binary, random_domain  # noqa: F401  (re-exported for the tests)
 
 DISTRO = os.environ.get("PERNAV_ROS_DISTRO", "jazzy")
 
@@ -105,6 +106,13 @@ def nodes(tmp_path):
     yield start
     for node in started:
         node.stop()
+
+
+def physics_sim(domain, tmp_path, *args) -> Node:
+    """The physics simulator (physics_sim/physics_sim.py) on `domain` with `args`, its log in
+    `tmp_path`."""
+    return Node([sys.executable, ROOT / "physics_sim/physics_sim.py", "--domain", domain, "--sim-stub",
+                 binary("sim_stub"), *args], domain, tmp_path / "physics_sim.log")
 
 
 def stamp(t) -> float:

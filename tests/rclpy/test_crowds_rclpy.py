@@ -9,7 +9,7 @@ import pytest
 from nav_msgs.msg import Odometry
 
 from conftest import ROOT
-from rclpy_peer import DISTRO, RELIABLE, SENSOR, nodes, random_domain, ros, stamp  # noqa: F401
+from rclpy_peer import DISTRO, RELIABLE, SENSOR, nodes, physics_sim, random_domain, ros, stamp  # noqa: F401
 
 # One distribution is enough: this tests our nodes among movers, not a distribution's wire
 # (and only the Jazzy venv has visualization_msgs).
@@ -112,16 +112,10 @@ def test_drive_tracks_the_physics_simulators_agents_from_its_noisy_lidar(nodes, 
     goals of its own, its LDS-01 is noisy and mounted 3.2 cm behind the centre, and its time
     is its own. The tracks drive publishes are compared with the simulator's truth
     (~/movers, the scan's stamp)."""
-    import sys
-
     from geometry_msgs.msg import PoseArray
 
-    from conftest import binary
-    from rclpy_peer import Node
-
     domain = random_domain()
-    sim = Node([sys.executable, ROOT / "physics_sim/physics_sim.py", "--domain", domain, "--sim-stub",
-                binary("sim_stub"), "--world", WORLD], domain, tmp_path / "physics_sim.log")
+    sim = physics_sim(domain, tmp_path, "--world", WORLD)
     try:
         r = ros(domain, name="viewer")
         truth = r.collect(PoseArray, "/physics_sim/movers", RELIABLE)

@@ -14,7 +14,7 @@ from sensor_msgs.msg import LaserScan
 from tf2_msgs.msg import TFMessage
 
 from conftest import ROOT, binary
-from rclpy_peer import DISTRO, LATCHED, RELIABLE, Node, nodes, random_domain, ros  # noqa: F401
+from rclpy_peer import DISTRO, LATCHED, RELIABLE, Node, nodes, physics_sim, random_domain, ros  # noqa: F401
 
 # These test the physics simulator and the learner, not a distribution's wire (the other rclpy tests do, on each):
 # one distribution is enough, and the two suites share the cores.
@@ -22,11 +22,6 @@ pytestmark = pytest.mark.skipif(DISTRO != "jazzy", reason="run on ROS 2 Jazzy on
 
 PHYSICS_SIM = ROOT / "physics_sim/physics_sim.py"
 POLICY = ROOT / "results/table2/ddqn_per_paper"
-
-
-def physics_sim(domain, tmp_path, *args):
-    return Node([sys.executable, PHYSICS_SIM, "--domain", domain, "--sim-stub", binary("sim_stub"), *args], domain,
-                tmp_path / "physics_sim.log")
 
 
 def drive_in_stepped_mode(tmp_path, *learner_args):

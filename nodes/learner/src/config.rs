@@ -425,11 +425,15 @@ impl TrainConfig {
         })
     }
 
-    /// The world file's static map, for the shield's tracker where the transport runs no
-    /// simulator (`None`: nothing tracks movers, or the world is not a loadable file;
-    /// in-process the simulator's own world serves).
-    pub fn movers_map(&self) -> Option<sim_stub::World> {
-        if !self.tracks_movers() {
+    /// The world file's static map, for the tracker where `envs` run no simulator of their
+    /// own (`None`: nothing tracks movers, every environment is in-process and its
+    /// simulator's world serves, or the world is not a loadable file). Read only where it is
+    /// needed: in-process, validation starts an evaluation every few episodes.
+    pub fn movers_map<T: crate::transport::Transport>(
+        &self,
+        envs: &[T],
+    ) -> Option<sim_stub::World> {
+        if !self.tracks_movers() || envs.iter().all(|e| e.simulator().is_some()) {
             return None;
         }
         sim_stub::World::load(&self.world).ok()

@@ -367,19 +367,9 @@ fn a_scripted_goal_seeker_reaches_goals_in_the_empty_room() {
     let judge = learner::env::StepJudge {
         config: config.reward.clone(),
     };
-    let spec = learner::rollout::EpisodeSpec {
-        observation: &config.observation,
-        actions: &config.actions,
-        judge: &judge,
-        record_path: false,
-        n_step: 1,
-        gamma: config.agent.gamma,
-        planner: &learner::run::planner::RoutePlanner::none(),
-        memory: 0,
-        sequences: None,
-        tracker: None,
-        static_world: None,
-    };
+    let planner = learner::run::planner::RoutePlanner::none();
+    let spec =
+        learner::rollout::EpisodeSpec::one_step(&config, &config.actions, &judge, &planner, false);
     let mut driver = GoalSeeker {
         actions: config.actions.clone(),
     };

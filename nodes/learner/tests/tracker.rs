@@ -84,17 +84,8 @@ fn issue_41_an_episode_hands_the_shield_its_tracked_movers_in_the_base_frame() {
     };
     let planner = learner::run::planner::RoutePlanner::none();
     let spec = |track: bool| learner::rollout::EpisodeSpec {
-        observation: &config.observation,
-        actions: &config.actions,
-        judge: &judge,
-        record_path: false,
-        n_step: 1,
-        gamma: config.agent.gamma,
-        planner: &planner,
-        memory: 0,
-        sequences: None,
         tracker: track.then_some(&config.tracker),
-        static_world: None,
+        ..learner::rollout::EpisodeSpec::one_step(&config, &config.actions, &judge, &planner, false)
     };
     // The slowest action (the table may have no stop): the robot turns about where it is.
     let slowest = config

@@ -80,34 +80,21 @@ impl ShieldConfig {
     }
 
     /// # Errors
-    /// A horizon outside (0, 10] s or a margin outside [0, 5] m, naming the field.
+    /// A horizon outside (0, 10] s, a margin outside [0, 5] m or a latency over the most a
+    /// robot is modelled with, naming the field.
     pub fn validate(&self) -> Result<(), String> {
-        if !(self.horizon.is_finite() && self.horizon > 0.0 && self.horizon <= 10.0) {
-            return Err(format!(
-                "`shield.horizon` must be in (0, 10] s, got {}",
-                self.horizon
-            ));
+        for (name, v) in [
+            ("horizon", self.horizon),
+            ("mover_horizon", self.mover_horizon),
+        ] {
+            if !(v.is_finite() && v > 0.0 && v <= 10.0) {
+                return Err(format!("`shield.{name}` must be in (0, 10] s, got {v}"));
+            }
         }
-        if !(self.margin.is_finite() && (0.0..=5.0).contains(&self.margin)) {
-            return Err(format!(
-                "`shield.margin` must be in [0, 5] m, got {}",
-                self.margin
-            ));
-        }
-        if !(self.mover_horizon.is_finite()
-            && self.mover_horizon > 0.0
-            && self.mover_horizon <= 10.0)
-        {
-            return Err(format!(
-                "`shield.mover_horizon` must be in (0, 10] s, got {}",
-                self.mover_horizon
-            ));
-        }
-        if !(self.mover_margin.is_finite() && (0.0..=5.0).contains(&self.mover_margin)) {
-            return Err(format!(
-                "`shield.mover_margin` must be in [0, 5] m, got {}",
-                self.mover_margin
-            ));
+        for (name, v) in [("margin", self.margin), ("mover_margin", self.mover_margin)] {
+            if !(v.is_finite() && (0.0..=5.0).contains(&v)) {
+                return Err(format!("`shield.{name}` must be in [0, 5] m, got {v}"));
+            }
         }
         if self.latency > sim_stub::imperfect::MAX_LATENCY {
             return Err(format!(
@@ -161,7 +148,7 @@ impl ShieldConfig {
         }
         let to_movers: Vec<f64> = actions
             .driven(drive)
-            .map(|command| gap_to_movers(command, tracks, self.mover_horizon))
+            .map(|command| gap_to_movers(Pose2::default(), command, tracks, self.mover_horizon))
             .collect();
         // Among the arcs clear of the scan: those clear of every predicted mover, or if
         // none is, those that come closest to clear (within a centimetre of the best).
@@ -228,14 +215,23 @@ impl ShieldConfig {
 const MOVER_SAMPLES_PER_SECOND: f64 = 20.0 / 3.0;
 
 /// The closest the robot's centre comes to any track's disc (centre distance less its
-/// radius) with `(v, ω)` held from the base frame's origin for `horizon` seconds, each
-/// track at its constant-velocity prediction at the same moment.
-fn gap_to_movers((linear, angular): (f64, f64), tracks: &[RelativeTrack], horizon: f64) -> f64 {
+/// radius) with `(v, ω)` held from `start` for `horizon` seconds, each track at its
+/// constant-velocity prediction at the same moment (infinite: no track). `start` and the
+/// tracks in one frame: the shield's base frame, or the tracked planner's odom frame.
+pub fn gap_to_movers(
+    start: Pose2,
+    (linear, angular): (f64, f64),
+    tracks: &[RelativeTrack],
+    horizon: f64,
+) -> f64 {
+    let mut gap = f64::INFINITY;
+    if tracks.is_empty() {
+        return gap;
+    }
     let samples = (horizon * MOVER_SAMPLES_PER_SECOND).ceil().max(1.0) as u32;
     let dt = horizon / f64::from(samples);
     let velocity = Velocity { linear, angular };
-    let mut pose = Pose2::default();
-    let mut gap = f64::INFINITY;
+    let mut pose = start;
     for k in 1..=samples {
         pose = integrate(pose, velocity, dt);
         let t = f64::from(k) * dt;

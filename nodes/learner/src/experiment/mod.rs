@@ -278,11 +278,7 @@ pub fn run_one(
                     .map_err(|e| err(&e))?;
             let train = train_config(config, id).map_err(|e| err(&e))?;
             if trained != train {
-                return Err(err(&format!(
-                    "{} was trained with other settings than the experiment file now gives; \
-                     delete it or choose another --runs directory",
-                    dir.display()
-                )));
+                return Err(err(&trained_otherwise(&dir)));
             }
             let (held_out, summary, trials) =
                 evaluate_policy(config, id, &agent, trained, &train).map_err(|e| err(&e))?;
@@ -292,8 +288,7 @@ pub fn run_one(
                 held_out,
                 ..result
             };
-            let json = serde_json::to_vec(&result).map_err(|e| err(&e))?;
-            checkpoint::write_atomic(&done, &json).map_err(|e| err(&e))?;
+            save(&done, &result).map_err(|e| err(&e))?;
             return Ok(result);
         }
     }
@@ -305,11 +300,7 @@ pub fn run_one(
     let mut trainer = if ckpt.join("state.json").exists() {
         let t = Trainer::resume(&ckpt).map_err(|e| err(&e))?;
         if t.config != train {
-            return Err(err(&format!(
-                "{} was trained with other settings than the experiment file now gives; \
-                 delete it or choose another --runs directory",
-                dir.display()
-            )));
+            return Err(err(&trained_otherwise(&dir)));
         }
         tracing::info!(run = %id, episode = t.episode, "resuming");
         t
@@ -359,9 +350,23 @@ pub fn run_one(
         train_seconds,
         held_out,
     };
-    let json = serde_json::to_vec(&result).map_err(|e| err(&e))?;
-    checkpoint::write_atomic(&done, &json).map_err(|e| err(&e))?;
+    save(&done, &result).map_err(|e| err(&e))?;
     Ok(result)
+}
+
+/// `result.json`, written atomically (it marks the run done).
+fn save(done: &Path, result: &RunResult) -> Result<(), String> {
+    let json = serde_json::to_vec(result).map_err(|e| e.to_string())?;
+    checkpoint::write_atomic(done, &json).map_err(|e| e.to_string())
+}
+
+/// Why a run directory's training cannot be used for the file as it is now.
+fn trained_otherwise(dir: &Path) -> String {
+    format!(
+        "{} was trained with other settings than the experiment file now gives; delete it or \
+         choose another --runs directory",
+        dir.display()
+    )
 }
 
 /// Whether `result` was evaluated on the pairs and held-out cases `config` gives now.
@@ -404,20 +409,14 @@ fn deploy_one(
     let (agent, trained) =
         checkpoint::load_agent(&main.dir(runs).join(&main_result.policy), tch::Device::Cpu)
             .map_err(|e| err(&e))?;
-    // The settings it trained with, then the lever (the ablation's `train`, which may set
-    // only what acts at deployment).
-    let lever = train_config(config, id).map_err(|e| err(&e))?;
+    // The settings it trained with, then the lever: the ablation's `train` over the main
+    // run's settings, which it may change only in what acts at deployment.
+    let train = train_config(config, id).map_err(|e| err(&e))?;
     let trained = TrainConfig {
-        shield: lever.shield.clone(),
-        scan_filter: lever.scan_filter.clone(),
-        tracker: lever.tracker.clone(),
+        shield: train.shield.clone(),
+        scan_filter: train.scan_filter.clone(),
+        tracker: train.tracker.clone(),
         ..trained
-    };
-    let train = TrainConfig {
-        shield: lever.shield,
-        scan_filter: lever.scan_filter,
-        tracker: lever.tracker,
-        ..train_config(config, &main).map_err(|e| err(&e))?
     };
     let (held_out, summary, trials) =
         evaluate_policy(config, id, &agent, trained, &train).map_err(|e| err(&e))?;
@@ -430,8 +429,7 @@ fn deploy_one(
     };
     let dir = id.dir(runs);
     std::fs::create_dir_all(&dir).map_err(|e| err(&e))?;
-    let json = serde_json::to_vec(&result).map_err(|e| err(&e))?;
-    checkpoint::write_atomic(&dir.join("result.json"), &json).map_err(|e| err(&e))?;
+    save(&dir.join("result.json"), &result).map_err(|e| err(&e))?;
     Ok(result)
 }
 

@@ -485,7 +485,6 @@ pub fn summarize(
 /// The label of A* + DWA with no map's rows.
 const MAPLESS: &str = "A* + DWA, no map (classical: lidar hits so far)";
 
-/// A classical planner's row of the held-out table, `vs` its time against the map's.
 /// Each seed's result of `method` (`variant`) trained on `world` on one held-out case.
 fn seeds_on<'a>(
     runs: impl IntoIterator<Item = &'a RunResult>,
@@ -684,6 +683,7 @@ fn ceiling(
     (rows, failed)
 }
 
+/// A classical planner's row of the held-out table, `vs` its time against the map's.
 fn classical_held_out_row(held: &str, label: &str, b: &super::HeldOut, vs: &str) -> String {
     format!(
         "| {held} | {label} | {:.1} (one run) | {} | {vs} | {} | {} ({}) | {} | {} | {} | {} | {} |\n",
@@ -824,8 +824,8 @@ impl Report {
     }
 
     /// Each row against the oracle's, and whether the main learned rows (the main method's
-    /// and its ablations') meet issue 41's goals (≥ 95 % of the oracle, ≥ 10 points above the tracked rival, at most half its
-    /// collisions).
+    /// and its ablations') meet issue 41's goals (≥ 95 % of the oracle, ≥ 10 points above
+    /// the tracked rival, at most half its collisions).
     fn ceiling_markdown(&self) -> String {
         if self.ceiling.is_empty() {
             return String::new();

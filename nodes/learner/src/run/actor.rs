@@ -210,7 +210,7 @@ pub fn run_actor<T: Transport>(
     };
     let planner = crate::run::planner::RoutePlanner::new(config)
         .map_err(|e| ActorError::Rollout(RolloutError::Map(e)))?;
-    let movers_map = config.movers_map();
+    let movers_map = config.movers_map(envs);
     let spec = EpisodeSpec {
         observation: &config.observation,
         actions: &config.actions,

@@ -18,8 +18,8 @@ use crate::{
     env::{
         StepJudge,
         grid::{Grid, RESOLUTION},
-        shield::predict_arc,
-        tracker::{Track, Tracker},
+        shield::{gap_to_movers, predict_arc},
+        tracker::{RelativeTrack, Track, Tracker},
     },
     eval::{EvalSummary, Trial, summarize, trial_seed},
     rollout::{EpisodeSpec, RolloutError, Running},
@@ -238,6 +238,8 @@ impl Follower {
     /// predicts movers (the scan still counts where a mover is now).
     pub fn act_among(&mut self, sensed: &Sensed, tracks: &[&Track]) -> i64 {
         let here = pose_of(sensed);
+        // The tracks as the odom frame itself sees them (the frame `here` is in).
+        let movers = odom_frame(tracks);
         // Closest path point ahead of the last one, then the carrot LOOKAHEAD further on.
         let window = (self.progress + 40).min(self.path.len());
         let distance = |p: &[f64; 2]| (p[0] - here.x).hypot(p[1] - here.y);
@@ -284,7 +286,7 @@ impl Follower {
             if min_gap < SAFETY {
                 continue;
             }
-            let track_gap = gap_to_tracks(here, command, tracks, self.radius);
+            let track_gap = gap_to_movers(here, command, &movers, TRACK_HORIZON) - self.radius;
             if track_gap < SAFETY {
                 // Clear of the scan, not of a predicted mover: kept as the way out.
                 if track_gap > widest.0 {
@@ -329,31 +331,12 @@ impl Follower {
 /// the time a mover at walking pace needs to cross the robot's path.
 const TRACK_HORIZON: f64 = 1.5;
 
-/// The smallest gap between the robot's disc, `(v, ω)` held from `start`, and any track's
-/// disc at its constant-velocity prediction, sampled every 0.15 s (infinite: no track).
-fn gap_to_tracks(
-    start: Pose2,
-    (linear, angular): (f64, f64),
-    tracks: &[&Track],
-    radius: f64,
-) -> f64 {
-    let mut gap = f64::INFINITY;
-    if tracks.is_empty() {
-        return gap;
-    }
-    let samples = 10;
-    let dt = TRACK_HORIZON / f64::from(samples);
-    let velocity = sim_stub::kinematics::Velocity { linear, angular };
-    let mut pose = start;
-    for k in 1..=samples {
-        pose = sim_stub::kinematics::integrate(pose, velocity, dt);
-        let t = f64::from(k) * dt;
-        for track in tracks {
-            let [x, y] = track.predict(t);
-            gap = gap.min((x - pose.x).hypot(y - pose.y) - track.radius - radius);
-        }
-    }
-    gap
+/// Tracks (odom frame) as [`gap_to_movers`] takes them, in that same frame.
+fn odom_frame(tracks: &[&Track]) -> Vec<RelativeTrack> {
+    tracks
+        .iter()
+        .map(|t| t.relative_to(Pose2::default()))
+        .collect()
 }
 
 /// How far a teacher's grid reaches from the episode's start, metres.
@@ -659,7 +642,9 @@ mod tests {
             y: 0.0,
             yaw: 0.0,
         };
-        let gap = |a: i64| gap_to_tracks(here, commands[a as usize], &tracks, 0.105);
+        let movers = odom_frame(&tracks);
+        let gap =
+            |a: i64| gap_to_movers(here, commands[a as usize], &movers, TRACK_HORIZON) - 0.105;
         // Full speed ahead meets the mover; the tracked window takes an arc that does not.
         assert!(
             gap(plain) < SAFETY,

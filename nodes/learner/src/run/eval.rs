@@ -81,7 +81,7 @@ pub fn evaluate<T: Transport>(
         config: config.reward.clone(),
     };
     let planner = crate::run::planner::RoutePlanner::new(config).map_err(RolloutError::Map)?;
-    let movers_map = config.movers_map();
+    let movers_map = config.movers_map(envs);
     let spec = EpisodeSpec {
         observation: &config.observation,
         actions: &config.actions,

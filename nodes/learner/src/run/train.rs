@@ -485,7 +485,7 @@ impl Trainer {
         let actions = self.config.actions.clone();
         let planner =
             crate::run::planner::RoutePlanner::new(&self.config).map_err(TrainError::Map)?;
-        let movers_map = self.config.movers_map();
+        let movers_map = self.config.movers_map(envs);
         let spec = EpisodeSpec {
             observation: &observation,
             actions: &actions,

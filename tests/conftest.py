@@ -102,6 +102,15 @@ def binary(name: str) -> Path:
     return path
 
 
+def native_drive() -> Path:
+    """`pernav_drive`, built without libtorch (scripts/test installs it into target/drive)."""
+    path = Path(os.environ.get("PERNAV_DRIVE_BIN", ROOT / "target/drive/bin/pernav_drive"))
+    if not path.exists():
+        pytest.fail(f"{path} is missing: cargo install --locked --path nodes/learner --no-default-features "
+                    "--features jazzy --bin pernav_drive --root target/drive --target-dir target")
+    return path
+
+
 @pytest.fixture(scope="module")
 def drive_checkpoint(tmp_path_factory):
     """A policy for the `learner drive` tests: the corridor settings trained on the open

@@ -1,11 +1,15 @@
 //! Bakes an rpath to libtorch's lib dir (from torch-sys, i.e. the bootstrap venv) into the
 //! learner's binaries, tests and benches, so none needs LD_LIBRARY_PATH; and compiles
 //! `csrc/optim.cpp` (libtorch's fused Adam, which tch does not bind) against the same
-//! libtorch headers.
+//! libtorch headers. Without the `torch` feature (the drive-only build) there is nothing
+//! to do.
 use std::path::PathBuf;
 
 fn main() {
     println!("cargo:rerun-if-changed=csrc/optim.cpp");
+    if std::env::var_os("CARGO_FEATURE_TORCH").is_none() {
+        return;
+    }
     println!("cargo:rerun-if-env-changed=LIBTORCH_CXX11_ABI");
     let lib = PathBuf::from(
         std::env::var("DEP_TCH_LIBTORCH_LIB")

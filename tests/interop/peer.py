@@ -83,10 +83,11 @@ class ServiceClient:
         return wait_for(self.reader, timeout, lambda r: r.client_guid == self.guid and r.sequence_number == self.seq)
 
 
-def drive_to_one_goal(checkpoint, log_dir, sim_args=(), drive_args=()):
-    """`learner drive --max-goals 1` against a realtime sim_stub on `empty`: waits for the
-    latched goal, asserts drive exits 0 saying so and the robot ends within 0.3 m of it;
-    gives back the commands it sent and what drive printed, for the caller's own checks."""
+def drive_to_one_goal(checkpoint, log_dir, sim_args=(), drive_args=(), command=None):
+    """`learner drive --max-goals 1` (or `command`, e.g. `pernav_drive`) against a realtime
+    sim_stub on `empty`: waits for the latched goal, asserts drive exits 0 saying so and the
+    robot ends within 0.3 m of it; gives back the commands it sent and what drive printed,
+    for the caller's own checks."""
     from ros_types import Odometry, PoseStamped, Twist
 
     domain = random_domain()
@@ -96,7 +97,8 @@ def drive_to_one_goal(checkpoint, log_dir, sim_args=(), drive_args=()):
     goals = peer.reader("rt/goal_pose", PoseStamped, LATCHED)
     odoms = peer.reader("rt/odom", Odometry)
     cmds = peer.reader("rt/cmd_vel", Twist)
-    drive = Node([binary("learner"), "drive", "--checkpoint", checkpoint, "--max-goals", "1", *drive_args],
+    command = command or [binary("learner"), "drive"]
+    drive = Node([*command, "--checkpoint", checkpoint, "--max-goals", "1", *drive_args],
                  domain, log_dir / "drive.log")
     try:
         goal = wait_for(goals, 10.0)

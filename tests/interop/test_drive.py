@@ -2,11 +2,12 @@
 
 import math
 import signal
+import subprocess
 import time
 
 import pytest
 
-from conftest import binary
+from conftest import binary, native_drive
 from peer import LATCHED, Node, Peer, drive_to_one_goal, random_domain, wait_for
 from ros_types import Header, MapMetaData, OccupancyGrid, Odometry, Path, Point, Pose, PoseStamped, Quaternion, Twist
 
@@ -45,6 +46,34 @@ def test_a_lidar_only_policy_drives_with_no_map_or_plan(policy, request, tmp_pat
     checkpoint = request.getfixturevalue(policy)
     _, said = drive_to_one_goal(checkpoint, tmp_path, drive_args=["--ros-args", "-p", "route.source:=plan"])
     assert "holding the robot" not in said, said[-3000:]
+
+
+@pytest.mark.parametrize("policy,drive_args", [
+    ("drive_checkpoint", []),
+    ("drive_trail_checkpoint", ["--ros-args", "-p", "agent.mirror:=true"]),
+    ("committed_mapless_checkpoint", ["--ros-args", "-p", "route.source:=plan"]),
+], ids=["mlp", "trail_mirror", "committed_mapless"])
+def test_the_binary_without_libtorch_drives_as_learner_drive_does(policy, drive_args, request, tmp_path):
+    """`pernav_drive` evaluates the feed-forward network in plain Rust: to the goal and a
+    stop, acting on the mirror too, and the committed lidar-only policy with its stack."""
+    sent, said = drive_to_one_goal(request.getfixturevalue(policy), tmp_path, drive_args=drive_args,
+                                   command=[native_drive()])
+    assert sent and sent[-1].linear.x == 0.0 and sent[-1].angular.z == 0.0, "the last command is a stop"
+    assert any(c.linear.x > 0 for c in sent), "it drove"
+    assert "holding the robot" not in said, said[-3000:]
+
+
+def test_the_binary_without_libtorch_links_no_libtorch_and_refuses_a_recurrent_policy(
+        drive_recurrent_checkpoint, tmp_path):
+    linked = subprocess.run(["ldd", native_drive()], capture_output=True, text=True, check=True).stdout
+    assert "torch" not in linked and "c10" not in linked, linked
+    done = subprocess.run([native_drive(), "--checkpoint", drive_recurrent_checkpoint],
+                          capture_output=True, text=True, timeout=30)
+    assert done.returncode != 0
+    assert "config.agent.recurrent" in done.stderr and "learner drive" in done.stderr, done.stderr
+    done = subprocess.run([native_drive(), "--checkpoint", tmp_path / "none"], capture_output=True, text=True,
+                          timeout=30)
+    assert done.returncode != 0 and "state.json" in done.stderr, done.stderr
 
 
 def test_drive_stops_the_robot_when_the_sensors_go_silent(drive_checkpoint, tmp_path):

@@ -7,12 +7,12 @@ use serde::{Deserialize, Serialize};
 use sim_stub::world::WorldSource;
 
 use crate::{
-    agent::{AgentConfig, Loss, TargetUpdate},
     env::{
         ActionTable, ObservationConfig, ProgressMetric, RewardConfig, RouteConfig, RouteSource,
         ShieldConfig,
     },
     replay::PrioritizedConfig,
+    rl::agent_config::{AgentConfig, Loss, TargetUpdate},
     transport::{InProc, InProcError},
 };
 
@@ -531,6 +531,7 @@ impl TrainConfig {
     ///
     /// # Errors
     /// As [`TrainConfig::symmetry`], or a mirror the agent's network cannot take.
+    #[cfg(feature = "torch")]
     pub fn set_acting(&self, agent: &mut crate::Agent) -> Result<(), String> {
         agent
             .set_symmetry(self.symmetry()?)
@@ -704,7 +705,7 @@ impl TrainConfig {
         check(
             self.agent.learning_rate_end == 0.0
                 || self.agent.learning_rate_end == self.agent.learning_rate
-                || self.agent.optimizer != crate::agent::Optimizer::Rmsprop,
+                || self.agent.optimizer != crate::rl::agent_config::Optimizer::Rmsprop,
             "agent.learning_rate_end",
             "a schedule needs Adam or SGD (libtorch's RMSprop fixes its rate)",
         )?;

@@ -6,14 +6,21 @@
 //!   baseline and failure reports, on top of the three above;
 //! - [`experiment`]: the Table II grid and its report, on top of `run`.
 //!
-//! The `learner` node is a thin CLI over this library.
+//! The `learner` node is a thin CLI over this library. Without the `torch` feature (on by
+//! default) the library is what `pernav_drive` needs: acting, not learning.
 
 pub mod config;
 pub mod env;
+#[cfg(feature = "torch")]
 pub mod experiment;
 pub mod rl;
 pub mod run;
 pub mod transport;
 
-pub use rl::{Agent, AgentConfig, Algorithm, QNetwork, agent, optim, q_network, recurrent, replay};
-pub use run::{baseline, checkpoint, drive, eval, failures, oracle, rollout, train};
+pub use rl::replay;
+#[cfg(feature = "torch")]
+pub use rl::{Agent, QNetwork, agent, optim, q_network, recurrent};
+pub use rl::{AgentConfig, Algorithm, Mlp, Policy};
+#[cfg(feature = "torch")]
+pub use run::{baseline, eval, failures, oracle, rollout, train};
+pub use run::{checkpoint, drive};

@@ -15,6 +15,18 @@ use learner::{
 };
 use pernav_node::{CommonArgs, NodeSetup, Parameters, split_args};
 
+#[path = "cli/deploy.rs"]
+mod deploy;
+use deploy::{DriveArgs, TapArgs, finish_tap};
+
+/// `drive` on libtorch's agent (recurrent checkpoints included).
+fn drive(setup: &NodeSetup, args: DriveArgs) -> Result<()> {
+    let (mut agent, trained) = checkpoint::load_agent(&args.checkpoint, tch::Device::Cpu)?;
+    let c = deploy::drive_config(&trained, setup)?;
+    c.set_acting(&mut agent).map_err(anyhow::Error::msg)?;
+    deploy::drive(setup, args, &agent, &c)
+}
+
 /// mimalloc rather than glibc's malloc: over DDS, glibc's heap swung between 270 and
 /// 660 MB resident with a live heap of about 110 MB (docs/src/faults.md, "Soak"), where mimalloc
 /// returns what is freed.
@@ -122,50 +134,6 @@ fn replay(args: ReplayArgs) -> Result<()> {
 }
 
 /// Where a run's messages go besides the robot: a recording and/or a live view.
-#[derive(Debug, Args)]
-struct TapArgs {
-    /// Record what the learner receives and sends (and, in-process, the map, obstacles and
-    /// movers) to FILE.mcap, in rosbag2's MCAP layout, with an `episode` metadata record
-    /// per episode saying how it ended.
-    #[arg(long, value_name = "FILE.mcap")]
-    record: Option<PathBuf>,
-    /// Serve a Foxglove WebSocket live view on HOST:PORT (e.g. 127.0.0.1:8765).
-    #[arg(long, value_name = "HOST:PORT")]
-    foxglove: Option<String>,
-}
-
-impl TapArgs {
-    fn open(&self) -> Result<pernav_node::Tap> {
-        Ok(pernav_node::Tap::new(
-            self.record.as_deref(),
-            self.foxglove.as_deref(),
-        )?)
-    }
-}
-
-/// Closes a run's recording and says where it is; a failed write fails the command (after
-/// everything else was saved).
-fn finish_tap(tap: pernav_node::Tap) -> Result<()> {
-    if let Some((path, r)) = tap.finish()? {
-        tracing::info!(
-            messages = r.messages,
-            episodes = r.episodes,
-            dropped = r.dropped,
-            bytes = r.bytes,
-            "recorded"
-        );
-        if r.dropped > 0 {
-            tracing::warn!(
-                dropped = r.dropped,
-                "the recording fell behind: {} messages were dropped",
-                r.dropped
-            );
-        }
-        println!("recording: {}", path.display());
-    }
-    Ok(())
-}
-
 #[derive(Debug, Args)]
 struct ActorArgs {
     /// Base settings, as for `train` (observation, actions, reward, n-step: the learner's).
@@ -477,84 +445,6 @@ struct EvalArgs {
     /// unavoidable (unsolvable) or unknown (out of its budget).
     #[arg(long, requires = "report")]
     oracle_verdicts: Option<PathBuf>,
-}
-
-#[derive(Debug, Args)]
-struct DriveArgs {
-    #[arg(long)]
-    checkpoint: PathBuf,
-    #[command(flatten)]
-    tap: TapArgs,
-    /// Control rate, Hz (default: 1 / the control period the policy was trained with).
-    #[arg(long)]
-    rate: Option<f64>,
-    /// Stop when scan or odometry are older than this, seconds.
-    #[arg(long, default_value_t = 0.5)]
-    silence: f64,
-    /// A fixed goal `x,y` in the odom frame instead of `/goal_pose`.
-    #[arg(long, value_delimiter = ',', allow_hyphen_values = true)]
-    goal: Option<Vec<f64>>,
-    /// Exit after this many goals (0: until SIGINT/SIGTERM).
-    #[arg(long, default_value_t = 0)]
-    max_goals: u32,
-    /// Track movers on the live scan (its returns the world file `--world` names does not
-    /// explain, clustered, constant-velocity Kalman filters) and publish them on `tracks`
-    /// (visualization_msgs/MarkerArray in the odometry's frame: a cylinder per track, an arrow
-    /// of its velocity over one second).
-    #[arg(long)]
-    track_movers: bool,
-}
-
-fn drive(setup: &NodeSetup, args: DriveArgs) -> Result<()> {
-    let (mut agent, trained) = checkpoint::load_agent(&args.checkpoint, tch::Device::Cpu)?;
-    let c = trained
-        .for_evaluation(&setup.params)
-        .map_err(anyhow::Error::msg)
-        .context("--params / -p over the checkpoint's configuration")?;
-    c.set_acting(&mut agent).map_err(anyhow::Error::msg)?;
-    let period = match args.rate {
-        Some(r) if r.is_finite() && r > 0.0 && r <= 1000.0 => 1.0 / r,
-        Some(r) => bail!("--rate {r}: must be in (0, 1000] Hz"),
-        None => c.control_period,
-    };
-    if !(args.silence.is_finite() && args.silence > 0.0) {
-        bail!(
-            "--silence {}: must be a positive number of seconds",
-            args.silence
-        );
-    }
-    let goal = match args.goal.as_deref() {
-        Some([x, y]) if x.is_finite() && y.is_finite() => Some(pernav_msgs::geometry_msgs::Point {
-            x: *x,
-            y: *y,
-            z: 0.0,
-        }),
-        Some(g) => bail!("--goal {g:?}: expected two finite numbers x,y"),
-        None => None,
-    };
-    let options = learner::drive::DriveOptions {
-        period: std::time::Duration::from_secs_f64(period),
-        silence: std::time::Duration::from_secs_f64(args.silence),
-        goal,
-        max_goals: args.max_goals,
-        tap: args.tap.open()?,
-        track_movers: args.track_movers,
-    };
-    tracing::info!(period, "driving");
-    let runtime = tokio::runtime::Builder::new_multi_thread()
-        .worker_threads(2)
-        .enable_all()
-        .build()?;
-    let tap = options.tap.clone();
-    let reached = runtime.block_on(learner::drive::drive(
-        &agent,
-        &c,
-        setup.domain_id,
-        &setup.names,
-        options,
-    ))?;
-    tracing::info!(reached, "drive finished");
-    finish_tap(tap)
 }
 
 #[derive(Debug, Args)]

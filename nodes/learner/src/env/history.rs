@@ -4,6 +4,20 @@
 
 use std::collections::VecDeque;
 
+/// An action as the history stacks it: its command over the observation's speed scales.
+/// (`drive` stacks the same, so a deployed policy sees what it trained on.)
+pub fn scaled_action(
+    actions: &crate::env::ActionTable,
+    observation: &crate::env::ObservationConfig,
+    action: i64,
+) -> [f32; 2] {
+    let twist = actions.twist(action);
+    [
+        (twist.linear.x / observation.max_linear) as f32,
+        (twist.angular.z / observation.max_angular) as f32,
+    ]
+}
+
 /// The stack of one episode.
 #[derive(Clone, Debug)]
 pub struct History {

@@ -3,46 +3,19 @@
 //! squared TD loss (eq. 4) or Huber, weighted by PER's importance-sampling weights.
 
 use rand::{Rng, RngCore};
-use serde::{Deserialize, Serialize};
 use tch::{Device, Kind, Reduction, Tensor, nn, nn::Module, nn::OptimizerConfig};
 
+pub use super::agent_config::{AgentConfig, Algorithm, Loss, Optimizer, TargetUpdate};
 use crate::{
     QNetwork,
     optim::{AdamConfig, FusedAdam, OptimError, RmsProp, RmsPropConfig},
-    q_network::HIDDEN,
     recurrent::RecurrentQNetwork,
     replay::{Batch, SequenceBatch},
-    rl::symmetry::Symmetry,
+    rl::{
+        policy::{Policy, argmax},
+        symmetry::Symmetry,
+    },
 };
-
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
-#[serde(rename_all = "lowercase")]
-pub enum Algorithm {
-    /// Target max_a' Q(s', a'; θ⁻).
-    Dqn,
-    /// Target Q(s', argmax_a' Q(s', a'; θ); θ⁻), eq. 3.
-    Ddqn,
-}
-
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum Loss {
-    /// Squared TD error, the paper's eq. 4.
-    Mse,
-    /// Huber (smooth L1), as in the DQN papers' error clipping.
-    Huber,
-}
-
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum Optimizer {
-    /// libtorch's fused Adam kernel, its moments saved in checkpoints (exact resume).
-    Adam,
-    /// libtorch's C++ RMSprop, its running averages saved in checkpoints (exact resume).
-    Rmsprop,
-    /// Plain SGD: stateless, so a resumed run matches an uninterrupted one exactly.
-    Sgd,
-}
 
 /// θ's update rule (see `optim` for why Adam and RMSprop are not tch's wrappers).
 enum Update {
@@ -86,101 +59,6 @@ impl Update {
                 sgd.step();
                 Ok(())
             }
-        }
-    }
-}
-
-/// How θ⁻ follows θ.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum TargetUpdate {
-    /// Hard copy every `target_update_every` gradient steps.
-    Hard,
-    /// θ⁻ ← τθ + (1 − τ)θ⁻ after every gradient step.
-    Polyak,
-}
-
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct AgentConfig {
-    pub algorithm: Algorithm,
-    /// Discount γ.
-    pub gamma: f64,
-    pub learning_rate: f64,
-    pub optimizer: Optimizer,
-    pub loss: Loss,
-    /// Max global gradient norm (0 = no clipping).
-    pub grad_clip_norm: f64,
-    pub target_update: TargetUpdate,
-    /// Gradient steps between hard copies.
-    pub target_update_every: u64,
-    /// τ of Polyak averaging.
-    pub tau: f64,
-    /// The dueling head (Wang et al. 2016) instead of the paper's plain linear head.
-    pub dueling: bool,
-    /// Width of the feed-forward network's two hidden layers (the paper's 512; a policy
-    /// exported from Stable-Baselines3's default `[64, 64]` has 64).
-    pub hidden: i64,
-    /// n of n-step returns (1: the paper's one-step target). PER's priorities are then the
-    /// n-step TD errors.
-    pub n_step: u32,
-    /// Learning rate at the end of training, reached linearly (equal to `learning_rate`
-    /// or 0: constant). Adam and SGD only.
-    pub learning_rate_end: f64,
-    /// A recurrent Q-network ([`RecurrentQNetwork`], R2D2-style): trained on stored
-    /// sequences from their stored start states, acting with a state carried through the
-    /// episode.
-    pub recurrent: bool,
-    /// Width of the recurrent network's layer and GRU state.
-    pub recurrent_hidden: i64,
-    /// Steps of a sequence that only warm its state up (R2D2's burn-in).
-    pub burn_in: u32,
-    /// Steps of a sequence the loss is on; sequences start this many steps apart.
-    pub unroll: u32,
-    /// η of a sequence's priority, η · max |δ| + (1 − η) · mean |δ|.
-    pub priority_eta: f64,
-    /// Act on ½ [Q(s, a) + Q(M s, M a)], M the task's left-right mirror
-    /// ([`crate::rl::Symmetry`], given by whoever knows the observation's layout): a
-    /// feed-forward policy's bias toward one side cancels. Not part of the trained
-    /// weights, so any feed-forward checkpoint can act either way.
-    pub mirror: bool,
-    /// Store each transition twice, as it happened and mirrored (M s, M a, r, M s′): the
-    /// same symmetry as data augmentation, so the network learns both sides from either.
-    pub mirror_replay: bool,
-    /// λ_E of DQfD's large-margin loss (Hester et al. 2018) on demonstrations (0: none).
-    /// Without it the TD loss treats a teacher's step as any other, and a greedy policy
-    /// need not prefer the teacher's action.
-    pub margin_loss: f64,
-    /// l(a_E, a) of the margin loss for a ≠ a_E: how far the demonstrated action's Q
-    /// must stand above every other's.
-    pub margin: f64,
-}
-
-impl Default for AgentConfig {
-    fn default() -> Self {
-        Self {
-            algorithm: Algorithm::Ddqn,
-            gamma: 0.99,
-            learning_rate: 5e-4,
-            optimizer: Optimizer::Adam,
-            loss: Loss::Huber,
-            grad_clip_norm: 10.0,
-            target_update: TargetUpdate::Hard,
-            target_update_every: 500,
-            tau: 0.005,
-            dueling: false,
-            hidden: HIDDEN,
-            n_step: 1,
-            learning_rate_end: 0.0,
-            recurrent: false,
-            recurrent_hidden: 128,
-            burn_in: 8,
-            unroll: 8,
-            priority_eta: 0.9,
-            mirror: false,
-            mirror_replay: false,
-            margin_loss: 0.0,
-            margin: 0.8,
         }
     }
 }
@@ -245,8 +123,7 @@ fn not_recurrent(what: &str) -> OptimError {
     ))
 }
 
-/// One named tensor of θ: (name, shape, values in row-major order).
-pub type Parameter = (String, Vec<i64>, Vec<f32>);
+pub use super::agent_config::Parameter;
 
 /// What one gradient step reports.
 #[derive(Clone, Debug, PartialEq)]
@@ -315,24 +192,6 @@ pub fn sequence_targets(
         }
     }
     (targets, mask)
-}
-
-/// Index of the largest value (the last of equals; 0 for an empty slice).
-fn argmax(q: &[f32]) -> i64 {
-    q.iter()
-        .enumerate()
-        .max_by(|a, b| a.1.total_cmp(b.1))
-        .map_or(0, |(i, _)| i as i64)
-}
-
-/// Index of the largest value among those `allowed` marks (all of them if it marks none).
-fn argmax_within(q: &[f32], allowed: &[bool]) -> i64 {
-    q.iter()
-        .zip(allowed)
-        .enumerate()
-        .filter(|(_, (_, ok))| **ok)
-        .max_by(|a, b| a.1.0.total_cmp(b.1.0))
-        .map_or_else(|| argmax(q), |(i, _)| i as i64)
 }
 
 pub struct Agent {
@@ -819,14 +678,6 @@ impl Agent {
         })
     }
 
-    /// The greedy action of each of a batch of observations (one forward pass).
-    pub fn greedy_batch(&self, observations: &[f32], memory: &mut [f32]) -> Vec<i64> {
-        self.q_values_batch(observations, memory)
-            .iter()
-            .map(|q| argmax(q))
-            .collect()
-    }
-
     /// ε-greedy per row with one forward pass: row i draws its coin (and random action)
     /// from `rng` in row order, so a run is the same for the same seed and batch size.
     pub fn act_batch(&self, observations: &[f32], epsilon: f64, rng: &mut dyn RngCore) -> Vec<i64> {
@@ -873,23 +724,6 @@ impl Agent {
             .collect()
     }
 
-    /// The greedy action of each row among those `allowed` marks (all when `None`).
-    pub fn greedy_batch_within(
-        &self,
-        observations: &[f32],
-        memory: &mut [f32],
-        allowed: Option<&[Vec<bool>]>,
-    ) -> Vec<i64> {
-        let Some(masks) = allowed else {
-            return self.greedy_batch(observations, memory);
-        };
-        self.q_values_batch(observations, memory)
-            .iter()
-            .zip(masks)
-            .map(|(q, mask)| argmax_within(q, mask))
-            .collect()
-    }
-
     fn follow_target(&mut self) {
         let (every, tau) = (self.config.target_update_every, self.config.tau);
         match self.config.target_update {
@@ -907,6 +741,16 @@ impl Agent {
                 }
             }),
         }
+    }
+}
+
+impl Policy for Agent {
+    fn memory_width(&self) -> usize {
+        Agent::memory_width(self)
+    }
+
+    fn q_values_batch(&self, observations: &[f32], memory: &mut [f32]) -> Vec<Vec<f32>> {
+        Agent::q_values_batch(self, observations, memory)
     }
 }
 
@@ -944,13 +788,6 @@ mod tests {
         // Of another width, refused.
         let wide = Symmetry::new(vec![0, 1], vec![1.0; 2], vec![0, 1, 2]).unwrap();
         assert!(agent.set_symmetry(Some(wide)).is_err());
-    }
-
-    #[test]
-    fn the_masked_argmax_skips_the_masked_best() {
-        assert_eq!(argmax_within(&[1.0, 5.0, 3.0], &[true, false, true]), 2);
-        assert_eq!(argmax_within(&[1.0, 5.0, 3.0], &[true, true, true]), 1);
-        assert_eq!(argmax_within(&[1.0, 5.0, 3.0], &[false, false, false]), 1);
     }
 
     #[test]

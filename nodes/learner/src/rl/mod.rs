@@ -1,19 +1,32 @@
 //! The learning core (the paper's Sec. II): [`QNetwork`], [`replay`] (uniform and
 //! prioritized, eq. 5–7), the DQN / DDQN [`Agent`] (eq. 3–4) and its optimizers. Knows
-//! nothing of robots, simulators or ROS.
+//! nothing of robots, simulators or ROS. Without the `torch` feature only what acting
+//! needs is here: the [`policy`] in plain Rust, the configuration and the mirror.
 
+#[cfg(feature = "torch")]
 pub mod agent;
+pub mod agent_config;
+#[cfg(feature = "torch")]
 pub mod optim;
+pub mod policy;
+#[cfg(feature = "torch")]
 pub mod q_network;
+#[cfg(feature = "torch")]
 pub mod recurrent;
 pub mod replay;
 pub mod symmetry;
 
-pub use agent::{Agent, AgentConfig, Algorithm};
+#[cfg(feature = "torch")]
+pub use agent::Agent;
+pub use agent_config::{AgentConfig, Algorithm};
+pub use policy::{Mlp, Policy};
+#[cfg(feature = "torch")]
 pub use q_network::QNetwork;
+#[cfg(feature = "torch")]
 pub use recurrent::RecurrentQNetwork;
 pub use symmetry::Symmetry;
 
+#[cfg(feature = "torch")]
 /// Seeds libtorch's generator and holds it until the guard drops.
 ///
 /// The generator is process-global: two threads that seed it and then draw (an agent built

@@ -4,8 +4,7 @@
 
 use tch::{Device, Kind, Tensor, nn, nn::Module};
 
-/// Default hidden width of both fully connected layers (paper: "two FC layers of size 512").
-pub const HIDDEN: i64 = 512;
+pub use super::agent_config::HIDDEN;
 
 /// Q(s, ·; θ): observation `[B, obs_dim]` → action values `[B, n_actions]`.
 #[derive(Debug)]

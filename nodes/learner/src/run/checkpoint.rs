@@ -10,7 +10,9 @@ use std::path::{Path, PathBuf};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
-use crate::{agent::Agent, config::TrainConfig, replay::Storage};
+#[cfg(feature = "torch")]
+use crate::agent::Agent;
+use crate::{config::TrainConfig, replay::Storage};
 
 /// Format version of `state.json`.
 const VERSION: u32 = 1;
@@ -25,6 +27,7 @@ pub enum CheckpointError {
         field: String,
         reason: String,
     },
+    #[cfg(feature = "torch")]
     #[error("checkpoint {path}: libtorch: {source}")]
     Torch {
         path: PathBuf,
@@ -56,18 +59,23 @@ pub struct Checkpoint {
     #[serde(default)]
     pub update_credit: f64,
     pub replay: Option<ReplayState>,
+    #[cfg(feature = "torch")]
     #[serde(skip)]
     online: Option<Vec<(String, tch::Tensor)>>,
+    #[cfg(feature = "torch")]
     #[serde(skip)]
     target: Option<Vec<(String, tch::Tensor)>>,
     /// Empty for plain SGD, which has no state.
+    #[cfg(feature = "torch")]
     #[serde(skip)]
     optimizer: Vec<(String, tch::Tensor)>,
 }
 
 /// The optimizer's state beside the weights.
+#[cfg(feature = "torch")]
 const OPTIMIZER_FILE: &str = "optimizer.safetensors";
 
+#[cfg(feature = "torch")]
 fn named(vs: &tch::nn::VarStore) -> Vec<(String, tch::Tensor)> {
     let mut v: Vec<_> = vs
         .variables()
@@ -89,6 +97,7 @@ pub struct Progress {
     pub update_credit: f64,
 }
 
+#[cfg(feature = "torch")]
 impl Checkpoint {
     /// Snapshots a run: its configuration, progress, agent and (optionally) replay.
     ///
@@ -137,6 +146,7 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
     std::fs::rename(&tmp, path)
 }
 
+#[cfg(feature = "torch")]
 /// Saves `ckpt` as the directory `dir`, replacing any previous one only once complete.
 ///
 /// # Errors
@@ -222,6 +232,7 @@ pub fn parse_state(text: &[u8], path: PathBuf) -> Result<Checkpoint, CheckpointE
     Ok(ckpt)
 }
 
+#[cfg(feature = "torch")]
 /// Loads weights into an agent whose network shape matches the checkpoint's config.
 ///
 /// # Errors
@@ -239,6 +250,7 @@ pub fn load_weights(dir: &Path, agent: &mut Agent) -> Result<(), CheckpointError
     Ok(())
 }
 
+#[cfg(feature = "torch")]
 /// Restores the optimizer's state if the checkpoint has it. Checkpoints written before it
 /// was saved resume with a fresh optimizer state (and say so).
 ///
@@ -272,6 +284,7 @@ pub fn load_optimizer(dir: &Path, agent: &mut Agent) -> Result<(), CheckpointErr
         })
 }
 
+#[cfg(feature = "torch")]
 /// The policy stored in a checkpoint, ready to act, with the configuration it was trained
 /// under (eval, drive and inspection all start here).
 ///
@@ -302,4 +315,39 @@ pub fn load_agent(
             reason,
         })?;
     Ok((agent, config))
+}
+
+/// [`load_agent`] without libtorch: the feed-forward policy in plain Rust
+/// ([`crate::rl::Mlp`]), the same function of the same weights.
+///
+/// # Errors
+/// As [`load_state`]; a recurrent network, or weights that do not fit the configuration,
+/// by tensor name.
+pub fn load_mlp(dir: &Path) -> Result<(crate::rl::Mlp, TrainConfig), CheckpointError> {
+    let config = load_state(dir)?.config;
+    let dir = existing(dir);
+    let invalid = |field: &str, reason: String| CheckpointError::Invalid {
+        path: dir.clone(),
+        field: field.into(),
+        reason,
+    };
+    let mut policy = crate::rl::Mlp::load(
+        &dir,
+        &config.agent,
+        config.observation.dim(),
+        config.actions.len(),
+    )
+    .map_err(|e| match e {
+        crate::rl::policy::PolicyError::Recurrent => {
+            invalid("config.agent.recurrent", e.to_string())
+        }
+        e => invalid("online.safetensors", e.to_string()),
+    })?;
+    let symmetry = config
+        .symmetry()
+        .map_err(|e| invalid("config.agent.mirror", e))?;
+    policy
+        .set_symmetry(symmetry)
+        .map_err(|e| invalid("config.agent.mirror", e.to_string()))?;
+    Ok((policy, config))
 }

@@ -20,7 +20,7 @@ use pernav_node::{
 };
 
 use crate::{
-    Agent,
+    Policy,
     config::TrainConfig,
     env::{
         History, Observation, RouteSource, ScanMemory, Trail,
@@ -170,7 +170,7 @@ fn err(e: impl std::fmt::Debug) -> DriveError {
 /// # Errors
 /// DDS entities cannot be created.
 pub async fn drive(
-    agent: &Agent,
+    agent: &dyn Policy,
     config: &TrainConfig,
     domain: u16,
     names: &NameResolver,
@@ -400,7 +400,7 @@ pub async fn drive(
                     if config.observation.history > 1 {
                         match (&mut history, last_command) {
                             (Some((g, h)), Some(a)) if *g == given && !stopped => h.push(
-                                crate::rollout::scaled_action(&config.actions, &config.observation, a),
+                                crate::env::history::scaled_action(&config.actions, &config.observation, a),
                                 &observation.features,
                             ),
                             _ => history = Some((given, History::start(config.observation.history, &observation.features))),

@@ -6,7 +6,7 @@ use serde::{Deserialize, Serialize};
 use crate::env::shield::Surroundings;
 
 use crate::{
-    agent::Agent,
+    Policy,
     config::TrainConfig,
     env::{Outcome, StepJudge},
     optim::OptimError,
@@ -69,7 +69,7 @@ pub fn trial_seed(seed: u64, index: u32) -> u64 {
 /// # Errors
 /// The transport failed.
 pub fn evaluate<T: Transport>(
-    agent: &Agent,
+    agent: &dyn Policy,
     config: &TrainConfig,
     envs: &mut [T],
     trials: u32,
@@ -128,7 +128,7 @@ pub fn evaluate<T: Transport>(
 /// Evaluation's turns of the loop: trials in index order, the greedy action under the
 /// shield, transitions dropped, any failure final.
 struct Greedy<'a> {
-    agent: &'a Agent,
+    agent: &'a dyn Policy,
     config: &'a TrainConfig,
     trials: u32,
     seed: u64,

@@ -2,18 +2,30 @@
 //! environments at a time), train, evaluate, drive a robot, save and restore checkpoints,
 //! run the classical baseline and write failure reports.
 
+#[cfg(feature = "torch")]
 pub mod actor;
+#[cfg(feature = "torch")]
 pub mod barn;
+#[cfg(feature = "torch")]
 pub mod baseline;
 pub mod checkpoint;
 pub mod drive;
+#[cfg(feature = "torch")]
 pub mod eval;
+#[cfg(feature = "torch")]
 pub mod failures;
+#[cfg(feature = "torch")]
 pub mod figures;
+#[cfg(feature = "torch")]
 pub mod gym;
+#[cfg(feature = "torch")]
 pub mod lockstep;
+#[cfg(feature = "torch")]
 pub mod oracle;
 pub mod planner;
+#[cfg(feature = "torch")]
 pub mod replay;
+#[cfg(feature = "torch")]
 pub mod rollout;
+#[cfg(feature = "torch")]
 pub mod train;

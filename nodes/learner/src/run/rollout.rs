@@ -246,19 +246,7 @@ pub struct Running {
     ready: Vec<Sequence>,
 }
 
-/// An action as the history stacks it: its command over the observation's speed scales.
-/// (`drive` stacks the same, so a deployed policy sees what it trained on.)
-pub fn scaled_action(
-    actions: &ActionTable,
-    observation: &ObservationConfig,
-    action: i64,
-) -> [f32; 2] {
-    let twist = actions.twist(action);
-    [
-        (twist.linear.x / observation.max_linear) as f32,
-        (twist.angular.z / observation.max_angular) as f32,
-    ]
-}
+pub use crate::env::history::scaled_action;
 
 impl Running {
     /// Starts from a reset to the episode of `seed`, or from `start` (an episode another

@@ -19,7 +19,7 @@ use ros2_client::{
 use serde::{Deserialize, Serialize};
 
 use super::ros2::{Participant, create};
-use crate::{agent::Parameter, replay::Transition, transport::TransportError};
+use crate::{rl::agent_config::Parameter, rl::replay::Transition, transport::TransportError};
 
 /// Names and rates of the Ape-X topics (`apex.*` parameters).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]

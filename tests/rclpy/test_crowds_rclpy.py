@@ -138,9 +138,10 @@ def test_drive_tracks_the_physics_simulators_agents_from_its_noisy_lidar(nodes, 
         errors.sort()
         median = errors[len(errors) // 2]
         print(f"physics: median track error {median:.3f} m over {len(errors)} track-scans")
-        # A looser bound than sim_stub's: odometry drifts off the map frame the truth is in,
-        # and in realtime each scan is placed with the latest odometry, not the odometry of
-        # its own stamp (5.2-10.8 cm measured over 20 runs). Without `tracker.range_margin` the
+        # A looser bound than sim_stub's: wheel odometry drifts off the map frame the truth is
+        # in (5.2-11.5 cm measured over 26 runs; placing each scan with the odometry of its own
+        # stamp instead of the latest changed nothing: 10.4-11.5 cm against 10.2-10.4 cm over
+        # 3 runs each). Without `tracker.range_margin` the
         # LDS-01's noise on far walls makes tracks of its own: a median over 1 m.
         assert median < 0.15, f"median track error {median:.3f} m over {len(errors)} track-scans"
     finally:

@@ -11,7 +11,7 @@
 //! every other choice must be the same.
 
 use std::{
-    cell::{Cell, RefCell},
+    cell::RefCell,
     path::{Path, PathBuf},
 };
 
@@ -68,7 +68,6 @@ struct Parity<'a> {
     torch: &'a Agent,
     native: &'a Mlp,
     tally: RefCell<Tally>,
-    calls: Cell<usize>,
 }
 
 impl Policy for Parity<'_> {
@@ -86,7 +85,6 @@ impl Policy for Parity<'_> {
         _memory: &mut [f32],
         allowed: Option<&[Vec<bool>]>,
     ) -> Vec<i64> {
-        self.calls.set(self.calls.get() + 1);
         let batch = self.torch.q_values_batch(observations, &mut []);
         let native = self.native.q_values_batch(observations, &mut []);
         assert_eq!(batch.len(), native.len());
@@ -128,9 +126,21 @@ impl Policy for Parity<'_> {
     }
 }
 
+// The shipped policies in two halves, which the test harness runs side by side.
 #[test]
-fn the_plain_rust_policy_chooses_libtorchs_action_on_10000_observations_of_each_shipped_policy() {
-    for name in SHIPPED {
+fn the_plain_rust_policy_chooses_libtorchs_action_on_10000_observations_of_the_first_shipped_policies()
+ {
+    check(&SHIPPED[..SHIPPED.len() / 2]);
+}
+
+#[test]
+fn the_plain_rust_policy_chooses_libtorchs_action_on_10000_observations_of_the_other_shipped_policies()
+ {
+    check(&SHIPPED[SHIPPED.len() / 2..]);
+}
+
+fn check(policies: &[&str]) {
+    for name in policies {
         let dir = committed(name);
         let (agent, config) = checkpoint::load_agent(&dir, tch::Device::Cpu).unwrap();
         let (native, native_config) = checkpoint::load_mlp(&dir).unwrap();
@@ -140,7 +150,6 @@ fn the_plain_rust_policy_chooses_libtorchs_action_on_10000_observations_of_each_
             torch: &agent,
             native: &native,
             tally: RefCell::new(Tally::default()),
-            calls: Cell::new(0),
         };
         let mut envs = config.inproc_envs().unwrap();
         // Rounds of 40 trials, each on seeds of its own, until enough observations were seen.

@@ -8,6 +8,7 @@
 pub mod builtin_interfaces;
 pub mod cdr;
 pub mod geometry_msgs;
+pub mod lifecycle_msgs;
 pub mod nav_msgs;
 pub mod pernav_msgs;
 pub mod rosgraph_msgs;
@@ -113,6 +114,18 @@ macro_rules! for_each_message_type {
         $m!($crate::pernav_msgs::ResetEpisodeResponse);
         $m!($crate::pernav_msgs::TransitionBatch);
         $m!($crate::pernav_msgs::Weights);
+        $m!($crate::lifecycle_msgs::State);
+        $m!($crate::lifecycle_msgs::Transition);
+        $m!($crate::lifecycle_msgs::TransitionDescription);
+        $m!($crate::lifecycle_msgs::TransitionEvent);
+        $m!($crate::lifecycle_msgs::ChangeStateRequest);
+        $m!($crate::lifecycle_msgs::ChangeStateResponse);
+        $m!($crate::lifecycle_msgs::GetStateRequest);
+        $m!($crate::lifecycle_msgs::GetStateResponse);
+        $m!($crate::lifecycle_msgs::GetAvailableStatesRequest);
+        $m!($crate::lifecycle_msgs::GetAvailableStatesResponse);
+        $m!($crate::lifecycle_msgs::GetAvailableTransitionsRequest);
+        $m!($crate::lifecycle_msgs::GetAvailableTransitionsResponse);
     };
 }
 

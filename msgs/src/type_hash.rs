@@ -54,6 +54,38 @@ pub const JAZZY: &[(&str, &str)] = &[
         "pernav_msgs/msg/Weights",
         "RIHS01_cbbf59d1ecc970a84463a534f3d71d540895c0069f3445293fecff5ddc76989a",
     ),
+    (
+        "lifecycle_msgs/msg/State",
+        "RIHS01_dd2d02b82f3ebc858e53c431b1e6e91f3ffc71436fc81d0715214ac6ee2107a0",
+    ),
+    (
+        "lifecycle_msgs/msg/Transition",
+        "RIHS01_c65d7b31ea134cba4f54fc867b817979be799f7452035cd35fac9b7421fb3424",
+    ),
+    (
+        "lifecycle_msgs/msg/TransitionDescription",
+        "RIHS01_c5f1cd4bb1ad2ba0e3329d4ac7015c52a674a72c1faf7974c37a33f4f6048b28",
+    ),
+    (
+        "lifecycle_msgs/msg/TransitionEvent",
+        "RIHS01_d5f8873a2f0146498f812d7885c7327ce27e463d36811d8792f35ee38c0d6c38",
+    ),
+    (
+        "lifecycle_msgs/srv/ChangeState",
+        "RIHS01_356fe34f0475a43acf54542013af4167b0e729f77ea22ffb045c6ad8e20668e5",
+    ),
+    (
+        "lifecycle_msgs/srv/GetState",
+        "RIHS01_800a0a5aae599782b02932de0caf563f6dc4e7e94b794eadde075ba2cbef9795",
+    ),
+    (
+        "lifecycle_msgs/srv/GetAvailableStates",
+        "RIHS01_00a07d79d2207d71e81a8cbc1880e5d924cc16d4688ea8e8e06e443dc8f8aa1d",
+    ),
+    (
+        "lifecycle_msgs/srv/GetAvailableTransitions",
+        "RIHS01_59b7ecefce0982a8a844b9f2c4f14764c1c4543cc55e72924e2aa4adad83e9bc",
+    ),
 ];
 
 /// The DDS form of a ROS type name, as rmw_zenoh's key expressions spell it:

@@ -182,6 +182,11 @@ impl Parameters {
         get_path(&self.values, name)
     }
 
+    /// Takes a top-level parameter out (one a binary reads itself rather than its config).
+    pub fn remove(&mut self, name: &str) -> Option<Value> {
+        self.values.remove(name)
+    }
+
     /// Deserializes into a node's config. Use `#[serde(deny_unknown_fields)]` on it so a
     /// misspelt parameter is an error rather than silently ignored.
     ///

@@ -21,10 +21,13 @@ use deploy::{DriveArgs, TapArgs, finish_tap};
 
 /// `drive` on libtorch's agent (recurrent checkpoints included).
 fn drive(setup: &NodeSetup, args: DriveArgs) -> Result<()> {
-    let (mut agent, trained) = checkpoint::load_agent(&args.checkpoint, tch::Device::Cpu)?;
-    let c = deploy::drive_config(&trained, setup)?;
-    c.set_acting(&mut agent).map_err(anyhow::Error::msg)?;
-    deploy::drive(setup, args, &agent, &c)
+    let checkpoint = args.checkpoint.clone();
+    deploy::drive(setup, args, &mut |params| {
+        let (mut agent, trained) = checkpoint::load_agent(&checkpoint, tch::Device::Cpu)?;
+        let c = deploy::drive_config(&trained, params)?;
+        c.set_acting(&mut agent).map_err(anyhow::Error::msg)?;
+        Ok((Box::new(agent) as Box<dyn learner::Policy>, c))
+    })
 }
 
 /// mimalloc rather than glibc's malloc: over DDS, glibc's heap swung between 270 and

@@ -32,10 +32,13 @@ fn main() -> Result<()> {
     // The node is `learner` as under `learner drive`, so parameter files and remappings
     // written for one serve the other.
     let setup = NodeSetup::new("learner", &cli.common, ros_args)?;
-    let (mut policy, trained) = checkpoint::load_mlp(&cli.drive.checkpoint)?;
-    let c = deploy::drive_config(&trained, &setup)?;
-    policy
-        .set_symmetry(c.symmetry().map_err(anyhow::Error::msg)?)
-        .map_err(anyhow::Error::msg)?;
-    deploy::drive(&setup, cli.drive, &policy, &c)
+    let checkpoint = cli.drive.checkpoint.clone();
+    deploy::drive(&setup, cli.drive, &mut |params| {
+        let (mut policy, trained) = checkpoint::load_mlp(&checkpoint)?;
+        let c = deploy::drive_config(&trained, params)?;
+        policy
+            .set_symmetry(c.symmetry().map_err(anyhow::Error::msg)?)
+            .map_err(anyhow::Error::msg)?;
+        Ok((Box::new(policy) as Box<dyn learner::Policy>, c))
+    })
 }

@@ -7,7 +7,7 @@ use std::path::PathBuf;
 use anyhow::{Context, Result, bail};
 use clap::Args;
 use learner::{Policy, config::TrainConfig};
-use pernav_node::NodeSetup;
+use pernav_node::{NodeSetup, Parameters};
 
 #[derive(Debug, Args)]
 pub struct TapArgs {
@@ -80,24 +80,35 @@ pub struct DriveArgs {
 }
 
 /// The checkpoint's configuration with `--params` / `-p` laid over it, as `drive` runs it.
-pub fn drive_config(trained: &TrainConfig, setup: &NodeSetup) -> Result<TrainConfig> {
+pub fn drive_config(trained: &TrainConfig, params: &Parameters) -> Result<TrainConfig> {
     trained
-        .for_evaluation(&setup.params)
+        .for_evaluation(params)
         .map_err(anyhow::Error::msg)
         .context("--params / -p over the checkpoint's configuration")
 }
 
-/// `drive` with a policy ready to act under `c` (libtorch's agent or the plain-Rust one).
-pub fn drive(
-    setup: &NodeSetup,
-    args: DriveArgs,
-    agent: &dyn Policy,
-    c: &TrainConfig,
-) -> Result<()> {
+/// `-p managed:=true`: `drive` as a lifecycle node. Read here and taken out of the
+/// parameters the checkpoint's configuration sees.
+fn managed(params: &mut Parameters) -> Result<bool> {
+    match params.remove("managed") {
+        None => Ok(false),
+        Some(serde_yaml_ng::Value::Bool(b)) => Ok(b),
+        Some(other) => bail!("parameter `managed`: expected true or false, got {other:?}"),
+    }
+}
+
+/// A checkpoint loader of one binary: the policy (libtorch's agent or the plain-Rust one)
+/// ready to act under the configuration it returns, given the parameters to lay over it.
+pub type LoadPolicy<'a> = dyn FnMut(&Parameters) -> Result<(Box<dyn Policy>, TrainConfig)> + 'a;
+
+/// `drive`: loads the policy at once, or on `configure` when managed.
+pub fn drive(setup: &NodeSetup, args: DriveArgs, load: &mut LoadPolicy<'_>) -> Result<()> {
+    let mut params = setup.params.clone();
+    let managed = managed(&mut params)?;
     let period = match args.rate {
-        Some(r) if r.is_finite() && r > 0.0 && r <= 1000.0 => 1.0 / r,
+        Some(r) if r.is_finite() && r > 0.0 && r <= 1000.0 => Some(1.0 / r),
         Some(r) => bail!("--rate {r}: must be in (0, 1000] Hz"),
-        None => c.control_period,
+        None => None,
     };
     if !(args.silence.is_finite() && args.silence > 0.0) {
         bail!(
@@ -115,22 +126,36 @@ pub fn drive(
         None => None,
     };
     let options = learner::drive::DriveOptions {
-        period: std::time::Duration::from_secs_f64(period),
+        period: period.map(std::time::Duration::from_secs_f64),
         silence: std::time::Duration::from_secs_f64(args.silence),
         goal,
         max_goals: args.max_goals,
         tap: args.tap.open()?,
         track_movers: args.track_movers,
+        managed,
     };
-    tracing::info!(period, "driving");
+    // Unmanaged, a checkpoint that cannot be loaded is refused before any node exists.
+    let mut first = if managed { None } else { Some(load(&params)?) };
+    let mut loader = || -> std::result::Result<(Box<dyn Policy>, TrainConfig), String> {
+        let (policy, c) = match first.take() {
+            Some(loaded) => loaded,
+            None => load(&params).map_err(|e| format!("{e:#}"))?,
+        };
+        tracing::info!(period = period.unwrap_or(c.control_period), "driving");
+        Ok((policy, c))
+    };
+    if managed {
+        tracing::info!(
+            "managed: unconfigured until `configure` (lifecycle_msgs services on ~/change_state)"
+        );
+    }
     let runtime = tokio::runtime::Builder::new_multi_thread()
         .worker_threads(2)
         .enable_all()
         .build()?;
     let tap = options.tap.clone();
     let reached = runtime.block_on(learner::drive::drive(
-        agent,
-        c,
+        &mut loader,
         setup.domain_id,
         &setup.names,
         options,

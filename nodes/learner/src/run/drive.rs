@@ -1,6 +1,8 @@
 //! Deployment: the greedy policy at a fixed control rate, goals from `/goal_pose` (what
 //! RViz's "2D Goal Pose" publishes). A zero Twist goes out on exit, on reaching the goal,
-//! and whenever scan or odometry have been silent for longer than `silence`.
+//! and whenever scan or odometry have been silent for longer than `silence`. Managed
+//! (`managed`), it is a lifecycle node ([`super::lifecycle`]): it loads the checkpoint on
+//! configure and commands the robot only while active.
 
 use std::time::{Duration, Instant};
 
@@ -27,6 +29,7 @@ use crate::{
         shield::Surroundings,
         tracker::{Track, Watch},
     },
+    run::lifecycle::{Change, Managed, Primary, Step},
     run::planner::{Planned, RoutePlanner, grid_from_odom},
     transport::{TransportError, route_topics::RouteTopics, sim_tick::SimTicker},
 };
@@ -34,8 +37,8 @@ use crate::{
 /// How the drive loop is set up.
 #[derive(Clone, Debug)]
 pub struct DriveOptions {
-    /// Time between commands (default: the control period the policy was trained with).
-    pub period: Duration,
+    /// Time between commands (`None`: the control period the policy was trained with).
+    pub period: Option<Duration>,
     /// Stop when scan or odometry are older than this.
     pub silence: Duration,
     /// A fixed goal instead of `/goal_pose`.
@@ -47,6 +50,32 @@ pub struct DriveOptions {
     /// Track movers on the live scan (returns the world file's map does not explain) and
     /// publish the tracks on `tracks`.
     pub track_movers: bool,
+    /// A lifecycle node: unconfigured until `configure` loads the policy, commanding the
+    /// robot only while active.
+    pub managed: bool,
+}
+
+/// Loads the policy and the configuration it drives under: at the start, or at each
+/// `configure` of a managed node.
+pub type Load<'a> = dyn FnMut() -> Result<(Box<dyn Policy>, TrainConfig), String> + 'a;
+
+/// How one configured stretch of driving ended.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum End {
+    /// `cleanup`: back to unconfigured, the policy dropped.
+    Cleanup,
+    /// A signal, `shutdown`, or the last goal of `max_goals`.
+    Exit,
+}
+
+type Shutdown = std::pin::Pin<Box<dyn std::future::Future<Output = ()> + Send>>;
+
+/// The next lifecycle change asked for; never, for a node that is not managed.
+async fn next_change(managed: &mut Option<&mut Managed>) -> Option<Change> {
+    match managed {
+        Some(m) => m.next().await,
+        None => std::future::pending().await,
+    }
 }
 
 /// The tracker on the live scan (for `--track-movers`, the shield's `movers` or the
@@ -165,36 +194,136 @@ fn err(e: impl std::fmt::Debug) -> DriveError {
     DriveError(format!("{e:?}"))
 }
 
-/// Runs the policy until a signal (or `max_goals` goals).
+/// Runs the policy until a signal (or `max_goals` goals, or a managed node's shutdown).
 ///
 /// # Errors
-/// DDS entities cannot be created.
+/// DDS entities cannot be created, or (not managed) the policy cannot be loaded.
 pub async fn drive(
-    agent: &dyn Policy,
-    config: &TrainConfig,
+    load: &mut Load<'_>,
     domain: u16,
     names: &NameResolver,
     options: DriveOptions,
 ) -> Result<u32, DriveError> {
+    let context = pernav_node::middleware::Context::new(domain).map_err(err)?;
+    let mut node = ros::node(&context, names).map_err(err)?;
+    let spinner = tokio::spawn(node.spinner().map_err(err)?);
+    let mut managed = if options.managed {
+        // rmw_fastrtps' service mapping, as rclpy and nav2_lifecycle_manager on it expect.
+        Some(
+            Managed::serve(&mut node, names, ros2_client::dds::ServiceMapping::Enhanced)
+                .map_err(DriveError)?,
+        )
+    } else {
+        None
+    };
+    let mut shutdown: Shutdown = Box::pin(ros::shutdown_signal());
+    let mut reached = 0u32;
+    match managed.as_mut() {
+        None => {
+            let (policy, config) = load().map_err(DriveError)?;
+            run(
+                &*policy,
+                &config,
+                &mut node,
+                names,
+                &options,
+                None,
+                &mut shutdown,
+                &mut reached,
+            )
+            .await?;
+        }
+        // Unconfigured: only configure or shutdown lead on.
+        Some(m) => loop {
+            let change = tokio::select! {
+                _ = &mut shutdown => break,
+                change = m.next() => change,
+            };
+            let Some((asked, reply)) = change else { break };
+            let step = match m.begin(&asked) {
+                Ok(step) => step,
+                Err(why) => {
+                    tracing::warn!("lifecycle: {why}");
+                    let _ = reply.send(false);
+                    continue;
+                }
+            };
+            match step {
+                Step::Configure => match load() {
+                    Ok((policy, config)) => {
+                        m.finish(step, true);
+                        let _ = reply.send(true);
+                        let end = run(
+                            &*policy,
+                            &config,
+                            &mut node,
+                            names,
+                            &options,
+                            Some(&mut *m),
+                            &mut shutdown,
+                            &mut reached,
+                        )
+                        .await?;
+                        if end == End::Exit {
+                            break;
+                        }
+                    }
+                    Err(why) => {
+                        tracing::warn!("lifecycle: configure failed, staying unconfigured: {why}");
+                        m.finish(step, false);
+                        let _ = reply.send(false);
+                    }
+                },
+                // Only configure and shutdown leave unconfigured.
+                _ => {
+                    m.finish(step, true);
+                    let _ = reply.send(true);
+                    break;
+                }
+            }
+        },
+    }
+    if let Some(m) = managed {
+        m.close().await;
+    }
+    drop(node);
+    let _ = tokio::time::timeout(Duration::from_secs(1), spinner).await;
+    drop(context);
+    Ok(reached)
+}
+
+/// Drives with one loaded policy until the stretch ends (see [`End`]); a managed node
+/// comes in inactive and commands the robot only while active.
+#[allow(clippy::too_many_arguments)]
+async fn run(
+    agent: &dyn Policy,
+    config: &TrainConfig,
+    node: &mut pernav_node::middleware::Node,
+    names: &NameResolver,
+    options: &DriveOptions,
+    mut managed: Option<&mut Managed>,
+    shutdown: &mut Shutdown,
+    reached: &mut u32,
+) -> Result<End, DriveError> {
+    let node = &mut *node;
+    let period = options
+        .period
+        .unwrap_or_else(|| Duration::from_secs_f64(config.control_period));
     // Waypoint observations need a route to each new goal: on the world file, `/map` or
     // `/plan` (route.source).
     let planner = RoutePlanner::new(config).map_err(err)?;
     let mut planned: Option<(Point, Planned)> = None;
-    let context = pernav_node::middleware::Context::new(domain).map_err(err)?;
-    let mut node = ros::node(&context, names).map_err(err)?;
-    let spinner = tokio::spawn(node.spinner().map_err(err)?);
     let scans =
-        ros::subscription::<LaserScan>(&mut node, names, "scan", SENSOR_SUBSCRIBER).map_err(err)?;
-    let odoms = ros::subscription::<Odometry>(&mut node, names, "odom", RELIABLE_SUBSCRIBER)
-        .map_err(err)?;
-    let goals =
-        ros::subscription::<PoseStamped>(&mut node, names, "goal_pose", LATCHED).map_err(err)?;
+        ros::subscription::<LaserScan>(node, names, "scan", SENSOR_SUBSCRIBER).map_err(err)?;
+    let odoms =
+        ros::subscription::<Odometry>(node, names, "odom", RELIABLE_SUBSCRIBER).map_err(err)?;
+    let goals = ros::subscription::<PoseStamped>(node, names, "goal_pose", LATCHED).map_err(err)?;
     // With `use_sim_time` a control period is one of `/clock`.
     let clock = config
         .use_sim_time
-        .then(|| ros::subscription::<Clock>(&mut node, names, "clock", CLOCK).map_err(err))
+        .then(|| ros::subscription::<Clock>(node, names, "clock", CLOCK).map_err(err))
         .transpose()?;
-    let cmd = ros::publisher::<Twist>(&mut node, names, "cmd_vel", COMMAND).map_err(err)?;
+    let cmd = ros::publisher::<Twist>(node, names, "cmd_vel", COMMAND).map_err(err)?;
     let mut tracking = if options.track_movers || config.tracks_movers() {
         let world = sim_stub::World::load(&config.world).map_err(|e| {
             let by = if options.track_movers {
@@ -210,7 +339,7 @@ pub async fn drive(
         })?;
         let publisher = options
             .track_movers
-            .then(|| ros::publisher::<MarkerArray>(&mut node, names, "tracks", SENSOR_PUBLISHER))
+            .then(|| ros::publisher::<MarkerArray>(node, names, "tracks", SENSOR_PUBLISHER))
             .transpose()
             .map_err(err)?;
         Some(LiveTracker {
@@ -221,7 +350,7 @@ pub async fn drive(
     } else {
         None
     };
-    let mut topics = RouteTopics::new(&mut node, names, config.route.source).map_err(err)?;
+    let mut topics = RouteTopics::new(node, names, config.route.source).map_err(err)?;
     let tap = &options.tap;
     let name = |n: &str| names.resolve(n).map_err(err);
     let (scan_topic, odom_topic, goal_topic, cmd_topic) = (
@@ -239,23 +368,21 @@ pub async fn drive(
     // Where the drive to the current goal began: (goal number, start time, goal).
     let mut toward: Option<(u32, i64, Point)> = None;
 
-    let reached = {
+    let end = {
         let (scan_stream, odom_stream, goal_stream) = (
             scans.async_stream(),
             odoms.async_stream(),
             goals.async_stream(),
         );
         pin_mut!(scan_stream, odom_stream, goal_stream);
-        let shutdown = ros::shutdown_signal();
-        pin_mut!(shutdown);
         // In sim time the loop looks at `/clock` often and acts once a period of it passed.
         let mut tick = tokio::time::interval(if clock.is_some() {
-            options.period.min(Duration::from_millis(5))
+            period.min(Duration::from_millis(5))
         } else {
-            options.period
+            period
         });
         tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
-        let mut sim_tick = SimTicker::new(options.period);
+        let mut sim_tick = SimTicker::new(period);
         let mut sim_now = None::<i64>;
         let mut scan: Option<(LaserScan, Instant)> = None;
         let mut odom: Option<(Odometry, Instant)> = None;
@@ -264,8 +391,10 @@ pub async fn drive(
         let mut goal_frame = String::new();
         // The same input rules as training (transport::guard).
         let mut guard = crate::transport::guard::InputGuard::new(config.observation.sectors);
-        let mut reached = 0u32;
         let mut stopped = true;
+        // A managed node commands the robot only while active.
+        let mut active = managed.as_ref().is_none_or(|m| m.at == Primary::Active);
+        let mut end = End::Exit;
         // The stacked observations toward the current goal, and the last command sent.
         let mut history: Option<(Point, History)> = None;
         let mut trail: Option<(Point, Trail)> = None;
@@ -284,7 +413,30 @@ pub async fn drive(
         };
         loop {
             tokio::select! {
-                _ = &mut shutdown => break,
+                _ = &mut *shutdown => break,
+                Some((asked, reply)) = next_change(&mut managed) => {
+                    let Some(m) = managed.as_deref_mut() else { continue };
+                    let step = match m.begin(&asked) {
+                        Ok(step) => step,
+                        Err(why) => {
+                            tracing::warn!("lifecycle: {why}");
+                            let _ = reply.send(false);
+                            continue;
+                        }
+                    };
+                    // Deactivating, cleaning up or shutting down leaves the robot at rest.
+                    if step != Step::Activate {
+                        stop(&mut stopped);
+                    }
+                    active = step == Step::Activate;
+                    m.finish(step, true);
+                    let _ = reply.send(true);
+                    match step {
+                        Step::Cleanup => { end = End::Cleanup; break }
+                        Step::Shutdown => break,
+                        _ => {}
+                    }
+                }
                 Some(Ok((s, _))) = scan_stream.next() => {
                     tap.log(&scan_topic, &SENSOR_SUBSCRIBER, stamp_ns(&s.header.stamp), &s);
                     if let Some(s) = guard.scan(s) {
@@ -322,6 +474,9 @@ pub async fn drive(
                             continue;
                         }
                         sim_tick.advance(now);
+                    }
+                    if !active {
+                        continue;
                     }
                     let Some(given) = goal else { stop(&mut stopped); continue };
                     let fresh = |t: Instant| t.elapsed() <= options.silence;
@@ -410,7 +565,7 @@ pub async fn drive(
                         }
                     }
                     if toward.is_none_or(|(_, _, g)| g != given) {
-                        toward = Some((reached, now_ns.get(), given));
+                        toward = Some((*reached, now_ns.get(), given));
                     }
                     if observation.goal_distance < config.reward.goal_distance {
                         stop(&mut stopped);
@@ -424,10 +579,10 @@ pub async fn drive(
                                 ("goal".to_string(), format!("[{}, {}]", g.x, g.y)),
                             ]));
                         }
-                        reached += 1;
-                        tracing::info!(reached, "goal reached");
+                        *reached += 1;
+                        tracing::info!(reached = *reached, "goal reached");
                         goal = None;
-                        if options.max_goals > 0 && reached >= options.max_goals {
+                        if options.max_goals > 0 && *reached >= options.max_goals {
                             break;
                         }
                         continue;
@@ -448,17 +603,17 @@ pub async fn drive(
                 }
             }
         }
-        // Always leave the robot at rest.
-        send(Twist::default());
+        // Always leave the robot at rest (a managed node that was never active sent
+        // nothing, and sends nothing now).
+        if active || !stopped {
+            send(Twist::default());
+        }
         guard.drops.flush();
         tokio::time::sleep(Duration::from_millis(50)).await;
-        reached
+        end
     };
     drop((cmd, scans, odoms, goals, topics, clock, tracking));
-    drop(node);
-    let _ = tokio::time::timeout(Duration::from_secs(1), spinner).await;
-    drop(context);
-    Ok(reached)
+    Ok(end)
 }
 
 /// Keeps `planned` a route to the goal on the newest map or plan: plans again for a new

@@ -18,6 +18,7 @@ pub mod failures;
 pub mod figures;
 #[cfg(feature = "torch")]
 pub mod gym;
+pub mod lifecycle;
 #[cfg(feature = "torch")]
 pub mod lockstep;
 #[cfg(feature = "torch")]

@@ -103,7 +103,9 @@ def drive_to_one_goal(checkpoint, log_dir, sim_args=(), drive_args=(), command=N
     try:
         goal = wait_for(goals, 10.0)
         assert goal is not None, sim.output()
-        drive.proc.wait(timeout=120)
+        # The slowest of the test-trained policies (scan memory, on its mirror) takes 71 s
+        # to its goal alone and passed 120 s once with the suite's other worker beside it.
+        drive.proc.wait(timeout=300)
         assert drive.proc.returncode == 0, drive.output()[-3000:]
         assert "goal reached" in drive.output()
         time.sleep(0.3)

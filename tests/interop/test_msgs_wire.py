@@ -86,6 +86,16 @@ def make_typestore(store):
     empty = "uint8 structure_needs_at_least_one_member"
     types.update(get_types_from_msg(empty, "std_srvs/msg/Empty_Request"))
     types.update(get_types_from_msg(empty, "std_srvs/msg/Empty_Response"))
+    # lifecycle_msgs' services, as their .srv files define them (rosbags has their
+    # messages, State and Transition, but no services).
+    for name, request, response in [
+        ("ChangeState", "lifecycle_msgs/Transition transition", "bool success"),
+        ("GetState", empty, "lifecycle_msgs/State current_state"),
+        ("GetAvailableStates", empty, "lifecycle_msgs/State[] available_states"),
+        ("GetAvailableTransitions", empty, "lifecycle_msgs/TransitionDescription[] available_transitions"),
+    ]:
+        types.update(get_types_from_msg(request, f"lifecycle_msgs/msg/{name}_Request"))
+        types.update(get_types_from_msg(response, f"lifecycle_msgs/msg/{name}_Response"))
     ts.register(types)
     return ts
 

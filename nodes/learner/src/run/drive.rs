@@ -239,14 +239,9 @@ pub async fn drive(
                 _ = &mut shutdown => break,
                 change = m.next() => change,
             };
-            let Some((asked, reply)) = change else { break };
-            let step = match m.begin(&asked) {
-                Ok(step) => step,
-                Err(why) => {
-                    tracing::warn!("lifecycle: {why}");
-                    let _ = reply.send(false);
-                    continue;
-                }
+            let Some(change) = change else { break };
+            let Some((step, reply)) = m.begin(change) else {
+                continue;
             };
             match step {
                 Step::Configure => match load() {
@@ -414,16 +409,9 @@ async fn run(
         loop {
             tokio::select! {
                 _ = &mut *shutdown => break,
-                Some((asked, reply)) = next_change(&mut managed) => {
+                Some(change) = next_change(&mut managed) => {
                     let Some(m) = managed.as_deref_mut() else { continue };
-                    let step = match m.begin(&asked) {
-                        Ok(step) => step,
-                        Err(why) => {
-                            tracing::warn!("lifecycle: {why}");
-                            let _ = reply.send(false);
-                            continue;
-                        }
-                    };
+                    let Some((step, reply)) = m.begin(change) else { continue };
                     // Deactivating, cleaning up or shutting down leaves the robot at rest.
                     if step != Step::Activate {
                         stop(&mut stopped);

@@ -101,6 +101,11 @@ impl Primary {
     /// # Errors
     /// A transition that does not leave this state, or one nobody knows.
     pub fn resolve(self, asked: &Transition) -> Result<Step, String> {
+        self.exit(asked).map(|(_, step)| step)
+    }
+
+    /// As [`Primary::resolve`], with the transition's id.
+    fn exit(self, asked: &Transition) -> Result<(u8, Step), String> {
         let found = self.exits().iter().find(|&&(id, step)| {
             if asked.id == 0 {
                 asked.label == step.label()
@@ -109,7 +114,7 @@ impl Primary {
             }
         });
         match found {
-            Some(&(_, step)) => Ok(step),
+            Some(&exit) => Ok(exit),
             None => Err(format!(
                 "transition {} `{}` is not available in state `{}` (available: {})",
                 asked.id,
@@ -331,18 +336,17 @@ impl Managed {
         });
     }
 
-    /// The step `asked` names from the current state, announced as begun; or why not.
-    ///
-    /// # Errors
-    /// The transition is not available now.
-    pub fn begin(&self, asked: &Transition) -> Result<Step, String> {
-        let step = self.at.resolve(asked)?;
-        let id = self
-            .at
-            .exits()
-            .iter()
-            .find(|(_, s)| *s == step)
-            .map_or(0, |(id, _)| *id);
+    /// The step a change names from the current state, announced as begun, with where its
+    /// answer goes; `None` when it is not available now (refused here, with a warning).
+    pub fn begin(&self, (asked, reply): Change) -> Option<(Step, oneshot::Sender<bool>)> {
+        let (id, step) = match self.at.exit(&asked) {
+            Ok(exit) => exit,
+            Err(why) => {
+                tracing::warn!("lifecycle: {why}");
+                let _ = reply.send(false);
+                return None;
+            }
+        };
         self.event(
             Transition {
                 id,
@@ -351,7 +355,7 @@ impl Managed {
             self.at.state(),
             step.passing(),
         );
-        Ok(step)
+        Some((step, reply))
     }
 
     /// Ends `step`: into the state it leads to, or back where it began on failure.

@@ -9,6 +9,7 @@ pub mod builtin_interfaces;
 pub mod cdr;
 pub mod geometry_msgs;
 pub mod lifecycle_msgs;
+pub mod nav2_msgs;
 pub mod nav_msgs;
 pub mod pernav_msgs;
 pub mod rosgraph_msgs;
@@ -63,6 +64,23 @@ pub trait RosService: 'static {
         let package = it.next().unwrap_or_default();
         let name = it.nth(1).unwrap_or_default();
         ServiceTypeName::new(package, name)
+    }
+}
+
+/// A ROS 2 action: its goal, result and feedback types and its ROS name. The wrappers the
+/// action protocol sends them in (goal ids, statuses) are ros2-client's `action` types.
+pub trait RosAction: 'static {
+    type Goal: RosMessage;
+    type Result: RosMessage;
+    type Feedback: RosMessage;
+    /// `package/action/Name`, e.g. `nav2_msgs/action/NavigateToPose`.
+    const ROS_TYPE: &'static str;
+
+    fn type_name() -> ros2_client::ActionTypeName {
+        let mut it = Self::ROS_TYPE.splitn(3, '/');
+        let package = it.next().unwrap_or_default();
+        let name = it.nth(1).unwrap_or_default();
+        ros2_client::ActionTypeName::new(package, name)
     }
 }
 
@@ -126,6 +144,14 @@ macro_rules! for_each_message_type {
         $m!($crate::lifecycle_msgs::GetAvailableStatesResponse);
         $m!($crate::lifecycle_msgs::GetAvailableTransitionsRequest);
         $m!($crate::lifecycle_msgs::GetAvailableTransitionsResponse);
+        $m!($crate::std_msgs::Empty);
+        $m!($crate::nav2_msgs::NavigateToPoseGoal);
+        $m!($crate::nav2_msgs::NavigateToPoseResult);
+        $m!($crate::nav2_msgs::NavigateToPoseFeedback);
+        $m!($crate::nav2_msgs::FollowPathGoal);
+        $m!($crate::nav2_msgs::FollowPathResult);
+        $m!($crate::nav2_msgs::FollowPathFeedback);
+        $m!($crate::nav2_msgs::SpeedLimit);
     };
 }
 

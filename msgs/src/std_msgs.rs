@@ -30,3 +30,10 @@ pub struct ColorRGBA {
     pub a: f32,
 }
 ros_message!(ColorRGBA, "std_msgs/msg/ColorRGBA");
+
+/// `std_msgs/msg/Empty` (one placeholder byte on the wire, as rosidl gives an empty type).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Empty {
+    pub structure_needs_at_least_one_member: u8,
+}
+ros_message!(Empty, "std_msgs/msg/Empty");

@@ -1,5 +1,6 @@
 //! REP-2016 type hashes (`RIHS01_…`) of the types pernav's topics and services carry, as
-//! rosidl writes them for ROS 2 Jazzy into `share/<pkg>/msg|srv/<Type>.json`. rmw_zenoh
+//! rosidl writes them for ROS 2 Jazzy into `share/<pkg>/msg|srv|action/<Type>.json` (an
+//! action's services and feedback message are in its action's file). rmw_zenoh
 //! puts the hash into every key expression, so an rmw_zenoh peer matches a publisher,
 //! client or server of ours only when it names the same one. The rclpy suite checks each
 //! against the ROS packages' own files (tests/rclpy/test_type_hashes.py).
@@ -85,6 +86,42 @@ pub const JAZZY: &[(&str, &str)] = &[
     (
         "lifecycle_msgs/srv/GetAvailableTransitions",
         "RIHS01_59b7ecefce0982a8a844b9f2c4f14764c1c4543cc55e72924e2aa4adad83e9bc",
+    ),
+    (
+        "nav2_msgs/action/NavigateToPose_SendGoal",
+        "RIHS01_a4fcb3bee1bf32e21a0e541a943b221aa0826996e2c98f079b47022b256f48b5",
+    ),
+    (
+        "nav2_msgs/action/NavigateToPose_GetResult",
+        "RIHS01_c407920357d566771e8882b4ef4d1f1a84ee922d609920ccd57faa6d6e391dc5",
+    ),
+    (
+        "nav2_msgs/action/NavigateToPose_FeedbackMessage",
+        "RIHS01_9d1f6fa2eb975ce733b419ac2e97b134d8ff92b6478b6559feed9a50bdfd82b3",
+    ),
+    (
+        "nav2_msgs/action/FollowPath_SendGoal",
+        "RIHS01_5b662aee1159e1d7e7b5f8fef21f556b8bc67c818c730a68e18bb29b85f66946",
+    ),
+    (
+        "nav2_msgs/action/FollowPath_GetResult",
+        "RIHS01_8ab4c588c878f0e997316ec559f172bb56fc210b484c2f6b280d391d3bd6890f",
+    ),
+    (
+        "nav2_msgs/action/FollowPath_FeedbackMessage",
+        "RIHS01_3f4008700ba56ac4c82b01ef2b7fdd3fc18dc194399c48e5c43ebf8008b891d5",
+    ),
+    (
+        "nav2_msgs/msg/SpeedLimit",
+        "RIHS01_83d8e4e842559f4d9a988b19d31b162216ec738536389f98438d1a166f91845a",
+    ),
+    (
+        "action_msgs/srv/CancelGoal",
+        "RIHS01_573d8b0a534451d7bc2ac8c5ffde8ac14b8593b7001175d0cd6516dcbeb8689a",
+    ),
+    (
+        "action_msgs/msg/GoalStatusArray",
+        "RIHS01_6c1684b00f177d37438febe6e709fc4e2b0d4248dca4854946f9ed8b30cda83e",
     ),
 ];
 

@@ -11,7 +11,7 @@
 #![allow(clippy::large_enum_variant)]
 
 use futures::Stream;
-use pernav_msgs::RosMessage;
+use pernav_msgs::{RosAction, RosMessage};
 use ros2_client::{
     Message, MessageInfo, Name, NodeName, NodeOptions, QosProfile, ReadResult, RmwRequestId,
     ServiceTypeName, WriteResult, dds,
@@ -132,6 +132,34 @@ impl Node {
         }
     }
 
+    /// A parameter's value in the node's store (what `ros2 param get` reads).
+    pub fn get_parameter(&self, name: &str) -> Option<ros2_client::ParameterValue> {
+        match self {
+            Self::Dds(n) => n.get_parameter(name),
+            #[cfg(feature = "zenoh")]
+            Self::Zenoh { node, .. } => node.parameter_server()?.get_parameter(name),
+        }
+    }
+
+    /// Sets a parameter from inside the node, through the same rules as a remote set.
+    ///
+    /// # Errors
+    /// The store or its validator refuses the value.
+    pub fn set_parameter(
+        &self,
+        name: &str,
+        value: ros2_client::ParameterValue,
+    ) -> Result<(), String> {
+        match self {
+            Self::Dds(n) => n.set_parameter(name, value),
+            #[cfg(feature = "zenoh")]
+            Self::Zenoh { node, .. } => match node.parameter_server() {
+                Some(server) => server.set_parameter(name, value),
+                None => Err("no parameter server".into()),
+            },
+        }
+    }
+
     /// # Errors
     /// The backend refuses the entity.
     pub fn create_publisher<M: RosMessage>(
@@ -233,6 +261,204 @@ impl Node {
                 .create_server::<Q, R>(service, service_type)
                 .map(Server::Zenoh)
                 .map_err(|e| format!("{e:?}")),
+        }
+    }
+}
+
+impl Node {
+    /// A server of the action `name`: its three services and two topics, named and typed as
+    /// rcl_action names them (`<name>/_action/send_goal`, …). On DDS they take rcl_action's
+    /// QoS (services and feedback reliable and volatile, `status` transient local keep last
+    /// 1, which rclpy's clients ask for); on Zenoh the backend's own.
+    ///
+    /// # Errors
+    /// The backend refuses an entity.
+    pub fn create_action_server<A: RosAction>(
+        &mut self,
+        mapping: dds::ServiceMapping,
+        name: &Name,
+        services: QosProfile,
+        status: QosProfile,
+    ) -> Result<ActionServer<A>, String> {
+        match self {
+            Self::Dds(n) => n
+                .create_action_server::<A::Goal, A::Result, A::Feedback>(
+                    mapping,
+                    name,
+                    &A::type_name(),
+                    ros2_client::action::ActionServerQosPolicies {
+                        goal_service: services.clone(),
+                        result_service: services.clone(),
+                        cancel_service: services.clone(),
+                        feedback_publisher: services,
+                        status_publisher: status,
+                    },
+                )
+                .map(ActionServer::Dds)
+                .map_err(|e| format!("{e:?}")),
+            #[cfg(feature = "zenoh")]
+            Self::Zenoh { node, .. } => {
+                let _ = (mapping, services, status);
+                node.create_action_server::<A::Goal, A::Result, A::Feedback>(name, &A::type_name())
+                    .map(ActionServer::Zenoh)
+                    .map_err(|e| format!("{e:?}"))
+            }
+        }
+    }
+}
+
+/// The action protocol's wire types, the same on both backends.
+pub use ros2_client::action_msgs::{
+    CancelGoalResponseEnum, GoalId, GoalInfo, GoalStatus, GoalStatusEnum,
+};
+
+/// An action server's entities on either middleware, with calls that never block: the
+/// goal bookkeeping (which goal is accepted, executing, ended) is the caller's.
+pub enum ActionServer<A: RosAction> {
+    Dds(dds::ActionServer<A::Goal, A::Result, A::Feedback>),
+    #[cfg(feature = "zenoh")]
+    Zenoh(ros2_client::zenoh::ActionServer<A::Goal, A::Result, A::Feedback>),
+}
+
+impl<A: RosAction> ActionServer<A> {
+    /// A goal sent, if one waits: (request, goal id, goal).
+    pub fn take_goal(&self) -> Option<(RmwRequestId, GoalId, A::Goal)> {
+        match self {
+            Self::Dds(s) => match s.receive_goal() {
+                Ok(Some((id, request))) => Some((id, request.goal_id, request.goal)),
+                _ => None,
+            },
+            #[cfg(feature = "zenoh")]
+            Self::Zenoh(s) => s.try_receive_goal(),
+        }
+    }
+
+    /// # Errors
+    /// The answer could not be sent.
+    pub fn answer_goal(
+        &self,
+        request: RmwRequestId,
+        accepted: bool,
+        stamp: ros2_client::builtin_interfaces::Time,
+    ) -> Result<(), String> {
+        match self {
+            Self::Dds(s) => s
+                .send_goal_response(
+                    request,
+                    ros2_client::action::SendGoalResponse { accepted, stamp },
+                )
+                .map_err(|e| format!("{e:?}")),
+            #[cfg(feature = "zenoh")]
+            Self::Zenoh(s) => {
+                let _ = stamp;
+                s.respond_goal(request, accepted)
+                    .map_err(|e| format!("{e:?}"))
+            }
+        }
+    }
+
+    /// A cancel request, if one waits: which goal (zero: all) and accepted before when
+    /// (zero: any time; Zenoh's backend does not pass it on, so always zero there).
+    pub fn take_cancel(&self) -> Option<(RmwRequestId, GoalInfo)> {
+        match self {
+            Self::Dds(s) => match s.receive_cancel_request() {
+                Ok(Some((id, request))) => Some((id, request.goal_info)),
+                _ => None,
+            },
+            #[cfg(feature = "zenoh")]
+            Self::Zenoh(s) => s.try_receive_cancel().map(|(id, goal_id)| {
+                (
+                    id,
+                    GoalInfo {
+                        goal_id,
+                        stamp: ros2_client::builtin_interfaces::Time::ZERO,
+                    },
+                )
+            }),
+        }
+    }
+
+    /// # Errors
+    /// The answer could not be sent.
+    pub fn answer_cancel(
+        &self,
+        request: RmwRequestId,
+        return_code: CancelGoalResponseEnum,
+        goals_canceling: Vec<GoalInfo>,
+    ) -> Result<(), String> {
+        match self {
+            Self::Dds(s) => s
+                .send_cancel_response(
+                    request,
+                    ros2_client::action_msgs::CancelGoalResponse {
+                        return_code,
+                        goals_canceling,
+                    },
+                )
+                .map_err(|e| format!("{e:?}")),
+            #[cfg(feature = "zenoh")]
+            Self::Zenoh(s) => s
+                .respond_cancel(request, return_code, goals_canceling)
+                .map_err(|e| format!("{e:?}")),
+        }
+    }
+
+    /// A result asked for, if one waits: (request, goal id).
+    pub fn take_result_request(&self) -> Option<(RmwRequestId, GoalId)> {
+        match self {
+            Self::Dds(s) => match s.receive_result_request() {
+                Ok(Some((id, request))) => Some((id, request.goal_id)),
+                _ => None,
+            },
+            #[cfg(feature = "zenoh")]
+            Self::Zenoh(s) => s.try_receive_result_request(),
+        }
+    }
+
+    /// # Errors
+    /// The answer could not be sent.
+    pub fn answer_result(
+        &self,
+        request: RmwRequestId,
+        status: GoalStatusEnum,
+        result: A::Result,
+    ) -> Result<(), String> {
+        match self {
+            Self::Dds(s) => s
+                .send_result(
+                    request,
+                    ros2_client::action::GetResultResponse { status, result },
+                )
+                .map_err(|e| format!("{e:?}")),
+            #[cfg(feature = "zenoh")]
+            Self::Zenoh(s) => s
+                .respond_result(request, status as i8, result)
+                .map_err(|e| format!("{e:?}")),
+        }
+    }
+
+    pub fn feedback(&self, goal_id: GoalId, feedback: A::Feedback) {
+        match self {
+            Self::Dds(s) => {
+                let _ = s.send_feedback(goal_id, feedback);
+            }
+            #[cfg(feature = "zenoh")]
+            Self::Zenoh(s) => {
+                let _ = s.publish_feedback(goal_id, feedback);
+            }
+        }
+    }
+
+    pub fn status(&self, status_list: Vec<GoalStatus>) {
+        match self {
+            Self::Dds(s) => {
+                let _ =
+                    s.send_goal_statuses(ros2_client::action_msgs::GoalStatusArray { status_list });
+            }
+            #[cfg(feature = "zenoh")]
+            Self::Zenoh(s) => {
+                let _ = s.publish_status(status_list);
+            }
         }
     }
 }

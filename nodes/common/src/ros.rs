@@ -130,6 +130,18 @@ pub fn static_peers(value: Option<&str>) -> Result<Vec<std::net::IpAddr>, String
 /// # Errors
 /// ros2-client refuses the name or cannot create its entities.
 pub fn node(context: &middleware::Context, names: &NameResolver) -> Result<Node, RosError> {
+    node_with(context, names, NodeOptions::new())
+}
+
+/// [`node`] with `options` (declared parameters and their validator), rosout off as there.
+///
+/// # Errors
+/// As [`node`].
+pub fn node_with(
+    context: &middleware::Context,
+    names: &NameResolver,
+    options: NodeOptions,
+) -> Result<Node, RosError> {
     let err = |reason: String| RosError::Node {
         node: names.node_fqn(),
         reason,
@@ -137,7 +149,7 @@ pub fn node(context: &middleware::Context, names: &NameResolver) -> Result<Node,
     let name =
         NodeName::new(names.namespace(), names.node_name()).map_err(|e| err(format!("{e:?}")))?;
     context
-        .new_node(name, NodeOptions::new().enable_rosout(false))
+        .new_node(name, options.enable_rosout(false))
         .map_err(err)
 }
 

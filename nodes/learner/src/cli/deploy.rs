@@ -97,6 +97,19 @@ fn managed(params: &mut Parameters) -> Result<bool> {
     }
 }
 
+/// `-p speed_scale:=…`: the fraction of each command `drive` sends, (0, 1] (a live
+/// parameter: `ros2 param set` changes it while driving). Drive's own, so taken out of the
+/// parameters the checkpoint's configuration sees.
+fn speed_scale(params: &mut Parameters) -> Result<f64> {
+    match params.remove("speed_scale") {
+        None => Ok(1.0),
+        Some(v) => match v.as_f64() {
+            Some(x) if x > 0.0 && x <= 1.0 => Ok(x),
+            _ => bail!("parameter `speed_scale`: expected a number in (0, 1], got {v:?}"),
+        },
+    }
+}
+
 /// A checkpoint loader of one binary: the policy (libtorch's agent or the plain-Rust one)
 /// ready to act under the configuration it returns, given the parameters to lay over it.
 pub type LoadPolicy<'a> = dyn FnMut(&Parameters) -> Result<(Box<dyn Policy>, TrainConfig)> + 'a;
@@ -105,6 +118,7 @@ pub type LoadPolicy<'a> = dyn FnMut(&Parameters) -> Result<(Box<dyn Policy>, Tra
 pub fn drive(setup: &NodeSetup, args: DriveArgs, load: &mut LoadPolicy<'_>) -> Result<()> {
     let mut params = setup.params.clone();
     let managed = managed(&mut params)?;
+    let speed_scale = speed_scale(&mut params)?;
     let period = match args.rate {
         Some(r) if r.is_finite() && r > 0.0 && r <= 1000.0 => Some(1.0 / r),
         Some(r) => bail!("--rate {r}: must be in (0, 1000] Hz"),
@@ -133,6 +147,7 @@ pub fn drive(setup: &NodeSetup, args: DriveArgs, load: &mut LoadPolicy<'_>) -> R
         tap: args.tap.open()?,
         track_movers: args.track_movers,
         managed,
+        speed_scale,
     };
     // Unmanaged, a checkpoint that cannot be loaded is refused before any node exists.
     let mut first = if managed { None } else { Some(load(&params)?) };

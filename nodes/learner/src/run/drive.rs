@@ -10,12 +10,17 @@ use futures::{StreamExt, pin_mut};
 use pernav_msgs::{
     geometry_msgs::{Point, PoseStamped, Twist},
     nav_msgs::Odometry,
+    nav2_msgs::{
+        FollowPath, FollowPathFeedback, FollowPathResult, NavigateToPose, NavigateToPoseFeedback,
+        NavigateToPoseResult, SpeedLimit,
+    },
     rosgraph_msgs::Clock,
     sensor_msgs::LaserScan,
     visualization_msgs::{Marker, MarkerArray},
 };
 use pernav_node::{
     NameResolver,
+    middleware::{GoalId, GoalStatusEnum},
     ros::{
         self, CLOCK, COMMAND, LATCHED, RELIABLE_SUBSCRIBER, SENSOR_PUBLISHER, SENSOR_SUBSCRIBER,
     },
@@ -29,10 +34,152 @@ use crate::{
         shield::Surroundings,
         tracker::{Track, Watch},
     },
+    run::actions::{Asked, Goals},
     run::lifecycle::{Change, Managed, Primary, Step},
+    run::live_params,
     run::planner::{Planned, RoutePlanner, grid_from_odom},
-    transport::{TransportError, route_topics::RouteTopics, sim_tick::SimTicker},
+    run::speed_limit::SpeedCap,
+    transport::{
+        TransportError,
+        route_topics::{NO_TRANSFORM, RouteTopics},
+        sim_tick::SimTicker,
+    },
 };
+
+/// How often the action servers and `speed_limit` are looked at.
+const ACTIONS_EVERY: Duration = Duration::from_millis(20);
+/// How often an action goal's feedback goes out (Nav2's navigators: about 5 Hz).
+const FEEDBACK_EVERY: Duration = Duration::from_millis(200);
+/// How long an action goal may be held (no route, a frame TF does not reach) before it
+/// ends aborted with the reason: TF and a map or plan may come late, not forever.
+const HOLD_LIMIT: Duration = Duration::from_secs(5);
+/// The `controller_id` a `follow_path` goal may name (Nav2's default controller plugin's
+/// name); an empty one is the only controller, as in controller_server.
+const CONTROLLER_ID: &str = "FollowPath";
+
+/// Who gave the goal being driven to.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Owner {
+    None,
+    /// `--goal`.
+    Fixed,
+    /// `/goal_pose`.
+    Topic,
+    Navigate(GoalId),
+    Follow(GoalId),
+}
+
+impl Owner {
+    fn is_action(self) -> bool {
+        matches!(self, Owner::Navigate(_) | Owner::Follow(_))
+    }
+
+    fn action(self) -> &'static str {
+        match self {
+            Owner::Follow(_) => "follow_path",
+            _ => "navigate_to_pose",
+        }
+    }
+}
+
+/// Why an action goal was aborted, for Nav2's error codes.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Failure {
+    /// A newer goal took its place (Nav2 aborts the old goal with no error code).
+    Preempted,
+    Tf,
+    Path,
+    Controller,
+    Other,
+}
+
+/// The two action servers of one configured stretch.
+struct Servers<'a> {
+    navigate: &'a mut Goals<NavigateToPose>,
+    follow: &'a mut Goals<FollowPath>,
+}
+
+impl Servers<'_> {
+    /// Ends the goal `owner` names, if it is an action's.
+    fn end(&mut self, owner: Owner, status: GoalStatusEnum, failure: Option<Failure>, why: &str) {
+        match owner {
+            Owner::Navigate(id) => {
+                let error_code = match failure {
+                    None | Some(Failure::Preempted) => NavigateToPoseResult::NONE,
+                    Some(Failure::Tf) => NavigateToPoseResult::TF_ERROR,
+                    Some(_) => NavigateToPoseResult::UNKNOWN,
+                };
+                let result = NavigateToPoseResult {
+                    error_code,
+                    error_msg: why.into(),
+                };
+                self.navigate.end(id, status, result);
+            }
+            Owner::Follow(id) => {
+                let error_code = match failure {
+                    None | Some(Failure::Preempted) => FollowPathResult::NONE,
+                    Some(Failure::Tf) => FollowPathResult::TF_ERROR,
+                    Some(Failure::Path) => FollowPathResult::INVALID_PATH,
+                    Some(Failure::Controller) => FollowPathResult::INVALID_CONTROLLER,
+                    Some(Failure::Other) => FollowPathResult::UNKNOWN,
+                };
+                let result = FollowPathResult {
+                    error_code,
+                    error_msg: why.into(),
+                    ..Default::default()
+                };
+                self.follow.end(id, status, result);
+            }
+            Owner::None | Owner::Fixed | Owner::Topic => {}
+        }
+    }
+
+    /// The goal's feedback: where the robot is (in odom), how far it has to go (along the
+    /// route when there is one) and, at the speed it goes, how long.
+    fn feedback(
+        &self,
+        owner: Owner,
+        odom: &Odometry,
+        distance: f64,
+        speed: f64,
+        elapsed: Duration,
+    ) {
+        let duration = |d: Duration| pernav_msgs::builtin_interfaces::Duration {
+            sec: i32::try_from(d.as_secs()).unwrap_or(i32::MAX),
+            nanosec: d.subsec_nanos(),
+        };
+        match owner {
+            Owner::Navigate(id) => {
+                let remaining = if speed > 0.01 {
+                    Duration::try_from_secs_f64(distance / speed).unwrap_or_default()
+                } else {
+                    Duration::ZERO
+                };
+                self.navigate.feedback(
+                    id,
+                    NavigateToPoseFeedback {
+                        current_pose: PoseStamped {
+                            header: odom.header.clone(),
+                            pose: odom.pose.pose,
+                        },
+                        navigation_time: duration(elapsed),
+                        estimated_time_remaining: duration(remaining),
+                        number_of_recoveries: 0,
+                        distance_remaining: distance as f32,
+                    },
+                );
+            }
+            Owner::Follow(id) => self.follow.feedback(
+                id,
+                FollowPathFeedback {
+                    distance_to_goal: distance as f32,
+                    speed: speed as f32,
+                },
+            ),
+            Owner::None | Owner::Fixed | Owner::Topic => {}
+        }
+    }
+}
 
 /// How the drive loop is set up.
 #[derive(Clone, Debug)]
@@ -53,6 +200,8 @@ pub struct DriveOptions {
     /// A lifecycle node: unconfigured until `configure` loads the policy, commanding the
     /// robot only while active.
     pub managed: bool,
+    /// `speed_scale`: the fraction of each command sent (a live parameter).
+    pub speed_scale: f64,
 }
 
 /// Loads the policy and the configuration it drives under: at the start, or at each
@@ -205,7 +354,24 @@ pub async fn drive(
     options: DriveOptions,
 ) -> Result<u32, DriveError> {
     let context = pernav_node::middleware::Context::new(domain).map_err(err)?;
-    let mut node = ros::node(&context, names).map_err(err)?;
+    // The parameters `ros2 param` sees: a managed node lists its defaults until configure
+    // loads the checkpoint's; one that is not loads it first.
+    let mut first = None;
+    let declared = if options.managed {
+        live_params::values(
+            &TrainConfig::profile(crate::config::Profile::Paper),
+            options.speed_scale,
+        )
+    } else {
+        let (policy, config) = load().map_err(DriveError)?;
+        let declared = live_params::values(&config, options.speed_scale);
+        first = Some((policy, config));
+        declared
+    };
+    let staged = live_params::Staged::default();
+    let mut node =
+        ros::node_with(&context, names, live_params::options(declared, &staged)).map_err(err)?;
+    staged.clear();
     let spinner = tokio::spawn(node.spinner().map_err(err)?);
     let mut managed = if options.managed {
         // rmw_fastrtps' service mapping, as rclpy and nav2_lifecycle_manager on it expect.
@@ -218,9 +384,8 @@ pub async fn drive(
     };
     let mut shutdown: Shutdown = Box::pin(ros::shutdown_signal());
     let mut reached = 0u32;
-    match managed.as_mut() {
-        None => {
-            let (policy, config) = load().map_err(DriveError)?;
+    match (managed.as_mut(), first) {
+        (None, Some((policy, config))) => {
             run(
                 &*policy,
                 &config,
@@ -233,8 +398,9 @@ pub async fn drive(
             )
             .await?;
         }
+        (None, None) => unreachable!("an unmanaged drive loads before the node exists"),
         // Unconfigured: only configure or shutdown lead on.
-        Some(m) => loop {
+        (Some(m), _) => loop {
             let change = tokio::select! {
                 _ = &mut shutdown => break,
                 change = m.next() => change,
@@ -244,7 +410,11 @@ pub async fn drive(
                 continue;
             };
             match step {
-                Step::Configure => match load() {
+                Step::Configure => match load().and_then(|(policy, config)| {
+                    staged
+                        .set_all(&node, live_params::values(&config, options.speed_scale))
+                        .map(|()| (policy, config))
+                }) {
                     Ok((policy, config)) => {
                         m.finish(step, true);
                         let _ = reply.send(true);
@@ -292,7 +462,7 @@ pub async fn drive(
 #[allow(clippy::too_many_arguments)]
 async fn run(
     agent: &dyn Policy,
-    config: &TrainConfig,
+    trained: &TrainConfig,
     node: &mut pernav_node::middleware::Node,
     names: &NameResolver,
     options: &DriveOptions,
@@ -301,12 +471,18 @@ async fn run(
     reached: &mut u32,
 ) -> Result<End, DriveError> {
     let node = &mut *node;
+    // What live parameters change while driving (`ros2 param set`), over the checkpoint's.
+    let mut config = trained.clone();
+    let mut cap = SpeedCap {
+        scale: options.speed_scale,
+        ..SpeedCap::default()
+    };
     let period = options
         .period
         .unwrap_or_else(|| Duration::from_secs_f64(config.control_period));
     // Waypoint observations need a route to each new goal: on the world file, `/map` or
     // `/plan` (route.source).
-    let planner = RoutePlanner::new(config).map_err(err)?;
+    let planner = RoutePlanner::new(&config).map_err(err)?;
     let mut planned: Option<(Point, Planned)> = None;
     let scans =
         ros::subscription::<LaserScan>(node, names, "scan", SENSOR_SUBSCRIBER).map_err(err)?;
@@ -319,6 +495,15 @@ async fn run(
         .then(|| ros::subscription::<Clock>(node, names, "clock", CLOCK).map_err(err))
         .transpose()?;
     let cmd = ros::publisher::<Twist>(node, names, "cmd_vel", COMMAND).map_err(err)?;
+    // Goals as Nav2's servers take them: rmw_fastrtps' service mapping, as rclpy and
+    // nav2_simple_commander on it expect.
+    let mapping = ros2_client::dds::ServiceMapping::Enhanced;
+    let mut navigate = Goals::<NavigateToPose>::serve(node, names, "navigate_to_pose", mapping)
+        .map_err(DriveError)?;
+    let mut follow =
+        Goals::<FollowPath>::serve(node, names, "follow_path", mapping).map_err(DriveError)?;
+    let limits = ros::subscription::<SpeedLimit>(node, names, "speed_limit", RELIABLE_SUBSCRIBER)
+        .map_err(err)?;
     let mut tracking = if options.track_movers || config.tracks_movers() {
         let world = sim_stub::World::load(&config.world).map_err(|e| {
             let by = if options.track_movers {
@@ -384,6 +569,25 @@ async fn run(
         let mut goal = options.goal;
         // The goal's frame (RViz sends `map`; empty: odom), placed by TF at each tick.
         let mut goal_frame = String::new();
+        // Who gave the goal (an action goal hears how it ends), since when, how long it has
+        // been held, and how far it is (along the route when there is one).
+        let mut owner = if goal.is_some() {
+            Owner::Fixed
+        } else {
+            Owner::None
+        };
+        let mut accepted_at = Instant::now();
+        let mut held_since: Option<Instant> = None;
+        let mut progress: Option<f64> = None;
+        let mut last_feedback = Instant::now();
+        let mut servers = Servers {
+            navigate: &mut navigate,
+            follow: &mut follow,
+        };
+        // The action servers and `speed_limit` are looked at this often; a cancel stops the
+        // robot within it.
+        let mut actions_tick = tokio::time::interval(ACTIONS_EVERY);
+        actions_tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
         // The same input rules as training (transport::guard).
         let mut guard = crate::transport::guard::InputGuard::new(config.observation.sectors);
         let mut stopped = true;
@@ -412,9 +616,16 @@ async fn run(
                 Some(change) = next_change(&mut managed) => {
                     let Some(m) = managed.as_deref_mut() else { continue };
                     let Some((step, reply)) = m.begin(change) else { continue };
-                    // Deactivating, cleaning up or shutting down leaves the robot at rest.
+                    // Deactivating, cleaning up or shutting down leaves the robot at rest, and
+                    // ends the action goal it drove to.
                     if step != Step::Activate {
                         stop(&mut stopped);
+                        if owner.is_action() {
+                            servers.end(owner, GoalStatusEnum::Aborted, Some(Failure::Other), "the node was deactivated");
+                            let _ = topics.follow(None);
+                            goal = None;
+                            owner = Owner::None;
+                        }
                     }
                     active = step == Step::Activate;
                     m.finish(step, true);
@@ -448,8 +659,100 @@ async fn run(
                     if options.goal.is_none() && g.pose.position.x.is_finite() && g.pose.position.y.is_finite() {
                         tracing::info!(x = g.pose.position.x, y = g.pose.position.y, frame = g.header.frame_id, "new goal");
                         tap.log(&goal_topic, &LATCHED, now_ns.get(), &g);
+                        // As bt_navigator takes /goal_pose: a new goal, preempting an action's.
+                        servers.end(owner, GoalStatusEnum::Aborted, Some(Failure::Preempted), "preempted by a goal on goal_pose");
+                        let _ = topics.follow(None);
                         goal = Some(g.pose.position);
                         goal_frame = g.header.frame_id;
+                        owner = Owner::Topic;
+                        (held_since, progress) = (None, None);
+                    }
+                }
+                _ = actions_tick.tick() => {
+                    for asked in servers.navigate.poll(active) {
+                        match asked {
+                            Asked::Goal(id, g) => {
+                                let p = g.pose.pose.position;
+                                if !(p.x.is_finite() && p.y.is_finite()) {
+                                    let why = "goal field `pose.pose.position`: not finite";
+                                    tracing::warn!("navigate_to_pose: {why}");
+                                    servers.end(Owner::Navigate(id), GoalStatusEnum::Aborted, Some(Failure::Other), why);
+                                    continue;
+                                }
+                                tracing::info!(x = p.x, y = p.y, frame = g.pose.header.frame_id, "navigate_to_pose: new goal");
+                                servers.end(owner, GoalStatusEnum::Aborted, Some(Failure::Preempted), "preempted by a newer goal");
+                                let _ = topics.follow(None);
+                                goal = Some(p);
+                                goal_frame = g.pose.header.frame_id;
+                                owner = Owner::Navigate(id);
+                                (accepted_at, held_since, progress) = (Instant::now(), None, None);
+                            }
+                            Asked::Cancel(ids) => {
+                                for id in ids {
+                                    if owner == Owner::Navigate(id) {
+                                        stop(&mut stopped);
+                                        (goal, owner) = (None, Owner::None);
+                                        tracing::info!("navigate_to_pose: canceled, robot stopped");
+                                    }
+                                    servers.end(Owner::Navigate(id), GoalStatusEnum::Canceled, None, "");
+                                }
+                            }
+                        }
+                    }
+                    for asked in servers.follow.poll(active) {
+                        match asked {
+                            Asked::Goal(id, g) => {
+                                let refused = if !g.controller_id.is_empty() && g.controller_id != CONTROLLER_ID {
+                                    Some((Failure::Controller, format!("goal field `controller_id`: {:?} is not a controller here (\"\" or {CONTROLLER_ID:?})", g.controller_id)))
+                                } else {
+                                    topics.follow(Some(&g.path)).err().map(|e| (Failure::Path, format!("goal field `path`: {e}")))
+                                };
+                                if let Some((failure, why)) = refused {
+                                    tracing::warn!("follow_path: {why}");
+                                    servers.end(Owner::Follow(id), GoalStatusEnum::Aborted, Some(failure), &why);
+                                    continue;
+                                }
+                                let end = g.path.poses.last().map(|p| p.pose.position);
+                                tracing::info!(poses = g.path.poses.len(), frame = g.path.header.frame_id, "follow_path: new path");
+                                // A new path replaces the one followed (Nav2's replanning),
+                                // the robot driving on.
+                                let why = if matches!(owner, Owner::Follow(_)) { "replaced by a newer path" } else { "preempted by a newer goal" };
+                                servers.end(owner, GoalStatusEnum::Aborted, Some(Failure::Preempted), why);
+                                goal = end;
+                                goal_frame = g.path.header.frame_id;
+                                if !matches!(owner, Owner::Follow(_)) {
+                                    accepted_at = Instant::now();
+                                }
+                                owner = Owner::Follow(id);
+                                (held_since, progress) = (None, None);
+                            }
+                            Asked::Cancel(ids) => {
+                                for id in ids {
+                                    if owner == Owner::Follow(id) {
+                                        stop(&mut stopped);
+                                        let _ = topics.follow(None);
+                                        (goal, owner) = (None, Owner::None);
+                                        tracing::info!("follow_path: canceled, robot stopped");
+                                    }
+                                    servers.end(Owner::Follow(id), GoalStatusEnum::Canceled, None, "");
+                                }
+                            }
+                        }
+                    }
+                    while let Ok(Some((limit, _))) = limits.take() {
+                        match cap.set_limit(&limit, config.actions.top_speed()) {
+                            Ok(()) => tracing::info!(ratio = cap.ratio(), "speed limit"),
+                            Err(why) => tracing::warn!("{why}"),
+                        }
+                    }
+                    if last_feedback.elapsed() >= FEEDBACK_EVERY {
+                        last_feedback = Instant::now();
+                        if let (Some((o, _)), Some(given)) = (&odom, goal) {
+                            let p = o.pose.pose.position;
+                            let distance = progress.unwrap_or_else(|| (given.x - p.x).hypot(given.y - p.y));
+                            let speed = o.twist.twist.linear.x.hypot(o.twist.twist.linear.y);
+                            servers.feedback(owner, o, distance, speed, accepted_at.elapsed());
+                        }
                     }
                 }
                 _ = tick.tick() => {
@@ -466,6 +769,7 @@ async fn run(
                     if !active {
                         continue;
                     }
+                    live_params::read(node, &mut config, &mut cap.scale);
                     let Some(given) = goal else { stop(&mut stopped); continue };
                     let fresh = |t: Instant| t.elapsed() <= options.silence;
                     let (Some((s, ts)), Some((o, to))) = (&scan, &odom) else { stop(&mut stopped); continue };
@@ -491,24 +795,40 @@ async fn run(
                             // geodesic progress is training's, and a lidar-only policy
                             // drives with no map at all.
                             if config.observation.waypoint {
-                                route_to(&planner, &mut topics, &mut planned, (given, target), position, &odom_frame)?;
+                                // A path to follow is the route, whatever route.source says.
+                                let source = if matches!(owner, Owner::Follow(_)) { RouteSource::Plan } else { planner.source() };
+                                route_to(&planner, source, &mut topics, &mut planned, (given, target), position, &odom_frame)?;
                             }
                             Ok(target)
                         });
                     let target = match ready {
                         Ok(target) => target,
                         Err(why) => {
+                            stop(&mut stopped);
+                            // An action goal held too long ends, with the reason.
+                            if owner.is_action() && held_since.get_or_insert_with(Instant::now).elapsed() >= HOLD_LIMIT {
+                                tracing::warn!("{}: aborted after {HOLD_LIMIT:?} held: {why}", owner.action());
+                                let failure = if why.contains(NO_TRANSFORM) { Failure::Tf } else if why.contains("plan field") { Failure::Path } else { Failure::Other };
+                                servers.end(owner, GoalStatusEnum::Aborted, Some(failure), &why);
+                                let _ = topics.follow(None);
+                                (goal, owner, held_since, holding) = (None, Owner::None, None, None);
+                                continue;
+                            }
                             if holding.as_deref() != Some(why.as_str()) {
                                 tracing::warn!("holding the robot: {why}");
                                 holding = Some(why);
                             }
-                            stop(&mut stopped);
                             continue;
                         }
                     };
+                    held_since = None;
                     if holding.take().is_some() {
                         tracing::info!("route planned: driving");
                     }
+                    progress = Some(match &planned {
+                        Some((g, p)) if *g == given && config.observation.waypoint => p.route.at([position.x, position.y]),
+                        _ => (target.x - position.x).hypot(target.y - position.y),
+                    });
                     let map = planned.as_ref().map(|(_, p)| &p.route);
                     let mut observation = match Observation::with_map(s, o, target, &config.observation, map) {
                         Ok(obs) => obs,
@@ -569,7 +889,9 @@ async fn run(
                         }
                         *reached += 1;
                         tracing::info!(reached = *reached, "goal reached");
-                        goal = None;
+                        servers.end(owner, GoalStatusEnum::Succeeded, None, "");
+                        let _ = topics.follow(None);
+                        (goal, owner, progress) = (None, Owner::None, None);
                         if options.max_goals > 0 && *reached >= options.max_goals {
                             break;
                         }
@@ -586,7 +908,7 @@ async fn run(
                     }
                     let action = agent.greedy_batch_within(&observation.features, &mut memory, allowed.as_deref())[0];
                     last_command = Some(action);
-                    send(config.actions.twist(action));
+                    send(cap.apply(config.actions.twist(action)));
                     stopped = false;
                 }
             }
@@ -596,11 +918,25 @@ async fn run(
         if active || !stopped {
             send(Twist::default());
         }
+        // Goals still open end with the node's driving.
+        servers.end(
+            owner,
+            GoalStatusEnum::Aborted,
+            Some(Failure::Other),
+            "drive stopped",
+        );
+        servers
+            .navigate
+            .end_all(GoalStatusEnum::Aborted, NavigateToPoseResult::default);
+        servers
+            .follow
+            .end_all(GoalStatusEnum::Aborted, FollowPathResult::default);
         guard.drops.flush();
         tokio::time::sleep(Duration::from_millis(50)).await;
         end
     };
-    drop((cmd, scans, odoms, goals, topics, clock, tracking));
+    drop((cmd, scans, odoms, goals, topics, clock, tracking, limits));
+    drop((navigate, follow));
     Ok(end)
 }
 
@@ -614,6 +950,7 @@ async fn run(
 /// not reach, a start or goal in a cell that is not free), for the robot to stop on.
 fn route_to(
     planner: &RoutePlanner,
+    source: RouteSource,
     topics: &mut RouteTopics,
     planned: &mut Option<(Point, Planned)>,
     (given, target): (Point, Point),
@@ -622,7 +959,7 @@ fn route_to(
 ) -> Result<(), String> {
     let same_goal = planned.as_ref().is_some_and(|(g, _)| *g == given);
     let text = |e: TransportError| e.to_string();
-    match planner.source() {
+    match source {
         RouteSource::World => {
             if !same_goal {
                 *planned = planner.on_world(target).map(|p| (given, p));

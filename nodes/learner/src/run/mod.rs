@@ -2,6 +2,7 @@
 //! environments at a time), train, evaluate, drive a robot, save and restore checkpoints,
 //! run the classical baseline and write failure reports.
 
+pub mod actions;
 #[cfg(feature = "torch")]
 pub mod actor;
 #[cfg(feature = "torch")]
@@ -19,6 +20,7 @@ pub mod figures;
 #[cfg(feature = "torch")]
 pub mod gym;
 pub mod lifecycle;
+pub mod live_params;
 #[cfg(feature = "torch")]
 pub mod lockstep;
 #[cfg(feature = "torch")]
@@ -28,5 +30,6 @@ pub mod planner;
 pub mod replay;
 #[cfg(feature = "torch")]
 pub mod rollout;
+pub mod speed_limit;
 #[cfg(feature = "torch")]
 pub mod train;

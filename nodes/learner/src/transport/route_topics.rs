@@ -32,6 +32,8 @@ pub struct RouteTopics {
     /// With the frame each came in.
     map: Newest<OccupancyMap>,
     plan: Newest<PlannedPath>,
+    /// A path given by a `follow_path` goal: followed instead of `/plan` while it is set.
+    followed: Newest<PlannedPath>,
     versions: u64,
     /// The newest map's stamp, nanoseconds.
     map_stamp: i64,
@@ -66,6 +68,7 @@ impl RouteTopics {
             tree: TfTree::default(),
             map: None,
             plan: None,
+            followed: None,
             versions: 0,
             map_stamp: i64::MIN,
             refused_tf: 0,
@@ -158,7 +161,30 @@ impl RouteTopics {
         odom_frame: &str,
     ) -> Result<Option<Located<PlannedPath>>, TransportError> {
         self.poll();
+        if self.followed.is_some() {
+            return Self::located(&self.followed, &self.tree, odom_frame);
+        }
         Self::located(&self.plan, &self.tree, odom_frame)
+    }
+
+    /// Follows `path` (a `follow_path` goal's) instead of `/plan`, as a new plan; `None`
+    /// goes back to `/plan`.
+    ///
+    /// # Errors
+    /// The path is not one to follow (empty, not finite, no frame), naming the field.
+    pub fn follow(&mut self, path: Option<&Path>) -> Result<(), String> {
+        let Some(path) = path else {
+            self.followed = None;
+            return Ok(());
+        };
+        let plan = PlannedPath::from_msg(path).map_err(|e| e.to_string())?;
+        self.versions += 1;
+        self.followed = Some((
+            self.versions,
+            Ok(Arc::new(plan)),
+            path.header.frame_id.clone(),
+        ));
+        Ok(())
     }
 
     /// A point given in `frame` (a goal from RViz, in `map`), in the odom frame.
@@ -231,6 +257,10 @@ impl RouteTopics {
     }
 }
 
+/// How a frame TF does not reach is told apart from other reasons a route cannot be had
+/// (an action goal ends with Nav2's `TF_ERROR` for it).
+pub const NO_TRANSFORM: &str = "the TF tree has no transform";
+
 /// Where odom sits in `frame`: from the TF tree; the identity when `frame` is odom, or
 /// when nobody publishes TF at all (a simulator whose odometry is its map).
 ///
@@ -242,8 +272,8 @@ fn frame_from_odom(tree: &TfTree, frame: &str, odom_frame: &str) -> Result<Frame
     }
     tree.lookup(frame, odom_frame).ok_or_else(|| {
         TransportError::Route(format!(
-            "header.frame_id {frame:?}: the TF tree has no transform from {frame:?} to \
-             {odom_frame:?} (publish {frame} → {odom_frame} on /tf or /tf_static)"
+            "header.frame_id {frame:?}: {NO_TRANSFORM} from {frame:?} to {odom_frame:?} \
+             (publish {frame} → {odom_frame} on /tf or /tf_static)"
         ))
     })
 }

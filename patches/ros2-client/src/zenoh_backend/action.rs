@@ -42,10 +42,10 @@ pub mod goal_status {
   pub const EXECUTING: i8 = 2;
   /// The goal completed successfully.
   pub const SUCCEEDED: i8 = 4;
-  /// The goal was aborted.
-  pub const ABORTED: i8 = 5;
   /// The goal was canceled.
-  pub const CANCELED: i8 = 6;
+  pub const CANCELED: i8 = 5;
+  /// The goal was aborted.
+  pub const ABORTED: i8 = 6;
 }
 
 /// `<Action>_SendGoal_Request` — a goal plus its id.

@@ -68,8 +68,9 @@ def our_types():
 
 
 def rosbags_name(ros_type: str) -> str:
-    """rosbags has no `srv` kind: service halves are registered as messages of the same name."""
-    return ros_type.replace("/srv/", "/msg/")
+    """rosbags has no `srv` or `action` kind: service halves and an action's goal, result and
+    feedback are registered as messages of the same name."""
+    return ros_type.replace("/srv/", "/msg/").replace("/action/", "/msg/")
 
 
 def make_typestore(store):
@@ -96,6 +97,14 @@ def make_typestore(store):
     ]:
         types.update(get_types_from_msg(request, f"lifecycle_msgs/msg/{name}_Request"))
         types.update(get_types_from_msg(response, f"lifecycle_msgs/msg/{name}_Response"))
+    # nav2_msgs as tests/rclpy/nav2_msgs defines it (rosbags has none of it): an action's
+    # three parts, constants left out (rosbags reads them; they are not on the wire).
+    nav2 = ROOT / "tests/rclpy/nav2_msgs"
+    for action in ("NavigateToPose", "FollowPath"):
+        parts = (nav2 / "action" / f"{action}.action").read_text().split("\n---\n")
+        for part, text in zip(("Goal", "Result", "Feedback"), parts):
+            types.update(get_types_from_msg(text, f"nav2_msgs/msg/{action}_{part}"))
+    types.update(get_types_from_msg((nav2 / "msg/SpeedLimit.msg").read_text(), "nav2_msgs/msg/SpeedLimit"))
     ts.register(types)
     return ts
 

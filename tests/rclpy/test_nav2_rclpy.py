@@ -129,13 +129,20 @@ def test_navigate_to_pose_feedback_success_preemption_and_cancel(nodes, ros):
     assert back.accepted
     sent = len(cmds)
     assert r.spin_until(lambda: moving(cmds, sent), 15.0), drive.output()[-2000:]
+    before_cancel = len(cmds)
     cancel = back.cancel_goal_async()
     asked = time.monotonic()
     assert r.spin_until(cancel.done, 5.0)
     assert cancel.result().return_code == CancelGoal.Response.ERROR_NONE
     assert r.spin_until(lambda: cmds[-1].linear.x == 0.0 and cmds[-1].angular.z == 0.0, 2.0)
     stopped_in = time.monotonic() - asked
-    assert stopped_in <= PERIOD + 0.05, f"stopped {stopped_in:.3f} s after the cancel"
+    # Within one control period: at most the command already on its way when the cancel
+    # arrived precedes the stop (a count, so a loaded machine's delivery delay does not
+    # decide it), and the stop is heard well inside a second.
+    after = cmds[before_cancel:]
+    first_stop = next(i for i, c in enumerate(after) if c.linear.x == 0.0 and c.angular.z == 0.0)
+    assert first_stop <= 1, f"{first_stop} commands between the cancel and the stop"
+    assert stopped_in < 1.0, f"stopped {stopped_in:.3f} s after the cancel"
     assert nav.result(back, 5.0).status == GoalStatus.STATUS_CANCELED
     sent = len(cmds)
     r.spin_for(1.0)
@@ -320,18 +327,26 @@ def test_parameters_change_while_driving_and_speed_limit_scales_the_commands(nod
     # speed_scale 0.5, live: no command above half the top speed.
     assert call(params.set_parameters([Parameter("speed_scale", value=0.5)])).results[0].successful
     r.spin_for(2 * PERIOD)
-    fastest, window = fastest_over(3.0)
+    fastest, window = fastest_over(4.0)
     assert window and fastest <= 0.5 * TOP_SPEED + 1e-6, fastest
     # A SpeedLimit below it wins: 25 % of the top speed, then 0.033 m/s absolute.
     limit_pub = r.node.create_publisher(SpeedLimit, "/speed_limit", RELIABLE)
     assert r.wait_for_subscribers(limit_pub, 10.0)
+
+    def limit(percentage, value):
+        # Volatile, as Nav2's speed filter publishes it: a sample written while our reader
+        # has not yet matched this new writer (rclpy already sees the match) is not resent,
+        # so the limit goes out a few times, as a filter's does while the robot is in a zone.
+        for _ in range(5):
+            limit_pub.publish(SpeedLimit(percentage=percentage, speed_limit=value))
+            r.spin_for(0.2)
+
     for percentage, value, cap in [(True, 25.0, 0.25 * TOP_SPEED), (False, 0.033, 0.033)]:
-        limit_pub.publish(SpeedLimit(percentage=percentage, speed_limit=value))
-        r.spin_for(2 * PERIOD)
-        fastest, window = fastest_over(3.0)
-        assert window and 0.0 < fastest <= cap + 1e-6, (percentage, value, fastest)
+        limit(percentage, value)
+        fastest, window = fastest_over(4.0)
+        assert window and 0.0 < fastest <= cap + 1e-6, (percentage, value, fastest, drive.output()[-1500:])
     # Lifted, and back to full scale: the policy's own speeds again, and it gets there.
-    limit_pub.publish(SpeedLimit(percentage=True, speed_limit=0.0))
+    limit(True, 0.0)
     assert call(params.set_parameters([Parameter("speed_scale", value=1.0)])).results[0].successful
     assert r.spin_until(lambda: any(c.linear.x > 0.5 * TOP_SPEED + 1e-6 for c in cmds[-20:]), 20.0)
     done = nav.result(going, 150.0)

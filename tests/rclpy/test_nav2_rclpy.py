@@ -184,6 +184,12 @@ def test_bad_goals_end_with_nav2s_error_codes_and_an_inactive_node_rejects(nodes
     assert got.status == GoalStatus.STATUS_ABORTED and got.result.error_code == NavigateToPose.Result.TF_ERROR, got
     assert "nowhere" in got.result.error_msg
     assert not moving(cmds), "it drove toward a goal in an unknown frame"
+    # A goal the route cannot reach (inside the box at (-1.8, 1.8)): held, then aborted.
+    boxed = nav.go_to(-1.8, 1.8)
+    got = nav.result(boxed, 10.0)
+    assert got.status == GoalStatus.STATUS_ABORTED and got.result.error_code == NavigateToPose.Result.UNKNOWN, got
+    assert "free space" in got.result.error_msg, got.result.error_msg
+    assert not moving(cmds), "it drove toward a goal in an obstacle"
 
     # FollowPath: an empty path, another controller, a path in a frame TF does not reach.
     def follow(path, controller=""):

@@ -800,9 +800,15 @@ async fn run(
                                 route_to(&planner, source, &mut topics, &mut planned, (given, target), position, &odom_frame)?;
                             }
                             Ok(target)
+                        })
+                        .and_then(|target| {
+                            let map = planned.as_ref().map(|(_, p)| &p.route);
+                            Observation::with_map(s, o, target, &config.observation, map)
+                                .map(|observation| (target, observation))
+                                .map_err(|e| format!("unusable observation: {e}"))
                         });
-                    let target = match ready {
-                        Ok(target) => target,
+                    let (target, mut observation) = match ready {
+                        Ok(ready) => ready,
                         Err(why) => {
                             stop(&mut stopped);
                             // An action goal held too long ends, with the reason.
@@ -829,11 +835,6 @@ async fn run(
                         Some((g, p)) if *g == given && config.observation.waypoint => p.route.at([position.x, position.y]),
                         _ => (target.x - position.x).hypot(target.y - position.y),
                     });
-                    let map = planned.as_ref().map(|(_, p)| &p.route);
-                    let mut observation = match Observation::with_map(s, o, target, &config.observation, map) {
-                        Ok(obs) => obs,
-                        Err(e) => { tracing::warn!("unusable observation: {e}"); stop(&mut stopped); continue }
-                    };
                     // The trail is the way driven toward this goal, one position a period
                     // as in training; a new goal starts a new one.
                     if config.observation.trail > 0 {
@@ -961,6 +962,13 @@ fn route_to(
     let text = |e: TransportError| e.to_string();
     match source {
         RouteSource::World => {
+            if planner.world_free(target) == Some(false) {
+                return Err(format!(
+                    "the goal ({:.2}, {:.2}) is not in the world file's free space (in an \
+                     obstacle, too near one for the robot, or outside the bounds)",
+                    target.x, target.y
+                ));
+            }
             if !same_goal {
                 *planned = planner.on_world(target).map(|p| (given, p));
             }

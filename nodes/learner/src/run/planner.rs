@@ -114,6 +114,12 @@ impl RoutePlanner {
         })
     }
 
+    /// Whether `p` (odom) is in the world file's free space, where the robot can stand
+    /// (`None`: the route is not the world file's).
+    pub fn world_free(&self, p: Point) -> Option<bool> {
+        self.world.as_ref().map(|space| space.is_free([p.x, p.y]))
+    }
+
     /// The route along `plan`, `None` when it does not lead to `goal`.
     pub fn on_plan(&self, plan: &Located<crate::env::PlannedPath>, goal: Point) -> Option<Planned> {
         ends_near(plan, goal, self.config.plan_goal_tolerance).then(|| Planned {

@@ -339,20 +339,29 @@ def test_parameters_change_while_driving_and_speed_limit_scales_the_commands(nod
     limit_pub = r.node.create_publisher(SpeedLimit, "/speed_limit", RELIABLE)
     assert r.wait_for_subscribers(limit_pub, 10.0)
 
-    def limit(percentage, value):
-        # Volatile, as Nav2's speed filter publishes it: a sample written while our reader
-        # has not yet matched this new writer (rclpy already sees the match) is not resent,
-        # so the limit goes out a few times, as a filter's does while the robot is in a zone.
-        for _ in range(5):
+    def limit(percentage, value, ratio):
+        # Until drive says it took it: rclpy sees the match as soon as its writer knows our
+        # reader, and our reader may learn of the new writer a second or more later (what
+        # was written before is then lost or late), so the limit goes out again, as a speed
+        # filter's does while the robot is in a zone.
+        said = f"speed limit ratio={ratio}"
+        before = drive.output().count(said)
+        for _ in range(50):
             limit_pub.publish(SpeedLimit(percentage=percentage, speed_limit=value))
-            r.spin_for(0.2)
+            if r.spin_until(lambda: drive.output().count(said) > before, 0.2):
+                return
+        raise AssertionError(f"drive never took the limit {value} ({said!r}): {drive.output()[-1500:]}")
 
-    for percentage, value, cap in [(True, 25.0, 0.25 * TOP_SPEED), (False, 0.033, 0.033)]:
-        limit(percentage, value)
+    for percentage, value, ratio in [(True, 25.0, 0.25), (False, 0.033, 0.15)]:
+        limit(percentage, value, ratio)
+        # The command on its way when the limit came may still arrive.
+        r.spin_for(PERIOD + 0.05)
         fastest, window = fastest_over(4.0)
-        assert window and 0.0 < fastest <= cap + 1e-6, (percentage, value, fastest, drive.output()[-1500:])
+        cap = ratio * TOP_SPEED
+        assert window and 0.0 < fastest <= cap + 1e-6, (percentage, value, fastest,
+                                                          [(c.linear.x, c.angular.z) for c in window][:20])
     # Lifted, and back to full scale: the policy's own speeds again, and it gets there.
-    limit(True, 0.0)
+    limit(True, 0.0, 0.5)
     assert call(params.set_parameters([Parameter("speed_scale", value=1.0)])).results[0].successful
     assert r.spin_until(lambda: any(c.linear.x > 0.5 * TOP_SPEED + 1e-6 for c in cmds[-20:]), 20.0)
     done = nav.result(going, 150.0)

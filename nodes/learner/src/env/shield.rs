@@ -306,6 +306,55 @@ mod tests {
     }
 
     #[test]
+    fn an_arc_the_shield_passes_keeps_its_clearance_under_any_speed_limit() {
+        // drive's `speed_limit` and `speed_scale` scale v and ω alike: the same circle,
+        // driven less far, so what the shield passed at full speed stays clear.
+        let shield = ShieldConfig {
+            greedy: true,
+            ..ShieldConfig::default()
+        };
+        let actions = ActionTable::default();
+        for ahead in [0.25_f32, 0.35, 0.5] {
+            let wall = scan(ahead, 3.0);
+            let points: Vec<[f64; 2]> = wall
+                .ranges
+                .iter()
+                .enumerate()
+                .map(|(k, &r)| {
+                    let a = f64::from(wall.angle_min) + k as f64 * f64::from(wall.angle_increment);
+                    [f64::from(r) * a.cos(), f64::from(r) * a.sin()]
+                })
+                .collect();
+            let safe = shield.safe(&actions, &DRIVE, &wall, 0.13, (None, 0.1), &[]);
+            let samples = 60;
+            for ((v, w), passed) in actions.driven(&DRIVE).zip(safe) {
+                if !passed {
+                    continue;
+                }
+                let full =
+                    predict_arc(Pose2::default(), (v, w), shield.horizon, samples, &points).0;
+                for ratio in [0.1, 0.25, 0.5, 0.9] {
+                    let slow = predict_arc(
+                        Pose2::default(),
+                        (v * ratio, w * ratio),
+                        shield.horizon,
+                        samples,
+                        &points,
+                    )
+                    .0;
+                    // Within the spacing of the samples along the full arc.
+                    let spacing = v.abs() * shield.horizon / f64::from(samples);
+                    assert!(
+                        slow >= full - spacing,
+                        "ahead {ahead}: ({v}, {w}) at {ratio}: {slow} < {full}"
+                    );
+                    assert!(slow >= 0.13 + shield.margin - spacing);
+                }
+            }
+        }
+    }
+
+    #[test]
     fn a_wall_ahead_masks_driving_into_it_and_keeps_turning() {
         let shield = ShieldConfig {
             greedy: true,

@@ -17,6 +17,7 @@ pub mod eval;
 pub mod failures;
 #[cfg(feature = "torch")]
 pub mod figures;
+pub mod goals;
 #[cfg(feature = "torch")]
 pub mod gym;
 pub mod lifecycle;

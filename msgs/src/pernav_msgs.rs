@@ -21,6 +21,7 @@ pub struct ResetEpisodeRequest {
     pub seed: u64,
     pub start: Pose,
     pub goal: Point,
+    pub control_period: f64,
 }
 ros_message!(ResetEpisodeRequest, "pernav_msgs/srv/ResetEpisode_Request");
 
@@ -33,6 +34,7 @@ pub struct ResetEpisodeResponse {
     pub start: Pose,
     pub goal: Point,
     pub new_map: bool,
+    pub control_period: f64,
 }
 ros_message!(
     ResetEpisodeResponse,

@@ -45,7 +45,7 @@ pub const JAZZY: &[(&str, &str)] = &[
     ),
     (
         "pernav_msgs/srv/ResetEpisode",
-        "RIHS01_89e6b54c27e048ff6ffaec2a80ac0a87ce8a2e253dbc6fa8740208ac4d06ba96",
+        "RIHS01_c9465784cdcacabac608da803b767dc6db5adbca5abb606de2c62f3e4dda8b61",
     ),
     (
         "pernav_msgs/msg/TransitionBatch",

@@ -6,7 +6,10 @@ from pathlib import Path
 
 import torch
 
-from pernav_gym import greedy_outcomes, parameters, validation_seed
+from pernav_gym import NavigateEnv, greedy_outcomes_batched, parameters, validation_seed
+
+# Worlds validation runs side by side, one forward pass for all (as `learner eval`).
+VALIDATION_WORLDS = 8
 
 
 def parser(doc):
@@ -31,14 +34,20 @@ def env_kwargs(args):
     return dict(world=args.world or params.pop("world", "paper"), params=params)
 
 
-def validate(q_net, env, seed, trials):
+def probes(env_kwargs):
+    """The worlds validation runs its trials in: the task's, apart from training's."""
+    return [NavigateEnv(**env_kwargs) for _ in range(VALIDATION_WORLDS)]
+
+
+def validate(q_net, envs, seed, trials):
     """Greedy success rate (%) under the shield on the pairs `learner train --seed seed`
-    validates on; `q_net` is a torch module from a batch of observations to Q-values."""
-    def q(obs):
+    validates on, the trials shared out over `envs` (from `probes`) with one batched
+    forward pass a step; `q_net` is a torch module from a batch of observations to Q-values."""
+    def q(batch):
         with torch.no_grad():
-            return q_net(torch.as_tensor(obs)[None]).numpy()[0]
-    outcomes = greedy_outcomes(q, env, validation_seed(seed), trials)
+            return q_net(torch.as_tensor(batch)).numpy()
+    outcomes = greedy_outcomes_batched(q, envs, validation_seed(seed), trials)
     return 100.0 * outcomes.count("goal") / trials
 
 
-__all__ = ["env_kwargs", "parser", "validate"]
+__all__ = ["env_kwargs", "parser", "probes", "validate"]

@@ -18,7 +18,7 @@ import torch
 import torch.nn as nn
 import torch.nn.functional as F
 
-from pernav_gym import NavigateEnv, NavigateVectorEnv
+from pernav_gym import NavigateVectorEnv
 from pernav_gym.export import save_checkpoint, torch_layers
 from gymnasium.vector import AutoresetMode
 
@@ -123,7 +123,8 @@ def main():
     env_kwargs = common.env_kwargs(args)
     # N worlds; the ending step starts the next episode and hands back the last observation.
     envs = NavigateVectorEnv(args.num_envs, **env_kwargs, autoreset_mode=AutoresetMode.SAME_STEP, threads=1)
-    probe = NavigateEnv(**env_kwargs)
+    validation = common.probes(env_kwargs)
+    probe = validation[0]
     n_obs, n_actions = envs.single_observation_space.shape[0], envs.single_action_space.n
 
     q = QNetwork(n_obs, n_actions, args.hidden)
@@ -209,7 +210,7 @@ def main():
         if global_step >= next_eval or global_step >= vector_steps * args.num_envs:
             next_eval += args.eval_every
             wall = time.perf_counter() - start
-            success = common.validate(q, probe, args.seed, args.eval_trials)
+            success = common.validate(q, validation, args.seed, args.eval_trials)
             start += time.perf_counter() - start - wall  # validation time is not training time
             rows.append((global_step, updates, success, round(wall, 2)))
             print(f"step {global_step} updates {updates} validation {success:.0f} % wall {wall:.1f} s", flush=True)

@@ -50,9 +50,9 @@ PRESETS = {
 class Validation(BaseCallback):
     """Every `every` environment steps: validate, keep the best as a pernav checkpoint."""
 
-    def __init__(self, args, probe):
+    def __init__(self, args, validation):
         super().__init__()
-        self.args, self.probe, self.next, self.best, self.rows = args, probe, args.eval_every, -1.0, []
+        self.args, self.validation, self.next, self.best, self.rows = args, validation, args.eval_every, -1.0, []
         self.start, self.update_time, self.paused = None, 0.0, 0.0
 
     def _on_training_start(self):
@@ -77,7 +77,7 @@ class Validation(BaseCallback):
     def check(self):
         t0 = time.perf_counter()
         wall = self.wall()
-        success = common.validate(self.model.q_net, self.probe, self.args.seed, self.args.eval_trials)
+        success = common.validate(self.model.q_net, self.validation, self.args.seed, self.args.eval_trials)
         updates = int(self.model._n_updates)
         self.rows.append((self.num_timesteps, updates, success, round(wall, 2)))
         print(f"step {self.num_timesteps} updates {updates} validation {success:.0f} % wall {wall:.1f} s", flush=True)
@@ -87,7 +87,7 @@ class Validation(BaseCallback):
         self.paused += time.perf_counter() - t0
 
     def save(self, name, wall):
-        save_checkpoint(self.args.output / name, sb3_layers(self.model), self.probe.config, algorithm="dqn",
+        save_checkpoint(self.args.output / name, sb3_layers(self.model), self.validation[0].config, algorithm="dqn",
                         target_layers=[(m.weight.detach().numpy(), m.bias.detach().numpy())
                                        for m in self.model.q_net_target.q_net if isinstance(m, torch.nn.Linear)],
                         env_steps=self.num_timesteps, updates=int(self.model._n_updates), wall_time=wall)
@@ -105,10 +105,10 @@ def main():
 
     env_kwargs = common.env_kwargs(args)
     env = make_vec_env(NavigateEnv, n_envs=preset["n_envs"], seed=args.seed, env_kwargs=env_kwargs)
-    probe = NavigateEnv(**env_kwargs)
+    validation = common.probes(env_kwargs)
     model = DQN("MlpPolicy", env, seed=args.seed, device="cpu", **preset["kwargs"])
     model.set_logger(Logger(None, []))  # SB3's own would leave an empty /tmp/SB3-<time> behind
-    callback = Validation(args, probe)
+    callback = Validation(args, validation)
     model.learn(total_timesteps=args.total_timesteps, callback=callback)
     if not callback.rows or callback.rows[-1][0] != model.num_timesteps:
         callback.check()

@@ -10,7 +10,7 @@
 use parry2d::{
     math::{Pose, Vector},
     query::{self, PointQuery, Ray, ShapeCastOptions},
-    shape::{Ball, SharedShape},
+    shape::Ball,
 };
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -18,7 +18,8 @@ use rand_distr::{Distribution, Normal};
 
 use crate::social_force::{self, Neighbour};
 use crate::world::{
-    Point2, Region, World,
+    Point2, World,
+    placement::{Footprint, POINT_CLEARANCE, pose_at, region_of},
     spec::{AgentSpec, MoverSpec},
     v,
 };
@@ -29,9 +30,6 @@ const GAP: f64 = 1e-3;
 const PHASE_TRIES: usize = 32;
 /// Draws tried for an agent's start or goal before the region is searched on a grid.
 const POINT_TRIES: usize = 64;
-/// Free space an agent's start or goal keeps from walls and the bounds, metres (the walls'
-/// push holds an agent about half a metre off them).
-const POINT_CLEARANCE: f64 = 0.25;
 /// An agent's goal is at least this far from where it is drawn (where one is), metres.
 const MIN_GOAL_DISTANCE: f64 = 1.0;
 /// An agent arrives with its centre within this of its goal, metres.
@@ -69,7 +67,7 @@ struct Walk {
 #[derive(Clone, Debug)]
 pub struct Mover {
     pub spec: MoverSpec,
-    shape: SharedShape,
+    footprint: Footprint,
     /// Arc length at each path vertex (0 first, the path's length last).
     cumulative: Vec<f64>,
     /// Arc length along the path now, and +1 forward (toward the last point) or −1 back.
@@ -93,11 +91,7 @@ impl Walk {
 
 impl Mover {
     fn new(spec: MoverSpec) -> Self {
-        let shape = match (spec.circle, spec.rectangle) {
-            (Some(c), _) => SharedShape::ball(c.radius as f32),
-            (None, Some(b)) => SharedShape::cuboid(0.5 * b.size[0] as f32, 0.5 * b.size[1] as f32),
-            (None, None) => unreachable!("World::new requires a shape"),
-        };
+        let footprint = Footprint::new(&spec);
         let mut cumulative = vec![0.0];
         for pair in spec.path.windows(2) {
             let last = cumulative[cumulative.len() - 1];
@@ -116,7 +110,7 @@ impl Mover {
         });
         Self {
             spec,
-            shape,
+            footprint,
             cumulative,
             s: 0.0,
             direction: 1.0,
@@ -148,12 +142,7 @@ impl Mover {
 
     /// Its disc's radius, or the half-diagonal of its box: no part of it is farther.
     pub fn reach(&self) -> f64 {
-        let [hx, hy] = self.spec.half_extents();
-        if self.spec.circle.is_some() {
-            hx
-        } else {
-            hx.hypot(hy)
-        }
+        self.footprint.reach()
     }
 
     /// Where its centre is.
@@ -165,17 +154,6 @@ impl Mover {
     /// the path's last point, −1 back): what another simulator needs to start it the same.
     pub fn phase(&self) -> (f64, f64) {
         (self.s, self.direction)
-    }
-
-    /// Whether it fits at `p`: inside the bounds and clear of the static world by `margin`.
-    fn fits(&self, p: Point2, world: &World, margin: f64) -> bool {
-        let b = world.spec.bounds;
-        let r = self.reach() + margin;
-        p[0] - b.min[0] >= r
-            && b.max[0] - p[0] >= r
-            && p[1] - b.min[1] >= r
-            && b.max[1] - p[1] >= r
-            && self.gap_to_world(p, world) > margin
     }
 
     /// A point of `agent`'s region where it fits, from `rng`: with `from`, a goal it can
@@ -208,7 +186,7 @@ impl Mover {
                 return Some(p);
             }
         }
-        fallback.or_else(|| first_fit(self, &region, world))
+        fallback.or_else(|| self.footprint.first_fit(&region, world))
     }
 
     /// Whether its shape can go straight from `from` to `to` without meeting a wall.
@@ -219,9 +197,9 @@ impl Mover {
             ..Default::default()
         };
         query::cast_shapes(
-            &Self::pose_at(from),
+            &pose_at(from),
             v([to[0] - from[0], to[1] - from[1]]),
-            &*self.shape,
+            &*self.footprint.shape,
             &Pose::IDENTITY,
             Vector::ZERO,
             world.compound(),
@@ -278,93 +256,31 @@ impl Mover {
         [a[0] + t * (b[0] - a[0]), a[1] + t * (b[1] - a[1])]
     }
 
-    fn pose_at(p: Point2) -> Pose {
-        Pose::translation(p[0] as f32, p[1] as f32)
-    }
-
     /// Distance from `p` to its surface (0 inside).
     pub fn distance_to(&self, p: Point2) -> f64 {
         f64::from(
-            self.shape
-                .distance_to_point(&Self::pose_at(self.position), v(p), true),
+            self.footprint
+                .shape
+                .distance_to_point(&pose_at(self.position), v(p), true),
         )
     }
 
     /// Gap between it at `at` and a disc of `radius` at `centre` (negative: overlap).
     fn gap_to_disc(&self, at: Point2, centre: Point2, radius: f64) -> f64 {
         f64::from(
-            self.shape
-                .distance_to_point(&Self::pose_at(at), v(centre), true),
+            self.footprint
+                .shape
+                .distance_to_point(&pose_at(at), v(centre), true),
         ) - radius
     }
 
-    /// Gap between it at `at` and the world's static geometry.
+    fn fits(&self, p: Point2, world: &World, margin: f64) -> bool {
+        self.footprint.fits(p, world, margin)
+    }
+
     fn gap_to_world(&self, at: Point2, world: &World) -> f64 {
-        query::distance(
-            &Self::pose_at(at),
-            &*self.shape,
-            &Pose::IDENTITY,
-            world.compound(),
-        )
-        .map_or(f64::INFINITY, |d| f64::from(d.distance))
+        self.footprint.gap_to_world(at, world)
     }
-}
-
-/// Where `agent` draws its start and goals.
-fn region_of(agent: &AgentSpec, world: &World) -> Region {
-    agent.region.unwrap_or(world.spec.bounds)
-}
-
-/// The first point of `region` on a 5 cm grid where `m` fits: a draw's last resort, and the
-/// validation's test that a region has room at all.
-fn first_fit(m: &Mover, region: &Region, world: &World) -> Option<Point2> {
-    let step = 0.05;
-    let nx = ((region.max[0] - region.min[0]) / step).floor() as usize;
-    let ny = ((region.max[1] - region.min[1]) / step).floor() as usize;
-    (0..=ny)
-        .flat_map(|j| (0..=nx).map(move |i| (i, j)))
-        .map(|(i, j)| {
-            [
-                region.min[0] + i as f64 * step,
-                region.min[1] + j as f64 * step,
-            ]
-        })
-        .find(|&p| m.fits(p, world, POINT_CLEARANCE))
-}
-
-/// Why `spec` (a validated mover of `world`) cannot move there: a path point or start in a
-/// wall or obstacle, or an agent's region with no free point. `(field, reason)`.
-pub fn check_placement(spec: &MoverSpec, world: &World) -> Result<(), (String, String)> {
-    let m = Mover::new(spec.clone());
-    for (k, p) in spec.path.iter().enumerate() {
-        if m.gap_to_world(*p, world) <= 0.0 {
-            return Err((
-                format!("path[{k}]"),
-                format!("{p:?} puts the mover inside a wall or obstacle"),
-            ));
-        }
-    }
-    if let Some(agent) = &spec.agent {
-        if let Some(p) = agent.start
-            && !m.fits(p, world, 0.0)
-        {
-            return Err((
-                "agent.start".into(),
-                format!("{p:?} puts the agent inside a wall, an obstacle or out of bounds"),
-            ));
-        }
-        let region = region_of(agent, world);
-        if first_fit(&m, &region, world).is_none() {
-            return Err((
-                "agent.region".into(),
-                format!(
-                    "{region:?} has no free point for the agent (radius {} m, {POINT_CLEARANCE} m from walls and the bounds)",
-                    m.reach()
-                ),
-            ));
-        }
-    }
-    Ok(())
 }
 
 /// The movers of a world, their random phases and their jitter.
@@ -540,8 +456,8 @@ impl Movers {
             if j == i {
                 continue;
             }
-            let gap = f64::from(o.shape.distance_to_point(
-                &Mover::pose_at(before[j].0),
+            let gap = f64::from(o.footprint.shape.distance_to_point(
+                &pose_at(before[j].0),
                 v(p),
                 true,
             )) - radius;
@@ -578,8 +494,8 @@ impl Movers {
             || self.movers.iter().enumerate().any(|(j, o)| {
                 j != i && {
                     let gap = |at: Point2| {
-                        f64::from(o.shape.distance_to_point(
-                            &Mover::pose_at(o.position),
+                        f64::from(o.footprint.shape.distance_to_point(
+                            &pose_at(o.position),
                             v(at),
                             true,
                         )) - radius
@@ -625,8 +541,9 @@ impl Movers {
         self.movers
             .iter()
             .filter_map(|m| {
-                m.shape
-                    .cast_ray(&Mover::pose_at(m.position), &ray, max, true)
+                m.footprint
+                    .shape
+                    .cast_ray(&pose_at(m.position), &ray, max, true)
             })
             .min_by(f32::total_cmp)
     }
@@ -643,12 +560,12 @@ impl Movers {
             .iter()
             .filter_map(|m| {
                 query::cast_shapes(
-                    &Mover::pose_at(from),
+                    &pose_at(from),
                     v(travel),
                     robot,
-                    &Mover::pose_at(m.position),
+                    &pose_at(m.position),
                     Vector::ZERO,
-                    &*m.shape,
+                    &*m.footprint.shape,
                     options,
                 )
                 .ok()

@@ -72,7 +72,9 @@ struct Outputs {
     /// Only in a world with movers.
     movers: Option<Publisher<MarkerArray>>,
     frames: Frames,
-    scan_time: f32,
+    /// LaserScan's `scan_time`: one control period in lockstep (which a reset request may
+    /// change), else the scan rate's period.
+    scan_time: std::cell::Cell<f32>,
     /// `--record` / `--foxglove`: every message published, and every command obeyed.
     tap: Tap,
     /// This robot's resolved topic names, as the tap names its channels.
@@ -163,7 +165,7 @@ impl Outputs {
     }
     fn scan(&self, sim: &mut Simulator) {
         let (tap, t) = (&self.tap, &self.topics);
-        let scan = messages::scan(sim, &self.frames, self.scan_time);
+        let scan = messages::scan(sim, &self.frames, self.scan_time.get());
         send(&self.scan, tap, &t.scan, &SENSOR_PUBLISHER, sim, scan);
         if let Some(movers) = &self.movers {
             let markers = messages::movers(sim, &self.frames);
@@ -243,7 +245,29 @@ fn pose2(pose: &Pose) -> Pose2 {
 }
 
 /// Handles `~/reset_episode`; on refusal the world is untouched.
+/// The lockstep period a reset request asks for (`None`: keep the simulator's).
+///
+/// # Errors
+/// A period that is not finite or not in [0, 60] s, naming the field.
+fn requested_period(request: &ResetEpisodeRequest) -> Result<Option<f64>, String> {
+    let p = request.control_period;
+    if !(p.is_finite() && (0.0..=60.0).contains(&p)) {
+        return Err(format!(
+            "control_period {p}: expected seconds in [0, 60] (0: the simulator's own)"
+        ));
+    }
+    Ok((p > 0.0).then_some(p))
+}
+
 fn reset_episode(sim: &mut Simulator, request: &ResetEpisodeRequest) -> ResetEpisodeResponse {
+    if let Err(message) = requested_period(request) {
+        return ResetEpisodeResponse {
+            success: false,
+            message,
+            episode: sim.episode().index,
+            ..Default::default()
+        };
+    }
     let result = if request.random {
         sim.reset_episode_random(request.use_seed.then_some(request.seed))
     } else {
@@ -271,6 +295,7 @@ fn reset_episode(sim: &mut Simulator, request: &ResetEpisodeRequest) -> ResetEpi
             z: 0.0,
         },
         new_map: false,
+        control_period: 0.0,
     };
     match result {
         Ok(_) => current(true, String::new()),
@@ -331,10 +356,10 @@ impl Robot {
                 base: config.base_frame.clone(),
                 scan: config.scan_frame.clone(),
             },
-            scan_time: match config.mode {
+            scan_time: std::cell::Cell::new(match config.mode {
                 Mode::Realtime => (1.0 / config.effective_scan_rate()) as f32,
                 Mode::Lockstep => config.control_period as f32,
-            },
+            }),
         };
         Ok(Self {
             out,
@@ -463,6 +488,8 @@ pub async fn run(setup: NodeSetup, config: SimConfig, world: WorldSource, tap: T
         let mut physics = tokio::time::interval(physics_period.div_f64(config.real_time_factor));
         physics.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
         let realtime = config.mode == Mode::Realtime;
+        // Each robot's lockstep period: the parameter's, until a reset request sets another.
+        let mut periods = vec![config.control_period; sims.len()];
         // When each robot's next scan and odometry are due (realtime). Every publish of
         // everything (at start, after a reset) restarts both periods from that stamp: left
         // at the old schedule, the next physics tick published a second scan 0.02 s of sim
@@ -490,7 +517,7 @@ pub async fn run(setup: NodeSetup, config: SimConfig, world: WorldSource, tap: T
                         }
                         if !realtime {
                             let t = std::time::Instant::now();
-                            sim.step(config.control_period);
+                            sim.step(periods[i]);
                             let stepped = t.elapsed();
                             out.all(sim);
                             stages.record(stepped, t.elapsed() - stepped);
@@ -518,6 +545,19 @@ pub async fn run(setup: NodeSetup, config: SimConfig, world: WorldSource, tap: T
                         let before = sim.world().spec.name.clone();
                         let mut response = reset_episode(sim, &request);
                         if response.success {
+                            // The client's period from this episode on (lockstep): the
+                            // learner says its own, so nobody matches the two by hand.
+                            if let Ok(Some(period)) = requested_period(&request)
+                                && !realtime
+                                && period != periods[i]
+                            {
+                                info!(robot = i, control_period = period, "lockstep period from the reset request");
+                                periods[i] = period;
+                                robot.out.scan_time.set(period as f32);
+                                if !config.imperfect.is_perfect() {
+                                    sim.set_imperfections(config.imperfect.clone(), period);
+                                }
+                            }
                             // A new world (gen:<family>): its map first, stamped with the
                             // episode's start, so a planner can tell it from the last one's;
                             // the reply says one comes.
@@ -533,6 +573,7 @@ pub async fn run(setup: NodeSetup, config: SimConfig, world: WorldSource, tap: T
                         } else {
                             warn!(robot = i, "reset_episode refused: {}", response.message);
                         }
+                        response.control_period = if realtime { 0.0 } else { periods[i] };
                         if let Err(e) = robot.reset_episode.async_send_response(id, response).await {
                             warn!("reset_episode reply: {e:?}");
                         }

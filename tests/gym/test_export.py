@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 import torch
 
-from pernav_gym import NavigateEnv, greedy_outcomes, parameters
+from pernav_gym import NavigateEnv, greedy_outcomes, greedy_outcomes_batched, parameters
 from pernav_gym.export import save_checkpoint
 from conftest import ROOT, binary
 
@@ -66,6 +66,9 @@ def test_a_cleanrl_policy_is_evaluated_by_learner_eval_as_in_python(cleanrl_run,
         x = torch.relu(x @ w["fc2.weight"].T + w["fc2.bias"])
         return (x @ w["head.weight"].T + w["head.bias"]).numpy()
     assert greedy_outcomes(q, env, 99, 15) == ours
+    # Shared out over three worlds with one forward pass a step: the same trials.
+    worlds = [NavigateEnv(world="empty", params=params) for _ in range(3)]
+    assert greedy_outcomes_batched(q, worlds, 99, 15) == ours
     assert ours.count("goal") >= 12, f"the script learned the open room: {ours}"
 
 
@@ -102,8 +105,14 @@ def test_export_refuses_networks_that_do_not_fit(tmp_path):
     fc = lambda o, i: (np.zeros((o, i), np.float32), np.zeros(o, np.float32))  # noqa: E731
     with pytest.raises(ValueError, match="head gives 7 values, the configuration has 20 actions"):
         save_checkpoint(tmp_path / "a", [fc(8, 21), fc(8, 8), fc(7, 8)], config)
-    with pytest.raises(ValueError, match="3 linear layers"):
-        save_checkpoint(tmp_path / "b", [fc(8, 21), fc(20, 8)], config)
+    with pytest.raises(ValueError, match="2 to 5 linear layers"):
+        save_checkpoint(tmp_path / "b", [fc(8, 21)] + [fc(8, 8)] * 4 + [fc(20, 8)], config)
+    # One hidden layer, or three: `agent.depth` says how many.
+    for depth in (1, 3):
+        written = save_checkpoint(tmp_path / f"depth{depth}", [fc(8, 21)] + [fc(8, 8)] * (depth - 1) + [fc(20, 8)],
+                                  config)
+        agent = json.loads((written / "state.json").read_text())["config"]["agent"]
+        assert (agent["hidden"], agent["depth"]) == (8, depth)
     with pytest.raises(ValueError, match="hidden widths differ"):
         save_checkpoint(tmp_path / "c", [fc(8, 21), fc(9, 8), fc(20, 9)], config)
     assert not (tmp_path / "a").exists()

@@ -257,6 +257,7 @@ class ResetEpisodeRequest(IdlStruct, typename="pernav_msgs.srv.dds_.ResetEpisode
     seed: uint64 = 0
     start: Pose = field(default_factory=Pose)
     goal: Point = field(default_factory=Point)
+    control_period: float64 = 0.0
 
 
 @dataclass
@@ -270,3 +271,4 @@ class ResetEpisodeResponse(IdlStruct, typename="pernav_msgs.srv.dds_.ResetEpisod
     start: Pose = field(default_factory=Pose)
     goal: Point = field(default_factory=Point)
     new_map: bool = False
+    control_period: float64 = 0.0

@@ -56,6 +56,70 @@ def test_torch_loads_the_weights_and_agrees_on_q_values(tmp_path):
     assert torch.allclose(ours, theirs, atol=1e-5), (ours, theirs)
 
 
+def test_a_deeper_network_is_torch_linear_layers_by_name(tmp_path):
+    """`agent.depth: 3`: fc1, fc2 and fc3 before the head, as torch.nn.Sequential of three
+    ReLU layers computes them."""
+    run = tmp_path / "run"
+    train = subprocess.run(
+        [binary("learner"), "train", "--params", ROOT / "params/learner_corridor.yaml", "--episodes", "3", "--seed", "4",
+         "--output", run, "--ros-args", "-p", "learning_starts:=40", "-p", "eval_every:=0", "-p", "agent.depth:=3",
+         "-p", "agent.hidden:=32"],
+        capture_output=True, text=True, timeout=300)
+    assert train.returncode == 0, train.stderr
+    tensors = read_safetensors(run / "checkpoint" / "online.safetensors")
+    dim, actions = 15 + 2 + 2 + 2, 4 * 5
+    assert sorted(tensors) == sorted(f"{n}.{p}" for n in ("fc1", "fc2", "fc3", "head") for p in ("weight", "bias"))
+    layers = [torch.nn.Linear(dim, 32), torch.nn.Linear(32, 32), torch.nn.Linear(32, 32), torch.nn.Linear(32, actions)]
+    for layer, name in zip(layers, ("fc1", "fc2", "fc3", "head")):
+        layer.load_state_dict({p: tensors[f"{name}.{p}"] for p in ("weight", "bias")})
+    net = torch.nn.Sequential(layers[0], torch.nn.ReLU(), layers[1], torch.nn.ReLU(), layers[2], torch.nn.ReLU(),
+                              layers[3])
+    obs = [0.1 * (i % 5) for i in range(15)] + [0.3, 0.2, 0.5, 0.1, -0.25, 0.8]
+    q = subprocess.run([binary("learner"), "q", "--checkpoint", run / "checkpoint", "--network", "--observation",
+                        ",".join(map(str, obs))], capture_output=True, text=True, timeout=60)
+    assert q.returncode == 0, q.stderr
+    with torch.no_grad():
+        theirs = net(torch.tensor([obs], dtype=torch.float32))[0]
+    assert torch.allclose(torch.tensor(json.loads(q.stdout)), theirs, atol=1e-5)
+
+
+def test_q_prints_the_mirrored_values_the_policy_acts_on_and_with_network_the_networks_own(tmp_path):
+    """A checkpoint trained with the mirror acts on the mean of Q(s, ·) and the mirrored
+    Q(M s, ·): `learner q` prints that, `learner q --network` what torch computes from
+    online.safetensors alone."""
+    run = tmp_path / "run"
+    train = subprocess.run(
+        [binary("learner"), "train", "--params", ROOT / "params/learner_corridor.yaml", "--episodes", "3", "--seed", "4",
+         "--output", run, "--ros-args", "-p", "learning_starts:=40", "-p", "eval_every:=0", "-p", "agent.mirror:=true"],
+        capture_output=True, text=True, timeout=300)
+    assert train.returncode == 0, train.stderr
+    tensors = read_safetensors(run / "checkpoint" / "online.safetensors")
+    dim, speeds, turns = 15 + 2 + 2 + 2, 4, 5
+    net = torch.nn.Sequential(torch.nn.Linear(dim, 512), torch.nn.ReLU(), torch.nn.Linear(512, 512), torch.nn.ReLU(),
+                              torch.nn.Linear(512, speeds * turns))
+    net.load_state_dict({f"{i}.{p}": tensors[f"{name}.{p}"] for i, name in [(0, "fc1"), (2, "fc2"), (4, "head")]
+                         for p in ("weight", "bias")})
+    obs = [0.1 * (i % 7) for i in range(15)] + [0.42, -0.3, 0.5, -0.1, 0.25, 1.0]
+    # The mirror about the heading: the sectors swap sides, every bearing and ω changes sign
+    # (goal distance, bearing; v, ω; waypoint bearing, distance), and (v, ω) becomes (v, −ω).
+    mirrored = obs[14::-1] + [obs[15], -obs[16], obs[17], -obs[18], -obs[19], obs[20]]
+    swap = [v * turns + (turns - 1 - w) for v in range(speeds) for w in range(turns)]
+
+    def q(*flags):
+        out = subprocess.run([binary("learner"), "q", "--checkpoint", run / "checkpoint", "--observation",
+                              ",".join(map(str, obs)), *flags], capture_output=True, text=True, timeout=60)
+        assert out.returncode == 0, out.stderr
+        return torch.tensor(json.loads(out.stdout))
+
+    with torch.no_grad():
+        own = net(torch.tensor([obs, mirrored], dtype=torch.float32))
+    theirs, theirs_mirrored = own[0], own[1][swap]
+    assert torch.allclose(q("--network"), theirs, atol=1e-5)
+    acted_on = q()
+    assert torch.allclose(acted_on, (theirs + theirs_mirrored) / 2, atol=1e-5), (acted_on, theirs, theirs_mirrored)
+    assert not torch.allclose(acted_on, theirs, atol=1e-4), "the mirror changes the values"
+
+
 def test_adam_state_is_torch_adam_state(tmp_path):
     """optimizer.safetensors holds, per parameter, what torch.optim.Adam keeps in its state:
     exp_avg and exp_avg_sq of the parameter's shape and step = the number of updates, so

@@ -282,20 +282,17 @@ def test_a_new_world_each_episode_needs_the_map_route(tmp_path):
     assert done.returncode != 0 and "route.source" in done.stderr, done.stderr[-2000:]
 
 
-def test_a_simulator_stepping_a_shorter_period_than_the_learners_is_named(tmp_path):
+def test_the_simulator_takes_the_learners_period_from_the_reset(tmp_path):
+    """sim_stub left at its own lockstep period (0.1 s) and the corridor settings' 0.25 s:
+    the learner sends its period with each reset, sim_stub steps by it, and training over
+    DDS equals in-process to the last digit, with no word of a mismatch."""
     domain = random_domain()
-    # sim_stub's default lockstep period (0.1 s) against the corridor settings' 0.25 s.
     sim = Node([binary("sim_stub"), "--world", "corridor", "--mode", "lockstep", "--domain-id", domain], domain,
                tmp_path / "sim.log")
-    try:
-        done = subprocess.run(train_args(tmp_path / "ros2", "ros2", 2, "-p", "eval_every:=0"),
-                              env={"ROS_DOMAIN_ID": str(domain)}, capture_output=True, text=True, timeout=300)
-        assert done.returncode == 0, done.stderr[-3000:]
-    finally:
-        assert sim.stop() == 0, sim.output()
-    said = [line for line in done.stderr.splitlines() if "advanced 0.100 s of sim time" in line]
-    assert len(said) == 1, done.stderr[-3000:]
-    assert "control_period is 0.250 s" in said[0] and "control_period:=0.25" in said[0]
+    over_dds, _ = train_both(tmp_path, sim, domain, 6, ("-p", "eval_every:=3"))
+    said = over_dds.stdout + over_dds.stderr
+    assert "of sim time" not in said, said[-3000:]
+    assert "lockstep period from the reset request" in sim.output() and "control_period=0.25" in sim.output()
 
 
 def test_movers_imperfections_and_a_recurrent_policy_over_dds_equal_in_process(tmp_path):

@@ -157,6 +157,42 @@ def test_reset_services_in_cyclone_mapping(sim):
     assert ok.success and ok.episode == r2.episode + 1 and ok.goal.x == 2.5
 
 
+def test_a_reset_request_sets_the_lockstep_period_and_a_bad_one_is_refused(sim):
+    """The learner sends its control period with each reset: from that episode on one
+    command steps that much sim time, and the reply says the period in effect. Zero keeps
+    it; a period that is not a number of seconds in [0, 60] is refused, naming the field,
+    and changes nothing."""
+    # The parameter's default period, 0.1 s.
+    _, peer, node = sim("--mode", "lockstep", "--ros-args", "-p", "service_mapping:=cyclone")
+    odoms = peer.reader("rt/odom", Odometry)
+    scans = peer.reader("rt/scan", LaserScan)
+    cmd = peer.writer("rt/cmd_vel", Twist)
+    reset_episode = ServiceClient(peer, "sim_stub/reset_episode", ResetEpisodeRequest, ResetEpisodeResponse)
+    assert wait_for_match(cmd) and reset_episode.ready(), node.output()
+
+    def period_of_a_step():
+        o = wait_for(odoms, 5.0)
+        assert o is not None, node.output()
+        after = step(cmd, odoms, stamp(o.header.stamp), 0.1, 0.0)
+        return stamp(after.header.stamp) - stamp(o.header.stamp)
+
+    first = reset_episode.call(random=True, use_seed=True, seed=5)
+    assert first.success and first.control_period == pytest.approx(0.1), first
+    assert period_of_a_step() == pytest.approx(0.1, abs=1e-9)
+    ours = reset_episode.call(random=True, use_seed=True, seed=5, control_period=0.25)
+    assert ours.success and ours.control_period == pytest.approx(0.25), ours
+    assert period_of_a_step() == pytest.approx(0.25, abs=1e-9)
+    scan = wait_for(scans, 5.0, lambda s: s.scan_time > 0.2)
+    assert scan is not None, "LaserScan's scan_time is the period"
+    kept = reset_episode.call(random=True, use_seed=True, seed=6, control_period=0.0)
+    assert kept.success and kept.control_period == pytest.approx(0.25), kept
+    for bad in (-0.1, 61.0, float("nan"), float("inf")):
+        refused = reset_episode.call(random=True, use_seed=True, seed=7, control_period=bad)
+        assert refused is not None and not refused.success and "control_period" in refused.message, refused
+        assert refused.episode == kept.episode and refused.control_period == pytest.approx(0.25), refused
+    assert period_of_a_step() == pytest.approx(0.25, abs=1e-9)
+
+
 def test_resets_in_realtime_keep_scans_a_scan_period_apart(sim):
     """A reset publishes everything at once (off the 10 Hz grid, as it must: the world
     changed), and the schedule restarts from it, so the next scan is 0.1 s of sim time

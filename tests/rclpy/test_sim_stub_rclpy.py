@@ -273,6 +273,15 @@ def test_reset_services_from_rclpy(nodes, ros):
     assert not refused.success and "obstacle" in refused.message and refused.episode == c.episode, refused
     assert "related_sample_identity" not in sim.output(), "rmw_fastrtps requests carry their identity"
 
+    # The client's lockstep period from this episode on: one command, 0.4 s of sim time.
+    timed = r.call(reset_episode, ResetEpisode.Request(random=True, use_seed=True, seed=3, control_period=0.4))
+    assert timed.success and timed.control_period == pytest.approx(0.4), timed
+    r.spin_for(0.3)
+    start = odoms[-1].header.stamp
+    cmd.publish(Twist())
+    assert r.spin_until(lambda: stamp(odoms[-1].header.stamp) > stamp(start), 5.0)
+    assert stamp(odoms[-1].header.stamp) - stamp(start) == pytest.approx(0.4, abs=1e-6)
+
 
 def test_the_manual_example_calls_reset_episode(nodes, tmp_path):
     """examples/reset_episode.py, as the manual prints it, run as a user runs it."""

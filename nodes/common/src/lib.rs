@@ -2,7 +2,9 @@
 //! ros2-client leaves to us, name resolution with remapping and namespaces, the DDS
 //! domain, and logging.
 
+pub mod dds;
 pub mod drops;
+pub mod error;
 pub mod live;
 pub mod middleware;
 pub mod names;

@@ -18,7 +18,7 @@ use ros2_client::{
 };
 use serde::{Serialize, de::DeserializeOwned};
 
-use crate::ros::RosError;
+use crate::error::RosError;
 
 /// Which middleware `RMW_IMPLEMENTATION` names.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -76,7 +76,7 @@ impl Context {
     /// A bad `RMW_IMPLEMENTATION`, or the participant or session cannot be created.
     pub fn new(domain: u16) -> Result<Self, RosError> {
         match Middleware::from_env()? {
-            Middleware::Dds => crate::ros::context(domain).map(Self::Dds),
+            Middleware::Dds => crate::dds::context(domain).map(Self::Dds),
             #[cfg(feature = "zenoh")]
             Middleware::Zenoh => crate::zenoh_session::context(domain).map(Self::Zenoh),
             #[cfg(not(feature = "zenoh"))]

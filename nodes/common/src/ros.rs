@@ -4,7 +4,7 @@
 
 use ros2_client::{
     NodeName, NodeOptions, QosProfile,
-    dds::{Context, ServiceMapping},
+    dds::ServiceMapping,
     qos::{Durability, History, WhenFull},
 };
 
@@ -14,6 +14,10 @@ use crate::{
     NameResolver,
     middleware::{self, Node, Publisher, Subscription},
     names::to_ros2_name,
+};
+pub use crate::{
+    dds::{context, static_peers},
+    error::RosError,
 };
 
 /// `/scan` and `/odom` publishers: reliable, keep last 5.
@@ -50,80 +54,6 @@ pub const CLOCK: QosProfile = QosProfile::subscription_default();
 pub const SERVICE: QosProfile = QosProfile::publisher_default()
     .reliability_reliable(WhenFull::DEFAULT)
     .history(History::KeepLast { depth: 10 });
-
-/// Why DDS entities could not be created.
-#[derive(Debug, thiserror::Error)]
-pub enum RosError {
-    #[error("cannot create the DDS participant on domain {domain}: {reason}")]
-    Context { domain: u16, reason: String },
-    #[error("cannot create node {node}: {reason}")]
-    Node { node: String, reason: String },
-    #[error("{name}: {reason}")]
-    Entity { name: String, reason: String },
-    #[error(
-        "unknown service_mapping {0:?}: expected `enhanced` (rmw_fastrtps), `cyclone` (rmw_cyclonedds) or `basic`"
-    )]
-    ServiceMapping(String),
-    #[error(
-        "RMW_IMPLEMENTATION={0:?} is not a middleware this build has: expected rmw_fastrtps_cpp, rmw_cyclonedds_cpp (DDS, the default){zenoh}",
-        zenoh = if cfg!(feature = "zenoh") { " or rmw_zenoh_cpp" } else { "; rmw_zenoh_cpp needs a build with the `zenoh` feature" }
-    )]
-    Middleware(String),
-}
-
-/// A DDS participant on `domain` (ros2-client's `Context::new` ignores ROS_DOMAIN_ID),
-/// announced by multicast and, when `ROS_STATIC_PEERS` lists hosts, by unicast to them.
-///
-/// # Errors
-/// The participant cannot be created (e.g. no free ports), or `ROS_STATIC_PEERS` names
-/// a host that does not resolve.
-pub fn context(domain: u16) -> Result<Context, RosError> {
-    let error = |reason: String| RosError::Context { domain, reason };
-    let peers = static_peers(std::env::var("ROS_STATIC_PEERS").ok().as_deref()).map_err(&error)?;
-    #[cfg_attr(not(feature = "security"), allow(unused_mut))]
-    let mut builder = rustdds::DomainParticipantBuilder::new(domain).static_peers(peers);
-    #[cfg_attr(not(feature = "security"), allow(unused_variables))]
-    if let Some(enclave) = crate::security::from_env().map_err(|e| error(e.to_string()))? {
-        // SROS2 keys are not encrypted: the password is not used.
-        #[cfg(feature = "security")]
-        {
-            builder = builder.builtin_security(
-                rustdds::DomainParticipantSecurityConfigFiles::with_ros_default_names(
-                    enclave,
-                    String::new(),
-                ),
-            );
-        }
-    }
-    let participant = builder.build().map_err(|e| error(format!("{e:?}")))?;
-    Context::from_domain_participant(participant).map_err(|e| error(format!("{e:?}")))
-}
-
-/// `ROS_STATIC_PEERS` as ROS 2 (Iron and later) reads it: hosts or IP addresses separated
-/// by `;`, blanks ignored.
-///
-/// # Errors
-/// A host that does not resolve, named.
-pub fn static_peers(value: Option<&str>) -> Result<Vec<std::net::IpAddr>, String> {
-    use std::net::ToSocketAddrs;
-    let mut peers = vec![];
-    for host in value
-        .unwrap_or("")
-        .split(';')
-        .map(str::trim)
-        .filter(|h| !h.is_empty())
-    {
-        if let Ok(ip) = host.parse::<std::net::IpAddr>() {
-            peers.push(ip);
-            continue;
-        }
-        let resolved = (host, 0)
-            .to_socket_addrs()
-            .map_err(|e| format!("ROS_STATIC_PEERS: cannot resolve {host:?}: {e}"))?;
-        peers.extend(resolved.map(|a| a.ip()).filter(std::net::IpAddr::is_ipv4));
-    }
-    Ok(peers)
-}
 
 /// The node named by `names`, visible in `ros2 node list`.
 ///
@@ -229,22 +159,5 @@ pub async fn shutdown_signal() {
         _ => {
             let _ = tokio::signal::ctrl_c().await;
         }
-    }
-}
-
-#[cfg(test)]
-mod static_peer_tests {
-    use super::static_peers;
-
-    #[test]
-    fn static_peers_are_read_as_ros_2_reads_them() {
-        assert!(static_peers(None).unwrap().is_empty());
-        assert!(static_peers(Some(" ; ")).unwrap().is_empty());
-        let peers = static_peers(Some("10.0.0.2; 192.168.1.7;localhost")).unwrap();
-        assert_eq!(peers[0].to_string(), "10.0.0.2");
-        assert_eq!(peers[1].to_string(), "192.168.1.7");
-        assert!(peers[2].is_loopback(), "{peers:?}");
-        let err = static_peers(Some("10.0.0.2;no-such-host.invalid")).unwrap_err();
-        assert!(err.contains("no-such-host.invalid"), "{err}");
     }
 }

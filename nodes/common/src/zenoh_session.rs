@@ -6,7 +6,7 @@
 use ::zenoh::Config;
 use ros2_client::zenoh::{Context, ContextOptions};
 
-use crate::ros::RosError;
+use crate::error::RosError;
 
 /// rmw_zenoh's router endpoint, where a peer looks for the router by default.
 pub const DEFAULT_ROUTER: &str = "tcp/localhost:7447";

@@ -13,6 +13,7 @@ use parry2d::{
 pub mod generate;
 pub mod map;
 pub mod occupancy;
+pub mod placement;
 mod raycast;
 pub mod spec;
 
@@ -314,12 +315,10 @@ impl World {
     /// Each of `movers` can move here: no path point or start in a wall, a region with room.
     fn check_movers(&self, movers: &[spec::MoverSpec]) -> Result<(), WorldError> {
         for (i, mover) in movers.iter().enumerate() {
-            crate::movers::check_placement(mover, self).map_err(|(f, why)| {
-                WorldError::Invalid {
-                    world: self.spec.name.clone(),
-                    field: format!("movers[{i}].{f}"),
-                    reason: why,
-                }
+            placement::check_placement(mover, self).map_err(|(f, why)| WorldError::Invalid {
+                world: self.spec.name.clone(),
+                field: format!("movers[{i}].{f}"),
+                reason: why,
             })?;
         }
         Ok(())
@@ -503,6 +502,39 @@ fn validate_mover(
         ));
     }
     Ok(())
+}
+
+/// The world source's name resolved: loading by name is the world module's, which knows
+/// the shipped worlds, the generated families and files alike.
+impl spec::WorldSpec {
+    /// Reads and parses a world file (no validation: see [`World::new`]).
+    ///
+    /// # Errors
+    /// Unreadable file, bad YAML, unknown keys or wrong types, naming the field.
+    /// A shipped world by name (compiled in), a generated one (`gen:<family>:<seed>`), else
+    /// the YAML file at `name_or_path`.
+    pub fn load(name_or_path: &str) -> Result<Self, WorldError> {
+        if let Some(generated) = generate::Generated::parse(name_or_path) {
+            let generated = generated?;
+            let Some(seed) = generated.seed else {
+                return Err(WorldError::Invalid {
+                    world: name_or_path.into(),
+                    field: "world".into(),
+                    reason: format!("a generated world needs a seed: {name_or_path}:<seed>"),
+                });
+            };
+            return Ok(generate::world(generated.recipe, seed)?.spec);
+        }
+        let path = Path::new(name_or_path);
+        match crate::shipped_world(name_or_path) {
+            Some(text) => Self::from_yaml(text, name_or_path),
+            None if path.extension().is_none() && !path.exists() => Err(WorldError::Unknown {
+                name: name_or_path.into(),
+                shipped: crate::SHIPPED_WORLDS.map(|(n, _)| n).join(", "),
+            }),
+            None => Self::from_file(path),
+        }
+    }
 }
 
 #[cfg(test)]

@@ -316,35 +316,6 @@ impl LidarSpec {
 }
 
 impl WorldSpec {
-    /// Reads and parses a world file (no validation: see [`World::new`]).
-    ///
-    /// # Errors
-    /// Unreadable file, bad YAML, unknown keys or wrong types, naming the field.
-    /// A shipped world by name (compiled in), a generated one (`gen:<family>:<seed>`), else
-    /// the YAML file at `name_or_path`.
-    pub fn load(name_or_path: &str) -> Result<Self, WorldError> {
-        if let Some(generated) = super::generate::Generated::parse(name_or_path) {
-            let generated = generated?;
-            let Some(seed) = generated.seed else {
-                return Err(WorldError::Invalid {
-                    world: name_or_path.into(),
-                    field: "world".into(),
-                    reason: format!("a generated world needs a seed: {name_or_path}:<seed>"),
-                });
-            };
-            return Ok(super::generate::world(generated.recipe, seed)?.spec);
-        }
-        let path = Path::new(name_or_path);
-        match crate::shipped_world(name_or_path) {
-            Some(text) => Self::from_yaml(text, name_or_path),
-            None if path.extension().is_none() && !path.exists() => Err(WorldError::Unknown {
-                name: name_or_path.into(),
-                shipped: crate::SHIPPED_WORLDS.map(|(n, _)| n).join(", "),
-            }),
-            None => Self::from_file(path),
-        }
-    }
-
     pub fn from_file(path: &Path) -> Result<Self, WorldError> {
         let text = std::fs::read_to_string(path).map_err(|source| WorldError::Read {
             path: path.display().to_string(),

@@ -26,9 +26,9 @@ from gymnasium.vector.utils import batch_space
 from pernav_gym._core import Env as _Env
 from pernav_gym._core import VectorEnv as _VectorEnv
 from pernav_gym._core import trial_seed, validation_seed
-from pernav_gym.evaluate import greedy_outcomes
+from pernav_gym.evaluate import greedy_outcomes, greedy_outcomes_batched
 
-__all__ = ["NavigateEnv", "NavigateVectorEnv", "greedy_outcomes", "parameters", "params_file", "trial_seed",
+__all__ = ["NavigateEnv", "NavigateVectorEnv", "greedy_outcomes", "greedy_outcomes_batched", "parameters", "params_file", "trial_seed",
            "validation_seed"]
 
 

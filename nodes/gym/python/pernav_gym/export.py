@@ -5,8 +5,9 @@ as they run their own::
     from pernav_gym.export import save_checkpoint, sb3_layers
     save_checkpoint("runs/sb3/checkpoint", sb3_layers(model), env.config)
 
-The network must be pernav's shape: observation → hidden → hidden → one value per action,
-ReLU between (Stable-Baselines3's ``MlpPolicy`` is, with any ``net_arch=[h, h]``).
+The network must be pernav's shape: observation → hidden → … → hidden (1 to 4 hidden
+layers of one width) → one value per action, ReLU between (Stable-Baselines3's
+``MlpPolicy`` is, with any ``net_arch=[h] * depth``).
 The directory is written beside and renamed into place: an old checkpoint there is
 replaced whole or not at all.
 """
@@ -47,11 +48,17 @@ def _safetensors(path: Path, tensors: dict[str, np.ndarray]) -> None:
             f.write(raw)
 
 
+#: The most hidden layers a pernav network has (``agent.depth``).
+MAX_DEPTH = 4
+
+
 def _named(layers) -> dict[str, np.ndarray]:
-    if len(layers) != 3:
-        raise ValueError(f"layers: pernav's network has 3 linear layers, {len(layers)} given")
+    if not 2 <= len(layers) <= MAX_DEPTH + 1:
+        raise ValueError(f"layers: pernav's network has 2 to {MAX_DEPTH + 1} linear layers (1 to {MAX_DEPTH} hidden "
+                         f"and a head), {len(layers)} given")
+    names = [f"fc{k}" for k in range(1, len(layers))] + ["head"]
     out = {}
-    for name, (weight, bias) in zip(("fc1", "fc2", "head"), layers):
+    for name, (weight, bias) in zip(names, layers):
         weight, bias = np.asarray(weight, np.float32), np.asarray(bias, np.float32)
         if weight.ndim != 2 or bias.shape != (weight.shape[0],):
             raise ValueError(f"layers: {name} has weight {weight.shape} and bias {bias.shape}")
@@ -74,20 +81,24 @@ def sb3_layers(model) -> list[tuple[np.ndarray, np.ndarray]]:
 
 def save_checkpoint(directory, layers, config: dict, *, target_layers=None, algorithm: str = "dqn",
                     env_steps: int = 0, updates: int = 0, episodes: int = 0, wall_time: float = 0.0) -> Path:
-    """Writes ``layers`` (fc1, fc2, head as (weight, bias)) as a checkpoint of ``config``
-    (the environment's ``config``: what the policy saw and did), returns its directory.
+    """Writes ``layers`` (fc1 … fc<depth>, head as (weight, bias)) as a checkpoint of
+    ``config`` (the environment's ``config``: what the policy saw and did), returns its
+    directory.
 
     The network's widths must fit the configuration: fc1 takes the observation, head gives
-    one value per action; ``agent.hidden`` is set to the hidden width.
+    one value per action; ``agent.hidden`` is set to the hidden width, ``agent.depth`` to
+    the number of hidden layers.
     """
     online = _named(layers)
     target = _named(target_layers) if target_layers is not None else online
     config = copy.deepcopy(config)
+    depth = len(layers) - 1
     hidden = online["fc1.weight"].shape[0]
     outputs = online["head.weight"].shape[0]
-    if online["fc2.weight"].shape != (hidden, hidden) or online["head.weight"].shape[1] != hidden:
-        raise ValueError(f"layers: hidden widths differ ({online['fc2.weight'].shape}, "
-                         f"{online['head.weight'].shape}): pernav's network has two of one width")
+    inner = [online[f"fc{k}.weight"].shape for k in range(2, depth + 1)] + [online["head.weight"].shape]
+    if any(shape[1] != hidden for shape in inner) or any(shape[0] != hidden for shape in inner[:-1]):
+        raise ValueError(f"layers: hidden widths differ ({', '.join(map(str, inner))}): pernav's network has "
+                         f"hidden layers of one width")
     actions = len(config["actions"]["linear"]) * len(config["actions"]["angular"])
     if outputs != actions:
         raise ValueError(f"layers: head gives {outputs} values, the configuration has {actions} actions")
@@ -95,6 +106,7 @@ def save_checkpoint(directory, layers, config: dict, *, target_layers=None, algo
     if agent.get("dueling") or agent.get("recurrent"):
         raise ValueError("config: agent.dueling and agent.recurrent must be false for a plain MLP")
     agent["hidden"] = int(hidden)
+    agent["depth"] = int(depth)
     agent["algorithm"] = algorithm
     state = {
         "version": VERSION,

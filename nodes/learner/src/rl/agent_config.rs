@@ -6,6 +6,10 @@ use serde::{Deserialize, Serialize};
 
 /// Default hidden width of both fully connected layers (paper: "two FC layers of size 512").
 pub const HIDDEN: i64 = 512;
+/// Default number of hidden layers (the paper's two).
+pub const DEPTH: u32 = 2;
+/// The most hidden layers a feed-forward network may have.
+pub const MAX_DEPTH: u32 = 4;
 
 /// One named tensor of θ: (name, shape, values in row-major order).
 pub type Parameter = (String, Vec<i64>, Vec<f32>);
@@ -67,9 +71,12 @@ pub struct AgentConfig {
     pub tau: f64,
     /// The dueling head (Wang et al. 2016) instead of the paper's plain linear head.
     pub dueling: bool,
-    /// Width of the feed-forward network's two hidden layers (the paper's 512; a policy
+    /// Width of the feed-forward network's hidden layers (the paper's 512; a policy
     /// exported from Stable-Baselines3's default `[64, 64]` has 64).
     pub hidden: i64,
+    /// How many hidden layers it has, each `hidden` wide (the paper's 2; 1 to 4). Named
+    /// `fc1` … `fc<depth>` in the checkpoint.
+    pub depth: u32,
     /// n of n-step returns (1: the paper's one-step target). PER's priorities are then the
     /// n-step TD errors.
     pub n_step: u32,
@@ -119,6 +126,7 @@ impl Default for AgentConfig {
             tau: 0.005,
             dueling: false,
             hidden: HIDDEN,
+            depth: DEPTH,
             n_step: 1,
             learning_rate_end: 0.0,
             recurrent: false,

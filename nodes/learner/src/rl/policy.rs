@@ -147,13 +147,13 @@ fn read_f32(
     Ok(values)
 }
 
-/// The feed-forward [`crate::QNetwork`] (two ReLU layers, a linear head, optionally the
-/// dueling one) in plain Rust: the same function of the same weights as libtorch's, for
-/// acting only.
+/// The feed-forward [`crate::QNetwork`] (`agent.depth` ReLU layers, a linear head,
+/// optionally the dueling one) in plain Rust: the same function of the same weights as
+/// libtorch's, for acting only.
 #[derive(Clone, Debug)]
 pub struct Mlp {
-    fc1: Linear,
-    fc2: Linear,
+    /// `fc1` … `fc<depth>`.
+    layers: Vec<Linear>,
     head: Linear,
     /// V(s) of the dueling head.
     value: Option<Linear>,
@@ -189,9 +189,17 @@ impl Mlp {
         let hidden = usize::try_from(agent.hidden).unwrap_or(0);
         let layer =
             |name: &str, from: usize, to: usize| Linear::read(&tensors, &path, name, from, to);
+        let layers = (1..=agent.depth.max(1))
+            .map(|k| {
+                layer(
+                    &format!("fc{k}"),
+                    if k == 1 { obs_dim } else { hidden },
+                    hidden,
+                )
+            })
+            .collect::<Result<_, _>>()?;
         Ok(Self {
-            fc1: layer("fc1", obs_dim, hidden)?,
-            fc2: layer("fc2", hidden, hidden)?,
+            layers,
             head: layer("head", hidden, n_actions)?,
             value: agent
                 .dueling
@@ -225,7 +233,10 @@ impl Mlp {
     /// Q `[A, n]` for the observations in the columns of `x` (`[D, n]`).
     fn forward(&self, x: &DMatrix<f64>) -> DMatrix<f64> {
         let relu = |m: DMatrix<f64>| m.map(|v| v.max(0.0));
-        let hidden = relu(self.fc2.forward(&relu(self.fc1.forward(x))));
+        let hidden = self
+            .layers
+            .iter()
+            .fold(x.clone(), |x, layer| relu(layer.forward(&x)));
         let mut q = self.head.forward(&hidden);
         if let Some(value) = &self.value {
             // Dueling: V(s) + A(s, a) − mean_a' A(s, a').

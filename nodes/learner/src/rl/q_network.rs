@@ -1,16 +1,16 @@
-//! The paper's Q-network (Sec. II-A): two fully connected layers of 512 (`agent.hidden`) with ReLU, then a
-//! linear head with one Q-value per discrete action; optionally the dueling head of Wang et
+//! The paper's Q-network (Sec. II-A): two fully connected layers of 512 with ReLU
+//! (`agent.depth` layers of `agent.hidden`), then a linear head with one Q-value per discrete action; optionally the dueling head of Wang et
 //! al. 2016, Q(s, a) = V(s) + A(s, a) − mean_a' A(s, a').
 
 use tch::{Device, Kind, Tensor, nn, nn::Module};
 
-pub use super::agent_config::HIDDEN;
+pub use super::agent_config::{DEPTH, HIDDEN};
 
 /// Q(s, ·; θ): observation `[B, obs_dim]` → action values `[B, n_actions]`.
 #[derive(Debug)]
 pub struct QNetwork {
-    fc1: nn::Linear,
-    fc2: nn::Linear,
+    /// `fc1` … `fc<depth>`, each followed by a ReLU.
+    layers: Vec<nn::Linear>,
     /// Q(s, ·), or A(s, ·) with the dueling head.
     head: nn::Linear,
     /// V(s) of the dueling head.
@@ -22,22 +22,33 @@ pub struct QNetwork {
 impl QNetwork {
     /// Builds the layers under `path` (whose var store holds θ).
     pub fn new(path: &nn::Path, obs_dim: i64, n_actions: i64) -> Self {
-        Self::with_head(path, obs_dim, n_actions, false, HIDDEN)
+        Self::with_head(path, obs_dim, n_actions, false, HIDDEN, DEPTH)
     }
 
-    /// As [`QNetwork::new`], with the dueling head when `dueling` and `hidden` units a layer.
+    /// As [`QNetwork::new`], with the dueling head when `dueling`, and `depth` hidden layers
+    /// of `hidden` units.
     pub fn with_head(
         path: &nn::Path,
         obs_dim: i64,
         n_actions: i64,
         dueling: bool,
         hidden: i64,
+        depth: u32,
     ) -> Self {
         let linear =
             |name: &str, from: i64, to: i64| nn::linear(path / name, from, to, Default::default());
+        // Built in name order, as before there was a depth: one seed, the same weights.
+        let layers = (1..=depth.max(1))
+            .map(|k| {
+                linear(
+                    &format!("fc{k}"),
+                    if k == 1 { obs_dim } else { hidden },
+                    hidden,
+                )
+            })
+            .collect();
         Self {
-            fc1: linear("fc1", obs_dim, hidden),
-            fc2: linear("fc2", hidden, hidden),
+            layers,
             head: linear("head", hidden, n_actions),
             value: dueling.then(|| linear("value", hidden, 1)),
             obs_dim,
@@ -56,7 +67,12 @@ impl QNetwork {
 
 impl Module for QNetwork {
     fn forward(&self, observations: &Tensor) -> Tensor {
-        let hidden = observations.apply(&self.fc1).relu().apply(&self.fc2).relu(); // [B, hidden]
+        let hidden = self
+            .layers
+            .iter()
+            .fold(observations.shallow_clone(), |x, layer| {
+                x.apply(layer).relu()
+            }); // [B, hidden]
         let head = hidden.apply(&self.head); // [B, A]
         match &self.value {
             None => head,
@@ -114,13 +130,16 @@ mod tests {
     fn dueling_q_is_value_plus_centred_advantage() {
         let _generator = crate::rl::seeded(3);
         let vs = nn::VarStore::new(Device::Cpu);
-        let q = QNetwork::with_head(&vs.root(), 5, 4, true, HIDDEN);
+        let q = QNetwork::with_head(&vs.root(), 5, 4, true, HIDDEN, DEPTH);
         assert_eq!(vs.variables().len(), 8);
         let x = Tensor::randn([3, 5], (Kind::Float, Device::Cpu));
         let out = q.forward(&x); // [3, 4]
         assert_eq!(out.size(), vec![3, 4]);
         // mean_a Q(s, a) = V(s) exactly.
-        let hidden = x.apply(&q.fc1).relu().apply(&q.fc2).relu();
+        let hidden = q
+            .layers
+            .iter()
+            .fold(x.shallow_clone(), |x, l| x.apply(l).relu());
         let v = hidden.apply(q.value.as_ref().unwrap()).squeeze_dim(1);
         let gap = (out.mean_dim(1, false, Kind::Float) - v)
             .abs()

@@ -442,18 +442,25 @@ fn draw_frame<DB: DrawingBackend>(
     Ok(())
 }
 
-fn temporary(path: &Path) -> PathBuf {
+/// Draws into a temporary file beside `path` and renames it into place, so that a reader
+/// never sees half a picture; a drawing that fails leaves nothing behind.
+fn write_atomically(
+    path: &Path,
+    draw: impl FnOnce(&Path) -> Result<(), String>,
+) -> Result<(), ReplayError> {
     let name = path
         .file_name()
         .map_or_else(|| "replay".into(), |n| n.to_string_lossy().into_owned());
-    path.with_file_name(format!(".partial-{}-{name}", std::process::id()))
-}
-
-fn publish(tmp: &Path, path: &Path) -> Result<(), ReplayError> {
-    std::fs::rename(tmp, path).map_err(|e| ReplayError::Write {
-        path: path.to_path_buf(),
-        reason: e.to_string(),
-    })
+    let tmp = path.with_file_name(format!(".partial-{}-{name}", std::process::id()));
+    draw(&tmp)
+        .and_then(|()| std::fs::rename(&tmp, path).map_err(|e| e.to_string()))
+        .map_err(|reason| {
+            let _ = std::fs::remove_file(&tmp);
+            ReplayError::Write {
+                path: path.to_path_buf(),
+                reason,
+            }
+        })
 }
 
 /// `n` snapshots evenly spread from the first frame to the last, side by side.
@@ -467,25 +474,19 @@ fn strip(
     font();
     let (w, h) = panel_size(scene);
     let n = n.min(frames.len());
-    let tmp = temporary(path);
-    let fail = |reason: String| ReplayError::Write {
-        path: path.to_path_buf(),
-        reason,
-    };
-    {
-        let root = BitMapBackend::new(&tmp, (w * n as u32, h)).into_drawing_area();
-        root.fill(&WHITE).map_err(draw_err).map_err(fail)?;
+    write_atomically(path, |tmp| {
+        let root = BitMapBackend::new(tmp, (w * n as u32, h)).into_drawing_area();
+        root.fill(&WHITE).map_err(draw_err)?;
         for (i, panel) in root.split_evenly((1, n)).iter().enumerate() {
             let k = if n == 1 {
                 frames.len() - 1
             } else {
                 i * (frames.len() - 1) / (n - 1)
             };
-            draw_frame(panel, scene, frames, k, title).map_err(fail)?;
+            draw_frame(panel, scene, frames, k, title)?;
         }
-        root.present().map_err(draw_err).map_err(fail)?;
-    }
-    publish(&tmp, path)
+        root.present().map_err(draw_err)
+    })
 }
 
 /// One picture of a simulator now, as RGB bytes (width × height × 3) with its size: the
@@ -558,25 +559,19 @@ fn animation(path: &Path, scene: &Scene, frames: &[Frame], title: &str) -> Resul
         0.1
     };
     let delay = ((dt * stride as f64 * 1000.0).round() as u32).clamp(20, 1000);
-    let tmp = temporary(path);
-    let fail = |reason: String| ReplayError::Write {
-        path: path.to_path_buf(),
-        reason,
-    };
-    {
-        let root = BitMapBackend::gif(&tmp, panel_size(scene), delay)
-            .map_err(draw_err)
-            .map_err(fail)?
+    write_atomically(path, |tmp| {
+        let root = BitMapBackend::gif(tmp, panel_size(scene), delay)
+            .map_err(draw_err)?
             .into_drawing_area();
         let mut ks: Vec<usize> = (0..frames.len()).step_by(stride).collect();
         if ks.last() != Some(&(frames.len() - 1)) {
             ks.push(frames.len() - 1);
         }
         for k in ks {
-            root.fill(&WHITE).map_err(draw_err).map_err(fail)?;
-            draw_frame(&root, scene, frames, k, title).map_err(fail)?;
-            root.present().map_err(draw_err).map_err(fail)?;
+            root.fill(&WHITE).map_err(draw_err)?;
+            draw_frame(&root, scene, frames, k, title)?;
+            root.present().map_err(draw_err)?;
         }
-    }
-    publish(&tmp, path)
+        Ok(())
+    })
 }

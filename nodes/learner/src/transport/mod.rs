@@ -8,6 +8,7 @@ use pernav_msgs::{
     sensor_msgs::LaserScan,
 };
 pub mod apex;
+mod connect;
 pub mod guard;
 pub mod inproc;
 pub mod record;
@@ -16,7 +17,13 @@ pub mod route_topics;
 pub mod sim_tick;
 pub mod tf;
 
+pub use connect::{ConnectError, connect};
 pub use inproc::{InProc, InProcError};
+
+/// The error of creating a middleware entity: `what` it was, and why.
+pub(crate) fn create<E: std::fmt::Debug>(what: &str) -> impl Fn(E) -> TransportError + '_ {
+    move |e| TransportError::Reset(format!("creating {what}: {e:?}"))
+}
 
 /// A transport failure the loop can report or retry.
 #[derive(Debug, thiserror::Error)]
@@ -160,88 +167,4 @@ pub fn episode_seed(seed: u64, index: u64) -> u64 {
     z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
     z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
     z ^ (z >> 31)
-}
-
-/// Why the environments of a run cannot be reached.
-#[derive(Debug, thiserror::Error)]
-pub enum ConnectError {
-    #[error(transparent)]
-    InProc(#[from] InProcError),
-    #[error("over ROS 2: {0}")]
-    Ros2(#[from] TransportError),
-    #[error(
-        "transport `actors` is for `learner train` (transitions from `learner actor` processes); use inproc or ros2"
-    )]
-    Actors,
-}
-
-/// `config.envs` in-process simulators, or `config.ros2.robots` robots over ROS 2 (each
-/// waiting for a new map only when its simulator says the episode has one), each recorded to
-/// `tap` when it is on (over ROS 2 the recording then reads `/map` too, whatever the route's
-/// source, so that a replay has the map).
-///
-/// # Errors
-/// A world that cannot be loaded, a participant that cannot start, or `actors`.
-pub fn connect(
-    domain: u16,
-    names: &pernav_node::NameResolver,
-    config: &crate::config::TrainConfig,
-    kind: crate::config::TransportKind,
-    tap: &pernav_node::Tap,
-) -> Result<Vec<Box<dyn Transport>>, ConnectError> {
-    let envs = connect_bare(domain, names, config, kind, tap.is_on())?;
-    if !tap.is_on() {
-        return Ok(envs);
-    }
-    let n = envs.len();
-    Ok(envs
-        .into_iter()
-        .enumerate()
-        .map(|(i, env)| {
-            Box::new(record::Recording::new(env, tap.clone(), i, n)) as Box<dyn Transport>
-        })
-        .collect())
-}
-
-fn connect_bare(
-    domain: u16,
-    names: &pernav_node::NameResolver,
-    config: &crate::config::TrainConfig,
-    kind: crate::config::TransportKind,
-    read_map: bool,
-) -> Result<Vec<Box<dyn Transport>>, ConnectError> {
-    use crate::config::TransportKind;
-    Ok(match kind {
-        TransportKind::Inproc => config
-            .inproc_envs()?
-            .into_iter()
-            .map(|env| Box::new(env) as Box<dyn Transport>)
-            .collect(),
-        TransportKind::Ros2 => {
-            if config.envs > 1 {
-                tracing::info!(
-                    envs = config.envs,
-                    robots = config.ros2.robots,
-                    "over ROS 2 `ros2.robots` robots are driven; `envs` applies in-process only"
-                );
-            }
-            ros2::Ros2::fleet(
-                domain,
-                names,
-                config.ros2_config(),
-                config.control_period,
-                config.observation.sectors,
-                // Only which topics are read: the route is planned per `config.route`.
-                if read_map && config.route.source == crate::env::RouteSource::World {
-                    crate::env::RouteSource::Map
-                } else {
-                    config.route.source
-                },
-            )?
-            .into_iter()
-            .map(|robot| Box::new(robot) as Box<dyn Transport>)
-            .collect()
-        }
-        TransportKind::Actors => return Err(ConnectError::Actors),
-    })
 }

@@ -17,7 +17,7 @@ use pernav_node::{
 };
 use sim_stub::world::OccupancyMap;
 
-use super::{Located, TransportError, ros2::create, tf::TfTree};
+use super::{Located, TransportError, create, tf::TfTree};
 use crate::env::{Frame, PlannedPath, RouteSource};
 
 /// The newest sample of a topic, validated: its version, the value or why not, its frame.

@@ -1,24 +1,16 @@
-//! The agent: DQN (Mnih et al. 2015) or Double DQN (van Hasselt et al. 2016, paper eq. 3)
-//! with an online and a target [`QNetwork`], trained on replay batches with the paper's
-//! squared TD loss (eq. 4) or Huber, weighted by PER's importance-sampling weights.
+//! Learning θ: the TD target (eq. 3), the loss (eq. 4, IS-weighted by eq. 7), one
+//! optimizer step, the target network's update, and the recurrent network's sequences.
 
-use rand::{Rng, RngCore};
-use tch::{Device, Kind, Reduction, Tensor, nn, nn::Module, nn::OptimizerConfig};
+use tch::{Device, Kind, Reduction, Tensor, nn, nn::OptimizerConfig};
 
-pub use super::agent_config::{AgentConfig, Algorithm, Loss, Optimizer, TargetUpdate};
+use super::{Agent, AgentConfig, Algorithm, Loss, Net, Optimizer, TargetUpdate};
 use crate::{
-    QNetwork,
     optim::{AdamConfig, FusedAdam, OptimError, RmsProp, RmsPropConfig},
-    recurrent::RecurrentQNetwork,
     replay::{Batch, SequenceBatch},
-    rl::{
-        policy::{Policy, argmax},
-        symmetry::Symmetry,
-    },
 };
 
 /// θ's update rule (see `optim` for why Adam and RMSprop are not tch's wrappers).
-enum Update {
+pub(super) enum Update {
     Adam(FusedAdam),
     Rmsprop(RmsProp),
     Sgd(nn::Optimizer),
@@ -26,6 +18,19 @@ enum Update {
 
 impl Update {
     /// False for RMSprop, whose libtorch options fix the rate at construction.
+    pub(super) fn new(vars: &nn::VarStore, config: &AgentConfig) -> Result<Self, tch::TchError> {
+        Ok(match config.optimizer {
+            Optimizer::Adam => {
+                Update::Adam(FusedAdam::new(vars, AdamConfig::new(config.learning_rate)))
+            }
+            Optimizer::Rmsprop => Update::Rmsprop(
+                RmsProp::new(vars, RmsPropConfig::new(config.learning_rate))
+                    .map_err(|e| tch::TchError::Torch(e.to_string()))?,
+            ),
+            Optimizer::Sgd => Update::Sgd(nn::Sgd::default().build(vars, config.learning_rate)?),
+        })
+    }
+
     fn set_lr(&mut self, lr: f64) -> bool {
         match self {
             Update::Adam(adam) => adam.set_lr(lr),
@@ -63,67 +68,11 @@ impl Update {
     }
 }
 
-/// The Q-network either way: feed-forward on one observation, or recurrent on an
-/// observation and the state before it.
-#[derive(Debug)]
-enum Net {
-    Mlp(QNetwork),
-    Gru(RecurrentQNetwork),
-}
-
-impl Net {
-    fn new(path: &nn::Path, obs_dim: i64, n_actions: i64, config: &AgentConfig) -> Self {
-        if config.recurrent {
-            Net::Gru(RecurrentQNetwork::new(
-                path,
-                obs_dim,
-                n_actions,
-                config.recurrent_hidden,
-                config.dueling,
-            ))
-        } else {
-            Net::Mlp(QNetwork::with_head(
-                path,
-                obs_dim,
-                n_actions,
-                config.dueling,
-                config.hidden,
-            ))
-        }
-    }
-
-    /// Q `[B, A]` of one step; a recurrent network also takes h_{t−1} `[B, H]` (zeros when
-    /// `None`) and returns h_t.
-    fn step(&self, x: &Tensor, h: Option<&Tensor>) -> (Tensor, Option<Tensor>) {
-        match self {
-            Net::Mlp(q) => (q.forward(x), None),
-            Net::Gru(q) => {
-                let zeros;
-                let h = match h {
-                    Some(h) => h,
-                    None => {
-                        zeros = Tensor::zeros([x.size()[0], q.hidden()], (Kind::Float, x.device()));
-                        &zeros
-                    }
-                };
-                let (values, next) = q.step(x, h);
-                (values, Some(next))
-            }
-        }
-    }
-
-    fn forward(&self, x: &Tensor) -> Tensor {
-        self.step(x, None).0
-    }
-}
-
 fn not_recurrent(what: &str) -> OptimError {
     OptimError::Torch(format!(
         "{what}: the network is recurrent; it trains on sequences"
     ))
 }
-
-pub use super::agent_config::Parameter;
 
 /// What one gradient step reports.
 #[derive(Clone, Debug, PartialEq)]
@@ -194,148 +143,7 @@ pub fn sequence_targets(
     (targets, mask)
 }
 
-pub struct Agent {
-    pub config: AgentConfig,
-    pub device: Device,
-    pub online_vars: nn::VarStore,
-    pub target_vars: nn::VarStore,
-    online: Net,
-    target: Net,
-    optimizer: Update,
-    obs_dim: i64,
-    n_actions: i64,
-    /// The mirror greedy choices average over (`config.mirror`).
-    symmetry: Option<Symmetry>,
-    /// Gradient steps taken.
-    pub updates: u64,
-}
-
 impl Agent {
-    /// Builds θ from `seed` (θ⁻ = θ).
-    ///
-    /// # Errors
-    /// libtorch cannot build the optimizer.
-    pub fn new(
-        config: AgentConfig,
-        obs_dim: usize,
-        n_actions: usize,
-        device: Device,
-        seed: u64,
-    ) -> Result<Self, tch::TchError> {
-        // Before this thread's first libtorch parallel region, so its workers inherit it.
-        crate::optim::flush_denormals();
-        // Held to the last weight drawn (an eval beside a trainer builds agents at once).
-        let _generator = crate::rl::seeded(seed as i64);
-        let (obs_dim, n_actions) = (obs_dim as i64, n_actions as i64);
-        let online_vars = nn::VarStore::new(device);
-        let online = Net::new(&online_vars.root(), obs_dim, n_actions, &config);
-        let mut target_vars = nn::VarStore::new(device);
-        let target = Net::new(&target_vars.root(), obs_dim, n_actions, &config);
-        target_vars.copy(&online_vars)?;
-        target_vars.freeze();
-        let optimizer = match config.optimizer {
-            Optimizer::Adam => Update::Adam(FusedAdam::new(
-                &online_vars,
-                AdamConfig::new(config.learning_rate),
-            )),
-            Optimizer::Rmsprop => Update::Rmsprop(
-                RmsProp::new(&online_vars, RmsPropConfig::new(config.learning_rate))
-                    .map_err(|e| tch::TchError::Torch(e.to_string()))?,
-            ),
-            Optimizer::Sgd => {
-                Update::Sgd(nn::Sgd::default().build(&online_vars, config.learning_rate)?)
-            }
-        };
-        Ok(Self {
-            config,
-            device,
-            online_vars,
-            target_vars,
-            online,
-            target,
-            optimizer,
-            obs_dim,
-            n_actions,
-            symmetry: None,
-            updates: 0,
-        })
-    }
-
-    /// The mirror to average Q over when `config.mirror` is set (`None`: act on Q alone).
-    ///
-    /// # Errors
-    /// A symmetry of another width or action count, or one for a recurrent network (its
-    /// state would need a mirrored twin).
-    pub fn set_symmetry(&mut self, symmetry: Option<Symmetry>) -> Result<(), String> {
-        if let Some(m) = &symmetry {
-            if m.observation_dim() != self.obs_dim as usize
-                || m.n_actions() != self.n_actions as usize
-            {
-                return Err(format!(
-                    "the mirror maps {} features and {} actions; the network takes {} and has {}",
-                    m.observation_dim(),
-                    m.n_actions(),
-                    self.obs_dim,
-                    self.n_actions
-                ));
-            }
-            if self.memory_width() > 0 {
-                return Err("a recurrent network cannot act on a mirror".into());
-            }
-        }
-        self.symmetry = symmetry;
-        Ok(())
-    }
-
-    /// Whether greedy choices average over the mirror.
-    pub fn mirrored(&self) -> bool {
-        self.symmetry.is_some()
-    }
-
-    /// Width of the state a recurrent network carries through an episode (0: none).
-    pub fn memory_width(&self) -> usize {
-        match &self.online {
-            Net::Mlp(_) => 0,
-            Net::Gru(q) => q.hidden() as usize,
-        }
-    }
-
-    /// Q(s, ·; θ) for one observation (a recurrent network: from the episode's start;
-    /// with a mirror, its average).
-    pub fn q_values(&self, observation: &[f32]) -> Vec<f32> {
-        if self.symmetry.is_some() {
-            return self
-                .q_values_batch(observation, &mut [])
-                .pop()
-                .unwrap_or_default();
-        }
-        tch::no_grad(|| {
-            let x = Tensor::from_slice(observation)
-                .to_device(self.device)
-                .view([1, self.obs_dim]);
-            let q = self
-                .online
-                .forward(&x)
-                .view([self.n_actions])
-                .to_device(Device::Cpu);
-            Vec::<f32>::try_from(&q).unwrap_or_default()
-        })
-    }
-
-    /// The greedy action.
-    pub fn greedy(&self, observation: &[f32]) -> i64 {
-        argmax(&self.q_values(observation))
-    }
-
-    /// ε-greedy: a uniformly random action with probability ε, else the greedy one.
-    pub fn act(&self, observation: &[f32], epsilon: f64, rng: &mut dyn RngCore) -> i64 {
-        if rng.random::<f64>() < epsilon {
-            rng.random_range(0..self.n_actions)
-        } else {
-            self.greedy(observation)
-        }
-    }
-
     /// One gradient step on `batch` (the narrow `train()`: everything else is the loop's).
     ///
     /// # Errors
@@ -523,71 +331,6 @@ impl Agent {
         })
     }
 
-    /// θ by name, in name order: (name, shape, values).
-    pub fn parameters(&self) -> Vec<Parameter> {
-        let mut named: Vec<_> = self.online_vars.variables().into_iter().collect();
-        named.sort_by(|a, b| a.0.cmp(&b.0));
-        named
-            .into_iter()
-            .map(|(name, t)| {
-                let values = Vec::<f32>::try_from(
-                    &t.detach()
-                        .to_device(Device::Cpu)
-                        .to_kind(Kind::Float)
-                        .view([-1]),
-                )
-                .unwrap_or_default();
-                (name, t.size(), values)
-            })
-            .collect()
-    }
-
-    /// Sets θ and θ⁻ to `parameters` (an actor's copy of the learner's network).
-    ///
-    /// # Errors
-    /// A parameter missing, unknown or of another shape, by name; nothing is changed then.
-    pub fn load_parameters(&mut self, parameters: &[Parameter]) -> Result<(), String> {
-        let online = self.online_vars.variables();
-        if parameters.len() != online.len() {
-            return Err(format!(
-                "{} parameters, the network has {}",
-                parameters.len(),
-                online.len()
-            ));
-        }
-        for (name, shape, values) in parameters {
-            let Some(t) = online.get(name) else {
-                return Err(format!("unknown parameter {name:?}"));
-            };
-            let elements: i64 = shape.iter().product();
-            if t.size() != *shape || usize::try_from(elements).ok() != Some(values.len()) {
-                return Err(format!(
-                    "parameter {name:?}: shape {shape:?} with {} values, the network's is {:?}",
-                    values.len(),
-                    t.size()
-                ));
-            }
-            if !values.iter().all(|v| v.is_finite()) {
-                return Err(format!("parameter {name:?}: non-finite values"));
-            }
-        }
-        tch::no_grad(|| {
-            let target = self.target_vars.variables();
-            for (name, shape, values) in parameters {
-                let v = Tensor::from_slice(values)
-                    .view(shape.as_slice())
-                    .to_device(self.device);
-                if let Some(mut t) = online.get(name).map(Tensor::shallow_clone) {
-                    t.copy_(&v);
-                }
-                if let Some(mut t) = target.get(name).map(Tensor::shallow_clone) {
-                    t.copy_(&v);
-                }
-            }
-        });
-        Ok(())
-    }
-
     /// The optimizer's state for a checkpoint (empty for plain SGD, which has none).
     ///
     /// # Errors
@@ -628,102 +371,6 @@ impl Agent {
         }
     }
 
-    /// Q(s, ·; θ) for a batch of observations `[n · obs_dim]`: `[n][A]`. A recurrent
-    /// network reads each row's state h_{t−1} from `memory` (`[n · memory_width]`) and
-    /// leaves h_t there; a feed-forward one ignores it (pass `&mut []`).
-    pub fn q_values_batch(&self, observations: &[f32], memory: &mut [f32]) -> Vec<Vec<f32>> {
-        let n = observations.len() as i64 / self.obs_dim.max(1);
-        if n == 0 {
-            return vec![];
-        }
-        if let Some(m) = &self.symmetry {
-            // One forward pass over [s; M s]: rows n.. are the mirrors.
-            let mut both = observations[..(n * self.obs_dim) as usize].to_vec();
-            both.extend(m.observations(&both));
-            let q = self.q_values_unmirrored(&both, &mut []);
-            let (q, mirrored) = q.split_at(n as usize);
-            return q
-                .iter()
-                .zip(mirrored)
-                .map(|(q, qm)| m.average(q, qm))
-                .collect();
-        }
-        self.q_values_unmirrored(observations, memory)
-    }
-
-    fn q_values_unmirrored(&self, observations: &[f32], memory: &mut [f32]) -> Vec<Vec<f32>> {
-        let n = observations.len() as i64 / self.obs_dim.max(1);
-        let width = self.memory_width();
-        tch::no_grad(|| {
-            let x = Tensor::from_slice(observations)
-                .to_device(self.device)
-                .view([n, self.obs_dim]);
-            let h = (width > 0 && memory.len() == n as usize * width).then(|| {
-                Tensor::from_slice(memory)
-                    .to_device(self.device)
-                    .view([n, width as i64])
-            });
-            let (q, next) = self.online.step(&x, h.as_ref());
-            if let Some(next) = next
-                && let Ok(next) = Vec::<f32>::try_from(&next.to_device(Device::Cpu).view([-1]))
-                && next.len() == memory.len()
-            {
-                memory.copy_from_slice(&next);
-            }
-            let q = q.to_device(Device::Cpu).view([-1]); // [n·A]
-            let flat = Vec::<f32>::try_from(&q).unwrap_or_default();
-            flat.chunks(self.n_actions as usize)
-                .map(<[f32]>::to_vec)
-                .collect()
-        })
-    }
-
-    /// ε-greedy per row with one forward pass: row i draws its coin (and random action)
-    /// from `rng` in row order, so a run is the same for the same seed and batch size.
-    pub fn act_batch(&self, observations: &[f32], epsilon: f64, rng: &mut dyn RngCore) -> Vec<i64> {
-        self.act_batch_within(observations, &mut [], epsilon, rng, None)
-    }
-
-    /// [`Agent::act_batch`] with row i choosing only among the actions `allowed[i]` marks
-    /// (a shield's mask; at least one per row), greedy and random choices alike.
-    pub fn act_batch_within(
-        &self,
-        observations: &[f32],
-        memory: &mut [f32],
-        epsilon: f64,
-        rng: &mut dyn RngCore,
-        allowed: Option<&[Vec<bool>]>,
-    ) -> Vec<i64> {
-        let n = observations.len() / self.obs_dim.max(1) as usize;
-        let explore: Vec<Option<i64>> = (0..n)
-            .map(|i| {
-                (rng.random::<f64>() < epsilon).then(|| match allowed.and_then(|m| m.get(i)) {
-                    Some(mask) => {
-                        let ok: Vec<i64> = (0..self.n_actions)
-                            .filter(|&a| mask.get(a as usize).copied().unwrap_or(false))
-                            .collect();
-                        if ok.is_empty() {
-                            rng.random_range(0..self.n_actions)
-                        } else {
-                            ok[rng.random_range(0..ok.len())]
-                        }
-                    }
-                    None => rng.random_range(0..self.n_actions),
-                })
-            })
-            .collect();
-        // A recurrent network's state moves on every step, explored or not.
-        if explore.iter().all(Option::is_some) && self.memory_width() == 0 {
-            return explore.into_iter().flatten().collect();
-        }
-        let greedy = self.greedy_batch_within(observations, memory, allowed);
-        explore
-            .into_iter()
-            .zip(greedy)
-            .map(|(random, best)| random.unwrap_or(best))
-            .collect()
-    }
-
     fn follow_target(&mut self) {
         let (every, tau) = (self.config.target_update_every, self.config.tau);
         match self.config.target_update {
@@ -744,51 +391,12 @@ impl Agent {
     }
 }
 
-impl Policy for Agent {
-    fn memory_width(&self) -> usize {
-        Agent::memory_width(self)
-    }
-
-    fn q_values_batch(&self, observations: &[f32], memory: &mut [f32]) -> Vec<Vec<f32>> {
-        Agent::q_values_batch(self, observations, memory)
-    }
-}
-
 #[cfg(test)]
 mod tests {
-    use super::*;
+    use tch::{Device, Tensor};
 
-    #[test]
-    fn a_mirrored_agent_values_a_state_and_its_mirror_alike() {
-        // Features 0 ↔ 1 swap, feature 2 changes sign; actions 0 ↔ 2, 1 stays.
-        let m = Symmetry::new(vec![1, 0, 2], vec![1.0, 1.0, -1.0], vec![2, 1, 0]).unwrap();
-        let mut agent = Agent::new(AgentConfig::default(), 3, 3, Device::Cpu, 9).unwrap();
-        let s = [0.3f32, -0.8, 0.5, 1.0, 0.2, -0.4];
-        let plain = agent.q_values_batch(&s, &mut []);
-        agent.set_symmetry(Some(m.clone())).unwrap();
-        assert!(agent.mirrored());
-        let q = agent.q_values_batch(&s, &mut []);
-        let qm = agent.q_values_batch(&m.observations(&s), &mut []);
-        for (row, mirrored) in q.iter().zip(&qm) {
-            for a in 0..3 {
-                let b = m.action(a as i64) as usize;
-                assert!((row[a] - mirrored[b]).abs() < 1e-6, "{row:?} {mirrored:?}");
-            }
-        }
-        // It is the mean of the network's two answers, and one row alike.
-        let direct = agent.q_values(&s[..3]);
-        assert!(q[0].iter().zip(&direct).all(|(a, b)| (a - b).abs() < 1e-6));
-        let unmirrored_mirror = {
-            let mut plain_agent = Agent::new(AgentConfig::default(), 3, 3, Device::Cpu, 9).unwrap();
-            plain_agent.set_symmetry(None).unwrap();
-            plain_agent.q_values_batch(&m.observations(&s), &mut [])
-        };
-        let mean = m.average(&plain[1], &unmirrored_mirror[1]);
-        assert!(q[1].iter().zip(&mean).all(|(a, b)| (a - b).abs() < 1e-6));
-        // Of another width, refused.
-        let wide = Symmetry::new(vec![0, 1], vec![1.0; 2], vec![0, 1, 2]).unwrap();
-        assert!(agent.set_symmetry(Some(wide)).is_err());
-    }
+    use super::*;
+    use crate::rl::agent::AgentConfig;
 
     #[test]
     fn dqn_and_ddqn_targets_match_hand_computation() {
@@ -930,36 +538,6 @@ mod tests {
         for _ in 0..3 {
             assert_eq!(a.train(&batch).unwrap(), b.train(&batch).unwrap());
         }
-    }
-
-    #[test]
-    fn masked_actions_are_never_chosen_greedily_or_at_random() {
-        use rand::SeedableRng;
-        let agent = Agent::new(AgentConfig::default(), 4, 3, Device::Cpu, 3).unwrap();
-        let rows: Vec<f32> = (0..40).map(|k| (k as f32 * 0.37).sin()).collect();
-        let masks: Vec<Vec<bool>> = (0..10)
-            .map(|i| vec![i % 2 == 0, true, i % 3 != 0])
-            .collect();
-        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(4);
-        for epsilon in [0.0, 0.5, 1.0] {
-            for _ in 0..20 {
-                let chosen =
-                    agent.act_batch_within(&rows, &mut [], epsilon, &mut rng, Some(&masks));
-                for (a, mask) in chosen.iter().zip(&masks) {
-                    assert!(
-                        mask[*a as usize],
-                        "ε {epsilon}: action {a} is masked in {mask:?}"
-                    );
-                }
-            }
-        }
-        // Unmasked, the same rows and seed choose exactly what `act_batch` chooses.
-        let mut a = rand_chacha::ChaCha8Rng::seed_from_u64(9);
-        let mut b = rand_chacha::ChaCha8Rng::seed_from_u64(9);
-        assert_eq!(
-            agent.act_batch(&rows, 0.3, &mut a),
-            agent.act_batch_within(&rows, &mut [], 0.3, &mut b, None)
-        );
     }
 
     #[test]

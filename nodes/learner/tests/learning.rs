@@ -74,6 +74,83 @@ fn ddqn_with_per_learns_the_corridor() {
 }
 
 #[test]
+fn with_the_updates_on_their_own_thread_ddqn_per_learns_the_corridor_the_same_way_twice() {
+    let mut config = corridor_config(2);
+    config.parallel_updates = true;
+    let runs: Vec<_> = ["parallel-a", "parallel-b"]
+        .iter()
+        .map(|name| {
+            let dir = scratch(name);
+            let t = trained(&config, &dir);
+            let metrics = std::fs::read_to_string(dir.join("metrics.csv")).unwrap();
+            (dir, t, metrics)
+        })
+        .collect();
+    // However the threads were scheduled: the same run, row for row.
+    assert_eq!(runs[0].2, runs[1].2, "a fixed seed, the same run");
+    // `replay_ratio` exactly: every step earned by the end was taken.
+    let t = &runs[0].1;
+    let earned = (t.env_steps + 1 - config.learning_starts) as f64 * config.replay_ratio;
+    assert_eq!(
+        t.agent.updates,
+        earned.floor() as u64,
+        "{} env steps",
+        t.env_steps
+    );
+    assert!(t.update_credit < 1.0);
+    // It learned: the kept policy on 50 held-out pairs.
+    let (agent, _) = checkpoint::load_agent(&runs[0].0.join("best"), tch::Device::Cpu).unwrap();
+    let mut envs = config.inproc_envs().unwrap();
+    let (summary, _) = eval::evaluate(&agent, &config, &mut envs, 50, 12345, 0, |_| {}).unwrap();
+    assert!(
+        summary.success_rate >= 90.0,
+        "parallel DDQN+PER on the corridor: {summary:?}"
+    );
+    // Another run than the sequential loop's: the actions lag the weights by a step.
+    let sequential = scratch("sequential");
+    config.parallel_updates = false;
+    trained(&config, &sequential);
+    let theirs = std::fs::read_to_string(sequential.join("metrics.csv")).unwrap();
+    assert_ne!(runs[0].2, theirs);
+    for (dir, _, _) in &runs {
+        let _ = std::fs::remove_dir_all(dir);
+    }
+    let _ = std::fs::remove_dir_all(&sequential);
+}
+
+#[test]
+fn with_the_updates_on_their_own_thread_a_resumed_run_continues_exactly() {
+    let mut config = corridor_config(9);
+    config.episodes = 24;
+    config.learning_starts = 100;
+    config.checkpoint_every = 12;
+    config.checkpoint_replay = true;
+    config.eval_every = 6;
+    config.parallel_updates = true;
+    // One environment: an interrupted run loses the episodes in flight of the others.
+    let whole = scratch("parallel-whole");
+    let mut t = Trainer::new(config.clone()).unwrap();
+    t.train(&mut [transport(&config)], &whole, |_| {}).unwrap();
+    let split = scratch("parallel-split");
+    let mut t1 = Trainer::new(config.clone()).unwrap();
+    t1.train_until(&mut [transport(&config)], &split, 12, |_| {})
+        .unwrap();
+    drop(t1);
+    let mut t2 = Trainer::resume(&split.join("checkpoint")).unwrap();
+    assert_eq!(t2.episode, 12);
+    t2.train(&mut [transport(&config)], &split, |_| {}).unwrap();
+    let read = |d: &Path, f: &str| std::fs::read_to_string(d.join(f)).unwrap();
+    assert_eq!(read(&whole, "metrics.csv"), read(&split, "metrics.csv"));
+    assert_eq!(t.agent.updates, t2.agent.updates);
+    let probe = vec![0.3f32; config.observation.dim()];
+    assert_eq!(t.agent.q_values(&probe), t2.agent.q_values(&probe));
+    let _ = (
+        std::fs::remove_dir_all(&whole),
+        std::fs::remove_dir_all(&split),
+    );
+}
+
+#[test]
 fn a_teachers_episodes_reach_their_goals_and_fill_the_replay_buffer() {
     // The tuned profile's rules and actions, which the teacher is for.
     let mut config = TrainConfig::profile(Profile::Tuned);

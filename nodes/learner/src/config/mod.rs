@@ -133,6 +133,13 @@ pub struct TrainConfig {
     pub eval_trials: u32,
     /// libtorch intra-op threads.
     pub threads: i32,
+    /// Gradient steps on a thread of their own beside acting (the actor–learner split):
+    /// while the environments take step k, the learner takes the steps step k − 1 earned,
+    /// and step k acts on the weights from before them. Still `replay_ratio` exactly, and
+    /// as reproducible for a fixed seed as the sequential loop, but another run than it
+    /// (one step's staleness; replay sampled from a stream of its own). Feed-forward agents.
+    #[serde(default)]
+    pub parallel_updates: bool,
     /// The ROS 2 transport's names and timeouts.
     pub ros2: ros2::Ros2Config,
     /// Ape-X: topics, batch size, weights rate, actors' ε.

@@ -145,6 +145,7 @@ impl TrainConfig {
             eval_every: 100,
             eval_trials: 50,
             threads: 2,
+            parallel_updates: false,
             ros2: Default::default(),
             apex: Default::default(),
             teacher: TeacherConfig::default(),

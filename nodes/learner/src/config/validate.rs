@@ -345,6 +345,11 @@ impl TrainConfig {
             "must be finite [x, y] pairs",
         )?;
         check(
+            !(self.parallel_updates && self.agent.recurrent),
+            "parallel_updates",
+            "a recurrent agent learns from sequences on the loop's own thread: set it false",
+        )?;
+        check(
             self.threads > 0 && self.threads <= 256,
             "threads",
             "must be in 1..=256",

@@ -7,6 +7,7 @@
 //! checkpoints) is in `bookkeeping.rs`, Ape-X's learner in `apex.rs`.
 
 mod apex;
+mod beside;
 mod bookkeeping;
 
 use std::path::{Path, PathBuf};
@@ -29,6 +30,7 @@ use crate::{
     run::lockstep::{Lockstep, Steps},
     transport::{Sensed, Transport, TransportError, episode_seed},
 };
+use beside::Beside;
 pub use bookkeeping::{SuccessWindow, restore_replay, validation_seed};
 
 /// One row of `metrics.csv`.
@@ -202,6 +204,9 @@ pub struct Trainer {
     mirror: Option<crate::rl::Symmetry>,
     /// The teacher of each episode in flight it drives (`teacher.fraction`), by index.
     teachers: std::collections::HashMap<u32, crate::baseline::Teacher>,
+    /// With `parallel_updates`, the transitions of the step in flight: they join the replay
+    /// buffer when the learner is between its steps.
+    pending: Option<Vec<Transition>>,
 }
 
 impl Trainer {
@@ -264,24 +269,18 @@ impl Trainer {
             drops: pernav_node::Drops::new("learner replay"),
             mirror,
             teachers: std::collections::HashMap::new(),
+            pending: None,
         })
     }
 
     /// Stores `t` (with priority `p`, else the buffer's maximum), and its mirror image
     /// when `agent.mirror_replay` asks for it.
     fn store(&mut self, t: Transition, p: Option<f32>) {
-        let mirrored = self.mirror.as_ref().map(|m| Transition {
-            observation: m.observations(&t.observation),
-            action: m.action(t.action),
-            next_observation: m.observations(&t.next_observation),
-            ..t.clone()
-        });
-        for t in std::iter::once(t).chain(mirrored) {
-            match p {
-                Some(p) => self.replay.push_prioritized(t, p),
-                None => self.replay.push(t),
-            }
+        if let Some(pending) = &mut self.pending {
+            pending.push(t);
+            return;
         }
+        store(&mut *self.replay, self.mirror.as_ref(), t, p);
     }
 
     /// Trains until the budget is spent, appending to `dir/metrics.csv` and checkpointing to
@@ -347,17 +346,36 @@ impl Trainer {
         let mut next_episode = self.episode;
         // Whether the budget's end has had its validation and checkpoint.
         let mut closed = self.finished();
+        // `parallel_updates`: the learning half, apart from the trainer while the loop runs.
+        let mut beside = if self.config.parallel_updates {
+            Some(Beside::new(self)?)
+        } else {
+            None
+        };
         while !self.finished() && self.episode < stop {
-            let mut learning = Learning {
-                trainer: self,
-                next_episode: &mut next_episode,
+            let ended = match &mut beside {
+                None => {
+                    let mut learning = Learning {
+                        trainer: self,
+                        next_episode: &mut next_episode,
+                    };
+                    let ended = lockstep.step(&mut learning, envs, &spec)?;
+                    self.learn()?;
+                    ended
+                }
+                Some(beside) => beside.step(self, &mut lockstep, envs, &spec, &mut next_episode)?,
             };
-            let ended: Vec<_> = lockstep
-                .step(&mut learning, envs, &spec)?
+            let ended: Vec<_> = ended
                 .into_iter()
                 .map(|e| (e.index, e.tag, e.result))
                 .collect();
-            self.learn()?;
+            if let Some(beside) = &mut beside
+                && self.closes(ended.len())
+            {
+                // The steps owed taken before the rows are written: what a checkpoint saves
+                // is then what a resumed run goes on from, rows included.
+                beside.settle(self)?;
+            }
             for (index, epsilon, result) in ended {
                 self.teachers.remove(&index);
                 let m = self.metrics(index, epsilon, &result);
@@ -366,7 +384,7 @@ impl Trainer {
                 self.episode += 1;
                 let every = self.config.eval_every;
                 if every > 0 && (self.episode.is_multiple_of(every) || self.finished()) {
-                    self.validate(envs, dir)?;
+                    Beside::within(&mut beside, self, |t| t.validate(envs, dir))?;
                     // Validation ran its trials on these simulators: the other
                     // environments' episodes in flight are gone, so each starts over from
                     // its own seed (its transitions so far were real and stay).
@@ -379,13 +397,18 @@ impl Trainer {
                 }
                 let every = self.config.checkpoint_every;
                 if (every > 0 && self.episode.is_multiple_of(every)) || self.finished() {
-                    checkpoint::save(&dir.join("checkpoint"), &self.checkpoint()?)?;
+                    Beside::within(&mut beside, self, |t| {
+                        Ok(checkpoint::save(&dir.join("checkpoint"), &t.checkpoint()?)?)
+                    })?;
                 }
                 closed = self.finished();
                 if self.finished() || self.episode >= stop {
                     break;
                 }
             }
+        }
+        if let Some(beside) = beside {
+            beside.finish(self)?;
         }
         // A step budget can run out between episode ends (the episodes in flight are
         // dropped): the last policy still gets its validation and checkpoint.
@@ -455,20 +478,40 @@ impl Trainer {
             return Ok(());
         }
         let progress = self.progress();
-        self.agent.set_progress(progress);
-        let mut taken = 0;
-        while self.update_credit >= 1.0 && taken < max {
-            taken += 1;
-            self.update_credit -= 1.0;
-            let batch = self.replay.sample(c.batch_size, progress, &mut self.rng);
-            let stats = self.agent.train(&batch).map_err(RolloutError::from)?;
-            // PER: the sampled slots' priorities become their new |δ| (n-step δ with n-step returns).
-            self.replay
-                .update_priorities(&batch.indices, &stats.td_errors);
-            self.losses.push(stats.loss);
-            self.qs.push(stats.mean_q);
-        }
+        let owed = take_owed(&mut self.update_credit, max);
+        let batch_size = c.batch_size;
+        let shown = learn_batches(
+            &mut self.agent,
+            &mut *self.replay,
+            &mut self.rng,
+            batch_size,
+            progress,
+            owed,
+        )?;
+        self.show(shown);
         Ok(())
+    }
+
+    /// Whether `ended` more finished episodes bring a validation, a checkpoint or the end
+    /// of the budget.
+    fn closes(&self, ended: usize) -> bool {
+        let c = &self.config;
+        let due = |every: u32, n: u32| every > 0 && n.is_multiple_of(every);
+        (c.steps > 0 && self.env_steps >= c.steps)
+            || (1..=ended as u32).any(|i| {
+                let n = self.episode + i;
+                due(c.eval_every, n)
+                    || due(c.checkpoint_every, n)
+                    || (c.episodes > 0 && n >= c.episodes)
+            })
+    }
+
+    /// Each gradient step's loss and mean Q, for the episode's metrics row.
+    fn show(&mut self, shown: Vec<(f64, f64)>) {
+        for (loss, q) in shown {
+            self.losses.push(loss);
+            self.qs.push(q);
+        }
     }
 
     /// [`Trainer::learn_at_most`] for a recurrent agent: each batch holds
@@ -500,5 +543,59 @@ impl Trainer {
             self.qs.push(stats.mean_q);
         }
         Ok(())
+    }
+}
+
+/// Takes the whole gradient steps owed, at most `max`, out of `credit`.
+fn take_owed(credit: &mut f64, max: u64) -> u64 {
+    let mut owed = 0;
+    while *credit >= 1.0 && owed < max {
+        owed += 1;
+        *credit -= 1.0;
+    }
+    owed
+}
+
+/// `owed` gradient steps on batches of `batch_size` from `replay` at training `progress`
+/// (β, the learning rate): each one's loss and mean Q.
+fn learn_batches(
+    agent: &mut Agent,
+    replay: &mut dyn ReplayBuffer,
+    rng: &mut ChaCha8Rng,
+    batch_size: usize,
+    progress: f64,
+    owed: u64,
+) -> Result<Vec<(f64, f64)>, TrainError> {
+    agent.set_progress(progress);
+    let mut shown = Vec::with_capacity(owed as usize);
+    for _ in 0..owed {
+        let batch = replay.sample(batch_size, progress, rng);
+        let stats = agent.train(&batch).map_err(RolloutError::from)?;
+        // PER: the sampled slots' priorities become their new |δ| (n-step δ with n-step returns).
+        replay.update_priorities(&batch.indices, &stats.td_errors);
+        shown.push((stats.loss, stats.mean_q));
+    }
+    Ok(shown)
+}
+
+/// Stores `t` in `replay` (with priority `p`, else the buffer's maximum), and its mirror
+/// image when there is a `mirror` (`agent.mirror_replay`).
+fn store(
+    replay: &mut dyn ReplayBuffer,
+    mirror: Option<&crate::rl::Symmetry>,
+    t: Transition,
+    p: Option<f32>,
+) {
+    let mirrored = mirror.map(|m| Transition {
+        observation: m.observations(&t.observation),
+        action: m.action(t.action),
+        next_observation: m.observations(&t.next_observation),
+        ..t.clone()
+    });
+    for t in std::iter::once(t).chain(mirrored) {
+        match p {
+            Some(p) => replay.push_prioritized(t, p),
+            None => replay.push(t),
+        }
     }
 }

@@ -138,6 +138,7 @@ pub struct TrainConfig {
     /// and step k acts on the weights from before them. Still `replay_ratio` exactly, and
     /// as reproducible for a fixed seed as the sequential loop, but another run than it
     /// (one step's staleness; replay sampled from a stream of its own). Feed-forward agents.
+    /// The two halves share `threads` (each takes half, at least one).
     #[serde(default)]
     pub parallel_updates: bool,
     /// The ROS 2 transport's names and timeouts.

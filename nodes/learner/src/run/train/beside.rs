@@ -31,6 +31,8 @@ const SAMPLING_STREAM: u64 = 0x5a3b_1e00_0000_0000;
 pub(super) struct Beside {
     training: Agent,
     replay: Box<dyn ReplayBuffer>,
+    /// libtorch threads each half takes: `threads` shared between the two.
+    threads: i32,
 }
 
 impl Beside {
@@ -50,10 +52,13 @@ impl Beside {
         acting.online_vars.copy(&trainer.agent.online_vars)?;
         c.set_acting(&mut acting).map_err(TrainError::Config)?;
         let placeholder = Box::new(Uniform::new(1, c.observation.dim()));
+        let threads = (c.threads / 2).max(1);
+        tch::set_num_threads(threads);
         trainer.pending = Some(vec![]);
         Ok(Self {
             training: std::mem::replace(&mut trainer.agent, acting),
             replay: std::mem::replace(&mut trainer.replay, placeholder),
+            threads,
         })
     }
 
@@ -75,7 +80,7 @@ impl Beside {
         let (progress, batch_size) = (trainer.progress(), trainer.config.batch_size);
         let mut rng = self.sampling(trainer);
         let (training, replay) = (&mut self.training, &mut *self.replay);
-        let threads = trainer.config.threads;
+        let threads = self.threads;
         let (ended, shown) = std::thread::scope(|s| {
             let learner = s.spawn(move || {
                 // OpenMP's thread count is the calling thread's: a new thread starts at
@@ -125,6 +130,7 @@ impl Beside {
         self.settle(trainer)?;
         self.swap(trainer);
         trainer.pending = None;
+        tch::set_num_threads(trainer.config.threads);
         Ok(())
     }
 

@@ -259,27 +259,27 @@ fn requested_period(request: &ResetEpisodeRequest) -> Result<Option<f64>, String
     Ok((p > 0.0).then_some(p))
 }
 
-fn reset_episode(sim: &mut Simulator, request: &ResetEpisodeRequest) -> ResetEpisodeResponse {
-    if let Err(message) = requested_period(request) {
-        return ResetEpisodeResponse {
-            success: false,
-            message,
-            episode: sim.episode().index,
-            ..Default::default()
-        };
+/// A refused reset: the episode as it was, and why.
+fn refused(sim: &Simulator, message: String) -> ResetEpisodeResponse {
+    ResetEpisodeResponse {
+        success: false,
+        message,
+        episode: sim.episode().index,
+        ..Default::default()
     }
+}
+
+fn reset_episode(sim: &mut Simulator, request: &ResetEpisodeRequest) -> ResetEpisodeResponse {
     let result = if request.random {
         sim.reset_episode_random(request.use_seed.then_some(request.seed))
     } else {
         let q = request.start.orientation;
         let norm = (q.x * q.x + q.y * q.y + q.z * q.z + q.w * q.w).sqrt();
         if !(norm.is_finite() && (norm - 1.0).abs() < 1e-3) {
-            return ResetEpisodeResponse {
-                success: false,
-                message: format!("start.orientation is not a unit quaternion (norm {norm})"),
-                episode: sim.episode().index,
-                ..Default::default()
-            };
+            return refused(
+                sim,
+                format!("start.orientation is not a unit quaternion (norm {norm})"),
+            );
         }
         sim.reset_episode_given(pose2(&request.start), [request.goal.x, request.goal.y])
     };
@@ -543,11 +543,14 @@ pub async fn run(setup: NodeSetup, config: SimConfig, world: WorldSource, tap: T
                     Some(Event::ResetEpisode(i, id, request)) => {
                         let (sim, robot) = (&mut sims[i], &robots[i]);
                         let before = sim.world().spec.name.clone();
-                        let mut response = reset_episode(sim, &request);
+                        let (mut response, period) = match requested_period(&request) {
+                            Ok(period) => (reset_episode(sim, &request), period),
+                            Err(message) => (refused(sim, message), None),
+                        };
                         if response.success {
                             // The client's period from this episode on (lockstep): the
                             // learner says its own, so nobody matches the two by hand.
-                            if let Ok(Some(period)) = requested_period(&request)
+                            if let Some(period) = period
                                 && !realtime
                                 && period != periods[i]
                             {

@@ -127,27 +127,7 @@ fn with_the_updates_on_their_own_thread_a_resumed_run_continues_exactly() {
     config.checkpoint_replay = true;
     config.eval_every = 6;
     config.parallel_updates = true;
-    // One environment: an interrupted run loses the episodes in flight of the others.
-    let whole = scratch("parallel-whole");
-    let mut t = Trainer::new(config.clone()).unwrap();
-    t.train(&mut [transport(&config)], &whole, |_| {}).unwrap();
-    let split = scratch("parallel-split");
-    let mut t1 = Trainer::new(config.clone()).unwrap();
-    t1.train_until(&mut [transport(&config)], &split, 12, |_| {})
-        .unwrap();
-    drop(t1);
-    let mut t2 = Trainer::resume(&split.join("checkpoint")).unwrap();
-    assert_eq!(t2.episode, 12);
-    t2.train(&mut [transport(&config)], &split, |_| {}).unwrap();
-    let read = |d: &Path, f: &str| std::fs::read_to_string(d.join(f)).unwrap();
-    assert_eq!(read(&whole, "metrics.csv"), read(&split, "metrics.csv"));
-    assert_eq!(t.agent.updates, t2.agent.updates);
-    let probe = vec![0.3f32; config.observation.dim()];
-    assert_eq!(t.agent.q_values(&probe), t2.agent.q_values(&probe));
-    let _ = (
-        std::fs::remove_dir_all(&whole),
-        std::fs::remove_dir_all(&split),
-    );
+    resumed_run_is_the_whole_run(&config, "parallel", |_, _| {});
 }
 
 #[test]
@@ -307,46 +287,64 @@ fn resumed_run_matches(optimizer: Optimizer) {
         1e-3
     };
 
-    let whole = scratch(&format!("whole-{optimizer:?}"));
-    let mut t = Trainer::new(config.clone()).unwrap();
-    t.train(&mut [transport(&config)], &whole, |_| {}).unwrap();
-
-    // The same run, stopped after the episode-12 checkpoint (process gone), then resumed.
-    let split = scratch(&format!("split-{optimizer:?}"));
-    let mut t1 = Trainer::new(config.clone()).unwrap();
-    t1.train_until(&mut [transport(&config)], &split, 12, |_| {})
-        .unwrap();
-    drop(t1);
-    // Control: the same checkpoint without the optimizer's state must drift, or this test
-    // proves nothing.
-    let control = scratch(&format!("control-{optimizer:?}"));
-    if optimizer != Optimizer::Sgd {
-        copy_dir(&split, &control);
+    let name = format!("{optimizer:?}");
+    resumed_run_is_the_whole_run(&config, &name, |whole, split| {
+        // Control: the same checkpoint without the optimizer's state must drift, or this
+        // test proves nothing.
+        if optimizer == Optimizer::Sgd {
+            return;
+        }
+        let control = scratch(&format!("control-{optimizer:?}"));
+        copy_dir(split, &control);
         let moments = control.join("checkpoint/optimizer.safetensors");
         std::fs::remove_file(&moments).expect("the checkpoint saves optimizer.safetensors");
         let mut t3 = Trainer::resume(&control.join("checkpoint")).unwrap();
         t3.train(&mut [transport(&config)], &control, |_| {})
             .unwrap();
         assert_ne!(
-            t.agent.q_values(&vec![0.3f32; config.observation.dim()]),
+            whole
+                .agent
+                .q_values(&vec![0.3f32; config.observation.dim()]),
             t3.agent.q_values(&vec![0.3f32; config.observation.dim()]),
             "{optimizer:?}: a fresh optimizer state should have changed the resumed run"
         );
-    }
+        let _ = std::fs::remove_dir_all(&control);
+    });
+}
+
+/// Trains `config` on one environment (an interrupted run loses the episodes in flight of
+/// the others) whole, and again stopped after the episode-12 checkpoint (process gone) and
+/// resumed from it: the two must agree row for row and weight for weight. `between` sees
+/// the whole run and the interrupted run's directory before the resume.
+fn resumed_run_is_the_whole_run(
+    config: &TrainConfig,
+    name: &str,
+    between: impl FnOnce(&Trainer, &Path),
+) {
+    let whole = scratch(&format!("whole-{name}"));
+    let mut t = Trainer::new(config.clone()).unwrap();
+    t.train(&mut [transport(config)], &whole, |_| {}).unwrap();
+    let split = scratch(&format!("split-{name}"));
+    let mut t1 = Trainer::new(config.clone()).unwrap();
+    t1.train_until(&mut [transport(config)], &split, 12, |_| {})
+        .unwrap();
+    drop(t1);
+    between(&t, &split);
     let mut t2 = Trainer::resume(&split.join("checkpoint")).unwrap();
     assert_eq!(t2.episode, 12);
-    t2.train(&mut [transport(&config)], &split, |_| {}).unwrap();
-
-    let a = std::fs::read_to_string(whole.join("metrics.csv")).unwrap();
-    let b = std::fs::read_to_string(split.join("metrics.csv")).unwrap();
-    assert_eq!(a, b, "{optimizer:?}: metrics of the resumed run differ");
+    t2.train(&mut [transport(config)], &split, |_| {}).unwrap();
+    let read = |d: &Path| std::fs::read_to_string(d.join("metrics.csv")).unwrap();
+    assert_eq!(
+        read(&whole),
+        read(&split),
+        "{name}: metrics of the resumed run differ"
+    );
     assert_eq!(t.agent.updates, t2.agent.updates);
     let probe = vec![0.3f32; config.observation.dim()];
     assert_eq!(t.agent.q_values(&probe), t2.agent.q_values(&probe));
     let _ = (
         std::fs::remove_dir_all(&whole),
         std::fs::remove_dir_all(&split),
-        std::fs::remove_dir_all(&control),
     );
 }
 

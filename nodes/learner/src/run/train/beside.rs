@@ -76,9 +76,7 @@ impl Beside {
         spec: &EpisodeSpec,
         next_episode: &mut u32,
     ) -> Result<Vec<Ended<f64>>, TrainError> {
-        let owed = self.barrier(trainer)?;
-        let (progress, batch_size) = (trainer.progress(), trainer.config.batch_size);
-        let mut rng = self.sampling(trainer);
+        let job = self.barrier(trainer)?;
         let (training, replay) = (&mut self.training, &mut *self.replay);
         let threads = self.threads;
         let (ended, shown) = std::thread::scope(|s| {
@@ -86,7 +84,7 @@ impl Beside {
                 // OpenMP's thread count is the calling thread's: a new thread starts at
                 // the machine's, and MKL would fork that many for every product.
                 tch::set_num_threads(threads);
-                learn_batches(training, replay, &mut rng, batch_size, progress, owed)
+                job.run(training, replay)
             });
             let mut learning = Learning {
                 trainer: &mut *trainer,
@@ -135,8 +133,9 @@ impl Beside {
     }
 
     /// The last step's transitions into the buffer, the whole steps they earned counted
-    /// off, the acting network given the learner's weights: what both threads start from.
-    fn barrier(&mut self, trainer: &mut Trainer) -> Result<u64, TrainError> {
+    /// off, the acting network given the learner's weights: what both threads start from,
+    /// and the learner's next steps.
+    fn barrier(&mut self, trainer: &mut Trainer) -> Result<Job, TrainError> {
         for t in trainer
             .pending
             .as_mut()
@@ -151,7 +150,15 @@ impl Beside {
             0
         };
         self.lend_weights(trainer)?;
-        Ok(owed)
+        // The batches come from a stream reseeded from the seed and the update count, so a
+        // resumed run samples as the uninterrupted one did.
+        let seed = episode_seed(trainer.config.seed ^ SAMPLING_STREAM, self.training.updates);
+        Ok(Job {
+            owed,
+            progress: trainer.progress(),
+            batch_size: trainer.config.batch_size,
+            rng: ChaCha8Rng::seed_from_u64(seed),
+        })
     }
 
     /// The acting copy takes the learner's weights (and its count of updates, which the
@@ -164,27 +171,11 @@ impl Beside {
 
     /// The barrier, and the steps owed taken here and now.
     pub(super) fn settle(&mut self, trainer: &mut Trainer) -> Result<(), TrainError> {
-        let owed = self.barrier(trainer)?;
-        let (progress, batch_size) = (trainer.progress(), trainer.config.batch_size);
-        let mut rng = self.sampling(trainer);
-        let shown = learn_batches(
-            &mut self.training,
-            &mut *self.replay,
-            &mut rng,
-            batch_size,
-            progress,
-            owed,
-        )?;
+        let shown = self
+            .barrier(trainer)?
+            .run(&mut self.training, &mut *self.replay)?;
         trainer.show(shown);
         self.lend_weights(trainer)
-    }
-
-    /// The batches' stream for the learner's next steps.
-    fn sampling(&self, trainer: &Trainer) -> ChaCha8Rng {
-        ChaCha8Rng::seed_from_u64(episode_seed(
-            trainer.config.seed ^ SAMPLING_STREAM,
-            self.training.updates,
-        ))
     }
 
     /// Trades halves with the trainer: the learning agent and buffer in, the acting copy
@@ -192,5 +183,32 @@ impl Beside {
     fn swap(&mut self, trainer: &mut Trainer) {
         std::mem::swap(&mut self.training, &mut trainer.agent);
         std::mem::swap(&mut self.replay, &mut trainer.replay);
+    }
+}
+
+/// The learner's steps between two barriers, all fixed at the first.
+struct Job {
+    owed: u64,
+    /// Training progress (β, the learning rate).
+    progress: f64,
+    batch_size: usize,
+    rng: ChaCha8Rng,
+}
+
+impl Job {
+    /// Each step's loss and mean Q.
+    fn run(
+        mut self,
+        training: &mut Agent,
+        replay: &mut dyn ReplayBuffer,
+    ) -> Result<Vec<(f64, f64)>, TrainError> {
+        learn_batches(
+            training,
+            replay,
+            &mut self.rng,
+            self.batch_size,
+            self.progress,
+            self.owed,
+        )
     }
 }

@@ -41,6 +41,9 @@ def main():
     parser.add_argument("--config", help="JSON5 router config (default: ZENOH_ROUTER_CONFIG_URI)")
     parser.add_argument("--listen", help=f"endpoint to listen on (default {DEFAULT_LISTEN})")
     args = parser.parse_args()
+    # RUST_LOG as for any zenoh process (`RUST_LOG=zenoh::net::routing::interceptor=debug`
+    # shows each message the access control refuses).
+    zenoh.try_init_log_from_env()
     stop = threading.Event()
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda *_: stop.set())

@@ -126,7 +126,7 @@ def test_the_learner_is_allowed_what_the_observer_is_refused(tmp_path, keystore,
                domain, tmp_path / "sim.log", env=env_of(keystore, secure_router, "sim_stub"))
     learner = session_of(keystore, secure_router, "learner")
     odoms = []
-    sub = learner.declare_subscriber(f"{domain}/odom/**", lambda s: odoms.append(
+    sub = learner.declare_subscriber(f"{domain}/odom/nav_msgs::msg::dds_::Odometry_/*", lambda s: odoms.append(
         TYPES.deserialize_cdr(s.payload.to_bytes(), "nav_msgs/msg/Odometry")))
     Twist, Vector3 = TYPES.types["geometry_msgs/msg/Twist"], TYPES.types["geometry_msgs/msg/Vector3"]
     forward = bytes(TYPES.serialize_cdr(Twist(linear=Vector3(x=0.2, y=0.0, z=0.0),

@@ -24,7 +24,50 @@ pub fn session_config() -> Result<Config, String> {
     if let Ok(overrides) = std::env::var("ZENOH_CONFIG_OVERRIDE") {
         apply_overrides(&mut config, &overrides)?;
     }
+    check_tls(&config)?;
     Ok(config)
+}
+
+/// TLS files that a config names must be there, and mutual TLS needs this node's own key
+/// and certificate: otherwise the node refuses to start, naming the setting, instead of
+/// failing to connect later (or, with a peer's listener, running with no identity).
+fn check_tls(config: &Config) -> Result<(), String> {
+    let get = |key: &str| {
+        config
+            .get_json(&format!("transport/link/tls/{key}"))
+            .ok()
+            .and_then(|v| serde_json::from_str::<serde_json::Value>(&v).ok())
+    };
+    let path = |key: &str| get(key).and_then(|v| v.as_str().map(str::to_owned));
+    for key in [
+        "root_ca_certificate",
+        "connect_private_key",
+        "connect_certificate",
+        "listen_private_key",
+        "listen_certificate",
+    ] {
+        if let Some(file) = path(key).filter(|f| !f.is_empty())
+            && !std::path::Path::new(&file).is_file()
+        {
+            return Err(format!(
+                "transport/link/tls/{key}: {file:?} is not a readable file (a keystore missing this identity?)"
+            ));
+        }
+    }
+    let mtls = get("enable_mtls").and_then(|v| v.as_bool()) == Some(true);
+    let connects = config
+        .get_json("connect/endpoints")
+        .is_ok_and(|e| e.contains("tls/"));
+    if mtls && connects {
+        for key in ["connect_private_key", "connect_certificate"] {
+            if path(key).is_none_or(|f| f.is_empty()) {
+                return Err(format!(
+                    "transport/link/tls/{key}: mutual TLS (enable_mtls) asks for this node's certificate and key"
+                ));
+            }
+        }
+    }
+    Ok(())
 }
 
 fn default_session() -> Config {
@@ -102,6 +145,53 @@ mod tests {
         );
         let err = apply_overrides(&mut config, "no/such/key=1").unwrap_err();
         assert!(err.contains("no/such/key"), "{err}");
+    }
+
+    #[test]
+    fn a_secure_config_without_its_certificate_is_refused_by_name() {
+        let dir = std::env::temp_dir().join(format!("pernav-tls-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let ca = dir.join("ca.pem");
+        std::fs::write(&ca, "not read here").unwrap();
+        let mut config = default_session();
+        let set = |config: &mut Config, key: &str, value: String| {
+            config.insert_json5(key, &value).unwrap();
+        };
+        set(
+            &mut config,
+            "connect/endpoints",
+            "[\"tls/localhost:7447\"]".into(),
+        );
+        set(
+            &mut config,
+            "transport/link/tls/root_ca_certificate",
+            format!("{ca:?}"),
+        );
+        set(&mut config, "transport/link/tls/enable_mtls", "true".into());
+        let err = check_tls(&config).unwrap_err();
+        assert!(
+            err.contains("connect_private_key") && err.contains("enable_mtls"),
+            "{err}"
+        );
+        let missing = dir.join("learner.key.pem");
+        set(
+            &mut config,
+            "transport/link/tls/connect_private_key",
+            format!("{missing:?}"),
+        );
+        let err = check_tls(&config).unwrap_err();
+        assert!(
+            err.contains("connect_private_key") && err.contains("learner.key.pem"),
+            "{err}"
+        );
+        std::fs::write(&missing, "key").unwrap();
+        set(
+            &mut config,
+            "transport/link/tls/connect_certificate",
+            format!("{missing:?}"),
+        );
+        assert_eq!(check_tls(&config), Ok(()));
+        std::fs::remove_dir_all(&dir).unwrap();
     }
 
     #[test]

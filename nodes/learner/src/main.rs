@@ -45,6 +45,20 @@ enum Command {
     /// or the network's own (`--network`).
     Q(QArgs),
     /// Deploy a checkpoint: drive to goals from `/goal_pose`.
+    ///
+    /// Who may command the robot: over DDS, anyone. Without DDS Security (rustdds cannot
+    /// give it yet), any participant on the domain can publish `/goal_pose`, `/scan`,
+    /// `/odom` or `/map`, call NavigateToPose and answer resets; a domain id keeps apart,
+    /// it does not protect. To decide who may steer the robot, use Zenoh with mutual TLS and
+    /// the router's roles (the manual's Security chapter):
+    ///
+    ///   scripts/make-keystore ks
+    ///   scripts/zenoh-router --config ks/zenoh/router.json5 &
+    ///   RMW_IMPLEMENTATION=rmw_zenoh_cpp ZENOH_SESSION_CONFIG_URI=ks/zenoh/learner.json5
+    ///     learner drive --checkpoint ...
+    ///
+    /// and give goals with the operator's certificate (`ks/zenoh/operator.json5`).
+    #[command(verbatim_doc_comment)]
     Drive(DriveArgs),
     /// Reproduce the paper's Table II and Fig. 3: every method × world × seed, in-process.
     Experiment(ExperimentArgs),

@@ -35,7 +35,9 @@ train:
   # proximity warning and route inflation that start at 0.25 m instead of 0.35 m (the
   # wide ones kept the robot on longer paths than A* + DWA's).
   reward: {step: -1.0, proximity_distance: 0.25, path_inflation: 0.25}
-  agent: {mirror: true}
+  # The network these results were trained with: the tuned profile's 2 × 512 until issue 43
+  # (its default is now 3 × 64; docs/src/exp-network.md).
+  agent: {hidden: 512, depth: 2, mirror: true}
 # Each change set back, same seeds and held-out trials.
 ablations:
   - name: no_mirror

@@ -56,7 +56,9 @@ train:
   # 5e-4 (validation 96 → 4 %) and ended at 82.5 % on rooms, trained steadily to 92.5 %.
   observation: {history: 4, waypoint: false, trail: 8, range_encoding: minmax}
   reward: {step: -1.0}
-  agent: {mirror: true, learning_rate: 0.00025}
+  # The network these results were trained with: the tuned profile's 2 × 512 until issue 43
+  # (its default is now 3 × 64; docs/src/exp-network.md).
+  agent: {hidden: 512, depth: 2, mirror: true, learning_rate: 0.00025}
   teacher: {fraction: 0.5, until: 1.0}
 quick:
   seeds: 1

@@ -18,6 +18,9 @@ eval_seed: 20261215
 jobs: 2
 trajectories: 8
 train:
+  # The network these results were trained with: the tuned profile's 2 × 512 until issue 43
+  # (its default is now 3 × 64; docs/src/exp-network.md).
+  agent: {hidden: 512, depth: 2}
   # 100,000 environment steps a run from 16 simulators in lockstep, one gradient step per 4.
   steps: 100000
   episodes: 0

@@ -27,6 +27,18 @@ def read_safetensors(path):
     return out
 
 
+def sequential(tensors):
+    """torch.nn.Sequential of ReLU Linear layers fc1 … fcN, then head, from pernav's names."""
+    names = sorted((n.split(".")[0] for n in tensors if n.startswith("fc")), key=lambda n: int(n[2:]))
+    layers = []
+    for name in dict.fromkeys(names + ["head"]):
+        out, inp = tensors[f"{name}.weight"].shape
+        layer = torch.nn.Linear(inp, out)
+        layer.load_state_dict({p: tensors[f"{name}.{p}"] for p in ("weight", "bias")})
+        layers += [layer, torch.nn.ReLU()]
+    return torch.nn.Sequential(*layers[:-1])
+
+
 def test_torch_loads_the_weights_and_agrees_on_q_values(tmp_path):
     run = tmp_path / "run"
     train = subprocess.run(
@@ -36,16 +48,12 @@ def test_torch_loads_the_weights_and_agrees_on_q_values(tmp_path):
     assert train.returncode == 0, train.stderr
     tensors = read_safetensors(run / "checkpoint" / "online.safetensors")
     # The tuned state: 15 sectors, goal distance and heading, velocity, waypoint; the tuned
-    # actions: 4 forward speeds × 5 turn rates.
+    # actions: 4 forward speeds × 5 turn rates; the tuned network: 3 hidden layers of 64.
     dim, actions = 15 + 2 + 2 + 2, 4 * 5
     assert {k: list(v.shape) for k, v in tensors.items()} == {
-        "fc1.weight": [512, dim], "fc1.bias": [512], "fc2.weight": [512, 512], "fc2.bias": [512],
-        "head.weight": [actions, 512], "head.bias": [actions]}
-
-    net = torch.nn.Sequential(torch.nn.Linear(dim, 512), torch.nn.ReLU(), torch.nn.Linear(512, 512), torch.nn.ReLU(),
-                              torch.nn.Linear(512, actions))
-    net.load_state_dict({f"{i}.{p}": tensors[f"{name}.{p}"] for i, name in [(0, "fc1"), (2, "fc2"), (4, "head")]
-                         for p in ("weight", "bias")})
+        "fc1.weight": [64, dim], "fc1.bias": [64], "fc2.weight": [64, 64], "fc2.bias": [64],
+        "fc3.weight": [64, 64], "fc3.bias": [64], "head.weight": [actions, 64], "head.bias": [actions]}
+    net = sequential(tensors)
     obs = [0.1 * (i % 7) for i in range(15)] + [0.42, -0.3, 0.5, -0.1, 0.25, 1.0]
     q = subprocess.run([binary("learner"), "q", "--checkpoint", run / "checkpoint", "--observation", ",".join(map(str, obs))],
                        capture_output=True, text=True, timeout=60)
@@ -94,11 +102,8 @@ def test_q_prints_the_mirrored_values_the_policy_acts_on_and_with_network_the_ne
         capture_output=True, text=True, timeout=300)
     assert train.returncode == 0, train.stderr
     tensors = read_safetensors(run / "checkpoint" / "online.safetensors")
-    dim, speeds, turns = 15 + 2 + 2 + 2, 4, 5
-    net = torch.nn.Sequential(torch.nn.Linear(dim, 512), torch.nn.ReLU(), torch.nn.Linear(512, 512), torch.nn.ReLU(),
-                              torch.nn.Linear(512, speeds * turns))
-    net.load_state_dict({f"{i}.{p}": tensors[f"{name}.{p}"] for i, name in [(0, "fc1"), (2, "fc2"), (4, "head")]
-                         for p in ("weight", "bias")})
+    speeds, turns = 4, 5
+    net = sequential(tensors)
     obs = [0.1 * (i % 7) for i in range(15)] + [0.42, -0.3, 0.5, -0.1, 0.25, 1.0]
     # The mirror about the heading: the sectors swap sides, every bearing and ω changes sign
     # (goal distance, bearing; v, ω; waypoint bearing, distance), and (v, ω) becomes (v, −ω).

@@ -26,10 +26,12 @@ GOLDEN = Path(__file__).parent / "golden"
 RUNS = {
     "ddqn_per_corridor": ["--params", ROOT / "params/learner_corridor.yaml", "--episodes", "40", "--seed", "7",
                           "--envs", "1", "--ros-args", "-p", "learning_starts:=60", "-p", "eval_every:=10",
-                          "-p", "eval_trials:=3", "-p", "agent.hidden:=64", "-p", "replay_ratio:=0.5"],
+                          "-p", "eval_trials:=3", "-p", "agent.hidden:=64", "-p", "agent.depth:=2",
+                          "-p", "replay_ratio:=0.5"],
     "dqn_uniform_mirror_envs4": ["--params", ROOT / "params/learner_corridor.yaml", "--episodes", "24", "--seed",
                                  "11", "--envs", "4", "--algorithm", "dqn", "--replay", "uniform", "--ros-args",
                                  "-p", "learning_starts:=60", "-p", "eval_every:=0", "-p", "agent.hidden:=64",
+                                 "-p", "agent.depth:=2",
                                  "-p", "agent.mirror:=true", "-p", "agent.mirror_replay:=true"],
 }
 

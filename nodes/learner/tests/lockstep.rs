@@ -37,6 +37,9 @@ fn config() -> TrainConfig {
         ("learning_starts", "1000000"),
         ("reward.max_steps", "80"),
         ("threads", "1"),
+        // The network the record was made with (the tuned default until issue 43).
+        ("agent.hidden", "512"),
+        ("agent.depth", "2"),
     ] {
         params.set_override(k, v).unwrap();
     }

@@ -8,7 +8,7 @@ use crate::{
         ActionTable, ObservationConfig, ProgressMetric, RewardConfig, RouteConfig, ShieldConfig,
     },
     replay::PrioritizedConfig,
-    rl::agent_config::{AgentConfig, Loss},
+    rl::agent_config::{AgentConfig, DEPTH, HIDDEN, Loss},
 };
 
 /// What a trained policy sees and does: fixed by its checkpoint.
@@ -93,6 +93,11 @@ impl TrainConfig {
                 n_step: 3,
                 target_update_every: 250,
                 learning_rate_end: 5e-5,
+                // Three hidden layers of 64, not the paper's two of 512: the smallest network
+                // that lost nothing in the sweep (issue 43; docs/src/exp-network.md), on
+                // `paper` and on the generalist's held-out worlds, at a ninth of the update.
+                hidden: 64,
+                depth: 3,
                 ..AgentConfig::default()
             },
             // ±30: a crash must outweigh the progress reward it took to get there (up to
@@ -176,6 +181,9 @@ impl TrainConfig {
                     loss: Loss::Mse,
                     n_step: 1,
                     learning_rate_end: 0.0,
+                    // "two FC layers of size 512"
+                    hidden: HIDDEN,
+                    depth: DEPTH,
                     ..tuned.agent.clone()
                 },
                 learning_starts: 64,

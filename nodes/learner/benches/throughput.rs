@@ -18,7 +18,7 @@ use learner::{
 use rand::SeedableRng;
 
 /// Networks measured: (hidden width, hidden layers).
-const NETWORKS: [(i64, u32); 5] = [(64, 2), (128, 2), (256, 2), (512, 2), (512, 3)];
+const NETWORKS: [(i64, u32); 6] = [(64, 2), (64, 3), (128, 2), (256, 2), (512, 2), (512, 3)];
 
 fn main() {
     let steps: u64 = std::env::args()

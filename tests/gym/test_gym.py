@@ -117,13 +117,15 @@ def test_the_same_policy_and_pairs_give_the_outcomes_learner_eval_gives(tmp_path
     params = {k: v for k, v in flatten(config) if k not in ("world",)}
     env = NavigateEnv(world=config["world"], params=params)
     w = read_safetensors(run / "checkpoint" / "online.safetensors")
-    layers = [(w["fc1.weight"], w["fc1.bias"]), (w["fc2.weight"], w["fc2.bias"]), (w["head.weight"], w["head.bias"])]
+    # fc1 … fc<depth> (the tuned profile's three), then the head.
+    depth = sum(1 for k in w if k.startswith("fc") and k.endswith(".weight"))
+    layers = [(w[f"fc{i}.weight"], w[f"fc{i}.bias"]) for i in range(1, depth + 1)] + [(w["head.weight"], w["head.bias"])]
 
     def q(obs):
         x = torch.tensor(obs, dtype=torch.float32)
         for i, (W, b) in enumerate(layers):
             x = x @ W.T + b
-            if i < 2:
+            if i < depth:
                 x = torch.relu(x)
         return x.numpy()
 

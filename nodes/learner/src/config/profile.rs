@@ -95,7 +95,7 @@ impl TrainConfig {
                 learning_rate_end: 5e-5,
                 // Three hidden layers of 64, not the paper's two of 512: the smallest network
                 // that lost nothing in the sweep (issue 43; docs/src/exp-network.md), on
-                // `paper` and on the generalist's held-out worlds, at a ninth of the update.
+                // `paper` and on the generalist's held-out worlds, at a thirteenth of the update.
                 hidden: 64,
                 depth: 3,
                 ..AgentConfig::default()

@@ -14,7 +14,10 @@ NOISE = re.compile(r"\b(WARN|ERROR)\b|panicked|related_sample_identity|Inconsist
 
 def test_main_job_prints_no_warning_or_error(tmp_path):
     env = dict(os.environ, ROS_DOMAIN_ID=str(random_domain()), PERNAV_OUT=str(tmp_path / "main"),
-               PERNAV_PARAMS=str(ROOT / "tests/interop/main_job_small.yaml"))
+               PERNAV_PARAMS=str(ROOT / "tests/interop/main_job_small.yaml"),
+               # The suite's binaries (every feature), not scripts/run's DDS-only build: that
+               # would replace them under the Zenoh tests running beside this one.
+               PERNAV_NO_BUILD="1")
     env.pop("RUST_LOG", None)
     done = subprocess.run(["bash", ROOT / "scripts/run"], env=env, capture_output=True, text=True, timeout=900)
     out = done.stdout + done.stderr

@@ -344,8 +344,8 @@ def test_the_observer_cannot_steer_or_fool_the_learner_and_the_operator_can(grap
         # The operator's goal is taken.
         operator.put(keys["goal_pose"][0], pose_stamped(-0.7, 0.4))
         assert wait_for_log(drive, "new goal", 10.0, after=goals), drive.output()[-3000:]
-        assert "x=-0.7" in drive.output().split("new goal")[-1][:200] or "x=-0.7" in drive.output(), \
-            drive.output()[-2000:]
+        taken = drive.output().rsplit("new goal", 1)[1].splitlines()[0]
+        assert "x=-0.7" in taken and "y=0.4" in taken, drive.output()[-2000:]
         assert wait_for_log(drive, "goal reached", 90.0, after=drive.output().count("goal reached")), \
             drive.output()[-3000:]
     finally:

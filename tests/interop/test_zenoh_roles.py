@@ -18,6 +18,7 @@ from rosbags.typesys import Stores, get_typestore
 from conftest import ROOT, Node, binary, random_domain
 from test_learner_ros2 import rows, train_args
 from test_zenoh import free_port
+from test_zenoh_security import env_of, session_of
 
 TYPES = get_typestore(Stores.ROS2_JAZZY)
 _spec = importlib.util.spec_from_file_location("zenoh_acl", ROOT / "scripts/zenoh_acl.py")
@@ -72,17 +73,6 @@ def endpoint(keystore, tmp_path_factory):
         yield endpoint
     finally:
         router.stop()
-
-
-def env_of(keystore, endpoint, name):
-    return {"RMW_IMPLEMENTATION": "rmw_zenoh_cpp", "ZENOH_SESSION_CONFIG_URI": str(keystore / f"{name}.json5"),
-            "ZENOH_CONFIG_OVERRIDE": f'connect/endpoints=["{endpoint}"]'}
-
-
-def session_of(keystore, endpoint, name):
-    conf = zenoh.Config.from_file(str(keystore / f"{name}.json5"))
-    conf.insert_json5("connect/endpoints", f'["{endpoint}"]')
-    return zenoh.open(conf)
 
 
 def grants(role, kind, name):

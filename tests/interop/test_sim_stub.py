@@ -1,6 +1,7 @@
 """sim_stub against an independent peer (PyPI cyclonedds), on a random ROS_DOMAIN_ID."""
 
 import math
+import os
 import shutil
 import signal
 import subprocess
@@ -240,6 +241,30 @@ def test_sigterm_exits_cleanly(sim):
     assert node.stop(signal.SIGTERM) == 0, node.output()
     assert time.monotonic() - t < 3.0
     assert "shutting down" in node.output()
+
+
+@pytest.mark.skipif(shutil.which("chrt") is None, reason="needs util-linux's chrt")
+def test_a_starved_node_removes_every_reader_and_writer_as_it_stops(tmp_path):
+    """rustdds' removal queues held 4 entries, each drop waiting 20 ms for room: a node whose
+    event loop got no CPU as it stopped logged `Cannot remove Writer ... Full` (patches/README.md).
+    SCHED_IDLE beside one busy loop per core starves it every time; 5-11 such lines a stop before."""
+    domain = random_domain()
+    node = Node(["chrt", "--idle", "0", binary("sim_stub"), "--world", "empty", "--mode", "realtime",
+                 "--domain-id", domain], domain, tmp_path / "sim_stub.log")
+    hogs = []
+    try:
+        scans = Peer(domain).reader("rt/scan", LaserScan, BEST_EFFORT)
+        assert wait_for(scans, 10.0) is not None, node.output()
+        hogs = [subprocess.Popen(["yes"], stdout=subprocess.DEVNULL) for _ in range((os.cpu_count() or 2) + 1)]
+        time.sleep(0.3)
+        assert node.stop(signal.SIGINT, timeout=20.0) == 0, node.output()
+    finally:
+        for hog in hogs:
+            hog.kill()
+            hog.wait()
+        node.stop()
+    assert "shutting down" in node.output()
+    assert "Cannot remove" not in node.output(), node.output()[-3000:]
 
 
 @pytest.mark.parametrize("args, needle", [

@@ -1357,14 +1357,17 @@ impl DomainParticipantInner {
       )
       .collect();
 
-    // Adding readers. Capacities match the previous mio-extras channels.
+    // Adding readers. Capacities match the previous mio-extras channels, but for removals:
+    // a node drops all its readers and writers at once when it ends (every service and
+    // parameter service has one of each), and each drop waits at most 20 ms for room, so a
+    // busy event loop made a small queue drop removals ("Cannot remove Writer ... Full").
     let (sender_add_reader, receiver_add_reader) =
       wake_channel::<ReaderIngredients>(100, &dp_waker);
-    let (sender_remove_reader, receiver_remove_reader) = wake_channel::<GUID>(4, &dp_waker);
+    let (sender_remove_reader, receiver_remove_reader) = wake_channel::<GUID>(256, &dp_waker);
 
     // Writers
     let (add_writer_sender, add_writer_receiver) = wake_channel::<WriterIngredients>(10, &dp_waker);
-    let (remove_writer_sender, remove_writer_receiver) = wake_channel::<GUID>(4, &dp_waker);
+    let (remove_writer_sender, remove_writer_receiver) = wake_channel::<GUID>(256, &dp_waker);
     let (reader_ready, reader_ready_rx) = ready_channel(&dp_waker);
     let (writer_ready, writer_ready_rx) = ready_channel(&dp_waker);
 

@@ -1,7 +1,6 @@
 """sim_stub against an independent peer (PyPI cyclonedds), on a random ROS_DOMAIN_ID."""
 
 import math
-import os
 import shutil
 import signal
 import subprocess
@@ -243,19 +242,21 @@ def test_sigterm_exits_cleanly(sim):
     assert "shutting down" in node.output()
 
 
-@pytest.mark.skipif(shutil.which("chrt") is None, reason="needs util-linux's chrt")
+@pytest.mark.skipif(not (shutil.which("chrt") and shutil.which("taskset")), reason="needs util-linux's chrt and taskset")
 def test_a_starved_node_removes_every_reader_and_writer_as_it_stops(tmp_path):
     """rustdds' removal queues held 4 entries, each drop waiting 20 ms for room: a node whose
     event loop got no CPU as it stopped logged `Cannot remove Writer ... Full` (patches/README.md).
-    SCHED_IDLE beside one busy loop per core starves it every time; 5-11 such lines a stop before."""
+    At SCHED_IDLE on one core beside a busy loop it gets next to none, so each stop did; the
+    other core is left to the tests running beside this one."""
     domain = random_domain()
-    node = Node(["chrt", "--idle", "0", binary("sim_stub"), "--world", "empty", "--mode", "realtime",
+    on_core_0 = ["taskset", "--cpu-list", "0"]
+    node = Node([*on_core_0, "chrt", "--idle", "0", binary("sim_stub"), "--world", "empty", "--mode", "realtime",
                  "--domain-id", domain], domain, tmp_path / "sim_stub.log")
     hogs = []
     try:
         scans = Peer(domain).reader("rt/scan", LaserScan, BEST_EFFORT)
         assert wait_for(scans, 10.0) is not None, node.output()
-        hogs = [subprocess.Popen(["yes"], stdout=subprocess.DEVNULL) for _ in range((os.cpu_count() or 2) + 1)]
+        hogs = [subprocess.Popen([*on_core_0, "yes"], stdout=subprocess.DEVNULL) for _ in range(2)]
         time.sleep(0.3)
         assert node.stop(signal.SIGINT, timeout=20.0) == 0, node.output()
     finally:

@@ -18,7 +18,7 @@ from pernav_gym import NavigateEnv
 from conftest import ROOT, binary
 
 sys.path.insert(0, str(ROOT / "tests/interop"))
-from test_checkpoint_torch import read_safetensors  # noqa: E402
+from test_checkpoint_torch import read_safetensors, sequential  # noqa: E402
 
 
 def test_gymnasiums_checker_passes():
@@ -116,18 +116,11 @@ def test_the_same_policy_and_pairs_give_the_outcomes_learner_eval_gives(tmp_path
     config = yaml.safe_load((run / "config.yaml").read_text())
     params = {k: v for k, v in flatten(config) if k not in ("world",)}
     env = NavigateEnv(world=config["world"], params=params)
-    w = read_safetensors(run / "checkpoint" / "online.safetensors")
-    # fc1 … fc<depth> (the tuned profile's three), then the head.
-    depth = sum(1 for k in w if k.startswith("fc") and k.endswith(".weight"))
-    layers = [(w[f"fc{i}.weight"], w[f"fc{i}.bias"]) for i in range(1, depth + 1)] + [(w["head.weight"], w["head.bias"])]
+    net = sequential(read_safetensors(run / "checkpoint" / "online.safetensors"))
 
     def q(obs):
-        x = torch.tensor(obs, dtype=torch.float32)
-        for i, (W, b) in enumerate(layers):
-            x = x @ W.T + b
-            if i < depth:
-                x = torch.relu(x)
-        return x.numpy()
+        with torch.no_grad():
+            return net(torch.tensor(obs, dtype=torch.float32)).numpy()
 
     ours = []
     for i in range(trials):
